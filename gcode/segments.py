@@ -1,0 +1,210 @@
+"""Path segments: what the interpreter produces and the planner consumes.
+
+A segment is a piece of programmed geometry in machine units (mm), with the feed it was
+programmed at (mm/s) and the source line that produced it. Segments know their length
+and evaluate position, unit tangent and curvature at arrays of arc length ``s``
+(0 <= s <= length), so the sampler never loops over samples in Python.
+
+What lives here: ``Line`` (G0 / G1), ``Arc`` (G2 / G3, circles, helices and the slight
+spirals LinuxCNC accepts within its radius tolerance) and ``Dwell`` (G4).
+What does not: any knowledge of G-code words or modal state (that is ``interpreter``),
+and any notion of time or limits (that is ``planner``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+# Plane index triples (first axis, second axis, normal axis) for G17, G18, G19.
+# G18 is the ZX plane so that a counter-clockwise G3 seen from +Y runs from Z towards X,
+# as in RS274NGC.
+PLANES = {17: (0, 1, 2), 18: (2, 0, 1), 19: (1, 2, 0)}
+
+
+@dataclass(frozen=True)
+class Line:
+    """A straight move from ``start`` to ``end`` (both shape (3,), mm).
+
+    ``feed`` is the programmed path feed in mm/s (``None`` for a rapid, which runs at
+    the machine's rapid rate). ``exact_stop`` is True in G61 mode. ``blend_tol`` is the
+    G64 P tolerance in mm (``None`` for bare G64). ``line`` is the 1-based source line.
+    """
+
+    start: np.ndarray
+    end: np.ndarray
+    feed: float | None
+    line: int
+    rapid: bool = False
+    exact_stop: bool = False
+    blend_tol: float | None = None
+    kind: str = field(default="line", init=False)
+
+    @property
+    def length(self) -> float:
+        return float(np.linalg.norm(self.end - self.start))
+
+    @property
+    def max_curvature(self) -> float:
+        return 0.0
+
+    @property
+    def torsion(self) -> float:
+        return 0.0
+
+    def point(self, s: np.ndarray) -> np.ndarray:
+        """Positions, shape (n, 3), at arc lengths ``s`` (shape (n,), mm)."""
+        s = np.asarray(s, dtype=float)
+        L = self.length
+        if L == 0.0:
+            return np.broadcast_to(self.start, s.shape + (3,)).copy()
+        u = (s / L)[..., None]
+        # Interpolate from both ends so that s = L gives ``end`` bit-exactly.
+        return self.start * (1.0 - u) + self.end * u
+
+    def tangent(self, s: np.ndarray) -> np.ndarray:
+        """Unit tangents, shape (n, 3); zero for a zero-length move."""
+        s = np.asarray(s, dtype=float)
+        L = self.length
+        d = (self.end - self.start) / L if L > 0 else np.zeros(3)
+        return np.broadcast_to(d, s.shape + (3,)).copy()
+
+    def curvature(self, s: np.ndarray) -> np.ndarray:
+        return np.zeros(np.shape(s))
+
+
+@dataclass(frozen=True)
+class Arc:
+    """A circular arc, helix or slight spiral about ``center``.
+
+    ``plane`` is 17, 18 or 19; ``center`` (shape (3,)) holds the centre's two in-plane
+    coordinates (its normal coordinate is that of ``start``). ``sweep`` is the signed
+    angle in radians from start to end, positive counter-clockwise in the plane (G3),
+    and includes the full turns of a multi-turn arc. The radius varies linearly with
+    angle from the start radius to the end radius (LinuxCNC's spiral), and the normal
+    coordinate linearly from start to end (helix).
+    """
+
+    start: np.ndarray
+    end: np.ndarray
+    center: np.ndarray
+    plane: int
+    sweep: float
+    feed: float | None
+    line: int
+    exact_stop: bool = False
+    blend_tol: float | None = None
+    kind: str = field(default="arc", init=False)
+
+    @property
+    def axes(self) -> tuple[int, int, int]:
+        return PLANES[self.plane]
+
+    @property
+    def start_radius(self) -> float:
+        p, q, _ = self.axes
+        return math.hypot(self.start[p] - self.center[p], self.start[q] - self.center[q])
+
+    @property
+    def end_radius(self) -> float:
+        p, q, _ = self.axes
+        return math.hypot(self.end[p] - self.center[p], self.end[q] - self.center[q])
+
+    @property
+    def radius(self) -> float:
+        """Mean radius (mm)."""
+        return 0.5 * (self.start_radius + self.end_radius)
+
+    @property
+    def rise(self) -> float:
+        """Travel along the plane normal (mm): non-zero for a helix."""
+        n = self.axes[2]
+        return float(self.end[n] - self.start[n])
+
+    @property
+    def length(self) -> float:
+        return math.hypot(self.radius * self.sweep, self.rise)
+
+    @property
+    def pitch(self) -> float:
+        """Normal travel per radian (mm/rad)."""
+        return self.rise / self.sweep if self.sweep else 0.0
+
+    @property
+    def max_curvature(self) -> float:
+        """Curvature of the helix r / (r^2 + c^2), c the pitch per radian (1/mm).
+
+        For a spiral the smaller of the two radii gives the bound.
+        """
+        r = min(self.start_radius, self.end_radius)
+        c = self.pitch
+        if r == 0.0:
+            return 0.0
+        return r / (r * r + c * c)
+
+    @property
+    def torsion(self) -> float:
+        r, c = self.radius, self.pitch
+        return abs(c) / (r * r + c * c) if (r or c) else 0.0
+
+    def _angles(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        s = np.asarray(s, dtype=float)
+        L = self.length
+        u = s / L if L > 0 else np.zeros_like(s)
+        p, q, _ = self.axes
+        theta0 = math.atan2(self.start[q] - self.center[q], self.start[p] - self.center[p])
+        return u, theta0 + self.sweep * u
+
+    def point(self, s: np.ndarray) -> np.ndarray:
+        """Positions, shape (n, 3), at arc lengths ``s`` (shape (n,), mm).
+
+        s = length returns ``end`` exactly.
+        """
+        s = np.asarray(s, dtype=float)
+        u, theta = self._angles(s)
+        p, q, n = self.axes
+        r0, r1 = self.start_radius, self.end_radius
+        r = r0 + (r1 - r0) * u
+        out = np.empty(s.shape + (3,))
+        out[..., p] = self.center[p] + r * np.cos(theta)
+        out[..., q] = self.center[q] + r * np.sin(theta)
+        out[..., n] = self.start[n] * (1.0 - u) + self.end[n] * u
+        at_end = s >= self.length
+        if np.any(at_end):
+            out[at_end] = self.end
+        return out
+
+    def tangent(self, s: np.ndarray) -> np.ndarray:
+        """Unit tangents, shape (n, 3) (radius change of a spiral neglected)."""
+        s = np.asarray(s, dtype=float)
+        _, theta = self._angles(s)
+        p, q, n = self.axes
+        rw = self.radius * self.sweep
+        out = np.empty(s.shape + (3,))
+        out[..., p] = -rw * np.sin(theta)
+        out[..., q] = rw * np.cos(theta)
+        out[..., n] = self.rise
+        L = self.length
+        return out / L if L > 0 else out * 0.0
+
+    def curvature(self, s: np.ndarray) -> np.ndarray:
+        return np.full(np.shape(s), self.max_curvature)
+
+
+@dataclass(frozen=True)
+class Dwell:
+    """G4: hold ``position`` (shape (3,), mm) for ``seconds``."""
+
+    position: np.ndarray
+    seconds: float
+    line: int
+    kind: str = field(default="dwell", init=False)
+
+    @property
+    def length(self) -> float:
+        return 0.0
+
+
+Segment = Line | Arc | Dwell

@@ -36,3 +36,11 @@ class Samples:
 
     def __len__(self) -> int:
         return len(self.t)
+
+    @classmethod
+    def concat(cls, parts: list["Samples"]) -> "Samples":
+        """One record holding the rows of ``parts`` in order."""
+        if len(parts) == 1:
+            return parts[0]
+        return cls(*(np.concatenate([getattr(p, name) for p in parts])
+                     for name in ("t", "position", "feed", "accel", "jerk", "snap", "line")))

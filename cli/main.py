@@ -1,0 +1,88 @@
+"""The ``jounce`` command: a click group and its exit codes.
+
+Exit codes (documented in the README):
+
+* 0: success
+* 1: the program could not be planned (G-code errors, printed as
+  ``file:line:col: error[CODE]: message`` with the source line and a caret)
+* 2: bad command-line usage (unknown option, a value out of range)
+* 3: an input could not be read or an output could not be written
+* 130: interrupted (Ctrl-C); no partial output is left behind
+
+What lives here: the group, its global options (``--debug``, ``--version``) and the
+translation of failures into messages and exit codes. Each command lives in its own
+module.
+"""
+
+from __future__ import annotations
+
+import sys
+from importlib.metadata import PackageNotFoundError, version
+
+import click
+
+from .render import render_diagnostic, render_error
+
+EXIT_OK = 0
+EXIT_PROGRAM = 1
+EXIT_USAGE = 2
+EXIT_IO = 3
+EXIT_INTERRUPTED = 130
+
+
+class Failure(Exception):
+    """A failure to report without a traceback: a message and an exit code."""
+
+    def __init__(self, message: str, code: int = EXIT_PROGRAM, diagnostics=()):
+        super().__init__(message)
+        self.code = code
+        self.diagnostics = list(diagnostics)
+
+
+def _version() -> str:
+    try:
+        return version("jounce")
+    except PackageNotFoundError:  # running from a source tree without installing
+        return "0+unknown"
+
+
+class JounceGroup(click.Group):
+    """Runs commands with the failure handling described in the module docstring."""
+
+    def invoke(self, ctx: click.Context):
+        try:
+            return super().invoke(ctx)
+        except Failure as failure:
+            if ctx.obj and ctx.obj.get("debug"):
+                raise
+            for diag in failure.diagnostics:
+                click.echo(render_diagnostic(diag, sys.stderr), err=True, nl=False)
+            if str(failure):
+                click.echo(render_error(str(failure), sys.stderr), err=True, nl=False)
+            ctx.exit(failure.code)
+        except KeyboardInterrupt:
+            click.echo(render_error("interrupted", sys.stderr), err=True, nl=False)
+            ctx.exit(EXIT_INTERRUPTED)
+
+
+@click.group(cls=JounceGroup, context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(_version(), "--version", prog_name="jounce")
+@click.option("--debug", is_flag=True, help="Show Python tracebacks for failures.")
+@click.pass_context
+def jounce(ctx: click.Context, debug: bool) -> None:
+    """Turn G-code part programs into time-stamped, jerk-continuous axis setpoints."""
+    ctx.ensure_object(dict)
+    ctx.obj["debug"] = debug
+
+
+def _register() -> None:
+    from .plan import plan_command
+
+    jounce.add_command(plan_command)
+
+
+_register()
+
+
+def main() -> None:
+    jounce(prog_name="jounce")

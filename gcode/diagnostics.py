@@ -1,0 +1,113 @@
+"""Diagnostics: errors and warnings about a part program, as data.
+
+What lives here: the ``Diagnostic`` record (file, 1-based line and column, stable code,
+message, the source line), ``GCodeError`` (raised with one or more error diagnostics)
+and ``CODES``, the table of every code with its one-line meaning.
+What does not: turning diagnostics into text for people (that is ``cli.render``), and
+deciding what is an error (the lexer, parser and interpreter do that).
+
+Codes are stable: tests and users may match on them. Messages are lower case, name the
+offending word and say what was expected. ``E1xx`` are malformed text (lexer, parser),
+``E2xx`` are constructs this front end deliberately does not support, ``E3xx`` are
+semantic errors in a block, ``E4xx`` are arc geometry errors, ``Wxxx`` are warnings.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+#: Every diagnostic code with its one-line meaning.
+CODES: dict[str, str] = {
+    # Malformed text (lexer / parser); each line reports at most one of these.
+    "E101": "stray character where a word, comment or end of line was expected",
+    "E102": "word letter with no number after it",
+    "E103": "comment opened with '(' and not closed on the same line",
+    "E104": "'(' inside a comment (RS274NGC comments do not nest)",
+    "E105": "malformed number (two decimal points, or too large)",
+    "E106": "the same word letter twice on one line",
+    "E107": "G or M code number that is negative or has more than one decimal digit",
+    "E108": "line number N word that is not the first word on the line",
+    "E109": "too many errors: later lines were not checked",
+    # Deliberately unsupported constructs.
+    "E201": "unsupported G or M code",
+    "E202": "unsupported word letter (axes other than X Y Z, tool offsets D H, L, E ...)",
+    "E203": "unsupported O-word (subroutines, loops, conditionals)",
+    "E204": "unsupported numbered or named parameter '#'",
+    "E205": "unsupported expression '[...]'",
+    "E206": "unsupported polar coordinate word '@' or '^'",
+    # Semantic errors in a block.
+    "E301": "two codes from the same modal group on one line",
+    "E302": "axis words with no motion mode active",
+    "E303": "axis words on a line with G80",
+    "E304": "I, J, K, P, Q or R word with no code on the line that uses it",
+    "E305": "feed move (G1, G2, G3) with no feed rate set",
+    "E306": "negative feed rate",
+    "E307": "G4 without a non-negative P (dwell seconds)",
+    "E308": "G4 on the same line as G2 or G3 (both use P)",
+    "E309": "arc turn count P that is not a whole number of at least 1",
+    "E310": "G64 with a negative P tolerance",
+    # Arc geometry.
+    "E401": "arc with none of R, I, J, K",
+    "E402": "arc with both R and I/J/K",
+    "E403": "arc centre word for an axis outside the selected plane",
+    "E404": "arc centre word missing in absolute arc centre mode (G90.1)",
+    "E405": "R-form arc with no end point word in the plane",
+    "E406": "arc of zero radius",
+    "E407": "arc whose end radius differs from its start radius beyond LinuxCNC's tolerance",
+    "E408": "R-form arc whose radius is too small to reach the end point",
+    "E409": "R-form arc that ends where it starts (use I/J/K for a full circle)",
+    # Warnings: the program runs, but probably not as its author meant.
+    "W101": "F word on a line that also changes units: read in the previous units",
+    "W102": "program ended by '%' without an opening '%' line",
+    "W103": "program has no M2 or M30: it ends at the end of the file",
+    "W104": "G64 Q (naive CAM tolerance) is accepted and ignored",
+}
+
+
+@dataclass(frozen=True)
+class Diagnostic:
+    """One error or warning, pointing at a character of the source.
+
+    ``line`` and ``col`` are 1-based; ``col`` points at the offending word's letter or
+    at the bad character. ``source`` is the whole source line without its newline.
+    ``severity`` is ``"error"`` or ``"warning"``.
+    """
+
+    file: str
+    line: int
+    col: int
+    code: str
+    message: str
+    source: str
+    severity: str = "error"
+
+    @property
+    def caret_col(self) -> int:
+        """1-based display column of ``col`` once the source's tabs are expanded to 8."""
+        return len(self.source[: max(self.col - 1, 0)].expandtabs(8)) + 1
+
+    @property
+    def is_error(self) -> bool:
+        return self.severity == "error"
+
+
+class GCodeError(Exception):
+    """A program could not be read; ``diagnostics`` holds at least one error."""
+
+    def __init__(self, diagnostics: list[Diagnostic]):
+        if not any(d.is_error for d in diagnostics):
+            raise ValueError("GCodeError needs at least one error diagnostic")
+        self.diagnostics = list(diagnostics)
+        first = next(d for d in self.diagnostics if d.is_error)
+        more = len(self.diagnostics) - 1
+        text = f"{first.file}:{first.line}:{first.col}: {first.code}: {first.message}"
+        if more:
+            text += f" (and {more} more)"
+        super().__init__(text)
+
+
+def make(file: str, line: int, col: int, code: str, message: str, source: str,
+         severity: str = "error") -> Diagnostic:
+    """A diagnostic whose code must be in ``CODES`` (a typo here is a bug, not data)."""
+    assert code in CODES, code
+    return Diagnostic(file, line, col, code, message, source.rstrip("\r\n"), severity)

@@ -1,0 +1,176 @@
+"""Parser: source text to a stream of blocks, collecting syntax diagnostics.
+
+What lives here: the line structure of a part program -- ``%`` delimiter lines, block
+delete, line numbers, one word per letter -- and recovery: a malformed line yields one
+diagnostic and parsing resumes at the next newline, up to ``MAX_ERRORS`` errors.
+What does not: the meaning of any word or code (``interpreter``), or the characters of
+a word (``lexer``).
+
+Grammar (RS274NGC as LinuxCNC reads it, restricted to what this front end supports;
+blanks -- space, tab, carriage return -- may appear anywhere outside comments, even
+inside numbers, and are ignored; letters are case-insensitive)::
+
+    program    = [ percent_line ] { line } [ percent_line { any_line } ]
+    percent_line = blank* "%" any_text            (text after the % is ignored)
+    line       = [ "/" ] [ line_number ] { word | comment } [ ";" any_text ]
+    line_number = "N" number                      (N4567.789 is allowed, as in LinuxCNC)
+    word       = letter number                    (letter is not N or O)
+    comment    = "(" { any_char except "(" ")" } ")"
+    number     = [ "+" | "-" ] ( digit+ [ "." digit* ] | "." digit+ )
+    code word  = ( "G" | "M" ) code_number        (non-negative, <= 1 significant decimal)
+
+* A ``%`` line that is the first non-blank line opens the program; any later ``%``
+  line ends it (the lines after it are not read). A closing ``%`` with no opening one
+  is accepted with warning W102 (LinuxCNC rejects it).
+* Block delete ``/`` must be the first character of the line (before ``N``). The block
+  delete switch is taken to be off, as in LinuxCNC's default, so a ``/`` block is
+  executed like any other.
+* Each letter other than G and M may appear once per line (E106); G and M may repeat
+  (the interpreter checks their modal groups).
+* O-words, ``#`` parameters, ``[`` expressions and ``@``/``^`` polar words are
+  recognised only to be reported as unsupported (E203-E206).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from typing import NamedTuple
+
+from . import diagnostics as D
+from .codes import Code, code_number, code_text
+from .diagnostics import Diagnostic
+from .lexer import LexError, Word, lex_line
+
+MAX_ERRORS = 20
+
+
+class CodeWord(NamedTuple):
+    """A G or M word: ``code`` is the integer tuple (G61.1 is ``(61, 1)``)."""
+
+    letter: str
+    code: Code
+    line: int
+    col: int
+
+    @property
+    def text(self) -> str:
+        return code_text(self.letter, self.code)
+
+
+class Block:
+    """One line of words.
+
+    ``codes`` holds the G and M words in source order; ``words`` every other word by
+    its upper-case letter (at most one per letter); ``number`` the N line number.
+    """
+
+    __slots__ = ("line", "source", "codes", "words", "block_delete", "number")
+
+    def __init__(self, line: int, source: str, codes: list[CodeWord],
+                 words: dict[str, Word], block_delete: bool, number: float | None):
+        self.line = line
+        self.source = source
+        self.codes = codes
+        self.words = words
+        self.block_delete = block_delete
+        self.number = number
+
+    def __repr__(self) -> str:
+        return f"Block(line={self.line}, source={self.source!r})"
+
+
+def split_lines(text: str) -> list[str]:
+    """Source lines without their ``\\n`` (a final newline does not start a line)."""
+    if text.startswith("\ufeff"):
+        text = text[1:]
+    lines = text.split("\n")
+    if lines and lines[-1] == "":
+        lines.pop()
+    return lines
+
+
+class Parser:
+    """Iterate over the blocks of ``lines``; syntax diagnostics go to ``diagnostics``.
+
+    The iterator yields a ``Block`` for every line that has words, and ``None`` for a
+    line that had a syntax error (so that a consumer knows the program is broken from
+    there on). It stops after a closing ``%`` line or ``MAX_ERRORS`` errors.
+    """
+
+    def __init__(self, lines: list[str], filename: str):
+        self.lines = lines
+        self.filename = filename
+        self.diagnostics: list[Diagnostic] = []
+        self.errors = 0
+        self.percent_end: int | None = None
+
+    def _error(self, line: int, col: int, code: str, message: str) -> None:
+        self.diagnostics.append(D.make(self.filename, line, col, code, message,
+                                       self.lines[line - 1]))
+        self.errors += 1
+
+    def __iter__(self) -> Iterator[Block | None]:
+        lines = self.lines
+        lex = lex_line
+        opened = False
+        started = False
+        for index, text in enumerate(lines):
+            line = index + 1
+            if not started:
+                stripped = text.strip()
+                if not stripped:
+                    continue
+                started = True
+                if stripped[0] == "%":
+                    opened = True
+                    continue
+            if "%" in text and text.lstrip().startswith("%"):
+                self.percent_end = line
+                if not opened:
+                    self.diagnostics.append(D.make(
+                        self.filename, line, text.index("%") + 1, "W102",
+                        "'%' ends a program that did not open with a '%' line", text,
+                        severity="warning"))
+                return
+            try:
+                words, block_delete = lex(text, line)
+                if not words:
+                    continue
+                block = self._block(words, block_delete, line, text)
+            except LexError as error:
+                self._error(line, error.col, error.code, error.message)
+                if self.errors >= MAX_ERRORS:
+                    if index + 1 < len(lines):
+                        self._error(line, 1, "E109", f"too many errors ({MAX_ERRORS}): "
+                                    f"lines after {line} were not checked")
+                    yield None
+                    return
+                yield None
+                continue
+            yield block
+
+    @staticmethod
+    def _block(words: list[Word], block_delete: bool, line: int, text: str) -> Block:
+        codes: list[CodeWord] = []
+        by_letter: dict[str, Word] = {}
+        number = None
+        for i, word in enumerate(words):
+            letter = word.letter
+            if letter == "G" or letter == "M":
+                code = code_number(word.text)
+                if code is None:
+                    raise LexError(word.col, "E107", f"bad code number in '{letter}{word.text}': "
+                                   "expected a non-negative number with at most one decimal "
+                                   "digit, like G1 or G61.1")
+                codes.append(CodeWord(letter, code, line, word.col))
+            elif letter == "N":
+                if i != 0:
+                    raise LexError(word.col, "E108", f"line number 'N{word.text}' must be the "
+                                   "first word on the line")
+                number = word.value
+            elif letter in by_letter:
+                raise LexError(word.col, "E106", f"multiple '{letter}' words on one line: "
+                               f"'{letter}{by_letter[letter].text}' and '{letter}{word.text}'")
+            else:
+                by_letter[letter] = word
+        return Block(line, text, codes, by_letter, block_delete, number)

@@ -9,8 +9,8 @@ and gets a fixed window size.
 from __future__ import annotations
 
 import glob
-import io
 import os
+import signal
 import socket
 import subprocess
 import sys
@@ -29,7 +29,8 @@ from rerun.experimental import ViewerClient  # noqa: E402
 
 RERUN = Path(sys.executable).with_name("rerun")
 WIDTH, HEIGHT = 1400, 900
-KEEP_SCREENSHOT = Path("/tmp/jounce-viewer.png")
+# set to a file name to keep the screenshot for a look, e.g. /tmp/jounce-viewer.png
+KEEP_SCREENSHOT = os.environ.get("JOUNCE_VIEWER_SCREENSHOT")
 
 # series colours set in cli/rerun_log.py, which the plots must show
 FEED, ACCEL, JERK, SNAP = (255, 200, 60), (90, 200, 255), (255, 120, 200), (150, 230, 120)
@@ -79,7 +80,9 @@ def viewer(tmp_path):
     command = [str(RERUN), "--headless", "--bind", "127.0.0.1", "--port", str(port), "--hide-welcome-screen",
                "--window-size", f"{WIDTH}x{HEIGHT}"]  # fmt: skip
     with open(log, "w") as out:
-        process = subprocess.Popen(command, env=env, stdout=out, stderr=subprocess.STDOUT)
+        # its own process group: bin/rerun is a Python wrapper around the viewer binary, and
+        # ending only the wrapper would leave the viewer running
+        process = subprocess.Popen(command, env=env, stdout=out, stderr=subprocess.STDOUT, start_new_session=True)
     started = time.monotonic()
     try:
         client = None
@@ -99,16 +102,29 @@ def viewer(tmp_path):
                 time.sleep(0.1)
         yield client, started
     finally:
-        process.terminate()
+        stop_group(process)
+
+
+def stop_group(process: subprocess.Popen) -> None:
+    """SIGTERM the viewer's process group (wrapper and viewer); SIGKILL what is left after 10 s."""
+    try:
+        os.killpg(process.pid, signal.SIGTERM)
+    except ProcessLookupError:
+        return
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline:
+        process.poll()  # reap the wrapper, or the group never empties
         try:
-            process.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            process.kill()
-            process.wait()
+            os.killpg(process.pid, 0)
+        except ProcessLookupError:
+            return
+        time.sleep(0.1)
+    os.killpg(process.pid, signal.SIGKILL)
+    process.wait()
 
 
-def settled_screenshot(client, started: float) -> np.ndarray:
-    """A screenshot once the viewer stopped changing and its start-up toasts went away (~2 s)."""
+def settled_screenshot(client, started: float) -> bytes:
+    """A PNG once the viewer stopped changing and its start-up toasts went away (~2 s)."""
     previous = None
     while True:
         png = client.take_screenshot()
@@ -118,7 +134,6 @@ def settled_screenshot(client, started: float) -> np.ndarray:
             break
         previous = png
         time.sleep(0.3)
-    KEEP_SCREENSHOT.write_bytes(png)
     return png
 
 
@@ -131,7 +146,10 @@ def test_viewer_opens_the_recording_on_the_toolpath_and_the_five_plots_without_e
     while client.get_state().loading:
         assert time.monotonic() - started < 15, "the viewer is still loading a 3000-sample recording"
         time.sleep(0.1)
-    png = settled_screenshot(client, started)
+    shot = tmp_path / "viewer.png"
+    shot.write_bytes(settled_screenshot(client, started))
+    if KEEP_SCREENSHOT:
+        Path(KEEP_SCREENSHOT).write_bytes(shot.read_bytes())
 
     state = client.get_state()
     views = {view.name.split(" ")[0]: view for view in state.views}
@@ -142,7 +160,8 @@ def test_viewer_opens_the_recording_on_the_toolpath_and_the_five_plots_without_e
     (recording,) = state.recordings
     assert recording.current_timeline == "time"
 
-    image = np.asarray(Image.open(io.BytesIO(png)).convert("RGB")).astype(float)
+    assert shot.stat().st_size > 0
+    image = np.asarray(Image.open(shot).convert("RGB")).astype(float)
     assert image.shape == (HEIGHT, WIDTH, 3)
     assert image.std() > 10
 

@@ -87,8 +87,9 @@ _UNSUPPORTED_G: dict[Code, str] = {
     (42,): "cutter radius compensation", (42, 1): "cutter radius compensation",
     (43,): "tool length offset", (43, 1): "tool length offset", (43, 2): "tool length offset",
     (52,): "local coordinate offset", (53,): "machine coordinates",
-    (70,): "lathe finishing cycle (or Mach3 inch units)",
-    (71,): "lathe roughing cycle (or Mach3 mm units)", (72,): "lathe roughing cycle",
+    (70,): "lathe finishing cycle; Mach3 posts use it for inch units",
+    (71,): "lathe roughing cycle; Mach3 posts use it for mm units",
+    (72,): "lathe roughing cycle",
     (73,): "canned cycle", (74,): "canned cycle", (76,): "threading cycle",
     (92,): "coordinate system offset", (92, 1): "coordinate system offset",
     (92, 2): "coordinate system offset", (92, 3): "coordinate system offset",
@@ -205,6 +206,11 @@ class Interpreter:
             key = (cw.letter, group)
             other = groups.get(key)
             if other is not None:
+                # rs274ngc read_g: G80 beside another motion code gives way to it.
+                if key == ("G", 1) and (80,) in (cw.code, other.code):
+                    if other.code == (80,):
+                        groups[key] = cw
+                    continue
                 if bad is None:
                     bad = (cw.col, "E301", f"two codes from modal group {group} on one "
                            f"line: '{other.text}' and '{cw.text}', expected at most one")
@@ -260,14 +266,14 @@ class Interpreter:
                                   "because they both use P")
         if ijk and not arc:
             w = _first(words, "IJK")
-            raise self._error(block, w.col, "E304", f"'{w.letter}' word with no G2 or G3 to "
-                              "use it")
+            raise self._error(block, w.col, "E304", f"{w.letter} word with no G2 or G3 to use it: "
+                              f"'{w.letter}{w.text}' is an arc centre offset")
         g64 = path_cw is not None and path_cw.code == (64,)
         p = words.get("P")
         if p is not None:
             if not (dwell_cw is not None or g64 or arc):
-                raise self._error(block, p.col, "E304", "'P' word with no G2, G3, G4 or G64 "
-                                  "to use it")
+                raise self._error(block, p.col, "E304", f"P word with no G2, G3, G4 or G64 to use "
+                                  f"it: 'P{p.text}'")
             if arc:
                 turns = round(p.value)
                 if abs(turns - p.value) > 0.001:
@@ -278,11 +284,11 @@ class Interpreter:
                                       "1 or greater with G2 or G3")
         q = words.get("Q")
         if q is not None and not g64:
-            raise self._error(block, q.col, "E304", "'Q' word with no G64 to use it")
+            raise self._error(block, q.col, "E304", f"Q word with no G64 to use it: 'Q{q.text}'")
         r = words.get("R")
         if r is not None and not arc:
-            raise self._error(block, r.col, "E304", "'R' word with no g code that uses it: "
-                              "expected G2 or G3")
+            raise self._error(block, r.col, "E304", f"R word with no g code that uses it: "
+                              f"'R{r.text}' needs G2 or G3")
 
         # F, then everything that moves nothing.
         f = words.get("F")

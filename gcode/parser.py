@@ -163,6 +163,9 @@ class Parser:
                                    "expected a non-negative number with at most one decimal "
                                    "digit, like G1 or G61.1")
                 codes.append(CodeWord(letter, code, line, word.col))
+            elif letter == "O":
+                raise LexError(word.col, "E203", f"unsupported o-word 'O{word.text}': "
+                               "subroutines, loops and conditionals are not supported")
             elif letter == "N":
                 if i != 0:
                     raise LexError(word.col, "E108", f"line number 'N{word.text}' must be the "

@@ -19,6 +19,10 @@ from .output import atomic_output, write_csv
 from .render import render_diagnostic
 
 
+def _count(n: int, noun: str) -> str:
+    return f"{n} {noun}" if n == 1 else f"{n} {noun}s"
+
+
 class PositiveNumber(click.ParamType):
     """A finite number > 0, written any way Python reads a float (``1e5``, ``0.5``)."""
 
@@ -140,7 +144,8 @@ def plan_command(program, output, rrd, period, family, max_feed, max_accel, max_
 
     moving = sum(1 for b in planned.blocks if b.profile is not None)
     click.echo(
-        f"jounce: {Path(program).name}: {len(planned.blocks)} blocks ({moving} moves), "
+        f"jounce: {Path(program).name}: {_count(len(planned.blocks), 'block')} "
+        f"({_count(moving, 'move')}), "
         f"cycle time {planned.duration:.3f} s, highest feed {planned.peak_feed:.3f} mm/s "
         f"({planned.peak_feed * 60:.1f} mm/min), {rows} rows at {period:g} s",
         err=True,

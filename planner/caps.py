@@ -83,3 +83,13 @@ def path_caps(feed: float, curvature: float, torsion: float, limits: Limits) -> 
         vc = lo
     a_t, j_t = _tangential(vc, k, t, A, J)
     return Caps(vc, a_t, j_t, limits.snap)
+
+
+def segment_caps(segment, limits: Limits) -> Caps:
+    """Caps for a ``Line`` or ``Arc``: its programmed feed (or the rapid rate for G0),
+    clamped to the machine's highest feed, then capped by its curvature."""
+    if getattr(segment, "rapid", False):
+        feed = limits.rapid
+    else:
+        feed = min(segment.feed, limits.feed)
+    return path_caps(feed, segment.max_curvature, segment.torsion, limits)

@@ -21,7 +21,7 @@ import numpy as np
 from gcode.segments import Arc, Dwell, Line
 
 from . import plan_profile
-from .caps import Caps, path_caps
+from .caps import Caps, segment_caps
 from .limits import Limits
 from .samples import Samples
 
@@ -60,14 +60,6 @@ class Plan:
     cases: dict[str, int] = field(default_factory=dict)
 
 
-def _block_caps(segment: Line | Arc, limits: Limits) -> Caps:
-    if isinstance(segment, Line) and segment.rapid:
-        feed = limits.rapid
-    else:
-        feed = min(segment.feed, limits.feed)
-    return path_caps(feed, segment.max_curvature, segment.torsion, limits)
-
-
 def plan(segments: Iterable[Line | Arc | Dwell], limits: Limits, family: str = "smooth") -> Plan:
     """Time every segment with a rest-to-rest profile of ``family``."""
     blocks: list[Block] = []
@@ -84,7 +76,7 @@ def plan(segments: Iterable[Line | Arc | Dwell], limits: Limits, family: str = "
         length = seg.length
         if length < MIN_LENGTH:
             continue
-        caps = _block_caps(seg, limits)
+        caps = segment_caps(seg, limits)
         profile = plan_profile(family, length, 0.0, 0.0, caps.feed, caps.accel, caps.jerk, caps.snap)
         blocks.append(Block(seg, profile, caps, t, profile.duration))
         cases[profile.case] = cases.get(profile.case, 0) + 1

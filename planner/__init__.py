@@ -1,0 +1,92 @@
+"""Feed planning: motion profiles along one block (and, from other modules, limits and lookahead).
+
+Profile API (mm, s throughout):
+
+* ``plan_profile(family, length, v0, v1, vmax, amax, jmax=None, smax=None) -> Profile``
+* ``reach(family, length, v0, vmax, amax, jmax=None, smax=None) -> float``
+* ``stopping_distance(family, v, amax, jmax=None, smax=None) -> float``
+* ``Profile``, ``InfeasibleProfile``, ``FAMILIES``
+"""
+
+from __future__ import annotations
+
+from planner import scurve, smooth, trapezoid, transition
+from planner.profile import InfeasibleProfile, Profile
+
+__all__ = ["FAMILIES", "InfeasibleProfile", "Profile", "plan_profile", "reach", "stopping_distance"]
+
+FAMILIES = ("smooth", "scurve", "trapezoid")
+_ORDER = {"trapezoid": 1, "scurve": 2, "smooth": 3}
+
+
+def plan_profile(family, length, v0, v1, vmax, amax, jmax=None, smax=None):
+    """Time-optimal profile of ``family`` covering exactly ``length`` from feed v0 to v1.
+
+    Parameters
+    ----------
+    family : {"smooth", "scurve", "trapezoid"}
+    length : float, mm
+    v0, v1 : float, mm/s
+        Feed at the start and end; acceleration and jerk are zero at both ends.
+    vmax, amax, jmax, smax : float
+        Feed (mm/s), acceleration (mm/s^2), jerk (mm/s^3) and snap (mm/s^4) limits; ``jmax`` is
+        needed by "scurve" and "smooth", ``smax`` by "smooth"; limits the family does not use are
+        ignored.
+
+    Returns
+    -------
+    Profile
+        Never exceeds a limit; a zero-length block at constant feed gives a zero-duration profile.
+
+    Raises
+    ------
+    InfeasibleProfile
+        When the block is too short for the feed change, or v0 or v1 exceeds vmax (beyond 1e-12
+        relative).
+    ValueError
+        For an unknown family, a missing limit, negative or non-finite values.
+    """
+    if family == "smooth":
+        if jmax is None or smax is None:
+            raise ValueError("the smooth family needs jmax and smax")
+        return smooth.plan(length, v0, v1, vmax, amax, jmax, smax)
+    if family == "scurve":
+        if jmax is None:
+            raise ValueError("the scurve family needs jmax")
+        return scurve.plan(length, v0, v1, vmax, amax, jmax)
+    if family == "trapezoid":
+        return trapezoid.plan(length, v0, v1, vmax, amax)
+    raise ValueError(f"unknown profile family {family!r}; expected one of {', '.join(FAMILIES)}")
+
+
+def _model(family, amax, jmax, smax):
+    order = _ORDER.get(family)
+    if order is None:
+        raise ValueError(f"unknown profile family {family!r}; expected one of {', '.join(FAMILIES)}")
+    limits = (amax, jmax, smax)[:order]
+    for name, value in zip(("acceleration", "jerk", "snap"), limits):
+        if value is None:
+            raise ValueError(f"the {family} family needs a {name} limit")
+        if not (0.0 < value < float("inf")):
+            raise ValueError(f"{name} limit must be finite and > 0, got {value!r}")
+    return transition.feed_change(order, *limits)
+
+
+def reach(family, length, v0, vmax, amax, jmax=None, smax=None):
+    """Highest end feed v1 <= vmax reachable from ``v0`` within ``length`` (mm), mm/s.
+
+    By symmetry (a fall is a rise played backwards) it is also the highest start feed from which
+    the block can brake to ``v0``. Closed form where one exists (trapezoid; S-curve; smooth when
+    the change reaches the acceleration limit), else a bracketed Newton solve to ~1e-15.
+    ``plan_profile(family, length, v0, reach(...), ...)`` succeeds.
+    """
+    model = _model(family, amax, jmax, smax)
+    v0, _ = transition.check_inputs(length, v0, v0, vmax, (vmax,))
+    return transition.reach(model, length, v0, vmax)
+
+
+def stopping_distance(family, v, amax, jmax=None, smax=None):
+    """Distance (mm) of the fastest feed change of ``family`` from ``v`` (mm/s) to rest."""
+    if not (0.0 <= v < float("inf")):
+        raise ValueError(f"feed must be finite and >= 0, got {v!r}")
+    return transition.stopping_distance(_model(family, amax, jmax, smax), v)

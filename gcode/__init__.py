@@ -21,6 +21,7 @@ codes are supported; everything else is an error that names the construct.
 
 from __future__ import annotations
 
+import gc
 import os
 
 from .diagnostics import CODES, Diagnostic, GCodeError
@@ -33,7 +34,22 @@ __all__ = ["CODES", "Diagnostic", "GCodeError", "Program", "parse_file", "parse_
 
 
 def parse_text(text: str, filename: str = "<string>") -> Program:
-    """Read a whole part program from ``text``; raises ``GCodeError``."""
+    """Read a whole part program from ``text``; raises ``GCodeError``.
+
+    The cyclic garbage collector is paused while reading: a large program creates
+    millions of objects, none of them in reference cycles, and the collector's passes
+    over them would otherwise cost about a seventh of the time.
+    """
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        return _parse(text, filename)
+    finally:
+        if enabled:
+            gc.enable()
+
+
+def _parse(text: str, filename: str) -> Program:
     lines = split_lines(text)
     parser = Parser(lines, filename)
     interp = Interpreter(filename)

@@ -40,6 +40,10 @@ def code_number(digits: str) -> Code | None:
     return result
 
 
+#: ``cached(digits)``: the tuple if ``code_number(digits)`` has been computed, else None.
+cached = _cache.get
+
+
 def code_text(letter: str, code: Code) -> str:
     """``("G", (61, 1))`` -> ``"G61.1"``."""
     return letter + ".".join(str(part) for part in code)

@@ -46,6 +46,7 @@ segment is then a slight spiral).
 from __future__ import annotations
 
 import math
+import struct
 
 import numpy as np
 
@@ -117,6 +118,7 @@ _SUPPORTED_G_TEXT = ("G0 G1 G2 G3 G4 G17 G18 G19 G20 G21 G40 G49 G61 G61.1 G64 G
 _SUPPORTED_M_TEXT = "M0 M1 M2 M3 M4 M5 M6 M7 M8 M9 M30"
 
 SUPPORTED_LETTERS = frozenset("XYZIJKRFPQST")
+_FAST_LETTERS = frozenset("XYZF")
 _UNSUPPORTED_LETTERS = {
     "A": "rotary axis", "B": "rotary axis", "C": "rotary axis",
     "U": "axis", "V": "axis", "W": "axis",
@@ -164,8 +166,9 @@ def _fmt(x: float) -> str:
 class Interpreter:
     """Modal state and the segments emitted so far; feed it blocks with ``execute``."""
 
-    def __init__(self, filename: str):
+    def __init__(self, filename: str, fast: bool = True):
         self.filename = filename
+        self.fast = fast  # False runs every block through the general path
         self.position = _frozen((0.0, 0.0, 0.0))  # mm, shared with the last segment
         self.xyz = (0.0, 0.0, 0.0)  # the same, as Python floats
         self.inch = False
@@ -195,6 +198,50 @@ class Interpreter:
     # -- one block -----------------------------------------------------------------
     def execute(self, block: Block) -> None:
         """Run one block; raises ``SemanticError``. Sets ``end_line`` on M2/M30."""
+        if self.fast and _FAST_LETTERS.issuperset(block.words) and self._execute_fast(block):
+            return
+        self._execute(block)
+
+    def _execute_fast(self, block: Block) -> bool:
+        """The blocks CAM output is made of: at most one G0/G1 and X Y Z F words.
+
+        Returns False, having changed nothing, for any other block (and for any block
+        that is an error), which ``_execute`` then runs in full. The result is the same
+        either way (``tests/test_gcode_interpreter.py`` checks it).
+        """
+        words = block.words
+        codes = block.codes
+        if codes:
+            if len(codes) != 1:
+                return False
+            cw = codes[0]
+            if cw.letter != "G" or (cw.code != (1,) and cw.code != (0,)):
+                return False
+            motion = cw.code[0]
+        elif "X" in words or "Y" in words or "Z" in words:
+            cw = None
+            motion = self.motion
+            if motion != 0 and motion != 1:
+                return False
+        else:
+            cw = None
+            motion = None
+        f = words.get("F")
+        if f is not None:
+            if f.value < 0:
+                return False
+            feed = f.value * self.unit / 60.0
+        else:
+            feed = self.feed
+        if motion == 1 and feed == 0.0:
+            return False
+        self.feed = feed
+        if motion is not None:
+            self.motion = motion
+            self._straight(block, motion, cw)
+        return True
+
+    def _execute(self, block: Block) -> None:
         words = block.words
         groups: dict[tuple[str, int], CodeWord] = {}
         bad: tuple[int, str, str] | None = None
@@ -526,10 +573,12 @@ class Interpreter:
         return m1 + offset * math.cos(theta), m2 + offset * math.sin(theta)
 
 
+_pack3 = struct.Struct("3d").pack
+
+
 def _frozen(values) -> np.ndarray:
-    array = np.array(values, dtype=float)
-    array.flags.writeable = False
-    return array
+    """A read-only float array of shape (3,) (segments share their end points)."""
+    return np.frombuffer(_pack3(*values), dtype=float)
 
 
 def _first(words: dict[str, Word], letters: str) -> Word:

@@ -51,6 +51,9 @@ _NUMBER = r"[-+]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)"
 _FAST_LINE = re.compile(r"[ \t\r]*(?:[A-Za-z][ \t]*" + _NUMBER + r"[ \t\r]*)*", re.ASCII)
 _FAST_WORD = re.compile(r"([A-Za-z])[ \t]*(" + _NUMBER + ")", re.ASCII)
 
+# Word(...) through tuple.__new__ skips the Python-level NamedTuple constructor.
+new_word = tuple.__new__
+
 _LETTERS = frozenset("ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz")
 _BLANK = frozenset(" \t\r")
 _NUMBER_CHARS = frozenset("0123456789.")
@@ -64,20 +67,40 @@ def _finite(text: str, letter: str, col: int) -> float:
     return value
 
 
+def split_simple(text: str) -> tuple[str, list[tuple[str, str]]] | None:
+    """Fast path: ``(text.upper(), [(letter, number), ...])`` for a line of words only.
+
+    Returns None for any other line (comments, block delete, anything malformed),
+    which ``lex_line`` must then read. The column of each word is found by searching
+    the upper-case text for its letter from the end of the previous word.
+    """
+    if _FAST_LINE.fullmatch(text):
+        upper = text.upper()
+        return upper, _FAST_WORD.findall(upper)
+    return None
+
+
 def lex_line(text: str, line: int) -> tuple[list[Word], bool]:
     """The words of one line, and whether it starts with a block delete ``/``.
 
     Raises ``LexError`` at the first malformed character.
     """
-    if _FAST_LINE.fullmatch(text):
+    simple = split_simple(text)
+    if simple is not None:
+        upper, pairs = simple
         words = []
         pos = 0
-        for letter, number in _FAST_WORD.findall(text):
-            pos = text.index(letter, pos) + 1
-            value = float(number) if len(number) < 300 else _finite(number, letter, pos)
-            words.append(Word(letter.upper(), number, value, line, pos))
+        for letter, number in pairs:
+            pos = upper.index(letter, pos) + 1
+            words.append(new_word(Word, (letter, number, to_float(number, letter, pos),
+                                         line, pos)))
         return words, False
     return _scan(text, line)
+
+
+def to_float(number: str, letter: str, col: int) -> float:
+    """The value of a number the lexer accepted (only a huge one can fail)."""
+    return float(number) if len(number) < 300 else _finite(number, letter, col)
 
 
 def _char_name(c: str) -> str:
@@ -176,5 +199,5 @@ def _scan_word(s: str, i: int, line: int, words: list[Word]) -> int:
         raise LexError(col, "E105", f"malformed number '{sign}{number}' in word '{letter}': "
                        "expected at most one decimal point")
     text = sign + number
-    words.append(Word(letter, text, _finite(text, letter, col), line, col))
+    words.append(Word(letter, text, to_float(text, letter, col), line, col))
     return i

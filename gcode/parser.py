@@ -37,9 +37,9 @@ from collections.abc import Iterator
 from typing import NamedTuple
 
 from . import diagnostics as D
-from .codes import Code, code_number, code_text
+from .codes import Code, cached, code_number, code_text
 from .diagnostics import Diagnostic
-from .lexer import LexError, Word, lex_line
+from .lexer import LexError, Word, lex_line, new_word, split_simple, to_float
 
 MAX_ERRORS = 20
 
@@ -111,7 +111,7 @@ class Parser:
 
     def __iter__(self) -> Iterator[Block | None]:
         lines = self.lines
-        lex = lex_line
+        split = split_simple
         opened = False
         started = False
         for index, text in enumerate(lines):
@@ -133,10 +133,14 @@ class Parser:
                         severity="warning"))
                 return
             try:
-                words, block_delete = lex(text, line)
-                if not words:
+                simple = split(text)
+                if simple is not None:
+                    block = self._simple_block(simple, line, text)
+                else:
+                    words, block_delete = lex_line(text, line)
+                    block = self._block(words, block_delete, line, text)
+                if block is None:
                     continue
-                block = self._block(words, block_delete, line, text)
             except LexError as error:
                 self._error(line, error.col, error.code, error.message)
                 if self.errors >= MAX_ERRORS:
@@ -150,7 +154,40 @@ class Parser:
             yield block
 
     @staticmethod
-    def _block(words: list[Word], block_delete: bool, line: int, text: str) -> Block:
+    def _simple_block(simple: tuple[str, list[tuple[str, str]]], line: int,
+                      text: str) -> Block | None:
+        """``_block`` for a line of words only, straight from the lexer's fast split.
+
+        Same result as ``_block(lex_line(text))``, without building the word list.
+        """
+        upper, pairs = simple
+        if not pairs:
+            return None
+        codes: list[CodeWord] = []
+        by_letter: dict[str, Word] = {}
+        number = None
+        pos = 0
+        first = True
+        for letter, digits in pairs:
+            pos = upper.index(letter, pos) + 1
+            if letter == "G" or letter == "M":
+                code = cached(digits) or code_number(digits)
+                if code is None:
+                    raise _bad_code(letter, digits, pos)
+                codes.append(new_word(CodeWord, (letter, code, line, pos)))
+            elif letter in by_letter or letter == "N" or letter == "O":
+                word = Word(letter, digits, to_float(digits, letter, pos), line, pos)
+                number = _check_word(word, first, by_letter, number)
+            else:
+                by_letter[letter] = new_word(Word, (letter, digits,
+                                                    to_float(digits, letter, pos), line, pos))
+            first = False
+        return Block(line, text, codes, by_letter, False, number)
+
+    @staticmethod
+    def _block(words: list[Word], block_delete: bool, line: int, text: str) -> Block | None:
+        if not words:
+            return None
         codes: list[CodeWord] = []
         by_letter: dict[str, Word] = {}
         number = None
@@ -159,21 +196,32 @@ class Parser:
             if letter == "G" or letter == "M":
                 code = code_number(word.text)
                 if code is None:
-                    raise LexError(word.col, "E107", f"bad code number in '{letter}{word.text}': "
-                                   "expected a non-negative number with at most one decimal "
-                                   "digit, like G1 or G61.1")
+                    raise _bad_code(letter, word.text, word.col)
                 codes.append(CodeWord(letter, code, line, word.col))
-            elif letter == "O":
-                raise LexError(word.col, "E203", f"unsupported o-word 'O{word.text}': "
-                               "subroutines, loops and conditionals are not supported")
-            elif letter == "N":
-                if i != 0:
-                    raise LexError(word.col, "E108", f"line number 'N{word.text}' must be the "
-                                   "first word on the line")
-                number = word.value
-            elif letter in by_letter:
-                raise LexError(word.col, "E106", f"multiple '{letter}' words on one line: "
-                               f"'{letter}{by_letter[letter].text}' and '{letter}{word.text}'")
             else:
-                by_letter[letter] = word
+                number = _check_word(word, i == 0, by_letter, number)
         return Block(line, text, codes, by_letter, block_delete, number)
+
+
+def _bad_code(letter: str, digits: str, col: int) -> LexError:
+    return LexError(col, "E107", f"bad code number in '{letter}{digits}': expected a "
+                    "non-negative number with at most one decimal digit, like G1 or G61.1")
+
+
+def _check_word(word: Word, first: bool, by_letter: dict[str, Word],
+                number: float | None) -> float | None:
+    """File a word other than G or M under its letter; returns the line number so far."""
+    letter = word.letter
+    if letter == "O":
+        raise LexError(word.col, "E203", f"unsupported o-word 'O{word.text}': "
+                       "subroutines, loops and conditionals are not supported")
+    if letter == "N":
+        if not first:
+            raise LexError(word.col, "E108", f"line number 'N{word.text}' must be the "
+                           "first word on the line")
+        return word.value
+    if letter in by_letter:
+        raise LexError(word.col, "E106", f"multiple '{letter}' words on one line: "
+                       f"'{letter}{by_letter[letter].text}' and '{letter}{word.text}'")
+    by_letter[letter] = word
+    return number

@@ -80,9 +80,16 @@ class Block:
 
 
 def split_lines(text: str) -> list[str]:
-    """Source lines without their ``\\n`` (a final newline does not start a line)."""
+    """Source lines without their line ends; a final line end does not start a line.
+
+    Lines end at ``\\n``, ``\\r\\n`` or a lone ``\\r``, as editors count them (form
+    feeds and the other characters ``str.splitlines`` also breaks at do not end a line).
+    A byte-order mark at the start is dropped.
+    """
     if text.startswith("\ufeff"):
         text = text[1:]
+    if "\r" in text:
+        text = text.replace("\r\n", "\n").replace("\r", "\n")
     lines = text.split("\n")
     if lines and lines[-1] == "":
         lines.pop()

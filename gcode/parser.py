@@ -152,8 +152,8 @@ class Parser:
                 self._error(line, error.col, error.code, error.message)
                 if self.errors >= MAX_ERRORS:
                     if index + 1 < len(lines):
-                        self._error(line, 1, "E109", f"too many errors ({MAX_ERRORS}): "
-                                    f"lines after {line} were not checked")
+                        self._error(line + 1, 1, "E109", f"too many errors ({MAX_ERRORS}): "
+                                    f"this line and the ones after it were not checked")
                     yield None
                     return
                 yield None

@@ -6,8 +6,8 @@ profile and start time) and ``sample`` (the setpoints on the uniform grid
 What does not: the profile math (``profile`` and the family modules), the per-segment
 caps (``caps``) or any file format.
 
-Blocks run rest to rest: every block starts and ends at zero feed, acceleration and
-jerk, as in the paper.
+Consecutive blocks share their feed through the junctions the lookahead allows; every
+profile boundary has zero acceleration and jerk, as in the paper.
 """
 
 from __future__ import annotations
@@ -21,30 +21,37 @@ import numpy as np
 from gcode.segments import Arc, Dwell, Line
 
 from . import plan_profile
-from .caps import Caps, segment_caps
-from .limits import Limits
+from .caps import Caps
+from .limits import DEFAULT_PERIOD, Limits
+from .lookahead import lookahead
+from .path import Run
 from .samples import Samples
-
-# Moves shorter than this (mm) carry no motion and are dropped from the plan.
-MIN_LENGTH = 1e-9
-
 
 @dataclass
 class Block:
-    """One timed piece of the program.
+    """One timed piece of the program: a run of segments under one profile, or a dwell.
 
-    ``profile`` is None for a dwell. ``start`` is the block's start time (s).
+    ``profile`` is None for a dwell. ``start`` is the block's start time (s); ``v0`` and
+    ``v1`` its boundary feeds (mm/s).
     """
 
-    segment: Line | Arc | Dwell
+    segments: list
     profile: object | None
     caps: Caps | None
     start: float
     duration: float
+    path: Run | None = None
+    v0: float = 0.0
+    v1: float = 0.0
+
+    @property
+    def segment(self):
+        """The block's first segment (its only one unless a run merged several)."""
+        return self.segments[0]
 
     @property
     def line(self) -> int:
-        return self.segment.line
+        return self.segments[0].line
 
 
 @dataclass
@@ -60,30 +67,39 @@ class Plan:
     cases: dict[str, int] = field(default_factory=dict)
 
 
-def plan(segments: Iterable[Line | Arc | Dwell], limits: Limits, family: str = "smooth") -> Plan:
-    """Time every segment with a rest-to-rest profile of ``family``."""
+def plan_blocks(segments: Iterable[Line | Arc | Dwell], limits: Limits, family: str = "smooth",
+                *, period: float = DEFAULT_PERIOD, exact_stop: bool = False) -> Iterator[Block]:
+    """Stream the timed blocks of ``segments``: lookahead, then one profile per run."""
+    t = 0.0
+    for unit, v0, v1 in lookahead(segments, limits, family, period, exact_stop):
+        if unit.dwell is not None:
+            yield Block([unit.dwell], None, None, t, unit.dwell.seconds)
+            t += unit.dwell.seconds
+            continue
+        c = unit.caps
+        profile = plan_profile(family, unit.length, v0, v1, c.feed, c.accel, c.jerk, c.snap)
+        yield Block(unit.run.segments, profile, c, t, profile.duration, unit.run, v0, v1)
+        t += profile.duration
+
+
+def plan(segments: Iterable[Line | Arc | Dwell], limits: Limits, family: str = "smooth",
+         *, period: float = DEFAULT_PERIOD, exact_stop: bool = False) -> Plan:
+    """Plan every segment; see ``plan_blocks``. ``period`` is the interpolation period
+    the junction limits assume (s); ``exact_stop`` stops at every segment end."""
     blocks: list[Block] = []
     cases: dict[str, int] = {}
-    t = 0.0
     peak = 0.0
     position = np.zeros(3)
-    for seg in segments:
-        if isinstance(seg, Dwell):
-            blocks.append(Block(seg, None, None, t, seg.seconds))
-            t += seg.seconds
-            position = seg.position
+    for block in plan_blocks(segments, limits, family, period=period, exact_stop=exact_stop):
+        blocks.append(block)
+        if block.profile is None:
+            position = block.segment.position
             continue
-        length = seg.length
-        if length < MIN_LENGTH:
-            continue
-        caps = segment_caps(seg, limits)
-        profile = plan_profile(family, length, 0.0, 0.0, caps.feed, caps.accel, caps.jerk, caps.snap)
-        blocks.append(Block(seg, profile, caps, t, profile.duration))
-        cases[profile.case] = cases.get(profile.case, 0) + 1
-        t += profile.duration
-        peak = max(peak, profile.peak_feed)
-        position = seg.end
-    return Plan(blocks, family, limits, np.array(position, dtype=float), t, peak, cases)
+        cases[block.profile.case] = cases.get(block.profile.case, 0) + 1
+        peak = max(peak, block.profile.peak_feed)
+        position = block.path.end
+    duration = blocks[-1].start + blocks[-1].duration if blocks else 0.0
+    return Plan(blocks, family, limits, np.array(position, dtype=float), duration, peak, cases)
 
 
 def _grid_index(t: float, period: float) -> int:
@@ -124,14 +140,12 @@ def sample(plan: Plan, period: float, chunk_rows: int = 262_144) -> Iterator[Sam
 
 def _sample_block(block: Block, k: np.ndarray, period: float) -> Samples:
     t = k * period
-    seg = block.segment
     if block.profile is None:
-        return _at_rest(k, period, seg.position, seg.line)
+        return _at_rest(k, period, block.segment.position, block.line)
     tau = np.clip(t - block.start, 0.0, block.duration)
     s, v, a, j, snap = block.profile.evaluate(tau)
-    s = np.clip(s, 0.0, seg.length)
-    line = np.full(len(k), seg.line, dtype=np.int64)
-    return Samples(t, seg.point(s), v, a, j, snap, line)
+    s = np.clip(s, 0.0, block.path.length)
+    return Samples(t, block.path.point(s), v, a, j, snap, block.path.lines(s))
 
 
 def _at_rest(k: np.ndarray, period: float, position: np.ndarray, line: int) -> Samples:

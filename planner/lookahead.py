@@ -1,0 +1,194 @@
+"""Lookahead: the feed at every junction, from a backward and a forward pass.
+
+What lives here: ``lookahead``, which groups segments into runs (``path.Run``), bounds
+the feed at each junction (``junction``), and streams ``(unit, v_in, v_out)`` triples
+whose boundary feeds the profile of each run can always meet. What does not: the
+profiles themselves, or sampling.
+
+Feasibility in this family is not monotone. A profile keeps acceleration and jerk zero at
+both ends, so the fastest change between two feeds covers (v_a + v_b) / 2 * T(|v_b - v_a|);
+with T growing like the cube root of the change where snap limits it, braking from v to
+v / 2 can need more room than braking from v to rest. So ``reach(L, w)`` (the highest
+feed from which the run can brake to w) first falls, then rises with w. The passes take
+that into account:
+
+* backward: ``back[i]``, the highest feed at the start of run i from which the tool can
+  still meet every later junction limit, the queue ending at rest. The entry feeds that
+  can brake to some w in [0, back[i + 1]] form the interval [0, back[i]] with
+  ``back[i] = min(junction[i], max(reach(run i, 0), reach(run i, back[i + 1])))``, the
+  largest ``reach`` over [0, back[i + 1]] sitting at an end of that interval. This is
+  non-decreasing in ``back[i + 1]``, so a run whose value is its junction limit
+  ("bound") no longer depends on anything after it, however the queue grows.
+* forward: the head run's start feed v_in is known. Its end feed is
+  ``min(back[head + 1], reach(head, v_in))`` when that is reachable; when v_in must brake
+  and braking to ``back[head + 1]`` does not fit, the highest w below it that braking
+  reaches (bisection on ``reach``). The head is emitted as soon as some later
+  run in the queue is bound, because from then on ``back[head + 1]`` is final.
+
+This gives the same feeds as one pass over the whole program, while the queue holds
+at most the runs within a stopping distance of the next binding junction: memory does
+not grow with the length of the program.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+from typing import Iterable, Iterator
+
+from gcode.segments import Arc, Dwell, Line
+
+from . import reach
+from .caps import Caps, segment_caps
+from .junction import junction_feed
+from .limits import Limits
+from .path import Run
+
+# Moves shorter than this (mm) carry no motion and are dropped.
+MIN_LENGTH = 1e-9
+# Longest chain of segments merged into one run; a chain longer than this is split at a
+# tangent junction, which the feed then crosses at its cap with zero acceleration.
+MAX_RUN_SEGMENTS = 200_000
+
+
+@dataclass(slots=True, eq=False)
+class Unit:
+    """One run (or dwell) in the lookahead queue.
+
+    ``junction`` is the feed limit at its start (mm/s), ``back`` its backward-pass
+    value, ``bound`` whether ``back == junction`` (final).
+    """
+
+    run: Run | None
+    dwell: Dwell | None
+    caps: Caps | None
+    junction: float = 0.0
+    back: float = 0.0
+    bound: bool = False
+
+    @property
+    def length(self) -> float:
+        return self.run.length if self.run is not None else 0.0
+
+
+class _Queue:
+    def __init__(self, family: str):
+        self.family = family
+        self.units: deque[Unit] = deque()
+        self.bound_after_head = 0
+        self.head_feed = 0.0
+
+    def _reach(self, unit: Unit, v: float) -> float:
+        c = unit.caps
+        return reach(self.family, unit.length, v, c.feed, c.accel, c.jerk, c.snap)
+
+    def _back(self, unit: Unit, after: float) -> float:
+        return min(unit.junction, max(self._reach(unit, 0.0), self._reach(unit, after)))
+
+    def _end_feed(self, unit: Unit, v_in: float, limit: float) -> float:
+        """Highest feasible end feed <= ``limit`` from ``v_in`` (see the module docstring).
+
+        Braking from v_in to w fits exactly when v_in <= reach(unit, w): the same
+        function the backward pass uses, so both passes agree to the last bit.
+        """
+        if limit >= v_in or v_in <= self._reach(unit, limit):
+            return min(limit, self._reach(unit, v_in))
+        lo, hi = 0.0, limit  # braking to lo fits, to hi does not
+        while hi - lo > 1e-13 * limit:
+            mid = 0.5 * (lo + hi)
+            if v_in <= self._reach(unit, mid):
+                lo = mid
+            else:
+                hi = mid
+        return lo
+
+    def push(self, unit: Unit) -> Iterator[tuple[Unit, float, float]]:
+        units = self.units
+        if unit.dwell is not None:
+            unit.back, unit.bound = 0.0, True
+        else:
+            unit.back = self._back(unit, 0.0)
+            unit.bound = unit.back >= unit.junction
+        units.append(unit)
+        if len(units) > 1 and unit.bound:
+            self.bound_after_head += 1
+        # Backward: raise the values behind the new run until one does not change.
+        for i in range(len(units) - 2, -1, -1):
+            u = units[i]
+            if u.bound:
+                break
+            nxt = units[i + 1].back
+            value = self._back(u, nxt)
+            if value <= u.back:
+                break
+            u.back = value
+            if value >= u.junction:
+                u.bound = True
+                if i > 0:
+                    self.bound_after_head += 1
+                break
+        while self.bound_after_head > 0:
+            yield self._pop()
+
+    def _pop(self) -> tuple[Unit, float, float]:
+        units = self.units
+        head = units.popleft()
+        v_in = self.head_feed
+        if head.dwell is not None:
+            v_out = 0.0
+        else:
+            v_out = self._end_feed(head, v_in, units[0].back if units else 0.0)
+        if units and units[0].bound:
+            self.bound_after_head -= 1
+        self.head_feed = v_out
+        return head, v_in, v_out
+
+    def finish(self) -> Iterator[tuple[Unit, float, float]]:
+        while self.units:
+            yield self._pop()
+
+
+def lookahead(segments: Iterable[Line | Arc | Dwell], limits: Limits, family: str,
+              period: float, exact_stop: bool = False) -> Iterator[tuple[Unit, float, float]]:
+    """Stream ``(unit, v_in, v_out)`` for every run and dwell of ``segments``, in order.
+
+    ``exact_stop`` stops at every segment end (as G61 does for the segments it covers).
+    """
+    queue = _Queue(family)
+    pending: list[Line | Arc] = []
+    pending_caps: Caps | None = None
+    previous: Unit | None = None  # the run before the pending one (None after a stop)
+
+    def close_run() -> Iterator[tuple[Unit, float, float]]:
+        nonlocal pending, previous
+        unit = Unit(Run(pending), None, pending_caps)
+        before = previous.run.last if previous is not None else None
+        if before is not None and not (exact_stop or before.exact_stop):
+            unit.junction = min(unit.caps.feed, previous.caps.feed,
+                                junction_feed(before, unit.run.first, limits.accel,
+                                              limits.jerk, period))
+        previous, pending = unit, []
+        yield from queue.push(unit)
+
+    for seg in segments:
+        if isinstance(seg, Dwell):
+            if pending:
+                yield from close_run()
+            previous = None
+            yield from queue.push(Unit(None, seg, None))
+            continue
+        if seg.length < MIN_LENGTH:
+            continue
+        caps = segment_caps(seg, limits)
+        if pending:
+            tail = pending[-1]
+            if (not exact_stop and not tail.exact_stop and len(pending) < MAX_RUN_SEGMENTS
+                    and caps == pending_caps
+                    and junction_feed(tail, seg, limits.accel, limits.jerk, period) >= caps.feed):
+                pending.append(seg)
+                continue
+            yield from close_run()
+        pending, pending_caps = [seg], caps
+    if pending:
+        yield from close_run()
+    yield from queue.finish()

@@ -82,24 +82,43 @@ def plan_blocks(segments: Iterable[Line | Arc | Dwell], limits: Limits, family: 
         t += profile.duration
 
 
+@dataclass
+class Summary:
+    """Figures gathered while blocks stream past (see ``Summary.add``)."""
+
+    blocks: int = 0
+    moves: int = 0
+    duration: float = 0.0
+    peak_feed: float = 0.0
+    cases: dict[str, int] = field(default_factory=dict)
+    final_position: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    last_line: int = 0
+
+    def add(self, block: Block) -> None:
+        self.blocks += 1
+        self.duration = block.start + block.duration
+        self.last_line = block.line
+        if block.profile is None:
+            self.final_position = block.segment.position
+            return
+        self.moves += 1
+        self.cases[block.profile.case] = self.cases.get(block.profile.case, 0) + 1
+        self.peak_feed = max(self.peak_feed, block.profile.peak_feed)
+        self.final_position = block.path.end
+
+
 def plan(segments: Iterable[Line | Arc | Dwell], limits: Limits, family: str = "smooth",
          *, period: float = DEFAULT_PERIOD, exact_stop: bool = False) -> Plan:
-    """Plan every segment; see ``plan_blocks``. ``period`` is the interpolation period
-    the junction limits assume (s); ``exact_stop`` stops at every segment end."""
+    """Plan every segment and keep the blocks; see ``plan_blocks``. ``period`` is the
+    interpolation period the junction limits assume (s); ``exact_stop`` stops at every
+    segment end. For long programs stream with ``plan_blocks`` and ``sample_blocks``."""
+    summary = Summary()
     blocks: list[Block] = []
-    cases: dict[str, int] = {}
-    peak = 0.0
-    position = np.zeros(3)
     for block in plan_blocks(segments, limits, family, period=period, exact_stop=exact_stop):
         blocks.append(block)
-        if block.profile is None:
-            position = block.segment.position
-            continue
-        cases[block.profile.case] = cases.get(block.profile.case, 0) + 1
-        peak = max(peak, block.profile.peak_feed)
-        position = block.path.end
-    duration = blocks[-1].start + blocks[-1].duration if blocks else 0.0
-    return Plan(blocks, family, limits, np.array(position, dtype=float), duration, peak, cases)
+        summary.add(block)
+    return Plan(blocks, family, limits, np.array(summary.final_position, dtype=float),
+                summary.duration, summary.peak_feed, summary.cases)
 
 
 def _grid_index(t: float, period: float) -> int:
@@ -112,17 +131,26 @@ def _grid_index(t: float, period: float) -> int:
 
 
 def sample(plan: Plan, period: float, chunk_rows: int = 262_144) -> Iterator[Samples]:
-    """Setpoints of ``plan`` at ``t = k * period``, k = 0, 1, ..., in chunks.
+    """Setpoints of a kept ``plan``; see ``sample_blocks``."""
+    return sample_blocks(plan.blocks, period, chunk_rows)
+
+
+def sample_blocks(blocks: Iterable[Block], period: float, chunk_rows: int = 262_144,
+                  summary: Summary | None = None) -> Iterator[Samples]:
+    """Setpoints of ``blocks`` at ``t = k * period``, k = 0, 1, ..., in chunks of about
+    ``chunk_rows`` rows, consuming the blocks lazily (memory stays bounded).
 
     Each block owns the grid points in [start, start + duration). One last row at the
     first grid point at or after the end of the program holds the final position
-    exactly, at rest.
+    exactly, at rest. ``summary``, if given, is filled in as the blocks pass.
     """
     if not period > 0.0:
         raise ValueError("period must be positive")
+    summary = Summary() if summary is None else summary
     pending: list[Samples] = []
     rows = 0
-    for block in plan.blocks:
+    for block in blocks:
+        summary.add(block)
         k0 = _grid_index(block.start, period)
         k1 = _grid_index(block.start + block.duration, period)
         for lo in range(k0, k1, chunk_rows):
@@ -132,9 +160,9 @@ def sample(plan: Plan, period: float, chunk_rows: int = 262_144) -> Iterator[Sam
             if rows >= chunk_rows:
                 yield Samples.concat(pending)
                 pending, rows = [], 0
-    k_end = _grid_index(plan.duration, period)
-    last_line = plan.blocks[-1].line if plan.blocks else 0
-    pending.append(_at_rest(np.array([k_end]), period, plan.final_position, last_line))
+    k_end = _grid_index(summary.duration, period)
+    pending.append(_at_rest(np.array([k_end]), period, summary.final_position,
+                            summary.last_line))
     yield Samples.concat(pending)
 
 

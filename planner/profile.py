@@ -62,8 +62,10 @@ class Profile:
         Phase start times; ``t[-1]`` is the duration.
     s, v, a, j : (n+1,) float
         Position (mm), feed (mm/s), acceleration (mm/s^2) and jerk (mm/s^3) at each phase start,
-        the last entry being the final state. Where a quantity steps at a phase start (the
-        acceleration of order 1, the jerk of order 2) the value just after the start is stored.
+        the last entry being the final state, stored as the exact target (length, v1, 0, 0) once
+        the checker has found the integrated end within tolerance of it. Where a quantity steps
+        at a phase start (the acceleration of order 1, the jerk of order 2) the value just after
+        the start is stored.
 
     The arrays are read-only views of one contiguous buffer ``data`` of length 7n + 6, laid out
     t, s, v, a, j (n+1 each), durations (n), derivative (n) and a 0 (the derivative after the
@@ -175,17 +177,34 @@ class Profile:
         )
 
 
-def _integrate(order, v0, durations, derivative):
+class _CheckFailed(Exception):
+    pass
+
+
+def _at_rest(a, j, amax, jmax):
+    """The rise ends with a = j = 0 by construction: check the rounding residue, then drop it.
+
+    Left in, a residue of 1e-16 A would grow as a h^2/2 over a long cruise.
+    """
+    if abs(a) > ACCEL_TOL * amax or abs(j) > JERK_TOL * jmax:
+        raise _CheckFailed(f"rise ends at a={a!r} j={j!r}")
+    return 0.0, 0.0
+
+
+def _integrate(order, v0, durations, derivative, limits):
     """Exact Taylor steps through the phases from (t, s, v, a, j) = (0, 0, v0, 0, 0).
 
     Returns the flat list t, s, v, a, j of every phase start and the final state. Zero-length
-    phases repeat the state (most profiles have several).
+    phases repeat the state (most profiles have several). The middle phase is the cruise.
     """
     tt = s = a = j = 0.0
     v = v0
     out = [0.0, 0.0, v0, 0.0, 0.0]
+    cruise = len(durations) // 2
     if order == 3:
-        for h, d in zip(durations, derivative):
+        for k, (h, d) in enumerate(zip(durations, derivative)):
+            if k == cruise:
+                a, j = _at_rest(a, j, limits[1], limits[2])
             if h:
                 # highest powers innermost; s first, it uses the old v, a, j
                 s += h * (v + h * (0.5 * a + h * (j * (1.0 / 6.0) + h * (d * (1.0 / 24.0)))))
@@ -195,7 +214,9 @@ def _integrate(order, v0, durations, derivative):
                 tt += h
             out += (tt, s, v, a, j)
     elif order == 2:
-        for h, d in zip(durations, derivative):
+        for k, (h, d) in enumerate(zip(durations, derivative)):
+            if k == cruise:
+                a, j = _at_rest(a, 0.0, limits[1], limits[2])
             if h:
                 s += h * (v + h * (0.5 * a + h * (d * (1.0 / 6.0))))
                 v += h * (a + h * (0.5 * d))
@@ -236,7 +257,13 @@ def build_profile(family, order, case, length, v0, v1, peak_feed, durations, der
     RuntimeError
         When the candidate fails the check: a bug in a closed-form case, never bad input.
     """
-    out = _integrate(order, v0, durations, derivative)
+    try:
+        out = _integrate(order, v0, durations, derivative, limits)
+    except _CheckFailed as err:
+        raise RuntimeError(
+            f"{family} case {case!r} (length={length!r}, v0={v0!r}, v1={v1!r}, limits={limits!r}) "
+            f"failed the profile check: {err}"
+        ) from None
     s_end, v_end, a_end, j_end = out[-4:]
     vs = out[2::5]
     vmax = limits[0]
@@ -262,6 +289,10 @@ def build_profile(family, order, case, length, v0, v1, peak_feed, durations, der
             f"failed the profile check: durations={durations!r}, derivative={derivative!r}, "
             f"final state s={s_end!r} v={v_end!r} a={a_end!r} j={j_end!r}"
         )
+    # The checked end is the target up to rounding: store the target itself, so consecutive
+    # blocks join exactly (no -1e-16 feed at a stop, no 1e-13 mm gaps).
+    out[-4:] = (length, v1, 0.0, 0.0)
+    vs[-1] = v1
     data = np.array(out[0::5] + out[1::5] + vs + out[3::5] + out[4::5] + durations + derivative + [0.0])
     data.flags.writeable = False
     return Profile(family, order, case, length, peak_feed, data)

@@ -46,6 +46,7 @@ JERK = "jerk"
 SNAP = "snap"
 
 _MAX_ITER = 200
+_BOUNDARY_ULPS = 4.0 * 2.0**-52  # boundary feeds this close (relative) to feasible are accepted
 
 
 class _AccelLimited:
@@ -441,12 +442,26 @@ def plan(family, model, rest_peak, name_case, length, v0, v1, limits):
         t_cruise = 0.0
         feed_reached = False
         d_min = (v_low + 0.5 * gap) * time(gap)  # the feed change alone, no rise above v_high
-        if d_min >= length:
-            if d_min > length * (1.0 + FEASIBILITY_TOL):
-                raise InfeasibleProfile(
-                    f"block of {_fmt(length)} mm too short to change feed from {_fmt(v0)} to "
-                    f"{_fmt(v1)} mm/s (needs {_fmt(d_min)} mm)"
-                )
+        ulps = _BOUNDARY_ULPS * v_high
+        if d_min >= length * (1.0 - FEASIBILITY_TOL) or (
+            gap > 0.0
+            and (v_low + 0.5 * (gap + ulps)) * time(gap + ulps) >= length * (1.0 - FEASIBILITY_TOL)
+        ):
+            # On the feasibility boundary (within FEASIBILITY_TOL, or within a few ulps of the
+            # boundary feed: reach() returns the boundary rounded to a float, and when the feed
+            # change is tiny next to the feed, one ulp of feed is ~1e-9 of its distance) the block
+            # is just the feed change; its size is re-solved to cover exactly ``length``, which
+            # moves the end feed by those few ulps at most, instead of leaving a sliver of rise or
+            # fall or refusing the boundary.
+            limit = length * (1.0 + FEASIBILITY_TOL)
+            if d_min > limit:
+                gap_lo = max(gap - ulps, 0.0)
+                if (v_low + 0.5 * gap_lo) * time(gap_lo) > limit:
+                    raise InfeasibleProfile(
+                        f"block of {_fmt(length)} mm too short to change feed from {_fmt(v0)} to "
+                        f"{_fmt(v1)} mm/s (needs {_fmt(d_min)} mm)"
+                    )
+            gap = reach_excess(model, length, v_low, vmax - v_low) if length > 0.0 else 0.0
             x = 0.0
         elif v_high == 0.0:
             x = rest_peak(model, length)

@@ -141,7 +141,8 @@ _CENTER_ARC_TOL = {True: 2 * 0.001 * math.sqrt(2.0), False: 2 * 0.01 * math.sqrt
 _RADIUS_TOL = {True: 0.00005, False: 0.00005 * MM_PER_INCH}
 _SPIRAL_REL_TOL = 0.001
 _TINY = 1e-12  # arc_data_r: a chord this close to the diameter is a semicircle
-# An IJK arc whose end is this close to its start (mm) is a full circle.
+# A centre-format arc whose end is this close to its start (mm) is a full circle (and not
+# a sliver of arc that rounding put a hair's breadth past the start).
 _FULL_CIRCLE_CHORD = 1e-9
 _TWO_PI = 2.0 * math.pi
 
@@ -318,6 +319,9 @@ class Interpreter:
         g64 = path_cw is not None and path_cw.code == (64,)
         p = words.get("P")
         if p is not None:
+            if g64 and p.value < 0:
+                raise self._error(block, p.col, "E310", f"negative blend tolerance "
+                                  f"'P{p.text}' with G64: expected P >= 0")
             if not (dwell_cw is not None or g64 or arc):
                 raise self._error(block, p.col, "E304", f"P word with no G2, G3, G4 or G64 to use "
                                   f"it: 'P{p.text}'")
@@ -386,9 +390,6 @@ class Interpreter:
         if path_cw is not None:
             if path_cw.code == (64,):
                 p = block.words.get("P")
-                if p is not None and p.value < 0:
-                    raise self._error(block, p.col, "E310", f"negative blend tolerance "
-                                      f"'P{p.text}' with G64: expected P >= 0")
                 self.exact_stop = False
                 # P0 is LinuxCNC's "no tolerance" (blend as fast as possible), as bare G64.
                 self.blend_tol = p.value * self.unit if p is not None and p.value > 0 else None
@@ -519,9 +520,8 @@ class Interpreter:
             c1, c2 = self._r_centre(block, col, name, motion, r, s1, s2, e1, e2, radius_tol)
 
         turns = round(words["P"].value) if "P" in words else 1
-        chord = math.hypot(e1 - s1, e2 - s2)
-        if chord <= _FULL_CIRCLE_CHORD:
-            sweep = 0.0
+        if r is None and math.hypot(e1 - s1, e2 - s2) <= _FULL_CIRCLE_CHORD:
+            sweep = 0.0  # a full circle, not a sliver: the end is the start
         else:
             sweep = (math.atan2(e2 - c2, e1 - c1) - math.atan2(s2 - c2, s1 - c1))
         if motion == 3:

@@ -24,10 +24,16 @@ Startup state (as rs274): position (0, 0, 0), G21, G17, G90, G91.1, G94, G64, no
 motion mode (so ``X1`` before any G0/G1/G2/G3 is an error, E302), feed rate 0 (so a
 G1 before any F is an error, E305).
 
+Details that follow rs274 (each checked against it): a block with axis words and no
+motion code continues the modal motion; a block with only I/J/K continues a modal arc;
+G0 or G1 with no axis words is a zero-length move (emitted; the planner skips it); G80
+beside another motion code on the same line gives way to it; an IJK arc that ends where
+it starts is a full circle (P whole turns in all), an R arc that does is an error.
+
 Order of execution within a block (LinuxCNC): F; S, T, M6, M3-M5, M7-M9; G4; plane;
 units; G40, G49; path control; distance modes; motion; M0, M1, M2, M30. One consequence
 kept on purpose: an F word on the same line as a G20/G21 that changes units is read in
-the units in force *before* that line (``G20 F10`` on a mm machine is 10 mm/min), as
+the units in force *before* that line (``G20 F10`` reached in G21 is 10 mm/min), as
 LinuxCNC does; warning W101 says so.
 
 Units: lengths are converted to mm once, here: coordinates, I J K, R, G64 P by 25.4 in
@@ -51,7 +57,7 @@ import struct
 import numpy as np
 
 from . import diagnostics as D
-from .codes import Code, code_text
+from .codes import Code
 from .diagnostics import Diagnostic
 from .lexer import Word
 from .parser import Block, CodeWord

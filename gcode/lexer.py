@@ -121,10 +121,12 @@ def _scan(s: str, line: int) -> tuple[list[Word], bool]:
         elif c == "(":
             close = s.find(")", i + 1)
             if close < 0:
-                raise LexError(i + 1, "E103", "unclosed comment: '(' has no matching ')' on this line")
+                raise LexError(i + 1, "E103",
+                               "unclosed comment: '(' has no matching ')' on this line")
             nested = s.find("(", i + 1, close)
             if nested >= 0:
-                raise LexError(nested + 1, "E104", "nested comment: '(' inside a comment, expected ')'")
+                raise LexError(nested + 1, "E104",
+                               "nested comment: '(' inside a comment, expected ')'")
             i = close + 1
         elif c == ";":
             break

@@ -11,9 +11,9 @@ RS274NGC ignores spaces and tabs everywhere outside comments, so ``G 1 X 1 0.5``
 with at most one decimal point and at least one digit: ``1``, ``1.``, ``.5``,
 ``-0.25``, ``+3``. Letters are case-insensitive (words come out in upper case).
 
-Speed: a line made only of words and blanks -- nearly every line a CAM system writes --
-is checked by one compiled regular expression and split by another; only lines with a
-comment, a block delete or an error go through the character-by-character scanner.
+Speed: a line of words, blanks and well-formed comments -- nearly every line a CAM
+system writes -- is checked by one compiled regular expression and split by another;
+only malformed lines go through the character-by-character scanner, which reports them.
 """
 
 from __future__ import annotations
@@ -50,6 +50,8 @@ _NUMBER = r"[-+]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)"
 # A line of words and blanks only, and one word of such a line.
 _FAST_LINE = re.compile(r"[ \t\r]*(?:[A-Za-z][ \t]*" + _NUMBER + r"[ \t\r]*)*", re.ASCII)
 _FAST_WORD = re.compile(r"([A-Za-z])[ \t]*(" + _NUMBER + ")", re.ASCII)
+# A comment with no parenthesis inside it (a nested one is left for the scanner to report).
+_COMMENT = re.compile(r"\([^()]*\)")
 
 # Word(...) through tuple.__new__ skips the Python-level NamedTuple constructor.
 new_word = tuple.__new__
@@ -67,17 +69,36 @@ def _finite(text: str, letter: str, col: int) -> float:
     return value
 
 
-def split_simple(text: str) -> tuple[str, list[tuple[str, str]]] | None:
-    """Fast path: ``(text.upper(), [(letter, number), ...])`` for a line of words only.
+def split_simple(text: str) -> tuple[str, list[tuple[str, str]], bool] | None:
+    """Fast path: ``(upper, [(letter, number), ...], block_delete)`` for a simple line.
 
-    Returns None for any other line (comments, block delete, anything malformed),
-    which ``lex_line`` must then read. The column of each word is found by searching
-    the upper-case text for its letter from the end of the previous word.
+    A simple line is words and blanks, with at most well-formed ``( )`` comments, a
+    ``;`` comment and a leading block delete ``/``. Comments and the ``/`` are blanked
+    out with spaces, so that columns in ``upper`` are columns in ``text``; the column
+    of each word is found by searching ``upper`` for its letter from the end of the
+    previous word. Returns None for any other line, which ``lex_line`` must then read
+    (and report, if it is malformed).
     """
+    block_delete = False
+    if "(" in text:
+        text = _COMMENT.sub(_blank, text)
+    if ";" in text:
+        text = text[:text.index(";")]
+    if "/" in text:
+        stripped = text.lstrip(" \t\r")
+        if not stripped.startswith("/"):
+            return None
+        i = len(text) - len(stripped)
+        text = text[:i] + " " + text[i + 1:]
+        block_delete = True
     if _FAST_LINE.fullmatch(text):
         upper = text.upper()
-        return upper, _FAST_WORD.findall(upper)
+        return upper, _FAST_WORD.findall(upper), block_delete
     return None
+
+
+def _blank(match: re.Match) -> str:
+    return " " * (match.end() - match.start())
 
 
 def lex_line(text: str, line: int) -> tuple[list[Word], bool]:
@@ -87,14 +108,14 @@ def lex_line(text: str, line: int) -> tuple[list[Word], bool]:
     """
     simple = split_simple(text)
     if simple is not None:
-        upper, pairs = simple
+        upper, pairs, block_delete = simple
         words = []
         pos = 0
         for letter, number in pairs:
             pos = upper.index(letter, pos) + 1
             words.append(new_word(Word, (letter, number, to_float(number, letter, pos),
                                          line, pos)))
-        return words, False
+        return words, block_delete
     return _scan(text, line)
 
 

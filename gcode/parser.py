@@ -161,13 +161,13 @@ class Parser:
             yield block
 
     @staticmethod
-    def _simple_block(simple: tuple[str, list[tuple[str, str]]], line: int,
+    def _simple_block(simple: tuple[str, list[tuple[str, str]], bool], line: int,
                       text: str) -> Block | None:
         """``_block`` for a line of words only, straight from the lexer's fast split.
 
         Same result as ``_block(lex_line(text))``, without building the word list.
         """
-        upper, pairs = simple
+        upper, pairs, block_delete = simple
         if not pairs:
             return None
         codes: list[CodeWord] = []
@@ -189,7 +189,7 @@ class Parser:
                 by_letter[letter] = new_word(Word, (letter, digits,
                                                     to_float(digits, letter, pos), line, pos))
             first = False
-        return Block(line, text, codes, by_letter, False, number)
+        return Block(line, text, codes, by_letter, block_delete, number)
 
     @staticmethod
     def _block(words: list[Word], block_delete: bool, line: int, text: str) -> Block | None:

@@ -7,7 +7,10 @@ Exit codes (documented in the README):
   ``file:line:col: error[CODE]: message`` with the source line and a caret)
 * 2: bad command-line usage (unknown option, a value out of range)
 * 3: an input could not be read or an output could not be written
-* 130: interrupted (Ctrl-C); no partial output is left behind
+* 130: interrupted (Ctrl-C or SIGTERM); no partial output is left behind
+
+Batch runs (``jounce plan`` with several programs) exit with the worst code of their
+programs; ``jounce check`` exits 1 when the setpoints violate a limit.
 
 What lives here: the group, its global options (``--debug``, ``--version``) and the
 translation of failures into messages and exit codes. Each command lives in its own
@@ -16,27 +19,15 @@ module.
 
 from __future__ import annotations
 
+import signal
 import sys
 from importlib.metadata import PackageNotFoundError, version
 
 import click
 
+from .errors import (EXIT_INTERRUPTED, EXIT_IO, EXIT_OK, EXIT_PROGRAM, EXIT_USAGE,  # noqa: F401
+                     Failure)
 from .render import render_diagnostic, render_error
-
-EXIT_OK = 0
-EXIT_PROGRAM = 1
-EXIT_USAGE = 2
-EXIT_IO = 3
-EXIT_INTERRUPTED = 130
-
-
-class Failure(Exception):
-    """A failure to report without a traceback: a message and an exit code."""
-
-    def __init__(self, message: str, code: int = EXIT_PROGRAM, diagnostics=()):
-        super().__init__(message)
-        self.code = code
-        self.diagnostics = list(diagnostics)
 
 
 def _version() -> str:
@@ -76,13 +67,21 @@ def jounce(ctx: click.Context, debug: bool) -> None:
 
 
 def _register() -> None:
+    from .machine import machine_command
     from .plan import plan_command
 
-    jounce.add_command(plan_command)
+    for command in (plan_command, machine_command):
+        jounce.add_command(command)
+
+
+def _terminate(signum, frame):
+    # SIGTERM (kill) gets the same clean-up as Ctrl-C: temporary outputs are removed.
+    raise KeyboardInterrupt
 
 
 _register()
 
 
 def main() -> None:
+    signal.signal(signal.SIGTERM, _terminate)
     jounce(prog_name="jounce")

@@ -1,9 +1,14 @@
-"""Setpoint files: CSV (and the atomic-write helper every output uses).
+"""Setpoint files: CSV and Parquet (and the atomic-write helper every output uses).
 
-What lives here: the CSV column set and writer, and ``atomic_output``, which writes to a
-temporary file beside the target and renames it into place only when writing finished,
-so that a failure or an interrupt never leaves a half-written file.
+What lives here: the column set and the CSV and Parquet writers, and ``atomic_output``,
+which writes to a temporary file beside the target and renames it into place only when
+writing finished, so that a failure or an interrupt never leaves a half-written file
+(``partial_files`` finds what an interrupted writer in another process left).
 What does not: planning or sampling.
+
+Both formats have the same columns (``COLUMNS``). CSV rounds them (``*_DECIMALS``);
+Parquet keeps the float64 values as computed, zstd-compressed, one row group per chunk
+so that memory stays bounded.
 """
 
 from __future__ import annotations
@@ -26,11 +31,33 @@ TIME_DECIMALS = 9
 DERIVATIVE_DECIMALS = 6
 
 
+FORMATS = ("csv", "parquet")
+
+
+def format_of(path: str | Path, default: str = "csv") -> str:
+    """``parquet`` for a ``.parquet`` / ``.pq`` file name, else ``default``."""
+    return "parquet" if Path(str(path)).suffix.lower() in (".parquet", ".pq") else default
+
+
+def _part_prefix(path: Path) -> str:
+    return f".{path.name}."
+
+
+def partial_files(path: Path) -> list[Path]:
+    """Temporary files ``atomic_output`` may have left beside ``path`` (an interrupted run)."""
+    path = Path(path)
+    parent = path.parent if str(path.parent) else Path(".")
+    if not parent.is_dir():
+        return []
+    prefix = _part_prefix(path)
+    return [p for p in parent.iterdir() if p.name.startswith(prefix) and p.name.endswith(".part")]
+
+
 @contextlib.contextmanager
 def atomic_output(path: Path) -> Iterator[Path]:
     """Yield a temporary path beside ``path``; rename it to ``path`` on success."""
     path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent or ".")
+    fd, tmp = tempfile.mkstemp(prefix=_part_prefix(path), suffix=".part", dir=path.parent or ".")
     os.close(fd)
     tmp_path = Path(tmp)
     # mkstemp creates the file private (0600); give it the mode a plain open() would.
@@ -77,4 +104,39 @@ def write_csv(stream: BinaryIO, chunks: Iterable[Samples]) -> int:
     for chunk in chunks:
         pacsv.write_csv(_table(chunk), stream, options)
         rows += len(chunk)
+    return rows
+
+
+def _raw_table(chunk: Samples):
+    import pyarrow as pa
+
+    return pa.table({
+        "t": pa.array(chunk.t, type=pa.float64()),
+        "x": pa.array(chunk.position[:, 0], type=pa.float64()),
+        "y": pa.array(chunk.position[:, 1], type=pa.float64()),
+        "z": pa.array(chunk.position[:, 2], type=pa.float64()),
+        "feed": pa.array(chunk.feed, type=pa.float64()),
+        "accel": pa.array(chunk.accel, type=pa.float64()),
+        "jerk": pa.array(chunk.jerk, type=pa.float64()),
+        "snap": pa.array(chunk.snap, type=pa.float64()),
+        "line": pa.array(chunk.line, type=pa.int64()),
+    })
+
+
+def write_parquet(path: str | Path, chunks: Iterable[Samples]) -> int:
+    """Write every chunk to the Parquet file ``path`` (one row group each); the row count."""
+    import pyarrow.parquet as pq
+
+    writer = None
+    rows = 0
+    try:
+        for chunk in chunks:
+            table = _raw_table(chunk)
+            if writer is None:
+                writer = pq.ParquetWriter(str(path), table.schema, compression="zstd")
+            writer.write_table(table)
+            rows += len(chunk)
+    finally:
+        if writer is not None:
+            writer.close()
     return rows

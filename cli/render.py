@@ -32,14 +32,18 @@ def render_diagnostic(diag, stream: TextIO | None = None) -> str:
     severity = getattr(diag, "severity", "error")
     head_colour = "1;31" if severity == "error" else "1;33"
     head = _style(f"{severity}[{diag.code}]", head_colour, colour)
-    text = f"{diag.file}:{diag.line}:{diag.col}: {head}: {diag.message}\n"
+    # line or column 0: not known (a machine file problem tomllib does not place)
+    where = diag.file + (f":{diag.line}" if diag.line else "") + (
+        f":{diag.col}" if diag.line and diag.col else "")
+    text = f"{where}: {head}: {diag.message}\n"
     source = getattr(diag, "source", None)
-    if source is not None:
+    if source is not None and diag.line:
         number = str(diag.line)
         gutter = " " * len(number)
-        prefix = "".join(c if c == "\t" else " " for c in source[: max(diag.col - 1, 0)])
-        caret = _style("^", "1;32", colour)
-        text += f" {number} | {source}\n {gutter} | {prefix}{caret}\n"
+        text += f" {number} | {source}\n"
+        if diag.col:
+            prefix = "".join(c if c == "\t" else " " for c in source[: max(diag.col - 1, 0)])
+            text += f" {gutter} | {prefix}{_style('^', '1;32', colour)}\n"
     return text
 
 

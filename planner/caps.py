@@ -1,12 +1,14 @@
-"""Feed, acceleration and jerk caps for one segment from its geometry.
+"""Feed, acceleration, jerk and snap caps for one segment from its geometry and the limits.
 
-What lives here: ``path_caps``, which turns the machine's path limits into the limits
-the tangential profile of one segment may use, so that the tool's *resultant*
-acceleration and jerk (tangential and normal together) stay within the machine's.
-What does not: the profile itself, or how blocks meet.
+What lives here: ``segment_caps``, which turns the machine's path limits and per-axis limits
+into the limits the tangential profile of one segment may use, so that the tool's
+*resultant* acceleration and jerk (tangential and normal together) stay within the path
+limits and every axis's velocity, acceleration and jerk within its own; ``path_caps`` (the
+path limits alone) is its building block. What does not: the profile itself, or how blocks
+meet.
 
-Derivation (Frenet frame T, N, B of a curve with constant curvature k and torsion t,
-path feed v, tangential acceleration a and jerk j)::
+Path limits (Frenet frame T, N, B of a curve with constant curvature k and torsion t, path
+feed v, tangential acceleration a and jerk j)::
 
     acceleration = a T + k v^2 N
     jerk         = (j - k^2 v^3) T + 3 k v a N + k t v^3 B
@@ -17,10 +19,35 @@ so with v <= vc, |a| <= At and |j| <= Jt everywhere on the segment
     |jerk|^2         <= (Jt + k^2 vc^3)^2 + 9 k^2 vc^2 At^2 + k^2 t^2 vc^6
 
 The cap vc is the highest feed (up to the programmed one) at which the tangential
-profile still keeps at least half the machine's acceleration and half its jerk; At and
-Jt are then what is left after the normal components at vc, which is the full limit on
-straight lines and nearly so on gentle arcs. A helix has k = r / (r^2 + c^2) and
+profile still keeps at least half of every acceleration and jerk limit that applies; At
+and Jt are then what is left after the normal components at vc, which is the full limit
+on straight lines and nearly so on gentle arcs. A helix has k = r / (r^2 + c^2) and
 t = c / (r^2 + c^2) with c its rise per radian.
+
+Per-axis limits (V_i, A_i, J_i, S_i of axis i):
+
+* Lines, exact: axis i moves by d_i s(t), d the unit direction, so its velocity,
+  acceleration, jerk and snap are d_i times the path's. The path limit is
+  min over axes of axis_limit / |d_i| (G0 moves use the axes' rapid velocities).
+* Arcs and helices, safe: with theta the angle in the plane, w = sweep / length and
+  rho = r |w| (the in-plane share of the unit tangent), an in-plane axis moves as
+  ``-rho v sin(theta)``; differentiating ``r cos(theta(s(t)))`` gives::
+
+      acceleration_i = -(k v^2 cos(theta) + rho a sin(theta))
+      jerk_i         = rho (w^2 v^3 - j) sin(theta) - 3 k v a cos(theta)
+
+  (up to the sign of sin/cos for the other in-plane axis). Taken at the worst angle,
+  ``|acceleration_i| <= sqrt(k^2 v^4 + rho^2 a^2)`` and
+  ``|jerk_i| <= sqrt(rho^2 (|j| + w^2 v^3)^2 + 9 k^2 v^2 a^2)``, which bounds a, j and v
+  just like the resultant above; the normal axis moves by (rise / length) s(t), exactly
+  like a line. The worst angle is taken whether or not the arc passes it, so short arcs are
+  capped a little more than they need. A spiral's radius change is neglected, as in
+  ``gcode.segments.Arc.tangent``.
+* Other curves (NURBS): every axis's component is at most the resultant, so the resultant
+  bound above is applied with each axis's limits as well.
+
+Snap: on lines the per-axis snap is projected exactly; on curves only the tangential snap
+is limited (S_t = min(S, S_i / rho)); the normal parts of the snap are not bounded.
 """
 
 from __future__ import annotations
@@ -28,9 +55,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from .limits import Limits
+import numpy as np
+
+from .limits import INF, Limits
 
 _TANGENTIAL_SHARE = 0.5
+# direction components below this (of a unit vector) do not move the axis measurably
+_NEGLIGIBLE = 1e-12
 
 
 @dataclass(frozen=True)
@@ -44,13 +75,19 @@ class Caps:
 
 
 def _tangential(v: float, k: float, t: float, A: float, J: float) -> tuple[float, float]:
-    """Tangential acceleration and jerk left at feed ``v`` (may be negative: infeasible)."""
+    """Tangential acceleration and jerk left at feed ``v`` (may be negative: infeasible).
+
+    ``A`` or ``J`` may be infinite (an axis that limits only one of them).
+    """
     kv2 = k * v * v
     a_room = A * A - kv2 * kv2
     a_t = math.sqrt(a_room) if a_room > 0.0 else -1.0
-    if k * v > 0.0:
+    if k * v > 0.0 and math.isfinite(J):
         a_t = min(a_t, J * _TANGENTIAL_SHARE / (3.0 * k * v))
-    j_room = J * J - (3.0 * k * v * max(a_t, 0.0)) ** 2 - (k * t * v ** 3) ** 2
+    if not math.isfinite(J):
+        return a_t, INF
+    coupling = 3.0 * k * v * max(a_t, 0.0) if k * v > 0.0 else 0.0
+    j_room = J * J - coupling ** 2 - (k * t * v ** 3) ** 2
     j_t = (math.sqrt(j_room) if j_room > 0.0 else -1.0) - k * k * v ** 3
     return a_t, j_t
 
@@ -85,11 +122,125 @@ def path_caps(feed: float, curvature: float, torsion: float, limits: Limits) -> 
     return Caps(vc, a_t, j_t, limits.snap)
 
 
-def segment_caps(segment, limits: Limits) -> Caps:
-    """Caps for a ``Line`` or ``Arc``: its programmed feed (or the rapid rate for G0),
-    clamped to the machine's highest feed, then capped by its curvature."""
-    if getattr(segment, "rapid", False):
-        feed = limits.rapid
+def _line_caps(feed: float, direction: np.ndarray, rapid: bool, limits: Limits) -> Caps:
+    """Path limits and every axis's limits projected on a straight move (exact)."""
+    accel, jerk, snap = limits.accel, limits.jerk, limits.snap
+    for d, axis in zip(np.abs(direction), limits.axes):
+        if d <= _NEGLIGIBLE:
+            continue
+        feed = min(feed, (axis.rapid_velocity if rapid else axis.velocity) / d)
+        accel = min(accel, axis.acceleration / d)
+        jerk = min(jerk, axis.jerk / d)
+        snap = min(snap, axis.snap / d)
+    return Caps(feed, accel, jerk, snap)
+
+
+def _in_plane(k: float, w2: float, rho: float, A: float, J: float):
+    """Tangential room for an in-plane axis of an arc (see the module docstring).
+
+    Returns ``room(v) -> (a_t, j_t)`` and the thresholds (half of the room at rest) that the
+    feed cap keeps; an infinite limit reserves nothing.
+    """
+
+    def room(v: float) -> tuple[float, float]:
+        kv2 = k * v * v
+        a_t = math.sqrt(A * A - kv2 * kv2) / rho if A * A > kv2 * kv2 else -1.0
+        if k * v > 0.0 and math.isfinite(J):
+            a_t = min(a_t, J * _TANGENTIAL_SHARE / (3.0 * k * v))
+        if not math.isfinite(J):
+            return a_t, INF
+        coupling = 3.0 * k * v * max(a_t, 0.0) if k * v > 0.0 else 0.0
+        j_room = J * J - coupling * coupling
+        j_t = (math.sqrt(j_room) / rho if j_room > 0.0 else -1.0) - w2 * v ** 3
+        return a_t, j_t
+
+    return room, _TANGENTIAL_SHARE * A / rho, _TANGENTIAL_SHARE * J / rho
+
+
+def _resultant(k: float, t: float, A: float, J: float):
+    """Tangential room under a bound on the resultant acceleration and jerk."""
+    return (lambda v: _tangential(v, k, t, A, J)), _TANGENTIAL_SHARE * A, _TANGENTIAL_SHARE * J
+
+
+def _curve_caps(feed: float, rooms: list, snap: float) -> Caps:
+    """The highest feed <= ``feed`` at which every room keeps its thresholds, and the
+    tangential acceleration and jerk left there (the smallest over the rooms)."""
+
+    def admissible(v: float) -> bool:
+        for room, need_a, need_j in rooms:
+            a_t, j_t = room(v)
+            if (math.isfinite(need_a) and a_t < need_a) or (math.isfinite(need_j) and j_t < need_j):
+                return False
+        return True
+
+    if admissible(feed):
+        vc = feed
     else:
-        feed = min(segment.feed, limits.feed)
-    return path_caps(feed, segment.max_curvature, segment.torsion, limits)
+        lo, hi = 0.0, feed
+        # Each condition holds from 0 up to its limit feed: bisect to a relative width of 1e-12.
+        while hi - lo > 1e-12 * hi:
+            mid = 0.5 * (lo + hi)
+            if admissible(mid):
+                lo = mid
+            else:
+                hi = mid
+        vc = lo
+    accel = jerk = INF
+    for room, _, _ in rooms:
+        a_t, j_t = room(vc)
+        accel, jerk = min(accel, a_t), min(jerk, j_t)
+    return Caps(vc, accel, jerk, snap)
+
+
+def _arc_caps(feed: float, arc, limits: Limits) -> Caps:
+    p, q, n = arc.axes
+    L = arc.length
+    w = arc.sweep / L
+    rho = max(arc.start_radius, arc.end_radius) * abs(w)
+    h = abs(arc.rise) / L
+    k, t = arc.max_curvature, arc.torsion
+    accel, jerk, snap = limits.accel, limits.jerk, limits.snap
+    rooms = [_resultant(k, t, limits.accel, limits.jerk)]
+    for i in (p, q):
+        axis = limits.axes[i]
+        if rho > _NEGLIGIBLE and axis.limited:
+            feed = min(feed, axis.velocity / rho)
+            snap = min(snap, axis.snap / rho)
+            rooms.append(_in_plane(k, w * w, rho, axis.acceleration, axis.jerk))
+    normal = limits.axes[n]
+    if h > _NEGLIGIBLE:
+        feed = min(feed, normal.velocity / h)
+        accel, jerk, snap = min(accel, normal.acceleration / h), min(jerk, normal.jerk / h), \
+            min(snap, normal.snap / h)
+        rooms.append(((lambda v, a=accel, j=jerk: (a, j)), INF, INF))
+    return _curve_caps(feed, rooms, snap)
+
+
+def _other_curve_caps(feed: float, segment, limits: Limits) -> Caps:
+    rooms = [_resultant(segment.max_curvature, segment.torsion, limits.accel, limits.jerk)]
+    snap = limits.snap
+    for axis in limits.axes:
+        if axis.limited:
+            feed = min(feed, axis.velocity)
+            snap = min(snap, axis.snap)
+            rooms.append(_resultant(segment.max_curvature, segment.torsion,
+                                    axis.acceleration, axis.jerk))
+    return _curve_caps(feed, rooms, snap)
+
+
+def segment_caps(segment, limits: Limits) -> Caps:
+    """Caps for one segment: its programmed feed (or the rapid rate for G0) clamped to the
+    machine's highest feed, then capped by its curvature and by the axis limits projected on
+    its direction (see the module docstring)."""
+    rapid = getattr(segment, "rapid", False)
+    feed = limits.rapid if rapid else min(segment.feed, limits.feed)
+    if not limits.has_axis_limits:
+        return path_caps(feed, segment.max_curvature, segment.torsion, limits)
+    kind = getattr(segment, "kind", None)
+    if kind == "line":
+        length = segment.length
+        direction = (segment.end - segment.start) / length if length > 0 else np.zeros(3)
+        return _line_caps(feed, direction, rapid, limits)
+    if kind == "arc":
+        return _arc_caps(feed, segment, limits)
+    return _other_curve_caps(feed, segment, limits)

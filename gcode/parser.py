@@ -163,7 +163,7 @@ class Parser:
     @staticmethod
     def _simple_block(simple: tuple[str, list[tuple[str, str]], bool], line: int,
                       text: str) -> Block | None:
-        """``_block`` for a line of words only, straight from the lexer's fast split.
+        """``_block`` for a simple line, straight from the lexer's fast split.
 
         Same result as ``_block(lex_line(text))``, without building the word list.
         """

@@ -5,10 +5,11 @@ for orders 2 and 3, the jerk) zero at both ends, as fast as the limits allow. Ev
 is a rise v0 -> vp, an optional cruise at vp and a fall vp -> v1, with vp >= max(v0, v1).
 
 What lives here: the duration, phases and distance of one feed change for each order, the
-bracketed solve for the peak feed vp, ``reach`` / ``stopping_distance``, and ``plan``, the
-driver the three families share (input checks, feasibility, cruise, assembly).
-What does not: case names and profile assembly (the family modules), the ``Profile`` record
-(``profile``).
+bracketed solve for the peak feed vp, ``reach`` / ``stopping_distance``, ``plan`` (the driver the
+three families share: input checks, feasibility, cruise, phase assembly) and the names of the
+non-zero boundary-feed cases.
+What does not: the rest-to-rest closed forms and their case names (the family modules), the
+``Profile`` record and its checker (``profile``).
 
 Derivation (checked by integrating the phases in the tests):
 

@@ -75,12 +75,19 @@ def test_rest_to_rest_scurve_durations_equal_ruckigs_time_optimal_ones():
     otg = ruckig.Ruckig(1)
     worst = 0.0
     cases = set()
+    ruckig_errors = 0  # ruckig 0.19 raises on about 1 in 100,000 of these
     for _ in range(N_CASES):
         L, vmax, A, J = random_limits(rng)
         p = plan_profile("scurve", L, 0.0, 0.0, vmax, A, J)
         cases.add(p.case)
-        worst = max(worst, abs(p.duration - ruckig_duration(otg, L, 0.0, 0.0, vmax, A, J)))
+        try:
+            theirs = ruckig_duration(otg, L, 0.0, 0.0, vmax, A, J)
+        except ruckig.RuckigError:
+            ruckig_errors += 1
+            continue
+        worst = max(worst, abs(p.duration - theirs))
     assert worst <= 1e-9
+    assert ruckig_errors <= 1e-4 * N_CASES + 1
     if N_CASES >= 1000:
         assert cases == {"complete", "accel-reached-feed-not", "feed-reached-accel-not", "jerk-only"}
 

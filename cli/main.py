@@ -67,10 +67,12 @@ def jounce(ctx: click.Context, debug: bool) -> None:
 
 
 def _register() -> None:
+    from .check import check_command
+    from .info import info_command, segments_command
     from .machine import machine_command
     from .plan import plan_command
 
-    for command in (plan_command, machine_command):
+    for command in (plan_command, info_command, segments_command, check_command, machine_command):
         jounce.add_command(command)
 
 

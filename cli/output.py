@@ -75,11 +75,12 @@ def atomic_output(path: Path) -> Iterator[Path]:
 
 def _table(chunk: Samples):
     import pyarrow as pa
-    import pyarrow.compute as pc
 
     def rounded(values: np.ndarray, decimals: int):
-        # Adding 0.0 turns the -0.0 that rounding leaves from tiny negatives into 0.0.
-        return pc.add(pc.round(pa.array(values, type=pa.float64()), decimals), 0.0)
+        # numpy's round gives the double nearest to the decimal (10.415 for 10415 * 0.001,
+        # which pyarrow's round leaves as 10.415000000000001); adding 0.0 turns the -0.0
+        # that rounding leaves from tiny negatives into 0.0.
+        return pa.array(np.round(np.asarray(values, dtype=np.float64), decimals) + 0.0)
 
     return pa.table({
         "t": rounded(chunk.t, TIME_DECIMALS),

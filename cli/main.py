@@ -71,8 +71,10 @@ def _register() -> None:
     from .info import info_command, segments_command
     from .machine import machine_command
     from .plan import plan_command
+    from .view import view_command
 
-    for command in (plan_command, info_command, segments_command, check_command, machine_command):
+    for command in (plan_command, info_command, segments_command, check_command, machine_command,
+                    view_command):
         jounce.add_command(command)
 
 

@@ -27,6 +27,22 @@ path               archetype      content
                                   time stamp, so the plot draws it as a horizontal line
 =================  =============  ===================================================================
 
+``write_comparison`` writes several profile families of one program into one recording, so
+that they overlay like the paper's Figs. 6-14 (same timeline, one colour per family,
+``FAMILY_COLOURS``):
+
+==========================  =============  ==========================================================
+path                        archetype      content
+==========================  =============  ==========================================================
+``/path``                   ViewCoords     static; right-handed, Z up
+``/path/<family>``          LineStrips3D   static; that family's toolpath, mm, in its colour
+``/path/<family>/tool``     Points3D       on ``time``; that family's tool position, mm (float32)
+``/motion/<q>/<family>``    Scalars        on ``time``; q in distance (along the path, mm: the sum of
+                                           the chords between samples), feed, accel, jerk, snap
+``/limits/<q>``             Scalars        as above, for the limits given that are at most twice
+                                           the largest value (a higher one is named in the title)
+==========================  =============  ==========================================================
+
 Scalars are float64 and come back bit-exact; positions of ``/path/*`` are float32 (rerun's
 ``Position3D``), about 1e-7 relative.
 
@@ -73,6 +89,8 @@ _QUANTITIES = (
     ("snap", "/motion/snap", "Snap (mm/s⁴)", (150, 230, 120)),
 )
 _AXIS_COLOURS = [(230, 70, 70), (70, 200, 70), (80, 130, 255)]  # x red, y green, z blue
+#: Series colour of each profile family in comparisons.
+FAMILY_COLOURS = {"smooth": (255, 150, 30), "scurve": (70, 160, 255), "trapezoid": (120, 220, 110)}
 _LIMIT_COLOUR = (160, 160, 160)
 
 
@@ -345,3 +363,149 @@ def write_recording(
     finally:
         # the footer (chunk manifest) is written here; without it readers reject the file
         rec.disconnect()
+
+
+def write_comparison(
+    path: str | Path,
+    families: dict[str, Samples],
+    *,
+    name: str = "jounce",
+    limits: dict | None = None,
+    max_rate_hz: float | None = None,
+) -> None:
+    """Write one recording with several profile families of the same program overlaid.
+
+    Parameters
+    ----------
+    path : file to create or overwrite
+    families : ``{family: samples}``, in the order to draw them (entity paths in the module
+        docstring); each family's samples have their own length (their cycle times differ)
+    name, limits, max_rate_hz : as for ``write_recording``
+
+    Raises
+    ------
+    ValueError
+        As ``write_recording``, for any family's samples; or for no families.
+    """
+    import rerun as rr
+    import rerun.blueprint as rrb
+
+    if not families:
+        raise ValueError("no profile families to compare")
+    for samples in families.values():
+        _check(samples)
+    drawn_limits = _check_limits(limits)
+    colours = {f: FAMILY_COLOURS.get(f, (200, 200, 200)) for f in families}
+
+    distance = {}
+    for family, samples in families.items():
+        steps = np.linalg.norm(np.diff(np.asarray(samples.position, dtype=np.float64), axis=0), axis=1)
+        distance[family] = np.concatenate([[0.0], np.cumsum(steps)])
+    quantities = [("distance", "Distance along the path (mm)")] + [(k, t) for k, _, t, _ in _QUANTITIES]
+
+    t_end = max(float(s.t[-1]) for s in families.values())
+    t_all = np.array([0.0, t_end])
+    every_position = np.vstack([np.asarray(s.position, dtype=np.float64) for s in families.values()])
+    plots = []
+    for key, title in quantities:
+        arrays = [distance[f] if key == "distance" else np.asarray(getattr(s, key), dtype=np.float64)
+                  for f, s in families.items()]
+        lines = []
+        largest = max(float(np.max(np.abs(a))) for a in arrays)
+        # a limit far above every family's values would flatten their curves: name it only
+        if key in drawn_limits and drawn_limits[key] <= 2.0 * largest:
+            lines = [drawn_limits[key]] if key == "feed" else [drawn_limits[key], -drawn_limits[key]]
+        legend = ", ".join(f"{f} {np.max(np.abs(a)):.4g}" for f, a in zip(families, arrays))
+        title = f"{title}: largest |value| {legend}"
+        if key in drawn_limits:
+            title += f", limit {drawn_limits[key]:.4g}"
+        contents = [f"/motion/{key}/**"] + ([f"/limits/{key}"] if lines else [])
+        plots.append((title, contents, _value_range(arrays + [np.array(lines or [0.0])]), key, lines))
+
+    blueprint = _comparison_blueprint(rrb, rr, t_all, every_position, list(families), plots)
+    rec = rr.RecordingStream("jounce", recording_id=uuid.uuid4())
+    rec.save(str(path), default_blueprint=blueprint)
+    try:
+        rec.send_recording_name(f"{name}: {', '.join(families)}")
+        rec.log("/path", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+        for family, samples in families.items():
+            colour = colours[family]
+            position = np.asarray(samples.position, dtype=np.float64)
+            strip = position if len(position) > 1 else np.vstack([position, position])
+            rec.log(f"/path/{family}", rr.LineStrips3D([strip.astype(np.float32)], colors=[colour],
+                                                       radii=rr.Radius.ui_points(1.5)), static=True)
+            rec.log(f"/path/{family}/tool", rr.Points3D.from_fields(
+                colors=[colour], radii=rr.Radius.ui_points(6.0), labels=[family]), static=True)
+            t = np.asarray(samples.t, dtype=np.float64)
+            rows = kept_rows(t, max_rate_hz)
+            series = []
+            for key, _ in quantities:
+                values = distance[family] if key == "distance" else np.asarray(getattr(samples, key),
+                                                                                 dtype=np.float64)
+                entity = f"/motion/{key}/{family}"
+                rec.log(entity, rr.SeriesLines(names=family, colors=[colour], widths=[1.5]), static=True)
+                series.append((entity, values[rows]))
+            nanos = np.round(t[rows] * 1e9).astype(np.int64).view("timedelta64[ns]")
+            tool = np.ascontiguousarray(position[rows], dtype=np.float32)
+            for lo in range(0, len(nanos), SLICE_ROWS):
+                hi = lo + SLICE_ROWS
+                index = [rr.TimeColumn("time", duration=nanos[lo:hi])]
+                for entity, values in series:
+                    rec.send_columns(entity, indexes=index, columns=rr.Scalars.columns(scalars=values[lo:hi]))
+                rec.send_columns(f"/path/{family}/tool", indexes=index,
+                                 columns=rr.Points3D.columns(positions=tool[lo:hi]))
+
+        ends = [rr.TimeColumn("time", duration=np.round(t_all * 1e9).astype(np.int64).view("timedelta64[ns]"))]
+        for _, _, _, key, lines in plots:
+            if not lines:
+                continue
+            names = [f"{key} limit"] if len(lines) == 1 else [f"+{key} limit", f"-{key} limit"]
+            rec.log(f"/limits/{key}", rr.SeriesLines(names=names, colors=[_LIMIT_COLOUR] * len(lines),
+                                                      widths=[1.0] * len(lines)), static=True)
+            rec.send_columns(f"/limits/{key}", indexes=ends,
+                             columns=rr.Scalars.columns(scalars=np.array([lines, lines])))
+    finally:
+        rec.disconnect()
+
+
+def _comparison_blueprint(rrb, rr, t, position, families, plots):
+    """Toolpaths on the left, the five overlaid plots (with legends) on the right."""
+    whole = rr.TimeRange(
+        start=rrb.TimeRangeBoundary.absolute(nanos=int(round(t[0] * 1e9))),
+        end=rrb.TimeRangeBoundary.absolute(nanos=int(round(t[-1] * 1e9))),
+    )
+    everything = rrb.VisibleTimeRange(
+        "time", start=rrb.TimeRangeBoundary.infinite(), end=rrb.TimeRangeBoundary.infinite()
+    )
+    views = [
+        rrb.TimeSeriesView(
+            origin="/",
+            contents=contents,
+            name=title,
+            axis_x=rrb.TimeAxis(view_range=whole, link="Independent"),
+            axis_y=rrb.ScalarAxis(range=y_range),
+            time_ranges=[everything],
+            plot_legend=rrb.PlotLegend(visible=True),
+        )
+        for title, contents, y_range, _, _ in plots
+    ]
+    lo, hi = position.min(axis=0), position.max(axis=0)
+    centre = (lo + hi) / 2
+    size = float(max(np.max(hi - lo), 1e-3))
+    legend = ", ".join(families)
+    view3d = rrb.Spatial3DView(
+        origin="/path",
+        name=f"Toolpath (mm): {legend}",
+        eye_controls=rrb.EyeControls3D(
+            kind="Orbital",
+            position=centre + size * np.array([0.55, -0.95, 0.62]),
+            look_target=centre,
+            eye_up=[0.0, 0.0, 1.0],
+        ),
+    )
+    return rrb.Blueprint(
+        rrb.Horizontal(view3d, rrb.Vertical(*views), column_shares=[1.0, 1.3]),
+        rrb.BlueprintPanel(state="collapsed"),
+        rrb.SelectionPanel(state="collapsed"),
+        rrb.TimePanel(state="collapsed", timeline="time", play_state="paused"),
+    )

@@ -180,3 +180,33 @@ def test_viewer_opens_the_recording_on_the_toolpath_and_the_five_plots_without_e
     axes = image[650:860, 20:700]
     for name, colour in {"x": AXIS_X, "y": AXIS_Y, "z": AXIS_Z}.items():
         assert pixels_near(axes, colour) > 100, f"axis {name} not plotted"
+
+
+def test_viewer_overlays_the_three_families_of_a_comparison_without_errors(viewer, tmp_path):
+    from cli.rerun_log import FAMILY_COLOURS, write_comparison
+    from planner import api
+
+    client, started = viewer
+    program = api.read_text("G21 G90\nG1 X2 F192\nM2\n", "paper_move_L2.ngc")
+    machine = api.machine(accel=8.0, jerk=40.0, snap=400.0)
+    runs = {f: api.setpoints(api.plan(program, machine, f), 0.002) for f in ("smooth", "scurve", "trapezoid")}
+    path = tmp_path / "compare.rrd"
+    write_comparison(path, runs, name="paper_move_L2.ngc", limits={"feed": 3.2, "accel": 8.0})
+
+    client.open(str(path))
+    while client.get_state().loading:
+        assert time.monotonic() - started < 15, "the viewer is still loading the comparison"
+        time.sleep(0.1)
+    shot = tmp_path / "compare.png"
+    shot.write_bytes(settled_screenshot(client, started))
+    if KEEP_SCREENSHOT:
+        Path(KEEP_SCREENSHOT).with_suffix(".compare.png").write_bytes(shot.read_bytes())
+
+    state = client.get_state()
+    names = sorted(view.name.split(" ")[0] for view in state.views)
+    assert names == ["Acceleration", "Distance", "Feed", "Jerk", "Snap", "Toolpath"]
+    assert [(view.name, view.reports) for view in state.views if view.reports] == []
+    image = np.asarray(Image.open(shot).convert("RGB")).astype(float)
+    plots = image[60:860, 620:1390]
+    for family, colour in FAMILY_COLOURS.items():
+        assert pixels_near(plots, colour) > 300, f"{family} not plotted"

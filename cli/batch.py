@@ -133,12 +133,14 @@ def run_job(job: Job, progress: Callable[[int, int], None] | None = None) -> Out
                                     limits={"feed": machine.limits.feed, "accel": machine.limits.accel,
                                             "jerk": machine.limits.jerk, "snap": machine.limits.snap})
                     outcome.outputs.append(str(job.rrd))
+        except BrokenPipeError:
+            raise  # stdout's reader went away: the command ends quietly
         except OSError as error:
             raise Failure(f"cannot write output: {error.strerror or error}", EXIT_IO) from error
         outcome.ok = True
     except Failure as failure:
         outcome.code, outcome.error, outcome.diagnostics = failure.code, str(failure), failure.diagnostics
-    except (KeyboardInterrupt, SystemExit):
+    except (KeyboardInterrupt, SystemExit, BrokenPipeError):
         raise
     except Exception as error:  # a bug or an unplannable program: report it, go on
         outcome.code = EXIT_PROGRAM

@@ -19,6 +19,8 @@ module.
 
 from __future__ import annotations
 
+import contextlib
+import os
 import signal
 import sys
 from importlib.metadata import PackageNotFoundError, version
@@ -54,6 +56,19 @@ class JounceGroup(click.Group):
         except KeyboardInterrupt:
             click.echo(render_error("interrupted", sys.stderr), err=True, nl=False)
             ctx.exit(EXIT_INTERRUPTED)
+        except BrokenPipeError:
+            # the reader went away (``jounce segments ... | head``): nothing more to say
+            with contextlib.suppress(OSError):
+                os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+            ctx.exit(EXIT_IO)
+        except (click.exceptions.Exit, click.exceptions.Abort, click.ClickException):
+            raise
+        except Exception as error:  # a bug, or input nobody foresaw: no traceback unless asked
+            if ctx.obj and ctx.obj.get("debug"):
+                raise
+            click.echo(render_error(f"internal error: {type(error).__name__}: {error} (run with "
+                                    "--debug for the traceback)", sys.stderr), err=True, nl=False)
+            ctx.exit(EXIT_PROGRAM)
 
 
 @click.group(cls=JounceGroup, context_settings={"help_option_names": ["-h", "--help"]})

@@ -40,6 +40,7 @@ from . import diagnostics as D
 from .codes import Code, cached, code_number, code_text
 from .diagnostics import Diagnostic
 from .lexer import LexError, Word, lex_line, new_word, split_simple, to_float
+from .source import split_lines  # noqa: F401 - re-exported
 
 MAX_ERRORS = 20
 
@@ -79,86 +80,69 @@ class Block:
         return f"Block(line={self.line}, source={self.source!r})"
 
 
-def split_lines(text: str) -> list[str]:
-    """Source lines without their line ends; a final line end does not start a line.
-
-    Lines end at ``\\n``, ``\\r\\n`` or a lone ``\\r``, as editors count them (form
-    feeds and the other characters ``str.splitlines`` also breaks at do not end a line).
-    A byte-order mark at the start is dropped.
-    """
-    if text.startswith("\ufeff"):
-        text = text[1:]
-    if "\r" in text:
-        text = text.replace("\r\n", "\n").replace("\r", "\n")
-    lines = text.split("\n")
-    if lines and lines[-1] == "":
-        lines.pop()
-    return lines
+#: ``LineParser.parse`` result for a line with a syntax error (its diagnostic is recorded).
+ERROR = "error"
+#: ``LineParser.parse`` result for a closing ``%`` line: the program ends before it.
+END = "end"
 
 
-class Parser:
-    """Iterate over the blocks of ``lines``; syntax diagnostics go to ``diagnostics``.
+class LineParser:
+    """Parse a program one line at a time; syntax diagnostics go to ``diagnostics``.
 
-    The iterator yields a ``Block`` for every line that has words, and ``None`` for a
-    line that had a syntax error (so that a consumer knows the program is broken from
-    there on). It stops after a closing ``%`` line or ``MAX_ERRORS`` errors.
+    ``parse(text, line)`` must be called for every line in order (``line`` 1-based) and
+    returns a ``Block``, None for a line with nothing to run (blank, comment, opening
+    ``%``), ``ERROR`` for a line with a syntax error, or ``END`` for a closing ``%``
+    line (after which nothing more is read). After ``MAX_ERRORS`` errors ``full`` is
+    True: the caller stops and calls ``too_many`` with the next line, if there is one.
     """
 
-    def __init__(self, lines: list[str], filename: str):
-        self.lines = lines
+    def __init__(self, filename: str):
         self.filename = filename
         self.diagnostics: list[Diagnostic] = []
         self.errors = 0
         self.percent_end: int | None = None
+        self.full = False
+        self._opened = False
+        self._started = False
 
-    def _error(self, line: int, col: int, code: str, message: str) -> None:
-        self.diagnostics.append(D.make(self.filename, line, col, code, message,
-                                       self.lines[line - 1]))
+    def _error(self, line: int, col: int, code: str, message: str, text: str) -> None:
+        self.diagnostics.append(D.make(self.filename, line, col, code, message, text))
         self.errors += 1
+        if self.errors >= MAX_ERRORS:
+            self.full = True
 
-    def __iter__(self) -> Iterator[Block | None]:
-        lines = self.lines
-        split = split_simple
-        opened = False
-        started = False
-        for index, text in enumerate(lines):
-            line = index + 1
-            if not started:
-                stripped = text.strip()
-                if not stripped:
-                    continue
-                started = True
-                if stripped[0] == "%":
-                    opened = True
-                    continue
-            if "%" in text and text.lstrip().startswith("%"):
-                self.percent_end = line
-                if not opened:
-                    self.diagnostics.append(D.make(
-                        self.filename, line, text.index("%") + 1, "W102",
-                        "'%' ends a program that did not open with a '%' line", text,
-                        severity="warning"))
-                return
-            try:
-                simple = split(text)
-                if simple is not None:
-                    block = self._simple_block(simple, line, text)
-                else:
-                    words, block_delete = lex_line(text, line)
-                    block = self._block(words, block_delete, line, text)
-                if block is None:
-                    continue
-            except LexError as error:
-                self._error(line, error.col, error.code, error.message)
-                if self.errors >= MAX_ERRORS:
-                    if index + 1 < len(lines):
-                        self._error(line + 1, 1, "E109", f"too many errors ({MAX_ERRORS}): "
-                                    f"this line and the ones after it were not checked")
-                    yield None
-                    return
-                yield None
-                continue
-            yield block
+    def too_many(self, line: int, text: str) -> None:
+        """Report that ``line`` (whose source is ``text``) and the rest were not checked."""
+        self._error(line, 1, "E109", f"too many errors ({MAX_ERRORS}): this line and the "
+                    "ones after it were not checked", text)
+
+    def parse(self, text: str, line: int):
+        if not self._started:
+            stripped = text.strip()
+            if not stripped:
+                return None
+            self._started = True
+            if stripped[0] == "%":
+                self._opened = True
+                return None
+        if "%" in text and text.lstrip().startswith("%"):
+            self.percent_end = line
+            if not self._opened:
+                self.diagnostics.append(D.make(
+                    self.filename, line, text.index("%") + 1, "W102",
+                    "'%' ends a program that did not open with a '%' line", text,
+                    severity="warning"))
+            return END
+        try:
+            simple = split_simple(text)
+            if simple is not None:
+                return self._simple_block(simple, line, text)
+            words, block_delete = lex_line(text, line)
+            return self._block(words, block_delete, line, text)
+        except LexError as error:
+            self._error(line, error.col, error.code, error.message, text)
+            return ERROR
+
 
     @staticmethod
     def _simple_block(simple: tuple[str, list[tuple[str, str]], bool], line: int,
@@ -208,6 +192,53 @@ class Parser:
             else:
                 number = _check_word(word, i == 0, by_letter, number)
         return Block(line, text, codes, by_letter, block_delete, number)
+
+
+class Parser:
+    """Iterate over the blocks of ``lines`` (a list of source lines).
+
+    Yields a ``Block`` for every line that has words, and ``None`` for a line that had
+    a syntax error (so that a consumer knows the program is broken from there on). It
+    stops after a closing ``%`` line or ``MAX_ERRORS`` errors; ``diagnostics``,
+    ``errors`` and ``percent_end`` are those of the ``LineParser`` it uses.
+    """
+
+    def __init__(self, lines: list[str], filename: str):
+        self.lines = lines
+        self.filename = filename
+        self._parser = LineParser(filename)
+
+    @property
+    def diagnostics(self) -> list[Diagnostic]:
+        return self._parser.diagnostics
+
+    @property
+    def errors(self) -> int:
+        return self._parser.errors
+
+    @property
+    def percent_end(self) -> int | None:
+        return self._parser.percent_end
+
+    def __iter__(self) -> Iterator[Block | None]:
+        parser = self._parser
+        parse = parser.parse
+        lines = self.lines
+        for index, text in enumerate(lines):
+            item = parse(text, index + 1)
+            if item is None:
+                continue
+            if item is END:
+                return
+            if item is ERROR:
+                if parser.full:
+                    if index + 1 < len(lines):
+                        parser.too_many(index + 2, lines[index + 1])
+                    yield None
+                    return
+                yield None
+                continue
+            yield item
 
 
 def _bad_code(letter: str, digits: str, col: int) -> LexError:

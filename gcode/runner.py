@@ -1,0 +1,209 @@
+"""Running a program: source lines through the parser and the interpreter, in batches.
+
+What lives here: ``Run``, one reading of one program. It pulls lines from a
+``source.Lines`` as it needs them, parses each line once, hands blocks to the
+``interpreter`` and yields the segments it emits in batches, so that a program of any
+length goes through in bounded memory. After the first error it keeps reading the rest of
+the file for syntax errors only (as ``parse_file`` always has) and raises them all
+together as one ``GCodeError``. What does not live here: the meaning of words and codes
+(``interpreter``), the syntax of a line (``parser``).
+"""
+
+from __future__ import annotations
+
+import gc
+from collections.abc import Iterator
+
+from .diagnostics import Diagnostic, GCodeError
+from .diagnostics import make as _make
+from .interpreter import Interpreter, SemanticError, ends_program
+from .parser import END, ERROR, Block, LineParser
+from .source import Lines
+
+#: Segments per batch: large enough that the per-batch cost vanishes, small enough that
+#: a batch is a few hundred kilobytes.
+BATCH = 512
+
+EOF = "eof"
+
+
+def _exhausted():
+    raise StopIteration
+
+
+class Source:
+    """Parsed source lines by number, read from ``lines`` as they are first asked for.
+
+    ``get(n)`` returns the parsed item of line ``n`` (see ``parser.LineParser.parse``) or
+    ``EOF``. Lines are asked for in order, except that a caller may go back to a line it
+    kept: while ``keeping`` is above zero, every line read is kept in ``kept``.
+    """
+
+    def __init__(self, lines: Lines, parser: LineParser):
+        self.lines = lines
+        self.parse = parser.parse
+        self.next = 1  # the next line number to read from ``lines``
+        self.keeping = 0
+        self.kept: dict[int, object] = {}
+        self.last_text = ""  # the text of the last line read
+        self._next_text = iter(()).__next__
+
+    def text(self) -> str | None:
+        """The text of line ``next``, unparsed, and move on (None at the end of the file)."""
+        try:
+            text = self._next_text()
+        except StopIteration:
+            text = self._refill()
+            if text is None:
+                return None
+        self.next += 1
+        self.last_text = text
+        return text
+
+    def _refill(self) -> str | None:
+        while (lines := self.lines.chunk()) is not None:
+            if lines:
+                self._next_text = iter(lines).__next__
+                return self._next_text()
+        self._next_text = _exhausted
+        return None
+
+    def get(self, n: int):
+        if n == self.next:
+            try:
+                text = self._next_text()
+            except StopIteration:
+                text = self._refill()
+                if text is None:
+                    return EOF
+            self.next = n + 1
+            self.last_text = text
+            item = self.parse(text, n)
+            if self.keeping:
+                self.kept[n] = item
+            return item
+        return self.kept.get(n, EOF) if n < self.next else self._skip_to(n)
+
+    def count_rest(self) -> int:
+        """Consume the lines not yet read; returns how many there were."""
+        rest = sum(1 for _ in iter(self._next_text, None))
+        return rest + self.lines.count_rest()
+
+    def _skip_to(self, n: int):
+        item = EOF
+        while self.next <= n:
+            item = self.get(self.next)
+            if item is EOF:
+                break
+        return item
+
+
+class Run:
+    """One reading of a program from ``lines``; iterate over ``batches()`` once.
+
+    After the batches are exhausted: ``warnings`` (sorted), ``lines`` (source lines in
+    the file), ``inch``, ``end_line``. ``batches()`` raises ``GCodeError`` after yielding
+    the segments that came before the first error.
+    """
+
+    def __init__(self, lines: Lines, filename: str, interpreter: Interpreter | None = None):
+        self.filename = filename
+        self.parser = LineParser(filename)
+        self.source = Source(lines, self.parser)
+        self.interp = interpreter if interpreter is not None else Interpreter(filename)
+        self.warnings: list[Diagnostic] = []
+        self.lines = 0
+
+    @property
+    def inch(self) -> bool:
+        return self.interp.inch_used
+
+    @property
+    def end_line(self) -> int | None:
+        return self.interp.end_line
+
+    def batches(self) -> Iterator[list]:
+        enabled = gc.isenabled()
+        try:
+            yield from self._batches(enabled)
+        finally:
+            if enabled:
+                gc.enable()
+
+    def _batches(self, gc_enabled: bool) -> Iterator[list]:
+        # The cyclic garbage collector is paused while reading (but not while the consumer
+        # runs): a large program creates millions of objects, none of them in reference
+        # cycles, and the collector's passes over them would cost about a seventh of the time.
+        gc.disable()
+        interp = self.interp
+        source = self.source
+        get = source.get
+        execute = interp.execute
+        segments = interp.segments
+        error: Diagnostic | None = None
+        pc = 1
+        while True:
+            item = get(pc)
+            pc += 1
+            if item is None:
+                continue
+            if item.__class__ is Block:
+                try:
+                    execute(item)
+                except SemanticError as failure:
+                    error = failure.diagnostic
+                    break
+                if interp.end_line is not None:
+                    break
+                if len(segments) >= BATCH:
+                    interp.segments = []
+                    if gc_enabled:
+                        gc.enable()
+                    yield segments
+                    gc.disable()
+                    segments = interp.segments
+            elif item is EOF or item is END:
+                break
+            else:  # ERROR
+                break
+        broken = error is not None or item is ERROR
+        if broken:
+            self._check_rest()
+        self.lines = source.next - 1 + source.count_rest()
+        source.lines.close()
+        interp.segments = []
+        parser = self.parser
+        parse_errors = [d for d in parser.diagnostics if d.is_error]
+        warnings = [d for d in parser.diagnostics if not d.is_error] + interp.warnings
+        if (not broken and interp.end_line is None and parser.percent_end is None
+                and self.lines):
+            last = self.lines
+            warnings.append(_make(self.filename, last, 1, "W103", "program has no M2 or M30: "
+                                  "it ends at the end of the file (LinuxCNC requires one)",
+                                  source.last_text, severity="warning"))
+        warnings.sort(key=lambda d: (d.line, d.col))
+        self.warnings = warnings
+        if segments:
+            if gc_enabled:
+                gc.enable()
+            yield segments
+        if broken:
+            errors = parse_errors + ([error] if error is not None else [])
+            raise GCodeError(sorted(errors, key=lambda d: (d.line, d.col)))
+
+    def _check_rest(self) -> None:
+        """Parse the lines not yet read for syntax errors only, as far as a program end."""
+        source = self.source
+        parser = self.parser
+        parse = parser.parse
+        while True:
+            n = source.next
+            text = source.text()
+            if text is None:
+                break
+            if parser.full:
+                parser.too_many(n, text)
+                break
+            item = parse(text, n)
+            if item is END or (item.__class__ is Block and ends_program(item)):
+                break

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -42,7 +43,7 @@ class Line:
     blend_tol: float | None = None
     kind: str = field(default="line", init=False)
 
-    @property
+    @cached_property
     def length(self) -> float:
         return float(np.linalg.norm(self.end - self.start))
 
@@ -123,7 +124,7 @@ class Arc:
         n = self.axes[2]
         return float(self.end[n] - self.start[n])
 
-    @property
+    @cached_property
     def length(self) -> float:
         return math.hypot(self.radius * self.sweep, self.rise)
 

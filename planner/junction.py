@@ -35,14 +35,22 @@ TANGENT_TOL = 1e-9
 
 
 def end_tangent(seg: Line | Arc, at_end: bool) -> np.ndarray:
-    s = np.array([seg.length if at_end else 0.0])
-    return seg.tangent(s)[0]
+    """Unit tangent at the start or end of ``seg``; curves other than lines and arcs say
+    it themselves (``end_tangent(at_end)``)."""
+    if isinstance(seg, Line):
+        return (seg.end - seg.start) / seg.length
+    if not isinstance(seg, Arc):
+        return seg.end_tangent(at_end)
+    return seg.tangent(np.array([seg.length if at_end else 0.0]))[0]
 
 
 def curvature_vector(seg: Line | Arc, at_end: bool) -> np.ndarray:
-    """k * N at the start or end of ``seg`` (1/mm): zero on lines, towards the axis on arcs."""
+    """k * N at the start or end of ``seg`` (1/mm): zero on lines, towards the axis on arcs;
+    other curves say it themselves (``curvature_vector(at_end)``)."""
     if isinstance(seg, Line):
         return np.zeros(3)
+    if not isinstance(seg, Arc):
+        return seg.curvature_vector(at_end)
     point = seg.end if at_end else seg.start
     p, q, _ = seg.axes
     inward = np.zeros(3)

@@ -39,6 +39,7 @@ from typing import Iterable, Iterator
 from gcode.segments import Arc, Dwell, Line
 
 from . import reach
+from .blend import DEFAULT_BLEND_TOL, blend_corners
 from .caps import Caps, segment_caps
 from .junction import junction_feed
 from .limits import Limits
@@ -123,10 +124,10 @@ class _Queue:
                 break
             u.back = value
             if value >= u.junction:
+                # Final from now on; the runs behind it still take its new value.
                 u.bound = True
                 if i > 0:
                     self.bound_after_head += 1
-                break
         while self.bound_after_head > 0:
             yield self._pop()
 
@@ -148,12 +149,24 @@ class _Queue:
             yield self._pop()
 
 
+def segment_limits(seg, limits: Limits) -> Caps:
+    """The caps of one segment: its own ``caps(limits)`` if it has one (blends, NURBS
+    pieces), else ``planner.caps.segment_caps`` (lines and arcs)."""
+    own = getattr(seg, "caps", None)
+    return own(limits) if own is not None else segment_caps(seg, limits)
+
+
 def lookahead(segments: Iterable[Line | Arc | Dwell], limits: Limits, family: str,
-              period: float, exact_stop: bool = False) -> Iterator[tuple[Unit, float, float]]:
+              period: float, exact_stop: bool = False, blend: bool = True,
+              blend_tol: float = DEFAULT_BLEND_TOL) -> Iterator[tuple[Unit, float, float]]:
     """Stream ``(unit, v_in, v_out)`` for every run and dwell of ``segments``, in order.
 
     ``exact_stop`` stops at every segment end (as G61 does for the segments it covers).
+    ``blend`` replaces G64 corners by transition curves within the program's G64 P
+    tolerance, else ``blend_tol`` mm (``planner.blend``).
     """
+    if blend and not exact_stop:
+        segments = blend_corners(segments, limits, period, blend_tol, family)
     queue = _Queue(family)
     pending: list[Line | Arc] = []
     pending_caps: Caps | None = None
@@ -179,7 +192,7 @@ def lookahead(segments: Iterable[Line | Arc | Dwell], limits: Limits, family: st
             continue
         if seg.length < MIN_LENGTH:
             continue
-        caps = segment_caps(seg, limits)
+        caps = segment_limits(seg, limits)
         if pending:
             tail = pending[-1]
             if (not exact_stop and not tail.exact_stop and len(pending) < MAX_RUN_SEGMENTS

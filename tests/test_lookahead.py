@@ -103,9 +103,9 @@ def test_consecutive_helix_turns_form_one_run():
     assert [len(b.segments) for b in planned.blocks] == [1, 3]
 
 
-def test_a_right_angle_corner_is_practically_a_stop():
+def test_an_unblended_right_angle_corner_is_practically_a_stop():
     text = "G21 F6000\nG1 X10\nG1 Y10\nM2\n"
-    planned = plan(gcode.parse_text(text).segments, LIMITS, "smooth")
+    planned = plan(gcode.parse_text(text).segments, LIMITS, "smooth", blend=False)
     # |t2 - t1| = sqrt(2): v = (J T^2 / 2) / sqrt(2) = 0.0106 mm/s.
     assert planned.blocks[0].v1 == pytest.approx(30000 * 1e-6 / 2 / math.sqrt(2), rel=1e-12)
 

@@ -9,6 +9,8 @@ import pytest
 
 import gcode
 from gcode.segments import Arc, Dwell, Line
+from planner.blend import DEFAULT_BLEND_TOL as BLEND_TOL
+from planner.blend import Blend
 from planner.limits import Limits
 from planner.samples import Samples
 from planner.trajectory import plan, sample
@@ -24,8 +26,22 @@ def _all_samples(planned) -> Samples:
     return Samples.concat(list(sample(planned, PERIOD, chunk_rows=4096)))
 
 
+def _distance_to_polyline(a, b, points):
+    d = b - a
+    L2 = float(d @ d)
+    u = np.clip(((points - a) @ d) / L2, 0.0, 1.0)
+    return np.linalg.norm(points - (a + u[:, None] * d), axis=1)
+
+
 def _distance_to_segment(seg, points: np.ndarray) -> np.ndarray:
-    """Distance (mm) of each point from the programmed segment."""
+    """Distance (mm) of each point from the programmed path of ``seg``.
+
+    For a blend that is the corner it replaces: the two programmed legs around it.
+    """
+    if isinstance(seg, Blend):
+        c = seg.corner
+        return np.minimum(_distance_to_polyline(seg.start, c, points),
+                          _distance_to_polyline(c, seg.end, points))
     if isinstance(seg, Line):
         d = seg.end - seg.start
         L2 = float(d @ d)
@@ -63,7 +79,12 @@ def test_every_sample_respects_the_limits_and_stays_on_its_segment(name, family)
         if family == "smooth":
             assert np.all(np.abs(rows.snap[inside]) <= caps.snap * (1 + REL))
         assert caps.feed <= (LIMITS.rapid if getattr(seg, "rapid", False) else LIMITS.feed)
-        assert np.max(_distance_to_segment(seg, rows.position[inside]), initial=0.0) < 1e-9
+        points = rows.position[inside]
+        # Every row lies on one of the block's segments: within 1e-9 mm of a programmed
+        # line or arc, or within the blend tolerance of the corner a blend replaces.
+        off = np.min([_distance_to_segment(s, points) - (BLEND_TOL if isinstance(s, Blend) else 0)
+                      for s in block.segments], axis=0) if len(points) else np.zeros(1)
+        assert np.max(off) < 1e-9
 
     last_move = [b.segment for b in planned.blocks if not isinstance(b.segment, Dwell)][-1]
     assert np.array_equal(rows.position[-1], last_move.end)

@@ -38,7 +38,7 @@ from typing import Iterable, Iterator
 
 from gcode.segments import Arc, Dwell, Line
 
-from . import reach
+from . import reach, transition
 from .blend import DEFAULT_BLEND_TOL, blend_corners
 from .caps import Caps, segment_caps
 from .junction import junction_feed
@@ -66,25 +66,35 @@ class Unit:
     junction: float = 0.0
     back: float = 0.0
     bound: bool = False
+    length: float = 0.0
+    model: object = None  # the family's feed-change model for these caps
+    reach0: float = -1.0  # reach from rest, once computed
 
-    @property
-    def length(self) -> float:
-        return self.run.length if self.run is not None else 0.0
+    def __post_init__(self) -> None:
+        if self.run is not None:
+            self.length = self.run.length
 
 
 class _Queue:
     def __init__(self, family: str):
         self.family = family
+        self.order = {"trapezoid": 1, "scurve": 2, "smooth": 3}[family]
         self.units: deque[Unit] = deque()
         self.bound_after_head = 0
         self.head_feed = 0.0
 
     def _reach(self, unit: Unit, v: float) -> float:
-        c = unit.caps
-        return reach(self.family, unit.length, v, c.feed, c.accel, c.jerk, c.snap)
+        """``planner.reach`` for the unit's caps, without re-validating them per call."""
+        if unit.model is None:
+            c = unit.caps
+            reach(self.family, unit.length, 0.0, c.feed, c.accel, c.jerk, c.snap)  # validates
+            unit.model = transition.feed_change(self.order, c.accel, c.jerk, c.snap)
+        return transition.reach(unit.model, unit.length, v, unit.caps.feed)
 
     def _back(self, unit: Unit, after: float) -> float:
-        return min(unit.junction, max(self._reach(unit, 0.0), self._reach(unit, after)))
+        if unit.reach0 < 0.0:
+            unit.reach0 = self._reach(unit, 0.0)
+        return min(unit.junction, max(unit.reach0, self._reach(unit, after)))
 
     def _end_feed(self, unit: Unit, v_in: float, limit: float) -> float:
         """Highest feasible end feed <= ``limit`` from ``v_in`` (see the module docstring).

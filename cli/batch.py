@@ -236,6 +236,8 @@ def _worker(tasks, results) -> None:
     """Worker process: run jobs from ``tasks`` until ``None``; report to ``results``."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, _raise_interrupt)
+    # the forkserver may have been started while the main process held signals back
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGTERM})
     try:
         while True:
             task = tasks.get()
@@ -289,9 +291,16 @@ def run_jobs(jobs: list[Job], workers: int, progress: Progress,
     for _ in processes:
         tasks.put(None)
     running: dict[int, int] = {}  # job index -> worker pid
+    started: list = []
     try:
-        for p in processes:
-            p.start()
+        # an interrupt is held back while the workers start, so that none is left unknown
+        signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+        try:
+            for p in processes:
+                p.start()
+                started.append(p)
+        finally:
+            signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT, signal.SIGTERM})
         remaining = len(jobs)
         while remaining:
             try:
@@ -330,11 +339,11 @@ def run_jobs(jobs: list[Job], workers: int, progress: Progress,
         for p in processes:
             p.join()
     except BaseException:
-        for p in processes:
+        for p in started:
             if p.is_alive():
                 p.terminate()
         deadline = time.monotonic() + 5.0
-        for p in processes:
+        for p in started:
             p.join(max(0.0, deadline - time.monotonic()))
             if p.is_alive():
                 p.kill()

@@ -23,7 +23,10 @@ largest value: anything above a limit is a real violation. Each comparison allow
 the rounding of the file's numbers (the decimals a CSV was written with; float64 for
 Parquet): the n-th difference of values rounded to q can be off by 2^(n-1) q; and a
 relative ``--rtol`` (default 1e-6) covers the float rounding of positions the writer
-computed (a position far along a long run carries the rounding of its arc length). The
+computed (a position far along a long run carries the rounding of its arc length). Time
+stamps t = k h in float64 are exact to a few ulps of t, so a position sampled at speed v
+late in a long program is off by about v * 4 eps t; that too is allowed for (at 4.6 hours
+and 250 mm/s it is 4e-9 mm, 30 mm/s^3 of third-difference jerk at 1 kHz). The
 profile family decides what is limited: jerk not for ``trapezoid``, snap only for
 ``smooth``.
 """
@@ -237,8 +240,12 @@ class SetpointCheck:
             if len(position) <= order:
                 break
             diff = np.diff(position, n=order, axis=0) / h ** order
-            # rounding to qp: up to 2^(n-1) qp; float: a few ulps of each of 2^n values
-            allowance = (2 ** (order - 1) * qp + 2 ** order * 4 * _EPS * self._pos_scale) / h ** order
+            # rounding to qp: up to 2^(n-1) qp; float: a few ulps of each of 2^n values, and
+            # the time stamps: t = k h in float64 is exact to a few ulps of t, which puts a
+            # position sampled at speed v off by v * 4 eps t (long programs)
+            timing = max(lim.feed, lim.rapid) * 4 * _EPS * abs(float(data["t"][-1]))
+            allowance = (2 ** (order - 1) * qp + 2 ** order * (4 * _EPS * self._pos_scale + timing)) \
+                / h ** order
             limited = order <= top
             for i, axis in enumerate(LINEAR_AXES):
                 axis_limit = getattr(lim.axes[i], names[order]) if limited else None

@@ -9,7 +9,8 @@ deciding what is an error (the lexer, parser and interpreter do that).
 Codes are stable: tests and users may match on them. Messages are lower case, name the
 offending word and say what was expected. ``E1xx`` are malformed text (lexer, parser),
 ``E2xx`` are constructs this front end deliberately does not support, ``E3xx`` are
-semantic errors in a block, ``E4xx`` are arc geometry errors, ``Wxxx`` are warnings.
+semantic errors in a block, ``E4xx`` are arc geometry errors, ``E5xx`` are control flow
+(o-word) errors, ``Wxxx`` are warnings.
 """
 
 from __future__ import annotations
@@ -28,13 +29,12 @@ CODES: dict[str, str] = {
     "E107": "G or M code number that is negative or has more than one decimal digit",
     "E108": "line number N word that is not the first word on the line",
     "E109": "too many errors: later lines were not checked",
+    "E110": "malformed expression or parameter ('[' not closed, unknown operation or "
+            "function, '=' missing in a parameter setting)",
+    "E111": "malformed o-word line (no name, unknown keyword, other words on the line)",
     # Deliberately unsupported constructs.
     "E201": "unsupported G or M code",
-    "E202": "unsupported word letter (axes other than X Y Z, tool offsets D H, L, E ...)",
-    "E203": "unsupported O-word (subroutines, loops, conditionals)",
-    "E204": "unsupported numbered or named parameter '#'",
-    "E205": "unsupported expression '[...]'",
-    "E206": "unsupported polar coordinate word '@' or '^'",
+    "E202": "unsupported word letter (rotary and UVW axes, E ...)",
     # Semantic errors in a block.
     "E301": "two codes from the same modal group on one line",
     "E302": "axis words with no motion mode active",
@@ -46,6 +46,10 @@ CODES: dict[str, str] = {
     "E308": "G4 on the same line as G2 or G3 (both use P)",
     "E309": "arc turn count P that is not a whole number of at least 1",
     "E310": "G64 with a negative P tolerance",
+    "E311": "arithmetic error in an expression (division by zero, a function's argument "
+            "out of range, a result that is not finite)",
+    "E312": "bad parameter (number out of range, named parameter not defined, read-only)",
+    "E313": "a value that must be a whole number is not",
     # Arc geometry.
     "E401": "arc with none of R, I, J, K",
     "E402": "arc with both R and I/J/K",
@@ -56,11 +60,21 @@ CODES: dict[str, str] = {
     "E407": "arc whose end radius differs from its start radius beyond LinuxCNC's tolerance",
     "E408": "R-form arc whose radius is too small to reach the end point",
     "E409": "R-form arc that ends where it starts (use I/J/K for a full circle)",
+    # Control flow (o-words).
+    "E501": "nested subroutine definition (a sub inside a sub)",
+    "E502": "o-word statement with no matching one (endif without if, endsub outside a "
+            "subroutine, if without endif, break outside its loop)",
+    "E503": "call of a subroutine that is not defined in the file",
+    "E504": "too many subroutine levels (more than 9 calls active) or parameters (30)",
+    "E505": "loop iteration limit reached: a loop that never ends?",
+    "E506": "subroutine label defined twice",
+    "E507": "subroutine definition with no endsub before the end of the file",
     # Warnings: the program runs, but probably not as its author meant.
     "W101": "F word on a line that also changes units: read in the previous units",
     "W102": "program ended by '%' without an opening '%' line",
     "W103": "program has no M2 or M30: it ends at the end of the file",
     "W104": "G64 Q (naive CAM tolerance) is accepted and ignored",
+    "W106": "O-word program number (O1000) on a line of its own: ignored, as LinuxCNC does",
 }
 
 

@@ -59,8 +59,10 @@ import numpy as np
 from . import diagnostics as D
 from .codes import Code
 from .diagnostics import Diagnostic
-from .lexer import Word
-from .parser import Block, CodeWord
+from .expr import EvalError, LexError
+from .lexer import Assign, Word
+from .params import Parameters
+from .parser import Block, CodeWord, code_of_value
 from .segments import Arc, Dwell, Line
 
 # Modal group of each supported code (LinuxCNC's group numbers).
@@ -192,6 +194,18 @@ class Interpreter:
         self.warnings: list[Diagnostic] = []
         self.end_line: int | None = None
         self._warned_q = False
+        self.params = Parameters(self)
+        self.line = 0  # the line being run (#<_line>)
+        self.inverse_time = False
+        self.tool_offset_on = False
+        self.retract_old_z = False
+        self.spindle = 0  # 1 clockwise (M3), -1 counterclockwise (M4), 0 stopped
+        self.mist = False
+        self.flood = False
+        self.feed_word = 0.0  # the F number as programmed (#<_feed>)
+        self.speed = 0.0  # S
+        self.tool = 0  # the tool in the spindle (M6)
+        self.selected_tool = 0  # the last T word
 
     # -- diagnostics -------------------------------------------------------------
     def _error(self, block: Block, col: int, code: str, message: str) -> SemanticError:
@@ -205,9 +219,70 @@ class Interpreter:
     # -- one block -----------------------------------------------------------------
     def execute(self, block: Block) -> None:
         """Run one block; raises ``SemanticError``. Sets ``end_line`` on M2/M30."""
+        if block.dynamic is not None:
+            block = self._resolve(block)
         if self.fast and _FAST_LETTERS.issuperset(block.words) and self._execute_fast(block):
             return
         self._execute(block)
+
+    def _resolve(self, block: Block) -> Block:
+        """The block with its values computed and its parameter settings made.
+
+        In source order, as rs274ngc reads a line: every value is computed with the
+        parameters as they were before the line, except that a setting creates a named
+        parameter it sets (at 0) before the values after it are read; the settings then
+        take effect together, before the block runs.
+        """
+        params = self.params
+        self.line = block.line
+        words = dict(block.words)
+        codes = block.codes
+        staged = []
+        try:
+            for item in block.dynamic:
+                if item.__class__ is Assign:
+                    key = params.target(item.target)
+                    value = item.value
+                    staged.append((key, value if value.__class__ is float
+                                   else value.fn(params)))
+                    continue
+                value = item.value.fn(params)
+                letter = item.letter
+                if letter == "G" or letter == "M":
+                    if codes is block.codes:
+                        codes = list(codes)
+                    codes.append(CodeWord(letter, code_of_value(letter, value, item.text,
+                                                                item.col), block.line,
+                                          item.col))
+                else:
+                    words[letter] = Word(letter, item.text, value, block.line, item.col)
+        except (EvalError, LexError) as error:
+            raise self._error(block, error.col, error.code, error.message) from None
+        for key, value in staged:
+            params.store(key, value)
+        if codes is not block.codes:
+            codes.sort(key=lambda c: c.col)
+        return Block(block.line, block.source, codes, words, block.block_delete, block.number)
+
+    # -- what parameters read ----------------------------------------------------------
+    def program_position(self) -> tuple[float, float, float]:
+        """The current point in program coordinates and units (#5420-#5422, #<_x>)."""
+        unit = self.unit
+        return tuple(v / unit for v in self.xyz)
+
+    def motion_mode_number(self) -> float:
+        return 800.0 if self.motion is None else float(self.motion * 10)
+
+    def coord_system_number(self) -> float:
+        return 540.0
+
+    def system_parameter(self, n: int) -> float:
+        """Read-only numbered parameters (``params.READ_ONLY``)."""
+        if n == 5400:
+            return float(self.tool)
+        if 5420 <= n <= 5422:
+            return self.program_position()[n - 5420]
+        return 0.0
 
     def _execute_fast(self, block: Block) -> bool:
         """The blocks CAM output is made of: at most one G0/G1 and X Y Z F words.

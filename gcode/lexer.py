@@ -22,7 +22,7 @@ import math
 import re
 from typing import NamedTuple
 
-from .diagnostics import CODES
+from .expr import Expr, LexError, Name, Number, Reader, Target, Value
 
 
 class Word(NamedTuple):
@@ -33,17 +33,6 @@ class Word(NamedTuple):
     value: float
     line: int
     col: int
-
-
-class LexError(Exception):
-    """Malformed text at ``col`` (1-based); the parser turns it into a ``Diagnostic``."""
-
-    def __init__(self, col: int, code: str, message: str):
-        assert code in CODES, code
-        super().__init__(message)
-        self.col = col
-        self.code = code
-        self.message = message
 
 
 _NUMBER = r"[-+]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)"
@@ -101,10 +90,54 @@ def _blank(match: re.Match) -> str:
     return " " * (match.end() - match.start())
 
 
+class Assign(NamedTuple):
+    """A parameter setting ``#target = value`` (it takes effect after the line is read)."""
+
+    target: Target
+    value: Value
+    col: int
+    text: str
+
+
+class OWord(NamedTuple):
+    """An o-word statement: ``o<name> keyword [arg] ...``.
+
+    ``name`` is the label: a str (``"100"`` for ``o100`` or ``o0100``, the lower-case name
+    for ``o<Name>``) or an ``Expr`` for ``o[...]``; ``keyword`` is lower case (``"sub"``,
+    ``"if"``, ...) or None for a bare ``O1000`` program number; ``args`` the bracketed
+    values after it.
+    """
+
+    name: str | Expr
+    keyword: str | None
+    args: list[Value]
+    col: int
+    label: str  # the label as written, for messages ("o100", "o<name>")
+
+
+class Lexed(NamedTuple):
+    """Everything on one line: words in source order, parameter settings, an o-word."""
+
+    words: list[Word]
+    assigns: list[Assign]
+    oword: OWord | None
+    block_delete: bool
+
+
+#: O-word keywords and how many bracketed arguments each takes (min, max).
+OWORD_ARGS = {
+    "sub": (0, 0), "endsub": (0, 1), "return": (0, 1), "call": (0, 10 ** 6),
+    "do": (0, 0), "while": (1, 1), "endwhile": (0, 0), "if": (1, 1), "elseif": (1, 1),
+    "else": (0, 0), "endif": (0, 0), "break": (0, 0), "continue": (0, 0),
+    "repeat": (1, 1), "endrepeat": (0, 0),
+}
+
+
 def lex_line(text: str, line: int) -> tuple[list[Word], bool]:
     """The words of one line, and whether it starts with a block delete ``/``.
 
-    Raises ``LexError`` at the first malformed character.
+    Raises ``LexError`` at the first malformed character. (``lex_full`` also gives the
+    parameter settings and o-word of a line.)
     """
     simple = split_simple(text)
     if simple is not None:
@@ -116,6 +149,12 @@ def lex_line(text: str, line: int) -> tuple[list[Word], bool]:
             words.append(new_word(Word, (letter, number, to_float(number, letter, pos),
                                          line, pos)))
         return words, block_delete
+    lexed = _scan(text, line)
+    return lexed.words, lexed.block_delete
+
+
+def lex_full(text: str, line: int) -> Lexed:
+    """Everything on one line (for lines that ``split_simple`` does not take)."""
     return _scan(text, line)
 
 
@@ -128,48 +167,182 @@ def _char_name(c: str) -> str:
     return c if c.isprintable() else f"U+{ord(c):04X}"
 
 
-def _scan(s: str, line: int) -> tuple[list[Word], bool]:
-    """Character-by-character lexer for lines with comments, block delete or errors."""
-    words: list[Word] = []
+def _compact(s: str) -> tuple[str, list[int], bool, LexError | None]:
+    """The line without blanks, in lower case, with each character's column.
+
+    Each comment becomes one NUL character, which separates words but is no part of any.
+    Also returns whether the line starts with a block delete ``/``, and the first
+    malformed comment (raised when the scanner reaches it, so that errors come in
+    source order).
+    """
+    out: list[str] = []
+    cols: list[int] = []
     block_delete = False
     i, n = 0, len(s)
+    while i < n and s[i] in _BLANK:
+        i += 1
+    if i < n and s[i] == "/":
+        block_delete = True
+        i += 1
     while i < n:
         c = s[i]
         if c in _BLANK:
             i += 1
-        elif c in _LETTERS:
-            i = _scan_word(s, i, line, words)
         elif c == "(":
             close = s.find(")", i + 1)
             if close < 0:
-                raise LexError(i + 1, "E103",
-                               "unclosed comment: '(' has no matching ')' on this line")
+                return "".join(out).lower(), cols, block_delete, LexError(
+                    i + 1, "E103", "unclosed comment: '(' has no matching ')' on this line")
             nested = s.find("(", i + 1, close)
             if nested >= 0:
-                raise LexError(nested + 1, "E104",
-                               "nested comment: '(' inside a comment, expected ')'")
+                return "".join(out).lower(), cols, block_delete, LexError(
+                    nested + 1, "E104", "nested comment: '(' inside a comment, expected ')'")
+            # A comment separates words: it ends a number as a blank does not.
+            out.append("\x00")
+            cols.append(i + 1)
             i = close + 1
         elif c == ";":
             break
-        elif c == "/" and not words and not block_delete and not s[:i].strip():
-            block_delete = True
-            i += 1
         else:
-            raise _bad_character(s, i, words)
-    return words, block_delete
+            out.append(c)
+            cols.append(i + 1)
+            i += 1
+    return "".join(out).lower(), cols, block_delete, None
+
+
+def _scan(s: str, line: int) -> Lexed:
+    """The general lexer: expressions, parameters, o-words, comments, errors."""
+    text, cols, block_delete, pending = _compact(s)
+    reader = Reader(text, cols, s)
+    words: list[Word] = []
+    assigns: list[Assign] = []
+    oword = None
+    j, n = 0, len(text)
+    while j < n:
+        c = text[j]
+        col = cols[j]
+        if c == "\x00":
+            j += 1
+        elif "a" <= c <= "z" or c == "@" or c == "^":
+            if c == "o":
+                if assigns or any(w.letter != "N" for w in words):
+                    raise LexError(col, "E111", f"o-word '{_oword_text(text, j)}' must be "
+                                   "the first word on its line")
+                oword, j = _read_oword(reader, j)
+                continue
+            letter = c.upper()
+            if not _is_letter_allowed(letter):
+                raise _bad_character(s, col - 1, words)
+            start = j + 1
+            value, j = reader.value(start, f"word '{letter}'", need_col=col)
+            words.append(Word(letter, text[start:j], value, line, col))
+        elif c == "#":
+            target, k = reader.target(j)
+            if k >= n or text[k] != "=":
+                raise LexError(col, "E110", "equal sign missing in parameter setting: "
+                               f"expected '{text[j:k]} = value'")
+            value, k2 = reader.value(k + 1, "parameter setting")
+            assigns.append(Assign(target, value, col, text[j:k2]))
+            j = k2
+        else:
+            raise _bad_character(s, col - 1, words)
+    if pending is not None:
+        raise pending
+    return Lexed(words, assigns, oword, block_delete)
+
+
+def _is_letter_allowed(letter: str) -> bool:
+    return letter in _LETTERS or letter in "@^"
+
+
+def _oword_text(text: str, j: int) -> str:
+    """The label of the o-word at ``text[j]`` (for messages)."""
+    k = j + 1
+    if k < len(text) and text[k] in "<[":
+        close = text.find(">" if text[k] == "<" else "]", k)
+        return text[j:close + 1] if close > 0 else text[j:]
+    while k < len(text) and text[k].isdigit():
+        k += 1
+    return text[j:k]
+
+
+def _read_oword(reader: Reader, j: int) -> tuple[OWord, int]:
+    """The o-word statement starting at ``text[j] == 'o'``; it takes the rest of the line."""
+    if "\x00" in reader.text:  # comments may stand anywhere after an o-word
+        keep = [i for i in range(j, reader.n) if reader.text[i] != "\x00"]
+        reader = Reader("".join(reader.text[i] for i in keep), [reader.cols[i] for i in keep],
+                        reader.source)
+        j = 0
+    text = reader.text
+    n = reader.n
+    col = reader.col(j)
+    k = j + 1
+    name: str | Expr
+    if k < n and text[k] == "<":
+        close = text.find(">", k + 1)
+        if close < 0 or close == k + 1:
+            raise LexError(col, "E111", "o-word name not terminated: expected o<name>")
+        name = text[k + 1:close]
+        label = f"o<{name}>"
+        k = close + 1
+    elif k < n and text[k] == "[":
+        value, k = reader.bracket(k)
+        if value.__class__ is float:
+            name = _oword_number(value, col)
+        else:
+            name = value
+        label = "o" + text[j + 1:k]
+    else:
+        start = k
+        while k < n and text[k].isdigit():
+            k += 1
+        if k == start:
+            raise LexError(col, "E111", "o-word with no name: expected a number, <name> or "
+                           "[expression] after 'o'")
+        name = str(int(text[start:k]))
+        label = "o" + text[start:k]
+    # The label as written (its case kept), for messages.
+    label = "".join(reader.source[reader.col(j) - 1:reader.col(k - 1)].split())
+    start = k
+    while k < n and "a" <= text[k] <= "z":
+        k += 1
+    keyword = text[start:k] or None
+    if keyword is None:
+        if k < n:
+            raise LexError(reader.col(k), "E111", f"unexpected character after o-word "
+                           f"'{label}': expected a keyword such as sub, call, if or while")
+        return OWord(name, None, [], col, label), k
+    if keyword not in OWORD_ARGS:
+        raise LexError(reader.col(start), "E111", f"unknown control command '{keyword}' in "
+                       f"o-word '{label}': expected one of {', '.join(OWORD_ARGS)}")
+    args: list[Value] = []
+    while k < n and text[k] == "[":
+        value, k = reader.bracket(k)
+        args.append(value)
+    if k < n:
+        raise LexError(reader.col(k), "E111", f"unexpected character after o-word "
+                       f"'{label} {keyword}': only bracketed values and comments may follow")
+    low, high = OWORD_ARGS[keyword]
+    if not low <= len(args) <= high:
+        want = "one [condition]" if low else ("no value" if high == 0 else "at most one value")
+        raise LexError(reader.col(start), "E111", f"'{label} {keyword}' takes {want}, "
+                       f"found {len(args)}")
+    return OWord(name, keyword, args, col, label), k
+
+
+def _oword_number(value: float, col: int) -> str:
+    number = round(value)
+    if abs(number - value) > 0.0001 or number < 0:
+        raise LexError(col, "E111", f"o-word number {value:g} is not a non-negative whole "
+                       "number")
+    return str(number)
 
 
 def _bad_character(s: str, i: int, words: list[Word]) -> LexError:
     c = s[i]
-    if c == "#":
-        return LexError(i + 1, "E204", "unsupported parameter '#': numbered and named "
-                        "parameters are not supported, expected a number")
     if c == "[":
-        return LexError(i + 1, "E205", "unsupported expression '[': expressions are not "
-                        "supported, expected a number")
-    if c in "@^":
-        return LexError(i + 1, "E206", f"unsupported polar coordinate word '{c}': "
-                        "expected X, Y or Z")
+        return LexError(i + 1, "E101", "stray character '[': an expression must be the "
+                        "value of a word, as in X[1 + 2]")
     if c == "/":
         return LexError(i + 1, "E101", "stray character '/': a block delete '/' must be "
                         "the first character of the line")
@@ -184,43 +357,3 @@ def _bad_character(s: str, i: int, words: list[Word]) -> LexError:
                         "follow a word letter")
     return LexError(i + 1, "E101", f"stray character '{_char_name(c)}': expected a word "
                     "letter, a comment or the end of the line")
-
-
-def _scan_word(s: str, i: int, line: int, words: list[Word]) -> int:
-    """Read the word whose letter is at ``s[i]``, append it, return the next index."""
-    letter = s[i].upper()
-    col = i + 1
-    n = len(s)
-    i += 1
-    if letter == "O":
-        end = i
-        while end < n and s[end] not in _BLANK and s[end] not in "(;":
-            end += 1
-        name = s[col - 1:end] or "O"
-        raise LexError(col, "E203", f"unsupported o-word '{name}': subroutines, loops and "
-                       "conditionals are not supported")
-    while i < n and s[i] in _BLANK:
-        i += 1
-    sign = ""
-    if i < n and s[i] in "+-":
-        sign = s[i]
-        i += 1
-    body = []
-    while i < n:
-        c = s[i]
-        if c in _NUMBER_CHARS:
-            body.append(c)
-        elif c not in _BLANK:
-            break
-        i += 1
-    number = "".join(body)
-    if not _DIGITS.intersection(number):
-        if i < n and s[i] in "#[":
-            raise _bad_character(s, i, words)
-        raise LexError(col, "E102", f"word '{letter}' needs a number")
-    if number.count(".") > 1:
-        raise LexError(col, "E105", f"malformed number '{sign}{number}' in word '{letter}': "
-                       "expected at most one decimal point")
-    text = sign + number
-    words.append(Word(letter, text, to_float(text, letter, col), line, col))
-    return i

@@ -6,15 +6,22 @@ diagnostic and parsing resumes at the next newline, up to ``MAX_ERRORS`` errors.
 What does not: the meaning of any word or code (``interpreter``), or the characters of
 a word (``lexer``).
 
-Grammar (RS274NGC as LinuxCNC reads it, restricted to what this front end supports;
-blanks -- space, tab, carriage return -- may appear anywhere outside comments, even
-inside numbers, and are ignored; letters are case-insensitive)::
+Grammar (RS274NGC as LinuxCNC reads it; blanks -- space, tab, carriage return -- may
+appear anywhere outside comments, even inside numbers and names, and are ignored; letters
+are case-insensitive)::
 
     program    = [ percent_line ] { line } [ percent_line { any_line } ]
     percent_line = blank* "%" any_text            (text after the % is ignored)
-    line       = [ "/" ] [ line_number ] { word | comment } [ ";" any_text ]
+    line       = [ "/" ] [ line_number ] ( oword_stmt | { item } ) [ ";" any_text ]
+    item       = word | setting | comment
     line_number = "N" number                      (N4567.789 is allowed, as in LinuxCNC)
-    word       = letter number                    (letter is not N or O)
+    word       = letter value                     (letter is not N or O; "@" and "^" are
+                                                   the polar radius and angle words)
+    setting    = "#" parameter "=" value          (see ``expr`` for value and parameter)
+    oword_stmt = "O" label [ keyword { "[" expression "]" } ] { comment }
+    label      = digits | "<" name ">" | "[" expression "]"
+    keyword    = sub | endsub | return | call | do | while | endwhile | if | elseif
+               | else | endif | break | continue | repeat | endrepeat
     comment    = "(" { any_char except "(" ")" } ")"
     number     = [ "+" | "-" ] ( digit+ [ "." digit* ] | "." digit+ )
     code word  = ( "G" | "M" ) code_number        (non-negative, <= 1 significant decimal)
@@ -27,22 +34,29 @@ inside numbers, and are ignored; letters are case-insensitive)::
   executed like any other.
 * Each letter other than G and M may appear once per line (E106); G and M may repeat
   (the interpreter checks their modal groups).
-* O-words, ``#`` parameters, ``[`` expressions and ``@``/``^`` polar words are
-  recognised only to be reported as unsupported (E203-E206).
+* A word whose value needs a parameter is kept as an ``Expr`` and computed when the
+  block runs (``Block.dynamic``); a value without one (``X[0.5 * 25.4]``) is computed
+  here. A G or M value that is not plain digits is judged by its value (``code_of_value``).
+* An o-word line becomes a ``Control``; what it does is ``control``'s business.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterator
 from typing import NamedTuple
 
 from . import diagnostics as D
 from .codes import Code, cached, code_number, code_text
 from .diagnostics import Diagnostic
-from .lexer import LexError, Word, lex_line, new_word, split_simple, to_float
+from .expr import Expr
+from .lexer import LexError, Lexed, OWord, Word, lex_full, new_word, split_simple, to_float
 from .source import split_lines  # noqa: F401 - re-exported
 
 MAX_ERRORS = 20
+
+_SLOW = object()  # _simple_block: the line needs the full lexer
+_PLAIN = frozenset("0123456789.")
 
 
 class CodeWord(NamedTuple):
@@ -63,21 +77,45 @@ class Block:
 
     ``codes`` holds the G and M words in source order; ``words`` every other word by
     its upper-case letter (at most one per letter); ``number`` the N line number.
+    ``dynamic`` is None, or what must be computed when the block runs, in source order:
+    ``Word``s whose value is an ``Expr`` (a G or M word among them is not in ``codes``;
+    any other is also in ``words``, to be replaced by its value) and ``Assign``s.
     """
 
-    __slots__ = ("line", "source", "codes", "words", "block_delete", "number")
+    __slots__ = ("line", "source", "codes", "words", "block_delete", "number", "dynamic")
 
     def __init__(self, line: int, source: str, codes: list[CodeWord],
-                 words: dict[str, Word], block_delete: bool, number: float | None):
+                 words: dict[str, Word], block_delete: bool, number: float | None,
+                 dynamic: list | None = None):
         self.line = line
         self.source = source
         self.codes = codes
         self.words = words
         self.block_delete = block_delete
         self.number = number
+        self.dynamic = dynamic
 
     def __repr__(self) -> str:
         return f"Block(line={self.line}, source={self.source!r})"
+
+
+class Control:
+    """An o-word line: ``oword`` (``lexer.OWord``) at ``line``; ``source`` its text."""
+
+    __slots__ = ("line", "source", "oword", "block_delete")
+
+    def __init__(self, line: int, source: str, oword: OWord, block_delete: bool):
+        self.line = line
+        self.source = source
+        self.oword = oword
+        self.block_delete = block_delete
+
+    @property
+    def keyword(self) -> str | None:
+        return self.oword.keyword
+
+    def __repr__(self) -> str:
+        return f"Control(line={self.line}, source={self.source!r})"
 
 
 #: ``LineParser.parse`` result for a line with a syntax error (its diagnostic is recorded).
@@ -136,9 +174,10 @@ class LineParser:
         try:
             simple = split_simple(text)
             if simple is not None:
-                return self._simple_block(simple, line, text)
-            words, block_delete = lex_line(text, line)
-            return self._block(words, block_delete, line, text)
+                block = self._simple_block(simple, line, text)
+                if block is not _SLOW:
+                    return block
+            return self._block(lex_full(text, line), line, text)
         except LexError as error:
             self._error(line, error.col, error.code, error.message, text)
             return ERROR
@@ -166,7 +205,9 @@ class LineParser:
                 if code is None:
                     raise _bad_code(letter, digits, pos)
                 codes.append(new_word(CodeWord, (letter, code, line, pos)))
-            elif letter in by_letter or letter == "N" or letter == "O":
+            elif letter == "O":
+                return _SLOW
+            elif letter in by_letter or letter == "N":
                 word = Word(letter, digits, to_float(digits, letter, pos), line, pos)
                 number = _check_word(word, first, by_letter, number)
             else:
@@ -176,22 +217,64 @@ class LineParser:
         return Block(line, text, codes, by_letter, block_delete, number)
 
     @staticmethod
-    def _block(words: list[Word], block_delete: bool, line: int, text: str) -> Block | None:
-        if not words:
+    def _block(lexed: Lexed, line: int, text: str):
+        words = lexed.words
+        if lexed.oword is not None:
+            return Control(line, text, lexed.oword, lexed.block_delete)
+        if not words and not lexed.assigns:
             return None
         codes: list[CodeWord] = []
         by_letter: dict[str, Word] = {}
+        dynamic: list = list(lexed.assigns)
         number = None
         for i, word in enumerate(words):
             letter = word.letter
+            value = word.value
             if letter == "G" or letter == "M":
-                code = code_number(word.text)
+                if value.__class__ is Expr:
+                    dynamic.append(word)
+                    continue
+                if _PLAIN.issuperset(word.text):
+                    code = code_number(word.text)
+                else:  # a folded expression or a signed number: judged by its value
+                    code = code_of_value(letter, value, word.text, word.col)
                 if code is None:
                     raise _bad_code(letter, word.text, word.col)
                 codes.append(CodeWord(letter, code, line, word.col))
             else:
                 number = _check_word(word, i == 0, by_letter, number)
-        return Block(line, text, codes, by_letter, block_delete, number)
+                if value.__class__ is Expr:
+                    dynamic.append(word)
+        if dynamic:
+            dynamic.sort(key=lambda item: item.col)
+        return Block(line, text, codes, by_letter, lexed.block_delete, number,
+                     dynamic or None)
+
+
+def code_of_value(letter: str, value: float, text: str, col: int) -> Code:
+    """The code number of a G or M word whose value was computed (rs274ngc read_g, read_m).
+
+    A G value is taken to a tenth within 0.001 of it (``G[0.9999]`` is G1); an M value
+    must be within 0.0001 of a whole number. Raises ``LexError`` (E107) otherwise.
+    """
+    if value >= 0.0:
+        if letter == "G":
+            tenths = value * 10.0
+            n = math.floor(tenths)
+            if tenths - n > 0.999:
+                n += 1
+            elif tenths - n > 0.001:
+                n = None
+            if n is not None:
+                n = int(n)
+                return (n // 10,) if n % 10 == 0 else (n // 10, n % 10)
+        else:
+            n = round(value)
+            if abs(n - value) <= 0.0001:
+                return (int(n),)
+    raise LexError(col, "E107", f"bad code number in '{letter}{text}' (value {value:g}): "
+                   "expected a non-negative number with at most one decimal digit, like G1 "
+                   "or G61.1")
 
 
 class Parser:
@@ -250,9 +333,6 @@ def _check_word(word: Word, first: bool, by_letter: dict[str, Word],
                 number: float | None) -> float | None:
     """File a word other than G or M under its letter; returns the line number so far."""
     letter = word.letter
-    if letter == "O":
-        raise LexError(word.col, "E203", f"unsupported o-word 'O{word.text}': "
-                       "subroutines, loops and conditionals are not supported")
     if letter == "N":
         if not first:
             raise LexError(word.col, "E108", f"line number 'N{word.text}' must be the "

@@ -17,26 +17,32 @@ from collections.abc import Iterator
 from .diagnostics import Diagnostic, GCodeError
 from .diagnostics import make as _make
 from .interpreter import Interpreter, SemanticError, ends_program
-from .parser import END, ERROR, Block, LineParser
+from .control import EOF, Flow, Halt
+from .parser import END, ERROR, Block, Control, LineParser
 from .source import Lines
 
 #: Segments per batch: large enough that the per-batch cost vanishes, small enough that
 #: a batch is a few hundred kilobytes.
 BATCH = 512
 
-EOF = "eof"
-
 
 def _exhausted():
     raise StopIteration
+
+
+_MISSING = object()
 
 
 class Source:
     """Parsed source lines by number, read from ``lines`` as they are first asked for.
 
     ``get(n)`` returns the parsed item of line ``n`` (see ``parser.LineParser.parse``) or
-    ``EOF``. Lines are asked for in order, except that a caller may go back to a line it
-    kept: while ``keeping`` is above zero, every line read is kept in ``kept``.
+    ``EOF``. Lines are asked for in order, except that control flow goes back to lines it
+    asked to keep: subroutine bodies (``perm``, for the whole run) and, while
+    ``keeping`` is above zero, every line read (``kept``: the lines of open loops, and
+    lines read ahead while searching for a subroutine). A kept line is dropped once it
+    has been given out with nothing keeping it, so a program without loops holds no
+    lines at all.
     """
 
     def __init__(self, lines: Lines, parser: LineParser):
@@ -45,8 +51,16 @@ class Source:
         self.next = 1  # the next line number to read from ``lines``
         self.keeping = 0
         self.kept: dict[int, object] = {}
+        self.perm: dict[int, object] = {}
         self.last_text = ""  # the text of the last line read
-        self._next_text = iter(()).__next__
+        self._next_text = _exhausted
+
+    def release(self, upto: int) -> None:
+        """One keeper less; with none left, drop the kept lines before line ``upto``."""
+        self.keeping -= 1
+        if not self.keeping and self.kept:
+            for n in [n for n in self.kept if n < upto]:
+                del self.kept[n]
 
     def text(self) -> str | None:
         """The text of line ``next``, unparsed, and move on (None at the end of the file)."""
@@ -82,7 +96,12 @@ class Source:
             if self.keeping:
                 self.kept[n] = item
             return item
-        return self.kept.get(n, EOF) if n < self.next else self._skip_to(n)
+        if n > self.next:
+            return self._skip_to(n)
+        item = self.perm.get(n, _MISSING)
+        if item is not _MISSING:
+            return item
+        return self.kept.get(n, EOF) if self.keeping else self.kept.pop(n, EOF)
 
     def count_rest(self) -> int:
         """Consume the lines not yet read; returns how many there were."""
@@ -106,11 +125,13 @@ class Run:
     the segments that came before the first error.
     """
 
-    def __init__(self, lines: Lines, filename: str, interpreter: Interpreter | None = None):
+    def __init__(self, lines: Lines, filename: str, interpreter: Interpreter | None = None,
+                 max_iterations: int = 1_000_000):
         self.filename = filename
         self.parser = LineParser(filename)
         self.source = Source(lines, self.parser)
         self.interp = interpreter if interpreter is not None else Interpreter(filename)
+        self.flow = Flow(self, max_iterations)
         self.warnings: list[Diagnostic] = []
         self.lines = 0
 
@@ -162,9 +183,16 @@ class Run:
                     yield segments
                     gc.disable()
                     segments = interp.segments
-            elif item is EOF or item is END:
-                break
-            else:  # ERROR
+            elif item.__class__ is Control:
+                try:
+                    pc = self.flow.step(item, pc)
+                except SemanticError as failure:
+                    error = failure.diagnostic
+                    break
+                except Halt as halt:
+                    item = halt.item
+                    break
+            else:  # EOF, END or ERROR
                 break
         broken = error is not None or item is ERROR
         if broken:

@@ -399,13 +399,24 @@ def test_unsupported_word_letter_is_an_error_naming_it(word, what):
     assert d.message.startswith(f"unsupported word '{word}' ({what}")
 
 
-@pytest.mark.parametrize("text,code,col", [
-    ("O100 sub", "E203", 1), ("#1 = 5", "E204", 1), ("G0 X#1", "E204", 5),
-    ("G0 X[1]", "E205", 5), ("G0 @1 ^2", "E206", 4), ("G0 X1 Y#<y>", "E204", 8),
+@pytest.mark.parametrize("text,code,col,message", [
+    ("G0 X#<y>", "E312", 5, "named parameter #<y> not defined"),
+    ("#0 = 1", "E312", 1, "parameter number #0 out of range"),
+    ("G0 X#5602", "E312", 5, "parameter number #5602 out of range: expected 1 to 5601"),
+    ("#5420 = 1", "E312", 1, "parameter #5420 is read-only"),
+    ("#<_x> = 1", "E312", 1, "cannot assign to read-only parameter #<_x>"),
+    ("G0 X#1.5", "E313", 5, "non-integer value 1.5 for a parameter number"),
+    ("G0 X[1/0]", "E311", 7, "attempt to divide by zero"),
+    ("G0 X[SQRT[-1]]", "E311", 6, "negative argument to sqrt"),
+    ("G0 X[5 MOD 0]", "E311", 8, "not a number"),
+    ("G0 X[10 ** 400]", "E311", 9, "infinity"),
+    ("G0 X[-8 ** 0.5]", "E311", 9, "attempt to raise negative to non-integer power"),
+    ("G[#1 - 1] X1", "E107", 1, "bad code number in 'G[#1-1]' (value -1)"),
 ])
-def test_parameters_expressions_o_words_and_polar_words_are_unsupported(text, code, col):
+def test_expression_and_parameter_errors_name_the_operation_at_its_column(text, code, col,
+                                                                         message):
     d = error(text + "\n")
-    assert (d.code, d.col) == (code, col) and d.message.startswith("unsupported")
+    assert (d.code, d.col) == (code, col) and message in d.message, d
 
 
 def test_of_several_unsupported_things_the_leftmost_is_reported():

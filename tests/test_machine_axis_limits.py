@@ -127,3 +127,17 @@ def test_the_path_limits_still_bound_the_resultant_when_they_are_tighter_than_th
     for order, limit in [(1, 60), (2, 150), (3, 3000)]:
         resultant = np.linalg.norm(np.diff(p, n=order, axis=0), axis=1).max() / PERIOD ** order
         assert resultant <= limit * (1 + 1e-9) + _noise(p, order)
+
+
+def test_a_right_angle_corner_is_limited_by_the_axis_that_turns_hardest():
+    # +x into +y: the tangent changes by (-1, 1, 0); at T = 1 ms x allows
+    # 0.5 min(8000e-6, 400e-3) / 1 = 4 mm/s, y 0.5 min(20000e-6, 0.6) = 10 mm/s
+    from planner.caps import axis_junction_feed
+
+    feed = axis_junction_feed(np.array([-1.0, 1.0, 0.0]), np.zeros(3), LIMITS, 1e-3)
+    assert feed == pytest.approx(0.5 * 8000e-6, rel=1e-12)
+    # a line into a tangent arc of radius 10 about +y: the curvature vector jumps by 0.1 in y,
+    # so v <= sqrt(0.5 * 20000 * 1e-3 / 0.1) = 10 mm/s
+    bend = axis_junction_feed(np.zeros(3), np.array([0.0, 0.1, 0.0]), LIMITS, 1e-3)
+    assert bend == pytest.approx(10.0, rel=1e-12)
+    assert axis_junction_feed(np.array([-1.0, 1.0, 0.0]), np.zeros(3), Limits(), 1e-3) == math.inf

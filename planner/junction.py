@@ -60,17 +60,43 @@ def curvature_vector(seg: Line | Arc, at_end: bool) -> np.ndarray:
     return inward * (seg.max_curvature / norm) if norm > 0 else inward
 
 
+def turn_and_bend(before, after) -> tuple[float, float]:
+    """|t2 - t1| (direction change) and |k2 N2 - k1 N1| (1/mm) where ``before`` meets ``after``."""
+    turn = float(np.linalg.norm(end_tangent(after, False) - end_tangent(before, True)))
+    if turn <= 2.0 * math.sin(0.5 * TANGENT_TOL):
+        turn = 0.0
+    bend = float(np.linalg.norm(curvature_vector(after, False) - curvature_vector(before, True)))
+    return turn, bend
+
+
+def kicks(turn: float, bend: float, feed: float, period: float) -> tuple[float, float]:
+    """What a junction passed at ``feed`` adds to the axes' sampled acceleration and jerk.
+
+    The velocity steps by feed * turn and the acceleration by bend * feed^2 within one
+    period T, which finite differences of the positions show as up to
+    feed * turn / T + bend * feed^2 (acceleration) and feed * turn / T^2 + bend * feed^2 / T
+    (jerk).
+    """
+    step_v, step_a = feed * turn, bend * feed * feed
+    return step_v / period + step_a, step_v / (period * period) + step_a / period
+
+
+def _highest_feed(quadratic: float, linear: float, room: float) -> float:
+    """Largest v >= 0 with quadratic v^2 + linear v <= room (inf if both are 0)."""
+    if quadratic <= 0.0:
+        return room / linear if linear > 0.0 else math.inf
+    return 2.0 * room / (linear + math.sqrt(linear * linear + 4.0 * quadratic * room))
+
+
 def junction_feed(before: Line | Arc, after: Line | Arc, accel: float, jerk: float,
                   period: float) -> float:
     """Highest feed (mm/s) at the junction from ``before`` into ``after``; ``inf`` if none.
 
-    The caller also bounds it by both segments' own feed caps.
+    The kicks (``kicks``) stay within ``SHARE`` of the acceleration and jerk limits; the
+    profile has zero acceleration and jerk at the junction, so what it adds in the
+    neighbouring periods is small. The caller also bounds the feed by both segments' caps.
     """
-    limit = math.inf
-    turn = float(np.linalg.norm(end_tangent(after, False) - end_tangent(before, True)))
-    if turn > 2.0 * math.sin(0.5 * TANGENT_TOL):
-        limit = min(SHARE * jerk * period * period, SHARE * accel * period) / turn
-    bend = float(np.linalg.norm(curvature_vector(after, False) - curvature_vector(before, True)))
-    if bend > 0.0:
-        limit = min(limit, math.sqrt(SHARE * jerk * period / bend))
-    return limit
+    turn, bend = turn_and_bend(before, after)
+    T = period
+    return min(_highest_feed(bend, turn / T, SHARE * accel),
+               _highest_feed(bend / T, turn / (T * T), SHARE * jerk))

@@ -41,12 +41,16 @@ from gcode.segments import Arc, Dwell, Line
 from . import reach, transition
 from .blend import DEFAULT_BLEND_TOL, blend_corners
 from .caps import Caps, segment_caps
-from .junction import junction_feed
+from .junction import junction_feed, kicks, turn_and_bend
 from .limits import Limits
 from .path import Run
 
 # Moves shorter than this (mm) carry no motion and are dropped.
 MIN_LENGTH = 1e-9
+# A junction joins two segments into one run when what it adds to the axes' sampled
+# acceleration and jerk at full feed (``junction.kicks``) is at most this share of the
+# limits; the run's caps then give up that much.
+MERGE_SHARE = 0.05
 # Longest chain of segments merged into one run; a chain longer than this is split at a
 # tangent junction, which the feed then crosses at its cap with zero acceleration.
 MAX_RUN_SEGMENTS = 200_000
@@ -181,16 +185,22 @@ def lookahead(segments: Iterable[Line | Arc | Dwell], limits: Limits, family: st
     pending: list[Line | Arc] = []
     pending_caps: Caps | None = None
     previous: Unit | None = None  # the run before the pending one (None after a stop)
+    kick_a = kick_j = 0.0  # the largest kicks of the pending run's inner junctions
 
     def close_run() -> Iterator[tuple[Unit, float, float]]:
-        nonlocal pending, previous
-        unit = Unit(Run(pending), None, pending_caps)
+        nonlocal pending, previous, kick_a, kick_j
+        caps = pending_caps
+        if kick_a > 0.0 or kick_j > 0.0:
+            # Junctions inside the run are crossed at speed with the profile's own
+            # acceleration and jerk: leave room for what they add on the axes.
+            caps = Caps(caps.feed, caps.accel - kick_a, caps.jerk - kick_j, caps.snap)
+        unit = Unit(Run(pending), None, caps)
         before = previous.run.last if previous is not None else None
         if before is not None and not (exact_stop or before.exact_stop):
             unit.junction = min(unit.caps.feed, previous.caps.feed,
                                 junction_feed(before, unit.run.first, limits.accel,
                                               limits.jerk, period))
-        previous, pending = unit, []
+        previous, pending, kick_a, kick_j = unit, [], 0.0, 0.0
         yield from queue.push(unit)
 
     for seg in segments:
@@ -206,10 +216,12 @@ def lookahead(segments: Iterable[Line | Arc | Dwell], limits: Limits, family: st
         if pending:
             tail = pending[-1]
             if (not exact_stop and not tail.exact_stop and len(pending) < MAX_RUN_SEGMENTS
-                    and caps == pending_caps
-                    and junction_feed(tail, seg, limits.accel, limits.jerk, period) >= caps.feed):
-                pending.append(seg)
-                continue
+                    and caps == pending_caps):
+                a, j = kicks(*turn_and_bend(tail, seg), caps.feed, period)
+                if a <= MERGE_SHARE * caps.accel and j <= MERGE_SHARE * caps.jerk:
+                    pending.append(seg)
+                    kick_a, kick_j = max(kick_a, a), max(kick_j, j)
+                    continue
             yield from close_run()
         pending, pending_caps = [seg], caps
     if pending:

@@ -16,6 +16,7 @@ Ctrl-C reaches the whole process group, and the main process decides what happen
 from __future__ import annotations
 
 import contextlib
+import io
 import math
 import multiprocessing
 import os
@@ -173,9 +174,10 @@ class Progress:
 
     def _width(self) -> int:
         try:
-            return os.get_terminal_size(self.stream.fileno()).columns
-        except (OSError, ValueError, AttributeError):
-            return 80
+            columns = os.get_terminal_size(self.stream.fileno()).columns
+        except (OSError, ValueError, AttributeError, io.UnsupportedOperation):
+            columns = 0
+        return columns if columns > 20 else 80  # a pseudo-terminal may report 0
 
     def _line(self) -> str:
         fraction = (self.finished + sum(f for _, f in self.current.values())) / max(self.total, 1)

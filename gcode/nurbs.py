@@ -45,10 +45,10 @@ ARC_TOL = 1e-13
 # (order) is a break of the curve unless the points on both sides of it meet.
 GAP_TOL = 1e-9
 
-# u(s): Chebyshev series with this many terms per piece, fitted until within this
-# fraction of the u range of the root-finding inverse
+# u(s): Chebyshev series with this many terms per piece, fitted until its points lie within
+# this fraction of the length (along the curve) of the root-finding inverse's
 CHEB_NODES = 16
-INVERSE_TOL = 2e-15
+INVERSE_TOL = 2e-15  # of the length, in arc length
 _INVERSE_DEPTH = 8
 
 _GL_X, _GL_W = np.polynomial.legendre.leggauss(16)
@@ -384,7 +384,8 @@ class NurbsCurve:
 
     def solve(self, s, tol: float = 2e-16) -> np.ndarray:
         """The parameter u at arc lengths ``s`` by root finding (slow; ``param`` is the fast
-        path and falls back to this): the inverse of ``arc_length`` to ``tol`` of the u range.
+        path and falls back to this): s(u) within ``tol`` of the length of s, or u within
+        1e-16 of the u range.
 
         Newton on s_i + GL(u_i, u) - s within the table interval [u_i, u_(i+1)] holding s,
         from linear interpolation in the table; a step that leaves the bracket (or meets
@@ -399,7 +400,8 @@ class NurbsCurve:
         span = np.where(sb > sa, sb - sa, 1.0)
         u = lo + (hi - lo) * np.clip((s - sa) / span, 0.0, 1.0)
         base = u_nodes[i]
-        utol = tol * (u_nodes[-1] - u_nodes[0])
+        utol = 1e-16 * (u_nodes[-1] - u_nodes[0])
+        ftol = tol * s_nodes[-1]
         active = np.flatnonzero(hi > lo)
         for _ in range(100):
             if active.size == 0:
@@ -414,57 +416,72 @@ class NurbsCurve:
                 new = ua - f / d
             bad = ~np.isfinite(new) | (new <= lo[active]) | (new >= hi[active])
             new = np.where(bad, 0.5 * (lo[active] + hi[active]), new)
-            done = (np.abs(new - ua) <= utol) | (f == 0.0) | (hi[active] - lo[active] <= utol)
-            u[active] = np.where(f == 0.0, ua, new)
+            hit = np.abs(f) <= ftol
+            done = hit | (np.abs(new - ua) <= utol) | (hi[active] - lo[active] <= utol)
+            u[active] = np.where(hit, ua, new)
             active = active[~done]
         return u
 
     @cached_property
-    def _inverse(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Piecewise Chebyshev series of u(s): breakpoints in s (J + 1,), coefficients
-        (J, CHEB_NODES) and a flag per piece that is True where the series did not reach
-        ``INVERSE_TOL`` (there ``param`` solves instead: next to a point where C' = 0,
-        u(s) behaves like a square root)."""
+    def _inverse(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Piecewise Chebyshev series of u(s): breakpoints in s (J + 1,), u at them (J + 1,),
+        coefficients (J, CHEB_NODES) of u minus its chord through the two ends (so that
+        rounding scales with that small remainder, not with u), and a flag per piece that is
+        True where the series did not reach ``INVERSE_TOL`` (there ``param`` solves instead:
+        next to a point where C' = 0, u(s) behaves like a square root)."""
         u_nodes, s_nodes = self._table
-        tol = INVERSE_TOL * (u_nodes[-1] - u_nodes[0])
+        tol = INVERSE_TOL * s_nodes[-1]
         n = CHEB_NODES
         x_fit = np.cos(np.pi * (np.arange(n) + 0.5) / n)          # first-kind nodes
-        x_chk = np.cos(np.pi * np.arange(n + 1) / n)              # extrema, both ends
+        x_chk = np.cos(np.pi * (np.arange(n - 1) + 0.5) / (n - 1))  # other points inside
         basis_fit = np.cos(np.outer(np.arange(n), np.arccos(x_fit)))  # (n, n): T_j(x_k)
-        basis_chk = np.cos(np.outer(np.arccos(x_chk), np.arange(n)))  # (n + 1, n)
-        a, b = s_nodes[:-1], s_nodes[1:]
-        keep = b > a
-        a, b = a[keep], b[keep]
+        basis_chk = np.cos(np.outer(np.arccos(x_chk), np.arange(n)))  # (n - 1, n)
+        keep = s_nodes[1:] > s_nodes[:-1]
+        a, b = s_nodes[:-1][keep], s_nodes[1:][keep]
+        ua, ub = u_nodes[:-1][keep], u_nodes[1:][keep]
         pieces = []
         for depth in range(_INVERSE_DEPTH + 1):
             mid, half = 0.5 * (a + b), 0.5 * (b - a)
-            u_fit = self.solve((mid[:, None] + half[:, None] * x_fit).ravel()).reshape(-1, n)
-            coef = u_fit @ basis_fit.T * (2.0 / n)
+            chord_mid, chord_half = 0.5 * (ua + ub), 0.5 * (ub - ua)
+
+            def remainder(x):
+                u = self.solve((mid[:, None] + half[:, None] * x).ravel()).reshape(len(a), -1)
+                return u - (chord_mid[:, None] + chord_half[:, None] * x), u
+
+            coef = remainder(x_fit)[0] @ basis_fit.T * (2.0 / n)
             coef[:, 0] *= 0.5
-            u_chk = self.solve((mid[:, None] + half[:, None] * x_chk).ravel()).reshape(-1, n + 1)
-            err = np.max(np.abs(coef @ basis_chk.T - u_chk), axis=1)
-            ok = (err <= tol) | (depth == _INVERSE_DEPTH)
-            pieces.append((a[ok], b[ok], coef[ok], err[ok] > tol))
+            r_chk, u_chk = remainder(x_chk)
+            speed = self.speed(u_chk.ravel()).reshape(u_chk.shape)
+            # u itself resolves only ulp(u) * speed along the curve: allow a few of those
+            err = np.abs(coef @ basis_chk.T - r_chk) * speed - 8e-16 * np.abs(u_chk) * speed
+            good = np.max(err, axis=1) <= tol
+            ok = good | (depth == _INVERSE_DEPTH)
+            pieces.append((a[ok], ua[ok], coef[ok], ~good[ok]))
             if ok.all():
                 break
-            a, b = np.concatenate([a[~ok], mid[~ok]]), np.concatenate([mid[~ok], b[~ok]])
+            bad = ~ok
+            u_mid = self.solve(mid[bad])
+            a, b = np.concatenate([a[bad], mid[bad]]), np.concatenate([mid[bad], b[bad]])
+            ua, ub = np.concatenate([ua[bad], u_mid]), np.concatenate([u_mid, ub[bad]])
         starts = np.concatenate([p[0] for p in pieces])
         order = np.argsort(starts)
         edges = np.append(starts[order], s_nodes[-1])
+        u_edges = np.append(np.concatenate([p[1] for p in pieces])[order], u_nodes[-1])
         coef = np.concatenate([p[2] for p in pieces])[order]
         slow = np.concatenate([p[3] for p in pieces])[order]
-        return edges, coef, slow
+        return edges, u_edges, coef, slow
 
     def param(self, s) -> np.ndarray:
         """The parameter u at arc lengths ``s`` (mm, clipped to [0, length]), the inverse of
-        ``arc_length`` to ``INVERSE_TOL`` of the u range.
+        ``arc_length``: the point at u lies within ``INVERSE_TOL`` of the length (along the
+        curve) of the one at arc length s.
 
         Evaluates a piecewise Chebyshev series of u(s) fitted to ``solve`` and checked
         against it at other points when the curve is first used, so sampling costs a
         polynomial evaluation per sample, not a root finding.
         """
         s = np.atleast_1d(np.asarray(s, dtype=float))
-        edges, coef, slow = self._inverse
+        edges, u_edges, coef, slow = self._inverse
         s = np.clip(s, 0.0, edges[-1])
         i = np.clip(np.searchsorted(edges, s, side="right") - 1, 0, len(coef) - 1)
         a, b = edges[i], edges[i + 1]
@@ -475,7 +492,8 @@ class NurbsCurve:
         b2 = np.zeros_like(x)
         for j in range(coef.shape[1] - 1, 0, -1):
             b1, b2 = 2.0 * x * b1 - b2 + c[:, j], b1
-        u = x * b1 - b2 + c[:, 0]
+        ua, ub = u_edges[i], u_edges[i + 1]
+        u = ua + ((ub - ua) * (0.5 * (x + 1.0)) + (x * b1 - b2 + c[:, 0]))
         u = np.clip(u, *self.domain)
         hard = slow[i]
         if hard.any():

@@ -2,10 +2,12 @@
 
 Public API::
 
-    parse_file(path) -> Program
-    parse_text(text, filename="<string>") -> Program
-    open_program(path) -> ProgramReader            (streaming, bounded memory)
-    read_text(text, filename="<string>") -> ProgramReader
+    parse_file(path, settings=None) -> Program
+    parse_text(text, filename="<string>", settings=None) -> Program
+    open_program(path, settings=None) -> ProgramReader   (streaming, bounded memory)
+    read_text(text, filename="<string>", settings=None) -> ProgramReader
+    Settings     (work offsets, G92, G28/G30 positions, tool table, ...: ``settings``)
+    ToolEntry, read_tool_table(path, units="mm")
     Program      (filename, segments, warnings, lines, inch, end_line)
     ProgramReader (.segments() generator; then warnings, lines, inch, end_line)
     GCodeError   (.diagnostics: list[Diagnostic], at least one error)
@@ -31,37 +33,46 @@ from .interpreter import Interpreter
 from .parser import Parser, split_lines  # noqa: F401 - used by tests and tools
 from .program import Program, ProgramReader
 from .runner import Run
+from .settings import Settings, ToolEntry, read_tool_table
 from .source import FileLines, TextLines
 
-__all__ = ["CODES", "Diagnostic", "GCodeError", "Program", "ProgramReader", "open_program",
-           "parse_file", "parse_text", "read_text"]
+__all__ = ["CODES", "Diagnostic", "GCodeError", "Program", "ProgramReader", "Settings",
+           "ToolEntry", "open_program", "parse_file", "parse_text", "read_text",
+           "read_tool_table"]
 
 
-def open_program(path: str | os.PathLike) -> ProgramReader:
+def _run(lines, filename: str, settings: Settings | None) -> Run:
+    settings = settings if settings is not None else Settings()
+    return Run(lines, filename, Interpreter(filename, settings=settings),
+               max_iterations=settings.max_loop_iterations)
+
+
+def open_program(path: str | os.PathLike, settings: Settings | None = None) -> ProgramReader:
     """Start reading the part program at ``path``, line by line; raises ``OSError``.
 
     Each line is decoded as UTF-8, or as Latin-1 if it is not valid UTF-8 (older CAM
     posts write Latin-1 comments); a byte-order mark is ignored. Memory stays bounded
     whatever the length of the file: iterate over ``.segments()``.
     """
-    filename = os.fspath(path)
-    return ProgramReader(Run(FileLines(path), filename, Interpreter(filename)))
+    return ProgramReader(_run(FileLines(path), os.fspath(path), settings))
 
 
-def read_text(text: str, filename: str = "<string>") -> ProgramReader:
+def read_text(text: str, filename: str = "<string>",
+              settings: Settings | None = None) -> ProgramReader:
     """Start reading a part program held in ``text`` (see ``open_program``)."""
-    return ProgramReader(Run(TextLines(text), filename, Interpreter(filename)))
+    return ProgramReader(_run(TextLines(text), filename, settings))
 
 
-def parse_text(text: str, filename: str = "<string>") -> Program:
+def parse_text(text: str, filename: str = "<string>",
+               settings: Settings | None = None) -> Program:
     """Read a whole part program from ``text``; raises ``GCodeError``."""
-    return read_text(text, filename).read()
+    return read_text(text, filename, settings).read()
 
 
-def parse_file(path: str | os.PathLike) -> Program:
+def parse_file(path: str | os.PathLike, settings: Settings | None = None) -> Program:
     """Read the whole part program at ``path``; raises ``GCodeError`` or ``OSError``.
 
-    Decoding as in ``open_program``.
+    Decoding as in ``open_program``; ``settings`` as in ``gcode.settings``.
     """
-    with open_program(path) as reader:
+    with open_program(path, settings) as reader:
         return reader.read()

@@ -34,7 +34,8 @@ CODES: dict[str, str] = {
     "E111": "malformed o-word line (no name, unknown keyword, other words on the line)",
     # Deliberately unsupported constructs.
     "E201": "unsupported G or M code",
-    "E202": "unsupported word letter (rotary and UVW axes, E ...)",
+    "E202": "unsupported word letter (rotary and UVW axes, D, E ...)",
+    "E203": "unsupported form of a supported code (G10 L2 R rotation, G10 L10, ...)",
     # Semantic errors in a block.
     "E301": "two codes from the same modal group on one line",
     "E302": "axis words with no motion mode active",
@@ -50,6 +51,16 @@ CODES: dict[str, str] = {
             "out of range, a result that is not finite)",
     "E312": "bad parameter (number out of range, named parameter not defined, read-only)",
     "E313": "a value that must be a whole number is not",
+    "E314": "canned cycle problem (R or the plane's normal word missing, R below the "
+            "bottom, P or Q missing, L0, Q <= 0, no feed, inverse time, spindle stopped)",
+    "E315": "G93 inverse time G1, G2 or G3 without its F word",
+    "E316": "G10 problem (L or P missing or out of range)",
+    "E317": "G53 with a motion other than G0/G1, in G91, or with no move",
+    "E318": "G92 or G52 with no axis words",
+    "E319": "two codes on one line that both use the axis words (G92 and G1, ...)",
+    "E321": "polar coordinates problem (outside G17, with X or Y, incremental at the "
+            "origin)",
+    "E322": "tool length offset problem (G43.1 with no axes, G43.2 with no H)",
     # Arc geometry.
     "E401": "arc with none of R, I, J, K",
     "E402": "arc with both R and I/J/K",
@@ -74,6 +85,7 @@ CODES: dict[str, str] = {
     "W102": "program ended by '%' without an opening '%' line",
     "W103": "program has no M2 or M30: it ends at the end of the file",
     "W104": "G64 Q (naive CAM tolerance) is accepted and ignored",
+    "W105": "G43 with no tool table, or a tool not in it: the offset is 0",
     "W106": "O-word program number (O1000) on a line of its own: ignored, as LinuxCNC does",
 }
 

@@ -1,44 +1,63 @@
 """Modal interpreter: blocks to segments in mm, following LinuxCNC's rs274ngc.
 
-This is the only module that knows what G-code words mean. It keeps the modal state
-(position, units, plane, distance modes, motion mode, feed, path control), executes
-each block in LinuxCNC's order of execution and emits ``Line``, ``Arc`` and ``Dwell``
-segments in mm and mm/s. It stops at the first semantic error (``SemanticError``,
-which carries one ``Diagnostic``).
+This is the only module (with ``cycles``, its canned-cycle part) that knows what G-code
+words mean. It keeps the modal state (position, units, plane, distance modes, motion
+mode, feed, path control, offsets, tool), executes each block in LinuxCNC's order of
+execution and emits ``Line``, ``Arc`` and ``Dwell`` segments in mm and mm/s, in machine
+coordinates. It stops at the first semantic error (``SemanticError``, which carries one
+``Diagnostic``).
 
-What it does not do: read text (``parser``), plan time (``planner``), or support
-anything outside the list below -- every other code or word is an error naming it.
+What it does not do: read text (``parser``), run o-word control flow (``control``),
+plan time (``planner``), or support anything outside the list below -- every other code
+or word is an error naming it.
 
-Supported, with LinuxCNC's meaning:
+Supported, with LinuxCNC's meaning (``SUPPORTED`` below is the table the README shows):
 
-* G0 G1 G2 G3 (IJK and R forms, P turns, helices, planes G17 G18 G19), G80 (no motion
-  mode), G4 P (dwell seconds), G17 G18 G19, G20 G21, G90 G91, G90.1 G91.1, G94,
-  G61 and G61.1 (both give ``exact_stop=True``), G64 [P tolerance] [Q, ignored],
-  G40 and G49 (cancel cutter radius and tool length compensation: accepted because
-  they select the state the interpreter is always in).
-* M0 M1 (a zero-second ``Dwell`` where the program pauses), M2 M30 (end), M3 M4 M5
-  M6 M7 M8 M9, and S, T, N words: accepted, they move nothing.
-* X Y Z I J K R F P Q words as used by the codes above.
+* Motion: G0 G1 G2 G3 (IJK and R forms, P turns, helices in G17 G18 G19), G80, canned
+  cycles G73 G81 G82 G83 G85 G86 G87 G89 with G98/G99 and L repeats (``cycles``), G4 P
+  dwell, G53 (machine coordinates, with G0 or G1), G28/G30 (via an intermediate point
+  to ``Settings.g28_position``/``g30_position``), G28.1/G30.1 (store them).
+* Modes: G17 G18 G19, G20 G21, G90 G91, G90.1 G91.1, G93 (inverse time) G94, G61
+  G61.1 (both ``exact_stop=True``), G64 [P tolerance] [Q, ignored], G40, G43 [H] G43.1
+  G43.2 G49 (tool length offsets from ``Settings.tool_table``), G54-G59.3, G10 L1 (tool
+  table), G10 L2/L20 (coordinate systems), G92 G92.1 G92.2 G92.3 G52.
+* M0 M1 (a zero-second ``Dwell`` where the program pauses), M2 M30 (end), M3 M4 M5 (the
+  spindle: G86 and G87 need it turning), M6 M61 (tool change), M7 M8 M9, and S, T, N
+  words: they move nothing.
+* Words X Y Z, polar ``@`` (radius) ``^`` (angle, degrees) in the XY plane, I J K R F P
+  Q H L; values may be expressions and parameters (``expr``, ``params``).
 
-Startup state (as rs274): position (0, 0, 0), G21, G17, G90, G91.1, G94, G64, no
-motion mode (so ``X1`` before any G0/G1/G2/G3 is an error, E302), feed rate 0 (so a
-G1 before any F is an error, E305).
+Coordinates: segments are in machine coordinates. A programmed point p (program units)
+is at machine p * unit + offset, where offset = G54..G59.3 origin + G92/G52 offset +
+tool length offset (G43), all in mm; G53 points are machine coordinates. Changing an
+offset does not move the machine: it changes the program coordinates of where it is.
+
+Startup state (as rs274): machine position ``Settings.start`` ((0, 0, 0)), G21, G17,
+G90, G91.1, G94, G64, G99 (rs274 starts in the R-plane retract mode), the coordinate
+system ``Settings.coordinate_system`` (G54), no motion mode (so ``X1`` before any G0/G1
+is an error, E302), feed rate 0 (so a G1 before any F is an error, E305).
 
 Details that follow rs274 (each checked against it): a block with axis words and no
 motion code continues the modal motion; a block with only I/J/K continues a modal arc;
 G0 or G1 with no axis words is a zero-length move (emitted; the planner skips it); G80
 beside another motion code on the same line gives way to it; an IJK arc that ends where
 it starts is a full circle (P whole turns in all), an R arc that does is an error.
+Switching between G93 and G94 sets the feed rate to 0; in G93 every G1, G2, G3 needs its
+own F, and a move of length L takes 1/F minutes (feed = L * F / 60 mm/s). G92 and G10
+take their axis values as absolute whatever G90/G91; G10 L20 and G92 make the current
+point have the given coordinates. G28 with no axis words first makes a zero-length move
+(as rs274 does), then goes to the stored position.
 
-Order of execution within a block (LinuxCNC): F; S, T, M6, M3-M5, M7-M9; G4; plane;
-units; G40, G49; path control; distance modes; motion; M0, M1, M2, M30. One consequence
-kept on purpose: an F word on the same line as a G20/G21 that changes units is read in
-the units in force *before* that line (``G20 F10`` reached in G21 is 10 mm/min), as
-LinuxCNC does; warning W101 says so.
+Order of execution within a block (LinuxCNC): G93/G94; F; S; T; M6, M61; M3-M5; M7-M9;
+G4; plane; units; G40; G43/G49; G54-G59.3; path control; distance modes; G98/G99; G10,
+G28, G30, G52, G92 family; motion (with G53); M0, M1, M2, M30. One consequence kept on
+purpose: an F word on the same line as a G20/G21 that changes units is read in the units
+in force *before* that line (``G20 F10`` reached in G21 is 10 mm/min), as LinuxCNC does;
+warning W101 says so.
 
 Units: lengths are converted to mm once, here: coordinates, I J K, R, G64 P by 25.4 in
 G20; F (per minute) becomes mm/s = F * unit / 60. LinuxCNC's arc tolerances are applied
-in program units and its error messages give program units, as LinuxCNC's do.
+in program units and its error messages give program coordinates, as LinuxCNC's do.
 
 Arc checks (rs274ngc interp_arc.cc, interp_internal.hh): with r1, r2 the start and end
 radii of a centre-format arc, abs_err = |r1 - r2| and rel_err = abs_err / max(r1, r2),
@@ -61,58 +80,63 @@ from .codes import Code
 from .diagnostics import Diagnostic
 from .expr import EvalError, LexError
 from .lexer import Assign, Word
-from .params import Parameters
+from .params import Parameters, integer
 from .parser import Block, CodeWord, code_of_value
 from .segments import Arc, Dwell, Line
+from .settings import DEFAULT, Settings
 
 # Modal group of each supported code (LinuxCNC's group numbers).
 G_GROUPS: dict[Code, int] = {
-    (0,): 1, (1,): 1, (2,): 1, (3,): 1, (80,): 1,
-    (4,): 0,
+    (0,): 1, (1,): 1, (2,): 1, (3,): 1, (80,): 1, (73,): 1,
+    (81,): 1, (82,): 1, (83,): 1, (85,): 1, (86,): 1, (87,): 1, (89,): 1,
+    (4,): 0, (10,): 0, (28,): 0, (28, 1): 0, (30,): 0, (30, 1): 0, (52,): 0, (53,): 0,
+    (92,): 0, (92, 1): 0, (92, 2): 0, (92, 3): 0,
     (17,): 2, (18,): 2, (19,): 2,
     (90,): 3, (91,): 3,
     (90, 1): 4, (91, 1): 4,
-    (94,): 5,
+    (93,): 5, (94,): 5,
     (20,): 6, (21,): 6,
     (40,): 7,
-    (49,): 8,
+    (43,): 8, (43, 1): 8, (43, 2): 8, (49,): 8,
+    (98,): 10, (99,): 10,
+    (54,): 12, (55,): 12, (56,): 12, (57,): 12, (58,): 12, (59,): 12,
+    (59, 1): 12, (59, 2): 12, (59, 3): 12,
     (61,): 13, (61, 1): 13, (64,): 13,
 }
 M_GROUPS: dict[Code, int] = {
     (0,): 4, (1,): 4, (2,): 4, (30,): 4,
-    (6,): 6,
+    (6,): 6, (61,): 6,
     (3,): 7, (4,): 7, (5,): 7,
     (7,): 8, (8,): 8, (9,): 8,
 }
+CYCLES = frozenset((73, 81, 82, 83, 85, 86, 87, 89))
+# Group 0 codes that take the axis words of their line (rs274ngc enhance_block).
+_AXIS_USERS = frozenset(((10,), (28,), (30,), (52,), (92,)))
+# Coordinate system codes -> 1..9.
+_SYSTEMS = {(54,): 1, (55,): 2, (56,): 3, (57,): 4, (58,): 5, (59,): 6,
+            (59, 1): 7, (59, 2): 8, (59, 3): 9}
+_SYSTEM_NAMES = {v: k for k, v in _SYSTEMS.items()}
 
 # What known but unsupported codes do, for the error message.
 _UNSUPPORTED_G: dict[Code, str] = {
     (5,): "cubic spline", (5, 1): "quadratic spline", (5, 2): "NURBS", (5, 3): "NURBS",
     (6, 2): "NURBS", (7,): "lathe diameter mode", (8,): "lathe radius mode",
-    (10,): "offset and tool table writes", (28,): "reference return",
-    (28, 1): "reference position", (30,): "reference return", (30, 1): "reference position",
     (33,): "spindle-synchronized motion", (33, 1): "rigid tapping",
     (41,): "cutter radius compensation", (41, 1): "cutter radius compensation",
     (42,): "cutter radius compensation", (42, 1): "cutter radius compensation",
-    (43,): "tool length offset", (43, 1): "tool length offset", (43, 2): "tool length offset",
-    (52,): "local coordinate offset", (53,): "machine coordinates",
     (70,): "lathe finishing cycle; Mach3 posts use it for inch units",
     (71,): "lathe roughing cycle; Mach3 posts use it for mm units",
     (72,): "lathe roughing cycle",
-    (73,): "canned cycle", (74,): "canned cycle", (76,): "threading cycle",
-    (92,): "coordinate system offset", (92, 1): "coordinate system offset",
-    (92, 2): "coordinate system offset", (92, 3): "coordinate system offset",
-    (93,): "inverse time feed", (95,): "feed per revolution",
-    (96,): "constant surface speed", (97,): "spindle speed mode",
-    (98,): "canned cycle return level", (99,): "canned cycle return level",
+    (74,): "left-hand tapping cycle (spindle-synchronized)", (76,): "threading cycle",
+    (84,): "tapping cycle (spindle-synchronized)",
+    (88,): "boring cycle with a manual retract",
+    (95,): "feed per revolution", (96,): "constant surface speed", (97,): "spindle speed mode",
     (17, 1): "UV plane", (18, 1): "WU plane", (19, 1): "VW plane",
+    (52, 1): "local coordinate offset",
 }
-_UNSUPPORTED_G.update({(n,): "canned cycle" for n in range(81, 90)})
-_UNSUPPORTED_G.update({(n,): "work coordinate system" for n in range(54, 60)})
-_UNSUPPORTED_G.update({(59, k): "work coordinate system" for k in (1, 2, 3)})
 _UNSUPPORTED_G.update({(38, k): "probing" for k in (2, 3, 4, 5)})
 _UNSUPPORTED_M: dict[Code, str] = {
-    (19,): "spindle orientation", (60,): "pallet change", (61,): "set tool number",
+    (19,): "spindle orientation", (60,): "pallet change",
     (98,): "subprogram call", (99,): "subprogram return",
     (70,): "modal state save", (71,): "modal state", (72,): "modal state restore",
     (73,): "modal state save",
@@ -121,21 +145,23 @@ _UNSUPPORTED_M.update({(n,): "override control" for n in range(48, 54)})
 _UNSUPPORTED_M.update({(n,): "digital or analog I/O" for n in range(62, 69)})
 _UNSUPPORTED_M.update({(n,): "user-defined M code" for n in range(100, 200)})
 
-_SUPPORTED_G_TEXT = ("G0 G1 G2 G3 G4 G17 G18 G19 G20 G21 G40 G49 G61 G61.1 G64 G80 "
-                     "G90 G90.1 G91 G91.1 G94")
-_SUPPORTED_M_TEXT = "M0 M1 M2 M3 M4 M5 M6 M7 M8 M9 M30"
+_SUPPORTED_G_TEXT = ("G0 G1 G2 G3 G4 G10 G17 G18 G19 G20 G21 G28 G28.1 G30 G30.1 G40 G43 "
+                     "G43.1 G43.2 G49 G52 G53 G54-G59.3 G61 G61.1 G64 G73 G80 G81 G82 G83 "
+                     "G85 G86 G87 G89 G90 G90.1 G91 G91.1 G92 G92.1 G92.2 G92.3 G93 G94 "
+                     "G98 G99")
+_SUPPORTED_M_TEXT = "M0 M1 M2 M3 M4 M5 M6 M7 M8 M9 M30 M61"
 
-SUPPORTED_LETTERS = frozenset("XYZIJKRFPQST")
+SUPPORTED_LETTERS = frozenset("XYZIJKRFPQSTHL@^")
 _FAST_LETTERS = frozenset("XYZF")
 _UNSUPPORTED_LETTERS = {
     "A": "rotary axis", "B": "rotary axis", "C": "rotary axis",
     "U": "axis", "V": "axis", "W": "axis",
-    "D": "cutter radius offset", "H": "tool length offset",
-    "E": "extruder or threading", "L": "G10 and canned cycle",
+    "D": "cutter radius offset", "E": "extruder or threading",
 }
+_LETTERS_TEXT = "X, Y, Z, I, J, K, R, F, P, Q, S, T, H, L, @ or ^"
 
 # Plane -> (first axis, second axis, normal axis, first centre letter, second centre
-# letter, the centre letter not allowed, axis letters, plane name).
+# letter, the centre letter not allowed, plane name).
 _PLANE_INFO = {
     17: (0, 1, 2, "I", "J", "K", "XY"),
     18: (2, 0, 1, "K", "I", "J", "XZ"),
@@ -153,6 +179,7 @@ _TINY = 1e-12  # arc_data_r: a chord this close to the diameter is a semicircle
 # a sliver of arc that rounding put a hair's breadth past the start).
 _FULL_CIRCLE_CHORD = 1e-9
 _TWO_PI = 2.0 * math.pi
+_ZERO = (0.0, 0.0, 0.0)
 
 
 class SemanticError(Exception):
@@ -172,56 +199,134 @@ def _fmt(x: float) -> str:
     return f"{x:.4f}"
 
 
+def _add(a, b) -> tuple[float, float, float]:
+    return (a[0] + b[0], a[1] + b[1], a[2] + b[2])
+
+
 class Interpreter:
     """Modal state and the segments emitted so far; feed it blocks with ``execute``."""
 
-    def __init__(self, filename: str, fast: bool = True):
+    def __init__(self, filename: str, fast: bool = True, settings: Settings | None = None):
+        settings = settings if settings is not None else DEFAULT
         self.filename = filename
+        self.settings = settings
         self.fast = fast  # False runs every block through the general path
-        self.position = _frozen((0.0, 0.0, 0.0))  # mm, shared with the last segment
-        self.xyz = (0.0, 0.0, 0.0)  # the same, as Python floats
+        self._fast_on = fast  # and not while G93 is in force
+        start = getattr(settings, "start", _ZERO)
+        self.position = _frozen(start)  # mm, machine, shared with the last segment
+        self.xyz = tuple(float(v) for v in start)  # the same, as Python floats
         self.inch = False
         self.unit = 1.0  # mm per program unit
         self.inch_used = False
         self.plane = 17
         self.absolute = True
         self.arc_absolute = False
-        self.motion: int | None = None  # 0, 1, 2, 3 or None (startup, G80)
+        self.motion: int | None = None  # 0-3, a cycle 73/81-89, or None (startup, G80)
         self.feed = 0.0  # mm/s; 0 is "no feed rate set", as in rs274
+        self.inverse_time = False
         self.exact_stop = False
         self.blend_tol: float | None = None
         self.segments: list = []
         self.warnings: list[Diagnostic] = []
         self.end_line: int | None = None
-        self._warned_q = False
-        self.params = Parameters(self)
+        self._warned: set[str] = set()
         self.line = 0  # the line being run (#<_line>)
-        self.inverse_time = False
-        self.tool_offset_on = False
-        self.retract_old_z = False
         self.spindle = 0  # 1 clockwise (M3), -1 counterclockwise (M4), 0 stopped
         self.mist = False
         self.flood = False
         self.feed_word = 0.0  # the F number as programmed (#<_feed>)
         self.speed = 0.0  # S
-        self.tool = 0  # the tool in the spindle (M6)
-        self.selected_tool = 0  # the last T word
+        self.tool = settings.tool  # the tool in the spindle
+        self.selected_tool = settings.tool  # the last T word
+        table = settings.tool_table
+        self.tool_table = dict(table) if table is not None else None  # G10 L1 writes it
+        # Offsets (mm). The stored ones live in parameters, as in LinuxCNC.
+        initial: dict[int, float] = {}
+        for k in range(1, 10):
+            origin = settings.work_offsets.get(k, _ZERO)
+            for axis in range(3):
+                initial[5221 + 20 * (k - 1) + axis] = float(origin[axis])
+        for axis in range(3):
+            initial[5161 + axis] = settings.g28_position[axis]
+            initial[5181 + axis] = settings.g30_position[axis]
+            initial[5211 + axis] = settings.g92_offset[axis]
+        initial[5210] = 1.0 if any(settings.g92_offset) else 0.0
+        initial[5220] = float(settings.coordinate_system)
+        self.params = Parameters(self, initial)
+        self.g5x_index = settings.coordinate_system
+        self.g5x = self._stored_origin(self.g5x_index)
+        self.g92 = settings.g92_offset
+        self.tool_offset = _ZERO
+        self.tool_offset_on = False
+        self.offset = _ZERO
+        self._update_offset()
+        # Canned cycles (``cycles``).
+        self.retract_old_z = False  # G98; rs274 starts in G99
+        self.cycle_r = 0.0
+        self.cycle_cc = 0.0
+        self.cycle_p = 0.0
+        self.cycle_q = 0.0
+        self.cycle_ijk = (0.0, 0.0, 0.0)
+        self.cycle_il: float | None = None  # the initial level of a series of cycles
 
-    # -- diagnostics -------------------------------------------------------------
-    def _error(self, block: Block, col: int, code: str, message: str) -> SemanticError:
+    # -- diagnostics -------------------------------------------------------------------
+    def _error(self, block, col: int, code: str, message: str) -> SemanticError:
         return SemanticError(D.make(self.filename, block.line, col, code, message,
                                     block.source))
 
-    def _warn(self, block: Block, col: int, code: str, message: str) -> None:
+    def _warn(self, block, col: int, code: str, message: str) -> None:
         self.warnings.append(D.make(self.filename, block.line, col, code, message,
                                     block.source, severity="warning"))
 
-    # -- one block -----------------------------------------------------------------
+    def _warn_once(self, key: str, block, col: int, code: str, message: str) -> None:
+        if key not in self._warned:
+            self._warned.add(key)
+            self._warn(block, col, code, message)
+
+    # -- offsets -----------------------------------------------------------------------
+    def _stored_origin(self, k: int) -> tuple[float, float, float]:
+        numbered = self.params.numbered
+        base = 5221 + 20 * (k - 1)
+        return (numbered.get(base, 0.0), numbered.get(base + 1, 0.0),
+                numbered.get(base + 2, 0.0))
+
+    def _update_offset(self) -> None:
+        self.offset = _add(_add(self.g5x, self.g92), self.tool_offset)
+
+    def program_position(self) -> tuple[float, float, float]:
+        """The current point in program coordinates and units (#5420-#5422, #<_x>)."""
+        unit = self.unit
+        offset = self.offset
+        return tuple((v - o) / unit for v, o in zip(self.xyz, offset))
+
+    # -- what parameters read ------------------------------------------------------
+    def motion_mode_number(self) -> float:
+        return 800.0 if self.motion is None else float(self.motion * 10)
+
+    def coord_system_number(self) -> float:
+        code = _SYSTEM_NAMES[self.g5x_index]
+        return float(code[0] * 10 + (code[1] if len(code) > 1 else 0))
+
+    def system_parameter(self, n: int) -> float:
+        """Read-only numbered parameters (``params.READ_ONLY``), in program units."""
+        if n == 5400:
+            return float(self.tool)
+        if 5401 <= n <= 5403:
+            return self.tool_offset[n - 5401] / self.unit
+        if n == 5410:
+            entry = (self.tool_table or {}).get(self.tool)
+            return entry.diameter / self.unit if entry is not None else 0.0
+        if 5420 <= n <= 5422:
+            return self.program_position()[n - 5420]
+        return 0.0
+
+    # -- one block ---------------------------------------------------------------------
     def execute(self, block: Block) -> None:
         """Run one block; raises ``SemanticError``. Sets ``end_line`` on M2/M30."""
         if block.dynamic is not None:
             block = self._resolve(block)
-        if self.fast and _FAST_LETTERS.issuperset(block.words) and self._execute_fast(block):
+        if self._fast_on and _FAST_LETTERS.issuperset(block.words) and \
+                self._execute_fast(block):
             return
         self._execute(block)
 
@@ -264,26 +369,6 @@ class Interpreter:
             codes.sort(key=lambda c: c.col)
         return Block(block.line, block.source, codes, words, block.block_delete, block.number)
 
-    # -- what parameters read ----------------------------------------------------------
-    def program_position(self) -> tuple[float, float, float]:
-        """The current point in program coordinates and units (#5420-#5422, #<_x>)."""
-        unit = self.unit
-        return tuple(v / unit for v in self.xyz)
-
-    def motion_mode_number(self) -> float:
-        return 800.0 if self.motion is None else float(self.motion * 10)
-
-    def coord_system_number(self) -> float:
-        return 540.0
-
-    def system_parameter(self, n: int) -> float:
-        """Read-only numbered parameters (``params.READ_ONLY``)."""
-        if n == 5400:
-            return float(self.tool)
-        if 5420 <= n <= 5422:
-            return self.program_position()[n - 5420]
-        return 0.0
-
     def _execute_fast(self, block: Block) -> bool:
         """The blocks CAM output is made of: at most one G0/G1 and X Y Z F words.
 
@@ -300,6 +385,7 @@ class Interpreter:
             if cw.letter != "G" or (cw.code != (1,) and cw.code != (0,)):
                 return False
             motion = cw.code[0]
+            self.cycle_il = None
         elif "X" in words or "Y" in words or "Z" in words:
             cw = None
             motion = self.motion
@@ -313,6 +399,7 @@ class Interpreter:
             if f.value < 0:
                 return False
             feed = f.value * self.unit / 60.0
+            self.feed_word = f.value
         else:
             feed = self.feed
         if motion == 1 and feed == 0.0:
@@ -320,7 +407,7 @@ class Interpreter:
         self.feed = feed
         if motion is not None:
             self.motion = motion
-            self._straight(block, motion, cw)
+            self._straight(block, motion, cw, False)
         return True
 
     def _execute(self, block: Block) -> None:
@@ -351,28 +438,45 @@ class Interpreter:
                     kind = _UNSUPPORTED_LETTERS.get(letter, "")
                     kind = f" ({kind} words are not supported)" if kind else ""
                     bad = (word.col, "E202", f"unsupported word '{letter}{word.text}'{kind}: "
-                           "expected X, Y, Z, I, J, K, R, F, P, Q, S or T")
+                           f"expected {_LETTERS_TEXT}")
         if bad is not None:
             raise self._error(block, *bad)
 
         motion_cw = groups.get(("G", 1))
-        dwell_cw = groups.get(("G", 0))
+        mode0 = groups.get(("G", 0))
         path_cw = groups.get(("G", 13))
-        axis = "X" in words or "Y" in words or "Z" in words
+        polar = "@" in words or "^" in words
+        axis = "X" in words or "Y" in words or "Z" in words or polar
         ijk = "I" in words or "J" in words or "K" in words
+        tlo_cw = groups.get(("G", 8))
+        covets = (mode0 is not None and mode0.code in _AXIS_USERS) or (
+            tlo_cw is not None and tlo_cw.code == (43, 1))
+        if covets and mode0 is not None and mode0.code in _AXIS_USERS and tlo_cw is not None \
+                and tlo_cw.code == (43, 1):
+            raise self._error(block, max(mode0.col, tlo_cw.col), "E319", "cannot use two g "
+                              f"codes that both use axis values: '{mode0.text}' and "
+                              f"'{tlo_cw.text}'")
+        user = mode0 if mode0 is not None and mode0.code in _AXIS_USERS else tlo_cw
+        g53 = mode0 is not None and mode0.code == (53,)
 
         # Which motion this block makes (rs274ngc enhance_block).
         if motion_cw is not None:
             motion = motion_cw.code[0]
             if motion == 80:
-                if axis:
-                    w = _first(words, "XYZ")
+                if axis and not covets:
+                    w = _first(words, "XYZ@^")
                     raise self._error(block, w.col, "E303", f"axis word '{w.letter}{w.text}' "
                                       "cannot be used with G80: expected G0, G1, G2 or G3")
                 motion = None
+            elif covets:
+                raise self._error(block, max(motion_cw.col, user.col), "E319", "cannot use "
+                                  f"two g codes that both use axis values: '{user.text}' and "
+                                  f"'{motion_cw.text}'")
+        elif covets:
+            motion = None
         elif axis:
             if self.motion is None:
-                w = _first(words, "XYZ")
+                w = _first(words, "XYZ@^")
                 raise self._error(block, w.col, "E302", f"axis word '{w.letter}{w.text}' with "
                                   "no motion mode active: expected G0, G1, G2 or G3 first "
                                   "(cannot use axis values without a g code that uses them)")
@@ -382,30 +486,145 @@ class Interpreter:
         else:
             motion = None
         arc = motion == 2 or motion == 3
+        cycle = motion in CYCLES
+        self._check_words(block, groups, motion, mode0, path_cw)
 
-        # Words that need a code to use them (rs274ngc check_g_codes, check_other_codes).
-        if dwell_cw is not None:
+        # G93/G94, F, S, T, M6, spindle, coolant.
+        feed_cw = groups.get(("G", 5))
+        if feed_cw is not None:
+            inverse = feed_cw.code == (93,)
+            if inverse != self.inverse_time:
+                self.inverse_time = inverse
+                self.feed = 0.0  # rs274ngc convert_feed_mode
+                self._fast_on = self.fast and not inverse
+        f = words.get("F")
+        if f is not None:
+            if f.value < 0:
+                raise self._error(block, f.col, "E306", f"negative feed rate 'F{f.text}': "
+                                  "expected F >= 0 (units per minute)")
+            self.feed_word = f.value
+            if not self.inverse_time:
+                self.feed = f.value * self.unit / 60.0
+            units_cw = groups.get(("G", 6))
+            if units_cw is not None and (units_cw.code == (20,)) != self.inch \
+                    and not self.inverse_time:
+                old = "inch" if self.inch else "mm"
+                self._warn(block, f.col, "W101", f"'F{f.text}' is read in {old} per minute: "
+                           f"it comes before '{units_cw.text}' in LinuxCNC's order of "
+                           "execution; put F on a later line")
+        s = words.get("S")
+        if s is not None:
+            self.speed = s.value
+        t = words.get("T")
+        if t is not None:
+            self.selected_tool = self._whole(block, t, "tool number T")
+            if self.selected_tool < 0:
+                raise self._error(block, t.col, "E313", f"negative tool number 'T{t.text}'")
+        change = groups.get(("M", 6))
+        if change is not None:
+            if change.code == (6,):
+                self.tool = self.selected_tool
+            else:  # M61 Q
+                q = words.get("Q")
+                if q is None:
+                    raise self._error(block, change.col, "E304", "M61 needs a Q word with the "
+                                      "tool number to set")
+                self.tool = self.selected_tool = self._whole(block, q, "tool number Q")
+        spin = groups.get(("M", 7))
+        if spin is not None:
+            self.spindle = {3: 1, 4: -1, 5: 0}[spin.code[0]]
+        coolant = groups.get(("M", 8))
+        if coolant is not None:
+            number = coolant.code[0]
+            self.mist = number == 7 or (self.mist and number == 8)
+            self.flood = number == 8 or (self.flood and number == 7)
+
+        if mode0 is not None and mode0.code == (4,):
+            self.segments.append(Dwell(self.position, float(words["P"].value), block.line))
+
+        self._modes(block, groups, path_cw)
+
+        if covets and user is mode0:
+            self._axis_offsets(block, mode0)
+        elif mode0 is not None and mode0.code in ((28, 1), (30, 1)):
+            base = 5161 if mode0.code == (28, 1) else 5181
+            for axis in range(3):
+                self.params.numbered[base + axis] = self.xyz[axis]
+        elif mode0 is not None and mode0.code in ((92, 1), (92, 2), (92, 3)):
+            self._g92_family(mode0.code)
+
+        if motion_cw is not None and motion is None:
+            self.motion = None
+            self.cycle_il = None
+        elif motion is not None:
+            if cycle:
+                from . import cycles  # noqa: PLC0415 - the interpreter's own part
+                cycles.run(self, block, motion, motion_cw)
+                self.motion = motion
+            else:
+                if g53:
+                    if motion not in (0, 1):
+                        raise self._error(block, mode0.col, "E317", f"must use g0 or g1 with "
+                                          f"g53, not 'G{motion}'")
+                    if not self.absolute:
+                        raise self._error(block, mode0.col, "E317", "cannot use g53 "
+                                          "incremental: G53 coordinates are absolute machine "
+                                          "coordinates")
+                self.motion = motion
+                self.cycle_il = None
+                if arc:
+                    self._arc(block, motion, motion_cw)
+                else:
+                    self._straight(block, motion, motion_cw, g53)
+        elif g53:
+            raise self._error(block, mode0.col, "E317", "g53 with no G0 or G1 move on the "
+                              "line: expected G53 G0 or G53 G1 with axis words")
+
+        stop = groups.get(("M", 4))
+        if stop is not None:
+            if stop.code[0] in (0, 1):
+                self.segments.append(Dwell(self.position, 0.0, block.line))
+            else:
+                self.end_line = block.line
+
+    def _whole(self, block: Block, word: Word, what: str) -> int:
+        try:
+            return integer(word.value, word.col, f"{what} '{word.letter}{word.text}'")
+        except EvalError as error:
+            raise self._error(block, error.col, error.code, error.message) from None
+
+    def _check_words(self, block: Block, groups: dict, motion: int | None,
+                     mode0: CodeWord | None, path_cw: CodeWord | None) -> None:
+        """Words that need a code to use them (rs274ngc check_g_codes, check_other_codes)."""
+        words = block.words
+        arc = motion == 2 or motion == 3
+        cycle = motion in CYCLES
+        code0 = mode0.code if mode0 is not None else None
+        dwell = code0 == (4,)
+        g10 = code0 == (10,)
+        ijk = "I" in words or "J" in words or "K" in words
+        if dwell:
             p = words.get("P")
             if p is None or p.value < 0:
                 what = "missing" if p is None else f"'P{p.text}' is negative"
-                raise self._error(block, dwell_cw.col, "E307", f"dwell time {what} with "
+                raise self._error(block, mode0.col, "E307", f"dwell time {what} with "
                                   "G4: expected P with the dwell time in seconds")
             if arc:
-                raise self._error(block, dwell_cw.col, "E308", "G4 not allowed with G2 or G3 "
+                raise self._error(block, mode0.col, "E308", "G4 not allowed with G2 or G3 "
                                   "because they both use P")
-        if ijk and not arc:
+        if ijk and not arc and not (motion == 87):
             w = _first(words, "IJK")
-            raise self._error(block, w.col, "E304", f"{w.letter} word with no G2 or G3 to use it: "
-                              f"'{w.letter}{w.text}' is an arc centre offset")
+            raise self._error(block, w.col, "E304", f"{w.letter} word with no G2 or G3 to use "
+                              f"it: '{w.letter}{w.text}' is an arc centre offset")
         g64 = path_cw is not None and path_cw.code == (64,)
         p = words.get("P")
         if p is not None:
             if g64 and p.value < 0:
                 raise self._error(block, p.col, "E310", f"negative blend tolerance "
                                   f"'P{p.text}' with G64: expected P >= 0")
-            if not (dwell_cw is not None or g64 or arc):
-                raise self._error(block, p.col, "E304", f"P word with no G2, G3, G4 or G64 to use "
-                                  f"it: 'P{p.text}'")
+            if not (dwell or g64 or arc or g10 or motion in (82, 86, 89)):
+                raise self._error(block, p.col, "E304", f"P word with no G2, G3, G4, G10, G64 "
+                                  f"or dwelling cycle to use it: 'P{p.text}'")
             if arc:
                 turns = round(p.value)
                 if abs(turns - p.value) > 0.001:
@@ -415,51 +634,27 @@ class Interpreter:
                     raise self._error(block, p.col, "E309", f"P value 'P{p.text}' should be "
                                       "1 or greater with G2 or G3")
         q = words.get("Q")
-        if q is not None and not g64:
-            raise self._error(block, q.col, "E304", f"Q word with no G64 to use it: 'Q{q.text}'")
+        m61 = groups.get(("M", 6))
+        if q is not None and not (g64 or motion in (73, 83) or
+                                  (m61 is not None and m61.code == (61,))):
+            raise self._error(block, q.col, "E304", f"Q word with no G64, G73, G83 or M61 to "
+                              f"use it: 'Q{q.text}'")
         r = words.get("R")
-        if r is not None and not arc:
+        if r is not None and not (arc or cycle or g10):
             raise self._error(block, r.col, "E304", f"R word with no g code that uses it: "
-                              f"'R{r.text}' needs G2 or G3")
-
-        # F, then everything that moves nothing.
-        f = words.get("F")
-        if f is not None:
-            if f.value < 0:
-                raise self._error(block, f.col, "E306", f"negative feed rate 'F{f.text}': "
-                                  "expected F >= 0 (units per minute)")
-            self.feed = f.value * self.unit / 60.0
-            units_cw = groups.get(("G", 6))
-            if units_cw is not None and (units_cw.code == (20,)) != self.inch:
-                old = "inch" if self.inch else "mm"
-                self._warn(block, f.col, "W101", f"'F{f.text}' is read in {old} per minute: "
-                           f"it comes before '{units_cw.text}' in LinuxCNC's order of "
-                           "execution; put F on a later line")
-
-        if dwell_cw is not None:
-            self.segments.append(Dwell(self.position, float(words["P"].value), block.line))
-
-        if groups and (motion_cw is None or len(groups) > 1):
-            self._modes(block, groups, path_cw)
-
-        if motion_cw is not None and motion is None:
-            self.motion = None
-        elif motion is not None:
-            self.motion = motion
-            if motion == 0 or motion == 1:
-                self._straight(block, motion, motion_cw)
-            else:
-                self._arc(block, motion, motion_cw)
-
-        stop = groups.get(("M", 4))
-        if stop is not None:
-            if stop.code[0] in (0, 1):
-                self.segments.append(Dwell(self.position, 0.0, block.line))
-            else:
-                self.end_line = block.line
+                              f"'R{r.text}' needs G2, G3, a canned cycle or G10")
+        length = words.get("L")
+        if length is not None and not (cycle or g10):
+            raise self._error(block, length.col, "E304", f"L word with no g code that uses it:"
+                              f" 'L{length.text}' needs G10 or a canned cycle")
+        h = words.get("H")
+        tlo = groups.get(("G", 8))
+        if h is not None and not (tlo is not None and tlo.code in ((43,), (43, 2))):
+            raise self._error(block, h.col, "E304", f"H word with no G43 to use it: "
+                              f"'H{h.text}'")
 
     def _modes(self, block: Block, groups: dict, path_cw: CodeWord | None) -> None:
-        """Plane, units, path control and distance modes, in that order."""
+        """Plane, units, G43/G49, coordinate system, path control, distance modes."""
         cw = groups.get(("G", 2))
         if cw is not None:
             self.plane = cw.code[0]
@@ -468,6 +663,15 @@ class Interpreter:
             self.inch = cw.code == (20,)
             self.unit = MM_PER_INCH if self.inch else 1.0
             self.inch_used = self.inch_used or self.inch
+        cw = groups.get(("G", 8))
+        if cw is not None:
+            self._tool_length(block, cw)
+        cw = groups.get(("G", 12))
+        if cw is not None:
+            self.g5x_index = _SYSTEMS[cw.code]
+            self.params.numbered[5220] = float(self.g5x_index)
+            self.g5x = self._stored_origin(self.g5x_index)
+            self._update_offset()
         if path_cw is not None:
             if path_cw.code == (64,):
                 p = block.words.get("P")
@@ -475,10 +679,9 @@ class Interpreter:
                 # P0 is LinuxCNC's "no tolerance" (blend as fast as possible), as bare G64.
                 self.blend_tol = p.value * self.unit if p is not None and p.value > 0 else None
                 q = block.words.get("Q")
-                if q is not None and not self._warned_q:
-                    self._warned_q = True
-                    self._warn(block, q.col, "W104", f"'Q{q.text}' (naive CAM tolerance) with "
-                               "G64 is accepted and ignored")
+                if q is not None:
+                    self._warn_once("W104", block, q.col, "W104", f"'Q{q.text}' (naive CAM "
+                                    "tolerance) with G64 is accepted and ignored")
             else:
                 self.exact_stop = True
                 self.blend_tol = None
@@ -488,26 +691,198 @@ class Interpreter:
         cw = groups.get(("G", 4))
         if cw is not None:
             self.arc_absolute = cw.code == (90, 1)
+        cw = groups.get(("G", 10))
+        if cw is not None:
+            self.retract_old_z = cw.code == (98,)
+
+    def _tool_length(self, block: Block, cw: CodeWord) -> None:
+        """G43 [H], G43.1 axes, G43.2 H, G49 (rs274ngc convert_tool_length_offset)."""
+        words = block.words
+        if cw.code == (49,):
+            self.tool_offset = _ZERO
+            self.tool_offset_on = False
+        elif cw.code == (43, 1):
+            if not any(a in words for a in "XYZ"):
+                raise self._error(block, cw.col, "E322", "G43.1 with no axis words: expected "
+                                  "the tool offset, as in G43.1 Z1.5")
+            unit = self.unit
+            self.tool_offset = tuple(words[a].value * unit if a in words else old
+                                     for a, old in zip("XYZ", self.tool_offset))
+            self.tool_offset_on = True
+        else:
+            h = words.get("H")
+            if h is None and cw.code == (43, 2):
+                raise self._error(block, cw.col, "E322", "G43.2 needs an H word: the tool "
+                                  "whose offset to add")
+            number = self._whole(block, h, "tool number H") if h is not None else self.tool
+            if number < 0:
+                raise self._error(block, h.col, "E322", f"negative tool number 'H{h.text}'")
+            offset = self._table_offset(block, h.col if h is not None else cw.col, number, cw)
+            self.tool_offset = _add(self.tool_offset, offset) if cw.code == (43, 2) else offset
+            self.tool_offset_on = True
+        self._update_offset()
+
+    def _table_offset(self, block: Block, col: int, number: int, cw: CodeWord):
+        if number == 0:
+            return _ZERO
+        table = self.tool_table
+        if table is None:
+            self._warn_once("W105", block, col, "W105", f"'{cw.text}' uses the length offset "
+                            f"of tool {number}, but no tool table was given: the offset is "
+                            "0 (give one in Settings.tool_table)")
+            return _ZERO
+        entry = table.get(number)
+        if entry is None:
+            self._warn(block, col, "W105", f"'{cw.text}' uses the length offset of tool "
+                       f"{number}, which is not in the tool table: the offset is 0")
+            return _ZERO
+        return tuple(float(v) for v in entry.offset)
+
+    def _axis_offsets(self, block: Block, cw: CodeWord) -> None:
+        """G10, G28, G30, G52, G92 (the group 0 codes that take the line's axis words)."""
+        words = block.words
+        code = cw.code
+        given = [a for a in range(3) if _AXES[a] in words]
+        unit = self.unit
+        if code == (10,):
+            self._g10(block, cw)
+        elif code == (28,) or code == (30,):
+            base = 5161 if code == (28,) else 5181
+            numbered = self.params.numbered
+            if given or "@" in words or "^" in words:
+                middle = self._end_point(block, words)
+                self._rapid(block, middle)
+                target = list(middle)
+                for a in given:
+                    target[a] = numbered.get(base + a, 0.0)
+            else:
+                self._rapid(block, self.xyz)
+                target = [numbered.get(base + a, 0.0) for a in range(3)]
+            self._rapid(block, tuple(target))
+        elif not given:
+            raise self._error(block, cw.col, "E318", f"all axes missing with '{cw.text}': "
+                              "expected at least one of X, Y, Z")
+        elif code == (52,):
+            g92 = list(self.g92)
+            for a in given:
+                g92[a] = words[_AXES[a]].value * unit
+            self.g92 = tuple(g92)
+            self._update_offset()
+        else:  # G92: make the current point have the given coordinates
+            g92 = list(self.g92)
+            for a in given:
+                g92[a] = (self.xyz[a] - self.g5x[a] - self.tool_offset[a]
+                          - words[_AXES[a]].value * unit)
+            self._set_g92(tuple(g92), store=True)
+
+    def _set_g92(self, g92, store: bool) -> None:
+        self.g92 = g92
+        if store:
+            numbered = self.params.numbered
+            for a in range(3):
+                numbered[5211 + a] = g92[a]
+            numbered[5210] = 1.0
+        self._update_offset()
+
+    def _g92_family(self, code: Code) -> None:
+        numbered = self.params.numbered
+        if code == (92, 1):
+            self._set_g92(_ZERO, store=True)
+            numbered[5210] = 0.0
+        elif code == (92, 2):
+            self._set_g92(_ZERO, store=False)
+            numbered[5210] = 0.0
+        else:  # G92.3: restore the stored offset
+            self._set_g92(tuple(numbered.get(5211 + a, 0.0) for a in range(3)), store=False)
+            numbered[5210] = 1.0
+
+    def _g10(self, block: Block, cw: CodeWord) -> None:
+        words = block.words
+        length = words.get("L")
+        p = words.get("P")
+        if length is None:
+            raise self._error(block, cw.col, "E316", "G10 needs an L word: L1 (tool table), "
+                              "L2 or L20 (coordinate system)")
+        kind = self._whole(block, length, "G10 L")
+        if p is None:
+            raise self._error(block, cw.col, "E316", f"G10 L{kind} needs a P word: the "
+                              f"{'tool' if kind in (1, 10, 11) else 'coordinate system'}")
+        number = self._whole(block, p, "G10 P")
+        unit = self.unit
+        given = [a for a in range(3) if _AXES[a] in words]
+        if kind in (2, 20):
+            if not 0 <= number <= 9:
+                raise self._error(block, p.col, "E316", f"coordinate system 'P{p.text}' out "
+                                  "of range: expected 0 (the current one) or 1 (G54) to 9 "
+                                  "(G59.3)")
+            r = words.get("R")
+            if r is not None and r.value != 0.0:
+                raise self._error(block, r.col, "E203", f"coordinate system rotation "
+                                  f"'R{r.text}' with G10 L{kind} is not supported")
+            k = number or self.g5x_index
+            origin = list(self._stored_origin(k))
+            for a in given:
+                value = words[_AXES[a]].value * unit
+                if kind == 2:
+                    origin[a] = value
+                else:
+                    origin[a] = self.xyz[a] - self.g92[a] - self.tool_offset[a] - value
+            numbered = self.params.numbered
+            for a in range(3):
+                numbered[5221 + 20 * (k - 1) + a] = origin[a]
+            if k == self.g5x_index:
+                self.g5x = tuple(origin)
+                self._update_offset()
+        elif kind == 1:
+            if self.tool_table is None:
+                self.tool_table = {}
+            from .settings import ToolEntry  # noqa: PLC0415
+            old = self.tool_table.get(number, ToolEntry(number))
+            offset = list(old.offset)
+            for a in given:
+                offset[a] = words[_AXES[a]].value * unit
+            r = words.get("R")
+            diameter = 2.0 * r.value * unit if r is not None else old.diameter
+            self.tool_table[number] = ToolEntry(number, tuple(offset), diameter, old.pocket,
+                                                old.comment)
+        else:
+            raise self._error(block, length.col, "E203", f"'G10 L{kind}' is not supported: "
+                              "expected L1, L2 or L20")
 
     def _unsupported_code(self, cw: CodeWord) -> str:
         table = _UNSUPPORTED_G if cw.letter == "G" else _UNSUPPORTED_M
         what = table.get(cw.code)
         what = f" ({what})" if what else ""
+        if cw.letter == "G" and cw.code[0] in (41, 42):
+            return (f"cutter radius compensation ('{cw.text}') is not supported: program the "
+                    "tool centre path and use G40")
         supported = _SUPPORTED_G_TEXT if cw.letter == "G" else _SUPPORTED_M_TEXT
         return f"unsupported code '{cw.text}'{what}: expected one of {supported}"
 
-    # -- motion --------------------------------------------------------------------
-    def _end_point(self, words: dict[str, Word]) -> tuple[float, float, float]:
+    # -- motion ------------------------------------------------------------------------
+    def _end_point(self, block: Block, words: dict[str, Word],
+                   machine: bool = False) -> tuple[float, float, float]:
+        """Where the axis words of a block go, in machine coordinates (mm)."""
         unit = self.unit
         x, y, z = self.xyz
+        if "@" in words or "^" in words:
+            x, y = self._polar(block, words)
         wx, wy, wz = words.get("X"), words.get("Y"), words.get("Z")
-        if self.absolute:
+        if machine:
             if wx is not None:
                 x = wx.value * unit
             if wy is not None:
                 y = wy.value * unit
             if wz is not None:
                 z = wz.value * unit
+        elif self.absolute:
+            ox, oy, oz = self.offset
+            if wx is not None:
+                x = wx.value * unit + ox
+            if wy is not None:
+                y = wy.value * unit + oy
+            if wz is not None:
+                z = wz.value * unit + oz
         else:
             if wx is not None:
                 x += wx.value * unit
@@ -517,23 +892,76 @@ class Interpreter:
                 z += wz.value * unit
         return x, y, z
 
-    def _straight(self, block: Block, motion: int, motion_cw: CodeWord | None) -> None:
-        if motion == 1 and self.feed == 0.0:
-            col = motion_cw.col if motion_cw is not None else _first_col(block)
+    def _polar(self, block: Block, words: dict[str, Word]) -> tuple[float, float]:
+        """The machine X, Y of polar words ``@`` (radius) and ``^`` (angle, degrees).
+
+        About the program origin, in program units (rs274ngc find_ends): in G90 a missing
+        word keeps the current radius or angle; in G91 the words add to them.
+        """
+        first = words.get("@") or words.get("^")
+        if self.plane != 17:
+            raise self._error(block, first.col, "E321", "polar coordinates '@' and '^' can "
+                              "only be used in the XY plane (G17)")
+        if "X" in words or "Y" in words:
+            w = words.get("X") or words.get("Y")
+            raise self._error(block, w.col, "E321", f"'{w.letter}{w.text}' with polar "
+                              "coordinates: use either X and Y or @ and ^")
+        px, py, _ = self.program_position()
+        radius, angle = math.hypot(px, py), math.atan2(py, px)
+        r, a = words.get("@"), words.get("^")
+        if self.absolute:
+            if r is not None:
+                radius = r.value
+            if a is not None:
+                angle = math.radians(a.value)
+        else:
+            if px == 0.0 and py == 0.0:
+                raise self._error(block, first.col, "E321", "incremental motion with polar "
+                                  "coordinates is indeterminate when at the origin")
+            if r is not None:
+                radius += r.value
+            if a is not None:
+                angle += math.radians(a.value)
+        unit = self.unit
+        return (radius * math.cos(angle) * unit + self.offset[0],
+                radius * math.sin(angle) * unit + self.offset[1])
+
+    def _rapid(self, block: Block, xyz) -> None:
+        end = _frozen(xyz)
+        self.segments.append(Line(self.position, end, None, block.line, True,
+                                  self.exact_stop, self.blend_tol))
+        self.position = end
+        self.xyz = tuple(xyz)
+
+    def _inverse_feed(self, block: Block, length: float, name: str, col: int) -> float:
+        f = block.words.get("F")
+        if f is None:
+            what = "g1" if name == "G1" else "arc"
+            raise self._error(block, col, "E315", f"f word missing with inverse time {what} "
+                              f"move: in G93 every {name} needs its own F (1/minutes)")
+        return length * f.value / 60.0
+
+    def _straight(self, block: Block, motion: int, motion_cw: CodeWord | None,
+                  g53: bool) -> None:
+        col = motion_cw.col if motion_cw is not None else _first_col(block)
+        if motion == 1 and self.feed == 0.0 and not self.inverse_time:
             raise self._error(block, col, "E305", "cannot do g1 with zero feed rate: "
                               "expected an F word on this line or before it")
-        xyz = self._end_point(block.words)
+        xyz = self._end_point(block, block.words, g53)
         end = _frozen(xyz)
         if motion == 0:
             seg = Line(self.position, end, None, block.line, True, self.exact_stop,
                        self.blend_tol)
         else:
-            seg = Line(self.position, end, self.feed, block.line, False, self.exact_stop,
+            feed = self.feed
+            if self.inverse_time:
+                length = math.dist(self.xyz, xyz)
+                feed = self._inverse_feed(block, length, "G1", col)
+            seg = Line(self.position, end, feed, block.line, False, self.exact_stop,
                        self.blend_tol)
         self.segments.append(seg)
         self.position = end
         self.xyz = xyz
-
     def _arc(self, block: Block, motion: int, motion_cw: CodeWord | None) -> None:
         words = block.words
         name = f"G{motion}"
@@ -549,7 +977,7 @@ class Interpreter:
             raise self._error(block, max(r.col, w.col), "E402", "mixed radius-ijk format for "
                               f"arc: 'R{r.text}' and '{w.letter}{w.text}', expected one or "
                               "the other")
-        if self.feed == 0.0:
+        if self.feed == 0.0 and not self.inverse_time:
             raise self._error(block, col, "E305", f"cannot make arc with zero feed rate "
                               f"('{name}'): expected an F word on this line or before it")
         p, q, n, first, second, other, plane_name = _PLANE_INFO[self.plane]
@@ -573,20 +1001,24 @@ class Interpreter:
                 raise self._error(block, col, "E405", f"{a1} and {a2} words missing for arc "
                                   f"in {plane_name} plane: an R-form arc needs an end point")
 
-        end = self._end_point(words)
+        end = self._end_point(block, words)
         s1, s2 = start[p], start[q]
+        off1, off2 = self.offset[p], self.offset[q]  # program = (machine - offset) / unit
         e1, e2 = end[p], end[q]
         inch = self.inch
         radius_tol = _RADIUS_TOL[inch] * unit  # mm
         if r is None:
             o1 = w1.value * unit if w1 is not None else 0.0
             o2 = w2.value * unit if w2 is not None else 0.0
-            c1, c2 = (o1, o2) if self.arc_absolute else (s1 + o1, s2 + o2)
+            c1, c2 = (o1 + off1, o2 + off2) if self.arc_absolute else (s1 + o1, s2 + o2)
             r1 = math.hypot(c1 - s1, c2 - s2)
             r2 = math.hypot(c1 - e1, c2 - e2)
-            geometry = (f"start=({_AXES[p]}{_fmt(s1 / unit)},{_AXES[q]}{_fmt(s2 / unit)}) "
-                        f"center=({_AXES[p]}{_fmt(c1 / unit)},{_AXES[q]}{_fmt(c2 / unit)}) "
-                        f"end=({_AXES[p]}{_fmt(e1 / unit)},{_AXES[q]}{_fmt(e2 / unit)}) "
+            geometry = (f"start=({_AXES[p]}{_fmt((s1 - off1) / unit)},"
+                        f"{_AXES[q]}{_fmt((s2 - off2) / unit)}) "
+                        f"center=({_AXES[p]}{_fmt((c1 - off1) / unit)},"
+                        f"{_AXES[q]}{_fmt((c2 - off2) / unit)}) "
+                        f"end=({_AXES[p]}{_fmt((e1 - off1) / unit)},"
+                        f"{_AXES[q]}{_fmt((e2 - off2) / unit)}) "
                         f"r1={_fmt(r1 / unit)} r2={_fmt(r2 / unit)}")
             if r1 < radius_tol or r2 < radius_tol:
                 raise self._error(block, col, "E406", f"zero-radius arc '{name}': {geometry}")
@@ -616,8 +1048,13 @@ class Interpreter:
         centre = [0.0, 0.0, 0.0]
         centre[p], centre[q], centre[n] = c1, c2, start[n]
         end_arr = _frozen(end)
+        feed = self.feed
+        if self.inverse_time:
+            r_mean = 0.5 * (math.hypot(s1 - c1, s2 - c2) + math.hypot(e1 - c1, e2 - c2))
+            length = math.hypot(r_mean * sweep, end[n] - start[n])
+            feed = self._inverse_feed(block, length, name, col)
         self.segments.append(Arc(self.position, end_arr, _frozen(centre), self.plane, sweep,
-                                 self.feed, block.line, self.exact_stop, self.blend_tol))
+                                 feed, block.line, self.exact_stop, self.blend_tol))
         self.position = end_arr
         self.xyz = end
 

@@ -121,46 +121,66 @@ OUT_OF_SCOPE = [
 
 
 # -- rs274 canon --------------------------------------------------------------------------
-_CALL = re.compile(r"^\s*\d+\s+N\S*\s+([A-Z_]+)\((.*)\)\s*$")
+_CALL = re.compile(r"^\s*\d+\s+N\S*\s+([A-Z0-9_]+)\((.*)\)\s*$")
 _PLANES = {"CANON_PLANE_XY": 17, "CANON_PLANE_XZ": 18, "CANON_PLANE_YZ": 19}
 _AXES = {17: (0, 1, 2), 18: (2, 0, 1), 19: (1, 2, 0)}
 
 
 def read_canon(path: Path) -> list[tuple]:
-    """The motion events of an rs274 canon file, converted to mm and mm/s.
+    """The motion events of an rs274 canon file, converted to mm, mm/s and machine axes.
 
     Events: ("rapid", end), ("feed", end, feed), ("arc", plane, end, centre1, centre2,
     rotation, feed), ("dwell", seconds), ("mode", exact_stop, blend_tol); ``end`` shape
-    (3,) mm; ``centre1, centre2`` the in-plane centre (mm); ``feed`` mm/s. Also returns
-    the resolution of each event's numbers (half a unit in the 4th decimal, in mm).
+    (3,) mm; ``centre1, centre2`` the in-plane centre (mm); ``feed`` mm/s. rs274 prints
+    program coordinates; the offsets it announces (SET_G5X_OFFSET, SET_G92_OFFSET,
+    USE_TOOL_LENGTH_OFFSET) are added to give machine coordinates, as the front end's
+    segments are. Each event also carries the unit of its printed numbers (mm per unit).
     """
     unit = 1.0
     plane = 17
     feed = 0.0
+    g5x = np.zeros(3)
+    g92 = np.zeros(3)
+    tool = np.zeros(3)
     events = []
+
+    def xyz(args):
+        return np.array([float(a) for a in args[:3]])
+
     with gzip.open(path, "rt") as handle:
         for text in handle:
             m = _CALL.match(text)
             if not m:
                 continue
             name, args = m[1], [a.strip() for a in m[2].split(",")] if m[2] else []
+            offset = (g5x + g92 + tool) * unit
             if name == "USE_LENGTH_UNITS":
-                unit = 25.4 if args[0] == "CANON_UNITS_INCHES" else 1.0
+                new = 25.4 if args[0] == "CANON_UNITS_INCHES" else 1.0
+                # The offsets are printed in the units in force: keep them in mm.
+                g5x, g92, tool = g5x * unit / new, g92 * unit / new, tool * unit / new
+                unit = new
+            elif name == "SET_G5X_OFFSET":
+                g5x = xyz(args[1:])
+            elif name == "SET_G92_OFFSET":
+                g92 = xyz(args)
+            elif name == "USE_TOOL_LENGTH_OFFSET":
+                tool = np.array([float(v) for v in args[0].split()])
             elif name == "SELECT_PLANE":
                 plane = _PLANES[args[0]]
             elif name == "SET_FEED_RATE":
                 feed = float(args[0]) * unit / 60.0
             elif name == "STRAIGHT_TRAVERSE":
-                events.append(("rapid", np.array([float(a) for a in args[:3]]) * unit, unit))
+                events.append(("rapid", xyz(args) * unit + offset, unit))
             elif name == "STRAIGHT_FEED":
-                events.append(("feed", np.array([float(a) for a in args[:3]]) * unit, feed, unit))
+                events.append(("feed", xyz(args) * unit + offset, feed, unit))
             elif name == "ARC_FEED":
+                p, q, n = _AXES[plane]
                 e1, e2, c1, c2 = (float(a) * unit for a in args[:4])
                 rotation, normal = int(args[4]), float(args[5]) * unit
-                p, q, n = _AXES[plane]
                 end = np.zeros(3)
-                end[p], end[q], end[n] = e1, e2, normal
-                events.append(("arc", plane, end, c1, c2, rotation, feed, unit))
+                end[p], end[q], end[n] = e1 + offset[p], e2 + offset[q], normal + offset[n]
+                events.append(("arc", plane, end, c1 + offset[p], c2 + offset[q], rotation,
+                               feed, unit))
             elif name == "DWELL":
                 events.append(("dwell", float(args[0])))
             elif name in ("PROGRAM_STOP", "OPTIONAL_PROGRAM_STOP"):

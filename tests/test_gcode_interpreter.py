@@ -460,7 +460,9 @@ def test_fast_path_and_general_path_give_identical_segments(monkeypatch):
             "G91\nX1\nG1 Y-1 F50\nG90\nG2 X3 Y1 I1\nX5 Y1 R1\nG1 X6\nG20 G1 X1 F10\nX2 Y2\n"
             "G0 Z1\nG1\nM2\n")
     fast = run(text)
-    monkeypatch.setattr(gcode, "Interpreter", lambda filename: Interpreter(filename, fast=False))
+    monkeypatch.setattr(gcode, "Interpreter",
+                        lambda filename, settings=None: Interpreter(filename, fast=False,
+                                                                    settings=settings))
     slow = run(text)
     assert len(fast.segments) == len(slow.segments)
     for a, b in zip(fast.segments, slow.segments):

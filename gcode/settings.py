@@ -1,0 +1,123 @@
+"""Settings: what a part program is read against -- offsets, positions, tools, limits.
+
+What lives here: ``Settings`` (a frozen record with defaults that match a LinuxCNC
+machine with an empty parameter file), ``ToolEntry`` and ``read_tool_table`` (LinuxCNC's
+tool table format). What does not: reading a machine file (the CLI fills ``Settings``
+from it), or using the values (``interpreter``).
+
+Every length is in mm, in machine coordinates, whatever units the program uses.
+
+=========================  ==========================================================
+``work_offsets``           ``{1: (x, y, z), ...}``: the origins of G54 (1) ... G59.3 (9)
+                           in machine coordinates; missing ones are (0, 0, 0). LinuxCNC
+                           keeps them in parameters #5221-#5390.
+``coordinate_system``      1..9: the system in force at the start (1 = G54).
+``g92_offset``             (x, y, z): the G92 offset in force at the start (#5211-#5213;
+                           LinuxCNC keeps it across runs).
+``g28_position``           (x, y, z): where G28 goes, machine coordinates (#5161-#5163).
+``g30_position``           (x, y, z): where G30 goes (#5181-#5183).
+``start``                  (x, y, z): the machine position when the program starts.
+``tool_table``             ``{tool number: ToolEntry}``, or None for none: then G43 uses
+                           an offset of 0 and says so in a warning (W105).
+``tool``                   the tool in the spindle at the start (``M6`` changes it).
+``max_loop_iterations``    how many times loops may jump back, over the whole program,
+                           before reading stops with E505 (a loop that never ends).
+=========================  ==========================================================
+"""
+
+from __future__ import annotations
+
+import os
+import re
+from dataclasses import dataclass, field
+from types import MappingProxyType
+
+Vec = tuple[float, float, float]
+_ZERO: Vec = (0.0, 0.0, 0.0)
+
+
+def _vec(v) -> Vec:
+    x, y, z = (float(c) for c in v)
+    return (x, y, z)
+
+
+@dataclass(frozen=True)
+class ToolEntry:
+    """One tool: its length offsets along X, Y, Z (mm) and its diameter (mm)."""
+
+    number: int
+    offset: Vec = _ZERO
+    diameter: float = 0.0
+    pocket: int | None = None
+    comment: str = ""
+
+
+@dataclass(frozen=True)
+class Settings:
+    """What a part program is read against (see the module docstring for each field)."""
+
+    work_offsets: MappingProxyType = field(default_factory=lambda: MappingProxyType({}))
+    coordinate_system: int = 1
+    g92_offset: Vec = _ZERO
+    g28_position: Vec = _ZERO
+    g30_position: Vec = _ZERO
+    start: Vec = _ZERO
+    tool_table: MappingProxyType | None = None
+    tool: int = 0
+    max_loop_iterations: int = 1_000_000
+
+    def __post_init__(self):
+        # Accept plain dicts, but keep the record immutable.
+        if not isinstance(self.work_offsets, MappingProxyType):
+            object.__setattr__(self, "work_offsets", MappingProxyType(
+                {int(k): _vec(v) for k, v in dict(self.work_offsets).items()}))
+        if self.tool_table is not None and not isinstance(self.tool_table, MappingProxyType):
+            object.__setattr__(self, "tool_table", MappingProxyType(dict(self.tool_table)))
+        for name in ("g92_offset", "g28_position", "g30_position", "start"):
+            object.__setattr__(self, name, _vec(getattr(self, name)))
+        if not 1 <= self.coordinate_system <= 9:
+            raise ValueError(f"coordinate_system {self.coordinate_system}: expected 1 (G54) "
+                             "to 9 (G59.3)")
+        if any(not 1 <= k <= 9 for k in self.work_offsets):
+            raise ValueError("work_offsets keys: expected 1 (G54) to 9 (G59.3)")
+        if self.max_loop_iterations < 0:
+            raise ValueError("max_loop_iterations must be >= 0")
+
+
+DEFAULT = Settings()
+
+
+_TOOL_WORD = re.compile(r"([A-Za-z])\s*([-+]?(?:\d+\.?\d*|\.\d+))")
+
+
+def read_tool_table(path: str | os.PathLike, units: str = "mm") -> dict[int, ToolEntry]:
+    """A LinuxCNC tool table (``T1 P1 Z0.5 D3.175 ;comment`` per line) as ToolEntries.
+
+    ``units`` is what the file's numbers are in ("mm" or "inch"; LinuxCNC uses the
+    machine's units). X, Y, Z give the offsets, D the diameter, P the pocket; the other
+    words (A B C U V W I J Q) are read and ignored. Raises ``ValueError`` naming the line
+    of a malformed entry.
+    """
+    scale = {"mm": 1.0, "inch": 25.4}[units]
+    table: dict[int, ToolEntry] = {}
+    with open(path, encoding="utf-8", errors="replace") as handle:
+        for number, raw in enumerate(handle, 1):
+            text, _, comment = raw.partition(";")
+            if not text.strip():
+                continue
+            words: dict[str, float] = {}
+            rest = _TOOL_WORD.sub(lambda m: words.__setitem__(m[1].upper(), float(m[2])) or "",
+                                  text)
+            if rest.strip() or "T" not in words:
+                raise ValueError(f"{os.fspath(path)}:{number}: not a tool table entry "
+                                 f"(expected 'T<n> P<n> Z<offset> D<diameter> ;comment'): "
+                                 f"{raw.rstrip()!r}")
+            tool = int(words["T"])
+            table[tool] = ToolEntry(
+                number=tool,
+                offset=(words.get("X", 0.0) * scale, words.get("Y", 0.0) * scale,
+                        words.get("Z", 0.0) * scale),
+                diameter=words.get("D", 0.0) * scale,
+                pocket=int(words["P"]) if "P" in words else None,
+                comment=comment.strip())
+    return table

@@ -124,14 +124,16 @@ def _batches(path: Path):
     if format_of(path) == "parquet":
         import pyarrow.parquet as pq
 
-        reader = pq.ParquetFile(path)
+        # without pre-buffering: it reads whole row groups ahead (400 MB for a 17 M-row file)
+        reader = pq.ParquetFile(path, pre_buffer=False)
         names = reader.schema_arrow.names
         quantum = {c: 0.0 for c in names}
         batches = reader.iter_batches(batch_size=262_144)
     else:
         import pyarrow.csv as pacsv
 
-        reader = pacsv.open_csv(path, read_options=pacsv.ReadOptions(block_size=8 << 20))
+        # 1 MB blocks: the reader keeps dozens of blocks in flight (450 MB RSS at 8 MB)
+        reader = pacsv.open_csv(path, read_options=pacsv.ReadOptions(block_size=1 << 20))
         names = reader.schema.names
         quantum = _quantum_of_csv(path, names)
         batches = reader

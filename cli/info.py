@@ -13,7 +13,6 @@ from pathlib import Path
 
 import click
 
-from planner import api
 from planner.limits import FAMILIES
 
 from .errors import EXIT_OK, Failure
@@ -67,6 +66,8 @@ def info_command(ctx, programs, as_json, **options):
     A program that cannot be read or planned is reported and the others go on; the exit
     code is then that of the worst failure.
     """
+    from planner import api
+
     machine = pop_machine_options(options)
     results, worst = [], EXIT_OK
     for program in programs:
@@ -127,6 +128,8 @@ def segments_command(program, as_json):
     mm/s (F words are per minute: F600 is 10 mm/s). An arc's centre has the normal
     coordinate of its start.
     """
+    from planner import api
+
     records = api.segment_records(load_program(program, echo_warnings=not as_json).segments)
     if as_json:
         click.echo(json.dumps(records, indent=2))

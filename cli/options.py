@@ -15,7 +15,6 @@ from pathlib import Path
 
 import click
 
-import gcode
 from planner.limits import (DEFAULT_LIMITS, DEFAULT_MACHINE, DEFAULT_PERIOD, FAMILIES, Machine,
                             MachineFileError, load_machine)
 
@@ -116,6 +115,8 @@ def pop_machine_options(kwargs: dict) -> Machine:
 
 def load_program(path: Path, *, echo_warnings: bool = True):
     """Parse ``path``, turning failures into ``Failure`` and printing its warnings."""
+    import gcode  # here, so that check and machine start without the interpreter
+
     try:
         program = gcode.parse_file(path)
     except gcode.GCodeError as error:

@@ -22,12 +22,12 @@ that into account:
 * forward: the head run's start feed v_in is known. Its end feed is
   ``min(back[head + 1], reach(head, v_in))`` when that is reachable; when v_in must brake
   and braking to ``back[head + 1]`` does not fit, the highest w below it that braking
-  reaches (bisection on ``reach``). The head is emitted as soon as some later
-  run in the queue is bound, because from then on ``back[head + 1]`` is final.
+  reaches (bisection on the braking distance). Runs are emitted once some later run in
+  the queue is bound, because from then on their ``back[head + 1]`` is final.
 
 This gives the same feeds as one pass over the whole program, while the queue holds
-at most the runs within a stopping distance of the next binding junction: memory does
-not grow with the length of the program.
+at most the runs within a stopping distance of the next binding junction (plus one
+batch, see ``_Queue``): memory does not grow with the length of the program.
 """
 
 from __future__ import annotations
@@ -80,20 +80,33 @@ class Unit:
 
 
 class _Queue:
+    """The runs waiting for their feeds (see the module docstring).
+
+    Pushing is cheap; every ``BATCH`` runs (and at every dwell) one backward pass runs
+    from the tail back to the first run that was already bound, and the runs before the
+    last bound one are emitted. Each pass costs the length of the queue, so a program
+    costs O(blocks) however long its chains of unbound runs are.
+    """
+
+    BATCH = 32
+
     def __init__(self, family: str):
         self.family = family
         self.order = {"trapezoid": 1, "scurve": 2, "smooth": 3}[family]
         self.units: deque[Unit] = deque()
-        self.bound_after_head = 0
+        self.unprocessed = 0
         self.head_feed = 0.0
 
-    def _reach(self, unit: Unit, v: float) -> float:
-        """``planner.reach`` for the unit's caps, without re-validating them per call."""
+    def _model(self, unit: Unit):
         if unit.model is None:
             c = unit.caps
             reach(self.family, unit.length, 0.0, c.feed, c.accel, c.jerk, c.snap)  # validates
             unit.model = transition.feed_change(self.order, c.accel, c.jerk, c.snap)
-        return transition.reach(unit.model, unit.length, v, unit.caps.feed)
+        return unit.model
+
+    def _reach(self, unit: Unit, v: float) -> float:
+        """``planner.reach`` for the unit's caps, without re-validating them per call."""
+        return transition.reach(self._model(unit), unit.length, v, unit.caps.feed)
 
     def _back(self, unit: Unit, after: float) -> float:
         if unit.reach0 < 0.0:
@@ -101,66 +114,62 @@ class _Queue:
         return min(unit.junction, max(unit.reach0, self._reach(unit, after)))
 
     def _end_feed(self, unit: Unit, v_in: float, limit: float) -> float:
-        """Highest feasible end feed <= ``limit`` from ``v_in`` (see the module docstring).
-
-        Braking from v_in to w fits exactly when v_in <= reach(unit, w): the same
-        function the backward pass uses, so both passes agree to the last bit.
-        """
+        """Highest feasible end feed <= ``limit`` from ``v_in`` (see the module docstring)."""
         if limit >= v_in or v_in <= self._reach(unit, limit):
             return min(limit, self._reach(unit, v_in))
-        lo, hi = 0.0, limit  # braking to lo fits, to hi does not
+        # Braking to ``limit`` does not fit but braking to rest does (the backward pass
+        # made sure): bisect on the braking distance for the highest w that fits.
+        model, length = self._model(unit), unit.length
+        lo, hi = 0.0, limit
         while hi - lo > 1e-13 * limit:
             mid = 0.5 * (lo + hi)
-            if v_in <= self._reach(unit, mid):
+            if transition.change_distance(model, mid, v_in - mid) <= length:
                 lo = mid
             else:
                 hi = mid
         return lo
 
     def push(self, unit: Unit) -> Iterator[tuple[Unit, float, float]]:
-        units = self.units
-        if unit.dwell is not None:
-            unit.back, unit.bound = 0.0, True
-        else:
-            unit.back = self._back(unit, 0.0)
-            unit.bound = unit.back >= unit.junction
-        units.append(unit)
-        if len(units) > 1 and unit.bound:
-            self.bound_after_head += 1
-        # Backward: raise the values behind the new run until one does not change.
-        for i in range(len(units) - 2, -1, -1):
-            u = units[i]
-            if u.bound:
-                break
-            nxt = units[i + 1].back
-            value = self._back(u, nxt)
-            if value <= u.back:
-                break
-            u.back = value
-            if value >= u.junction:
-                # Final from now on; the runs behind it still take its new value.
-                u.bound = True
-                if i > 0:
-                    self.bound_after_head += 1
-        while self.bound_after_head > 0:
-            yield self._pop()
-
-    def _pop(self) -> tuple[Unit, float, float]:
-        units = self.units
-        head = units.popleft()
-        v_in = self.head_feed
-        if head.dwell is not None:
-            v_out = 0.0
-        else:
-            v_out = self._end_feed(head, v_in, units[0].back if units else 0.0)
-        if units and units[0].bound:
-            self.bound_after_head -= 1
-        self.head_feed = v_out
-        return head, v_in, v_out
+        self.units.append(unit)
+        self.unprocessed += 1
+        if unit.dwell is not None or self.unprocessed >= self.BATCH:
+            yield from self._flush(final=False)
 
     def finish(self) -> Iterator[tuple[Unit, float, float]]:
-        while self.units:
-            yield self._pop()
+        yield from self._flush(final=True)
+
+    def _flush(self, final: bool) -> Iterator[tuple[Unit, float, float]]:
+        units = self.units
+        self.unprocessed = 0
+        # Backward, assuming rest at the end of the queue. A run bound before this pass
+        # keeps its value, and so do all runs before it: they were computed from it.
+        after = 0.0
+        last_bound = -1
+        for i in range(len(units) - 1, -1, -1):
+            u = units[i]
+            if u.bound:
+                if last_bound < 0:
+                    last_bound = i
+                break
+            if u.dwell is not None:
+                u.back, u.bound = 0.0, True
+            else:
+                u.back = self._back(u, after)
+                u.bound = u.back >= u.junction
+            if u.bound and last_bound < 0:
+                last_bound = i
+            after = u.back
+        # Forward: every run before the last bound one has its final limits.
+        count = len(units) if final else max(last_bound, 0)
+        for _ in range(count):
+            head = units.popleft()
+            v_in = self.head_feed
+            if head.dwell is not None:
+                v_out = 0.0
+            else:
+                v_out = self._end_feed(head, v_in, units[0].back if units else 0.0)
+            self.head_feed = v_out
+            yield head, v_in, v_out
 
 
 def segment_limits(seg, limits: Limits) -> Caps:

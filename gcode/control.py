@@ -22,6 +22,10 @@ Semantics (LinuxCNC 2.9, each checked with rs274):
   ``do`` ... ``while [c]``; ``repeat [n]`` ... ``endrepeat`` (n truncated, n <= 0 runs
   the body no times); ``break`` and ``continue`` name their loop. A condition is true
   when it is not 0.
+* Fanuc-style subprograms (LinuxCNC 2.9): ``M98 P<n> [L<k>]`` runs the lines after the
+  label line ``O<n>`` (found from the call onwards) up to ``M99``, k times; they share the
+  caller's parameters. A bare ``O<n>`` line reached in sequence is a program number and
+  is ignored (W106).
 * A loop that never ends would hang: after ``Settings.max_loop_iterations`` jumps back
   (over the whole program) reading stops with an error (E505). LinuxCNC has no such
   limit.
@@ -35,7 +39,7 @@ from . import diagnostics as D
 from .expr import EvalError, Expr
 from .interpreter import SemanticError
 from .lexer import OWord
-from .parser import END, ERROR, Control
+from .parser import END, ERROR, Block, Control, Subprogram
 
 EOF = "eof"
 MAX_CALL_DEPTH = 9  # rs274ngc: "Too many subroutine levels" for the tenth
@@ -67,6 +71,8 @@ class _Call:
     name: str
     back: int  # the line to go on with after the call
     depth: int  # len(Flow.open) when the call was made
+    start: int = 0  # M98: the label line, and the calls left to make
+    left: int = 0
 
 
 class Flow:
@@ -78,6 +84,7 @@ class Flow:
         self.interp = run.interp
         self.filename = run.filename
         self.subs: dict[str, int] = {}  # label -> line of its "sub"
+        self.labels: dict[str, int] = {}  # M98 subprogram number -> line of its O<n>
         self.calls: list[_Call] = []
         self.open: list[_Open] = []
         self.iterations = 0
@@ -173,8 +180,10 @@ class Flow:
                            "match it")
 
     # -- statements ----------------------------------------------------------------
-    def step(self, item: Control, pc: int) -> int:
+    def step(self, item: Control | Subprogram, pc: int) -> int:
         """Run the control line ``item`` (at line ``pc - 1``); returns the next line."""
+        if item.__class__ is Subprogram:
+            return self._fanuc(item, pc)
         oword = item.oword
         keyword = oword.keyword
         if keyword is None:
@@ -183,6 +192,89 @@ class Flow:
             return pc
         name = self._name(item)
         return getattr(self, "_" + keyword)(item, name, pc)
+
+    def _fanuc(self, item: Subprogram, pc: int) -> int:
+        """M98 P<n> [L<k>]: run the lines after the label O<n> up to M99, k times.
+
+        LinuxCNC 2.9's Fanuc-style subprograms: the label is a line holding only O<n>,
+        searched for from the call onwards; M99 returns. They share the caller's
+        parameters. The rest of the line runs first.
+        """
+        rest = item.block
+        if rest.codes or rest.words or rest.dynamic:
+            self.interp.execute(rest)
+        if item.keyword == "m99":
+            if not self.calls or not self.calls[-1].start:
+                raise self._error(item, item.code.col, "E502", "M99 outside a subprogram "
+                                  "called by M98")
+            call = self.calls[-1]
+            call.left -= 1
+            if call.left > 0:
+                self._loop_back(item)
+                return call.start + 1
+            self.calls.pop()
+            self._pop_to(call.depth, call.back)
+            return call.back
+        if item.p is None:
+            raise self._error(item, item.code.col, "E508", "found 'M98' code with no P word: "
+                              "expected M98 P<subprogram number> [L<repeats>]")
+        label = self._whole(item, item.p, "subprogram number P")
+        count = self._whole(item, item.l, "repeat count L") if item.l is not None else 1
+        if len(self.calls) >= MAX_CALL_DEPTH:
+            raise self._error(item, item.code.col, "E504", "too many subroutine levels: "
+                              f"more than {MAX_CALL_DEPTH} calls active")
+        if count <= 0:
+            return pc
+        start = self.labels.get(str(label))
+        if start is None:
+            start = self._search_label(item, str(label), pc)
+        self.calls.append(_Call(f"O{label}", pc, len(self.open), start, count))
+        return start + 1
+
+    def _whole(self, item, word, what: str) -> int:
+        from .params import integer  # noqa: PLC0415
+        value = self._value(item, word.value)
+        try:
+            return integer(value, word.col, f"{what} '{word.letter}{word.text}'")
+        except EvalError as error:
+            raise self._error(item, error.col, error.code, error.message) from None
+
+    def _search_label(self, item: Subprogram, label: str, pc: int) -> int:
+        """Find the line ``O<label>`` from ``pc`` on and keep its lines up to M99."""
+        source = self.source
+        source.keeping += 1
+        try:
+            n = pc
+            while True:
+                found = source.get(n)
+                if found is EOF or found is END:
+                    raise self._error(item, item.code.col, "E503", f"subprogram 'O{label}' "
+                                      f"(M98 P{label}) is not in the file (searched to the "
+                                      "end)")
+                if found is ERROR:
+                    raise Halt(found)
+                if (found.__class__ is Control and found.keyword is None
+                        and self._name(found) == label):
+                    break
+                n += 1
+            start = n
+            source.perm[n] = found
+            while True:
+                n += 1
+                body = source.get(n)
+                if body is EOF or body is END:
+                    raise self._error(found, found.oword.col, "E507", f"subprogram "
+                                      f"'{found.oword.label}' has no M99 before the end of "
+                                      "the file")
+                if body is ERROR:
+                    raise Halt(body)
+                source.perm[n] = body
+                if body.__class__ is Subprogram and body.keyword == "m99":
+                    break
+            self.labels[label] = start
+            return start
+        finally:
+            source.release(pc)
 
     def _sub(self, item: Control, name: str, pc: int) -> int:
         known = self.subs.get(name)
@@ -256,7 +348,7 @@ class Flow:
             source.release(pc)
 
     def _return(self, item: Control, name: str, pc: int) -> int:
-        if not self.calls:
+        if not self.calls or self.calls[-1].start:
             raise self._error(item, item.oword.col, "E502", f"'{self._label(item)} "
                               f"{item.keyword}' outside a subroutine")
         call = self.calls[-1]

@@ -79,7 +79,9 @@ CODES: dict[str, str] = {
     "E504": "too many subroutine levels (more than 9 calls active) or parameters (30)",
     "E505": "loop iteration limit reached: a loop that never ends?",
     "E506": "subroutine label defined twice",
-    "E507": "subroutine definition with no endsub before the end of the file",
+    "E507": "subroutine definition with no endsub (or M98 subprogram with no M99) before "
+            "the end of the file",
+    "E508": "M98 with no P word (the subprogram number)",
     # Warnings: the program runs, but probably not as its author meant.
     "W101": "F word on a line that also changes units: read in the previous units",
     "W102": "program ended by '%' without an opening '%' line",

@@ -137,7 +137,6 @@ _UNSUPPORTED_G: dict[Code, str] = {
 _UNSUPPORTED_G.update({(38, k): "probing" for k in (2, 3, 4, 5)})
 _UNSUPPORTED_M: dict[Code, str] = {
     (19,): "spindle orientation", (60,): "pallet change",
-    (98,): "subprogram call", (99,): "subprogram return",
     (70,): "modal state save", (71,): "modal state", (72,): "modal state restore",
     (73,): "modal state save",
 }
@@ -577,8 +576,8 @@ class Interpreter:
                 else:
                     self._straight(block, motion, motion_cw, g53)
         elif g53:
-            raise self._error(block, mode0.col, "E317", "g53 with no G0 or G1 move on the "
-                              "line: expected G53 G0 or G53 G1 with axis words")
+            raise self._error(block, mode0.col, "E317", "must use g0 or g1 with g53: the line "
+                              "has no move (expected G53 G0 or G53 G1 with axis words)")
 
         stop = groups.get(("M", 4))
         if stop is not None:
@@ -854,8 +853,8 @@ class Interpreter:
         what = table.get(cw.code)
         what = f" ({what})" if what else ""
         if cw.letter == "G" and cw.code[0] in (41, 42):
-            return (f"cutter radius compensation ('{cw.text}') is not supported: program the "
-                    "tool centre path and use G40")
+            return (f"cutter radius compensation ({cw.text}) is not supported: program the "
+                    "tool centre path (G40)")
         supported = _SUPPORTED_G_TEXT if cw.letter == "G" else _SUPPORTED_M_TEXT
         return f"unsupported code '{cw.text}'{what}: expected one of {supported}"
 

@@ -99,6 +99,47 @@ class Block:
         return f"Block(line={self.line}, source={self.source!r})"
 
 
+class Subprogram:
+    """A line with M98 (call the subprogram labelled ``O<P>``, L times) or M99 (return).
+
+    ``block`` is the rest of the line (run first), without the M98/M99 and its P and L
+    words; ``code`` is the ``CodeWord``; ``p`` and ``l`` the words, or None.
+    """
+
+    __slots__ = ("line", "source", "block", "code", "p", "l")
+
+    def __init__(self, block: Block, code: CodeWord, p: Word | None, l: Word | None):
+        self.line = block.line
+        self.source = block.source
+        self.block = block
+        self.code = code
+        self.p = p
+        self.l = l  # noqa: E741 - the L word
+
+    @property
+    def keyword(self) -> str:
+        return "m98" if self.code.code == (98,) else "m99"
+
+
+def _subprogram(block: Block):
+    """The ``Subprogram`` item for a block with M98 or M99, or the block itself."""
+    for cw in block.codes:
+        if cw.letter == "M" and (cw.code == (98,) or cw.code == (99,)):
+            break
+    else:
+        return block
+    codes = [c for c in block.codes if c is not cw]
+    words = dict(block.words)
+    p = words.pop("P", None) if cw.code == (98,) else None
+    l_word = words.pop("L", None) if cw.code == (98,) else None
+    dynamic = block.dynamic
+    if dynamic is not None:
+        dynamic = [d for d in dynamic if d is not p and d is not l_word] or None
+    rest = Block(block.line, block.source, codes, words, block.block_delete, block.number,
+                 dynamic)
+    return Subprogram(rest, cw, p, l_word)
+
+
 class Control:
     """An o-word line: ``oword`` (``lexer.OWord``) at ``line``; ``source`` its text."""
 
@@ -198,6 +239,7 @@ class LineParser:
         number = None
         pos = 0
         first = True
+        fanuc = False
         for letter, digits in pairs:
             pos = upper.index(letter, pos) + 1
             if letter == "G" or letter == "M":
@@ -205,6 +247,8 @@ class LineParser:
                 if code is None:
                     raise _bad_code(letter, digits, pos)
                 codes.append(new_word(CodeWord, (letter, code, line, pos)))
+                if letter == "M" and (code == (98,) or code == (99,)):
+                    fanuc = True
             elif letter == "O":
                 return _SLOW
             elif letter in by_letter or letter == "N":
@@ -214,7 +258,8 @@ class LineParser:
                 by_letter[letter] = new_word(Word, (letter, digits,
                                                     to_float(digits, letter, pos), line, pos))
             first = False
-        return Block(line, text, codes, by_letter, block_delete, number)
+        block = Block(line, text, codes, by_letter, block_delete, number)
+        return _subprogram(block) if fanuc else block
 
     @staticmethod
     def _block(lexed: Lexed, line: int, text: str):
@@ -247,8 +292,8 @@ class LineParser:
                     dynamic.append(word)
         if dynamic:
             dynamic.sort(key=lambda item: item.col)
-        return Block(line, text, codes, by_letter, lexed.block_delete, number,
-                     dynamic or None)
+        return _subprogram(Block(line, text, codes, by_letter, lexed.block_delete, number,
+                                 dynamic or None))
 
 
 def code_of_value(letter: str, value: float, text: str, col: int) -> Code:

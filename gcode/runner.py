@@ -18,7 +18,7 @@ from .diagnostics import Diagnostic, GCodeError
 from .diagnostics import make as _make
 from .interpreter import Interpreter, SemanticError, ends_program
 from .control import EOF, Flow, Halt
-from .parser import END, ERROR, Block, Control, LineParser
+from .parser import END, ERROR, Block, Control, LineParser, Subprogram
 from .source import Lines
 
 #: Segments per batch: large enough that the per-batch cost vanishes, small enough that
@@ -183,7 +183,7 @@ class Run:
                     yield segments
                     gc.disable()
                     segments = interp.segments
-            elif item.__class__ is Control:
+            elif item.__class__ is Control or item.__class__ is Subprogram:
                 try:
                     pc = self.flow.step(item, pc)
                 except SemanticError as failure:

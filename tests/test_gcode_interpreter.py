@@ -367,18 +367,15 @@ def test_spindle_tool_coolant_and_cancel_codes_are_accepted_and_move_nothing():
 
 # -- what is not supported ------------------------------------------------------------------
 @pytest.mark.parametrize("word,what", [
-    ("G41", "cutter radius compensation"), ("G42 D1", "cutter radius compensation"),
-    ("G41.1 D1", "cutter radius compensation"), ("G43 H1", "tool length offset"),
-    ("G54", "work coordinate system"), ("G59.3", "work coordinate system"),
-    ("G81", "canned cycle"), ("G83", "canned cycle"), ("G92", "coordinate system offset"),
-    ("G92.1", "coordinate system offset"), ("G93", "inverse time feed"),
-    ("G95", "feed per revolution"), ("G28", "reference return"), ("G53", "machine coordinates"),
-    ("G5.2", "NURBS"), ("G6.2", "NURBS"), ("G5", "cubic spline"), ("G10", "offset"),
+    ("G95", "feed per revolution"),
+    ("G5.2", "NURBS"), ("G6.2", "NURBS"), ("G5", "cubic spline"), ("G5.1", "quadratic spline"),
     ("G33", "spindle-synchronized"), ("G38.2", "probing"), ("G17.1", "UV plane"),
-    ("G7", "lathe"), ("G70", "Mach3"), ("G98", "canned cycle return"), ("G12", ""),
-    ("G1.5", ""), ("M98", "subprogram call"), ("M99", "subprogram return"),
+    ("G84", "tapping cycle"), ("G74", "tapping cycle"), ("G88", "manual retract"),
+    ("G76", "threading"),
+    ("G7", "lathe"), ("G70", "Mach3"), ("G12", ""),
+    ("G1.5", ""),
     ("M19", "spindle orientation"), ("M60", "pallet"), ("M62", "I/O"), ("M100", "user"),
-    ("M428", ""), ("M48", "override"), ("M61", "set tool number"), ("M70", "modal state"),
+    ("M428", ""), ("M48", "override"), ("M70", "modal state"),
 ])
 def test_unsupported_code_is_an_error_naming_it_at_its_column(word, what):
     d = error(f"G0 X1\nG0 {word}\n")
@@ -390,8 +387,7 @@ def test_unsupported_code_is_an_error_naming_it_at_its_column(word, what):
 
 @pytest.mark.parametrize("word,what", [
     ("A90", "rotary axis"), ("B1", "rotary axis"), ("C1", "rotary axis"), ("U1", "axis"),
-    ("V1", "axis"), ("W1", "axis"), ("D1", "cutter radius offset"),
-    ("H1", "tool length offset"), ("E1", "extruder"), ("L2", "G10 and canned cycle"),
+    ("V1", "axis"), ("W1", "axis"), ("D1", "cutter radius offset"), ("E1", "extruder"),
 ])
 def test_unsupported_word_letter_is_an_error_naming_it(word, what):
     d = error(f"G0 X1 {word}\n")
@@ -419,9 +415,18 @@ def test_expression_and_parameter_errors_name_the_operation_at_its_column(text, 
     assert (d.code, d.col) == (code, col) and message in d.message, d
 
 
+@pytest.mark.parametrize("text,col", [
+    ("G41 D1", 1), ("G42 D1", 1), ("G41.1 D1", 1), ("G1 X1 F1 G42.1", 10)])
+def test_cutter_radius_compensation_is_a_clear_error(text, col):
+    d = error(text + "\n")
+    code = text.split()[-1] if "G42.1" in text else text.split()[0]
+    assert (d.code, d.col) == ("E201", col)
+    assert d.message.startswith(f"cutter radius compensation ({code}) is not supported")
+
+
 def test_of_several_unsupported_things_the_leftmost_is_reported():
-    assert error("G0 A1 G54\n").col == 4
-    assert error("G0 G54 A1\n").col == 4
+    assert error("G0 A1 G5.1\n").col == 4
+    assert error("G0 G5.1 A1\n").col == 4
 
 
 @pytest.mark.parametrize("line,col,first,second", [
@@ -439,8 +444,10 @@ def test_two_codes_from_one_modal_group_are_an_error(line, col, first, second):
 @pytest.mark.parametrize("text,col,message", [
     ("G0 X1 I1", 7, "I word with no G2 or G3 to use it"),
     ("G1 X1 K1 F1", 7, "K word with no G2 or G3 to use it"),
-    ("G1 X1 F1 P1", 10, "P word with no G2, G3, G4 or G64 to use it"),
-    ("G0 X1 Q1", 7, "Q word with no G64 to use it"),
+    ("G1 X1 F1 P1", 10, "P word with no G2, G3, G4, G10, G64 or dwelling cycle to use it"),
+    ("G0 X1 Q1", 7, "Q word with no G64, G73, G83 or M61 to use it"),
+    ("G0 X1 L1", 7, "L word with no g code that uses it"),
+    ("G0 X1 H1", 7, "H word with no G43 to use it"),
     ("G61 R0.5", 5, "R word with no g code that uses it"),
     ("G1 X1 F1\nR2", 1, "R word with no g code that uses it"),
 ])

@@ -52,8 +52,8 @@ MAX_SHARE = 0.5
 _REVERSAL = 2.0 * math.sin(0.5 * math.radians(179.99))
 DEFAULT_BLEND_TOL = 0.01
 
-_GL_X, _GL_W = np.polynomial.legendre.leggauss(8)
-_TABLE = 32  # arc-length table intervals in u
+_GL_X, _GL_W = np.polynomial.legendre.leggauss(4)
+_TABLE = 128  # arc-length table intervals in u (cubic Hermite between them: ~1e-9 relative)
 
 
 def _bernstein(n: int, u: np.ndarray) -> np.ndarray:
@@ -70,6 +70,7 @@ _EDGES = np.linspace(0.0, 1.0, _TABLE + 1)
 _HALF = 0.5 * (_EDGES[1:] - _EDGES[:-1])
 _NODES = ((0.5 * (_EDGES[1:] + _EDGES[:-1]))[:, None] + _HALF[:, None] * _GL_X[None, :]).ravel()
 _NODE_BASIS = _bernstein(6, _NODES)
+_EDGE_BASIS = _bernstein(6, _EDGES)
 _DENSE = np.linspace(0.0, 1.0, 513)
 _DENSE_BASES = [_bernstein(n, _DENSE) for n in (6, 5, 4)]
 
@@ -127,26 +128,28 @@ class Blend:
     def _build_table(self) -> None:
         speed = np.linalg.norm(_NODE_BASIS @ self._derivs[0], axis=1)
         pieces = (speed.reshape(_TABLE, -1) * _GL_W).sum(axis=1) * _HALF
-        self._u_grid = _EDGES
         self._s_grid = np.concatenate(([0.0], np.cumsum(pieces)))
+        self._ds_du = np.linalg.norm(_EDGE_BASIS @ self._derivs[0], axis=1)
         self.length = float(self._s_grid[-1])
 
-    def _arc_length(self, u: np.ndarray) -> np.ndarray:
-        """s(u) to quadrature accuracy (8-point Gauss-Legendre inside one table interval)."""
-        k = np.clip(np.searchsorted(self._u_grid, u, side="right") - 1, 0, _TABLE - 1)
-        a = self._u_grid[k]
-        half = 0.5 * (u - a)
-        nodes = (a + half)[:, None] + half[:, None] * _GL_X[None, :]
-        inner = (self._speed(nodes.ravel()).reshape(nodes.shape) * _GL_W).sum(axis=1) * half
-        return self._s_grid[k] + inner
-
     def parameter(self, s: np.ndarray) -> np.ndarray:
-        """u(s) by Newton's method on the exact arc length, from the table's interpolation."""
+        """u(s): the cubic Hermite interpolant of s(u) through the table (exact arc length
+        and ds/du at each of its ``_TABLE`` + 1 edges), inverted by Newton's method."""
         s = np.clip(np.asarray(s, dtype=float), 0.0, self.length)
-        u = np.interp(s, self._s_grid, self._u_grid)
+        k = np.clip(np.searchsorted(self._s_grid, s, side="right") - 1, 0, _TABLE - 1)
+        h = 1.0 / _TABLE
+        s0, s1 = self._s_grid[k], self._s_grid[k + 1]
+        m0, m1 = self._ds_du[k] * h, self._ds_du[k + 1] * h
+        # s(x) = s0 + m0 x + c2 x^2 + c3 x^3 for x in [0, 1] across the interval
+        c2 = 3.0 * (s1 - s0) - 2.0 * m0 - m1
+        c3 = 2.0 * (s0 - s1) + m0 + m1
+        width = s1 - s0
+        x = np.divide(s - s0, width, out=np.zeros_like(s), where=width > 0)
         for _ in range(4):
-            u = np.clip(u - (self._arc_length(u) - s) / self._speed(u), 0.0, 1.0)
-        return u
+            f = s0 + x * (m0 + x * (c2 + x * c3)) - s
+            slope = m0 + x * (2.0 * c2 + 3.0 * x * c3)
+            x = np.clip(x - np.divide(f, slope, out=np.zeros_like(f), where=slope > 0), 0.0, 1.0)
+        return (k + x) * h
 
     def _planar(self, u: np.ndarray, bases=None):
         b = self._basis.T

@@ -77,14 +77,15 @@ def test_the_blend_stays_within_the_tolerance_of_the_programmed_corner(angle):
     assert np.argmax(off) == pytest.approx(2000, abs=1)
 
 
-def test_arc_length_parameter_is_exact_so_equal_steps_in_s_give_equal_chords():
+def test_arc_length_parameter_is_accurate_so_equal_steps_in_s_give_equal_chords():
     b = make_blend(90.0, d=0.5)
     s = np.linspace(0.0, b.length, 2001)
     chords = np.linalg.norm(np.diff(b.point(s), axis=0), axis=1)
-    # On a curve the chord is shorter than the arc by ds^3 k^2 / 24 at most.
+    # On a curve the chord is shorter than the arc by ds^3 k^2 / 24 at most; the
+    # arc-length table (cubic Hermite on 128 intervals) adds at most 1e-7 relative.
     ds = s[1] - s[0]
-    assert np.all(chords <= ds * (1 + 1e-12))
-    assert np.all(chords >= ds * (1 - ds**2 * b.max_curvature**2 / 24) - 1e-13)
+    assert np.all(chords <= ds * (1 + 1e-7))
+    assert np.all(chords >= ds * (1 - ds**2 * b.max_curvature**2 / 24 - 1e-7))
 
 
 def test_blend_distance_never_takes_more_than_half_of_either_line():

@@ -244,24 +244,3 @@ def segment_caps(segment, limits: Limits) -> Caps:
     if kind == "arc":
         return _arc_caps(feed, segment, limits)
     return _other_curve_caps(feed, segment, limits)
-
-
-def axis_junction_feed(turn: np.ndarray, bend: np.ndarray, limits: Limits, period: float,
-                       share: float = 0.5) -> float:
-    """Highest feed (mm/s) at a junction that keeps every axis within its own limits.
-
-    The per-axis counterpart of ``planner.junction.junction_feed``: ``turn`` is the change of
-    the unit tangent across the junction (t2 - t1) and ``bend`` the change of the curvature
-    vector (k2 N2 - k1 N1, 1/mm), both shape (3,). Passing the junction at feed v changes
-    axis i's velocity by v |turn_i| within one period T, which the sampled positions show
-    as an acceleration v |turn_i| / T and a jerk v |turn_i| / T^2; its normal acceleration
-    jumps by |bend_i| v^2, a jerk of |bend_i| v^2 / T. This keeps them within ``share`` of
-    the axis's acceleration and jerk limits. ``inf`` when no axis limits the junction.
-    """
-    feed = INF
-    for d_t, d_b, axis in zip(np.abs(turn), np.abs(bend), limits.axes):
-        if d_t > _NEGLIGIBLE:
-            feed = min(feed, share * min(axis.jerk * period * period, axis.acceleration * period) / d_t)
-        if d_b > 0.0 and math.isfinite(axis.jerk):
-            feed = min(feed, math.sqrt(share * axis.jerk * period / d_b))
-    return feed

@@ -9,11 +9,13 @@ The tool follows the programmed path exactly, so at a junction its velocity vect
 
 * a change of direction by the angle d turns the velocity by |v| * |t2 - t1|,
   |t2 - t1| = 2 sin(d / 2). Seen in the sampled positions this is a jerk of up to
-  |dv| / T^2 on the axes for one period T. The junction feed keeps it within
-  ``SHARE`` * J, and the acceleration |dv| / T within ``SHARE`` * A.
+  |dv| / T^2 for one period T, and an acceleration of |dv| / T.
 * a jump of the curvature vector (a line into a tangent arc, an arc into one of another
-  radius) changes the normal acceleration by |k2 N2 - k1 N1| v^2 within one period: the
-  junction feed keeps that jump within ``SHARE`` * J * T.
+  radius) changes the normal acceleration by |k2 N2 - k1 N1| v^2 within one period, a
+  jerk of that over T.
+
+The junction feed keeps both together within ``SHARE`` of the path's acceleration and
+jerk limits, and their components on each axis within ``SHARE`` of that axis's limits.
 
 Collinear lines and truly tangent junctions get no limit beyond the two segments' own
 caps. A corner of more than a few degrees comes out as a practical stop: 0.01 mm/s at
@@ -28,6 +30,8 @@ import math
 import numpy as np
 
 from gcode.segments import Arc, Line
+
+from .limits import Limits
 
 SHARE = 0.5
 # Junctions whose directions differ by less than this (radians) are tangent.
@@ -60,22 +64,34 @@ def curvature_vector(seg: Line | Arc, at_end: bool) -> np.ndarray:
     return inward * (seg.max_curvature / norm) if norm > 0 else inward
 
 
-def turn_and_bend(before, after) -> tuple[float, float]:
-    """|t2 - t1| (direction change) and |k2 N2 - k1 N1| (1/mm) where ``before`` meets ``after``."""
-    turn = float(np.linalg.norm(end_tangent(after, False) - end_tangent(before, True)))
-    if turn <= 2.0 * math.sin(0.5 * TANGENT_TOL):
-        turn = 0.0
-    bend = float(np.linalg.norm(curvature_vector(after, False) - curvature_vector(before, True)))
+def turn_and_bend(before, after) -> tuple[np.ndarray, np.ndarray]:
+    """t2 - t1 (direction change) and k2 N2 - k1 N1 (curvature-vector change, 1/mm) where
+    ``before`` meets ``after``, both shape (3,); a tangent junction has a zero turn."""
+    turn = end_tangent(after, False) - end_tangent(before, True)
+    if float(np.linalg.norm(turn)) <= 2.0 * math.sin(0.5 * TANGENT_TOL):
+        turn = np.zeros(3)
+    bend = curvature_vector(after, False) - curvature_vector(before, True)
     return turn, bend
 
 
-def kicks(turn: float, bend: float, feed: float, period: float) -> tuple[float, float]:
-    """What a junction passed at ``feed`` adds to the axes' sampled acceleration and jerk.
+def _budgets(turn: np.ndarray, bend: np.ndarray, limits: Limits):
+    """(|turn|, |bend|, A, J) for the path and for every axis that has limits."""
+    out = [(float(np.linalg.norm(turn)), float(np.linalg.norm(bend)), limits.accel,
+            limits.jerk)]
+    for t_i, b_i, axis in zip(np.abs(turn), np.abs(bend), limits.axes):
+        if axis.limited and (t_i > 0.0 or b_i > 0.0):
+            out.append((float(t_i), float(b_i), axis.acceleration, axis.jerk))
+    return out
 
-    The velocity steps by feed * turn and the acceleration by bend * feed^2 within one
-    period T, which finite differences of the positions show as up to
-    feed * turn / T + bend * feed^2 (acceleration) and feed * turn / T^2 + bend * feed^2 / T
-    (jerk).
+
+def kicks(turn: float, bend: float, feed: float, period: float) -> tuple[float, float]:
+    """What a junction passed at ``feed`` adds to the sampled acceleration and jerk.
+
+    ``turn`` and ``bend`` are the magnitudes of the direction and curvature-vector
+    changes (of the path, or their components on one axis). The velocity steps by
+    feed * turn and the acceleration by bend * feed^2 within one period T, which finite
+    differences of the positions show as up to feed * turn / T + bend * feed^2
+    (acceleration) and feed * turn / T^2 + bend * feed^2 / T (jerk).
     """
     step_v, step_a = feed * turn, bend * feed * feed
     return step_v / period + step_a, step_v / (period * period) + step_a / period
@@ -83,20 +99,35 @@ def kicks(turn: float, bend: float, feed: float, period: float) -> tuple[float, 
 
 def _highest_feed(quadratic: float, linear: float, room: float) -> float:
     """Largest v >= 0 with quadratic v^2 + linear v <= room (inf if both are 0)."""
+    if not math.isfinite(room):
+        return math.inf
     if quadratic <= 0.0:
         return room / linear if linear > 0.0 else math.inf
     return 2.0 * room / (linear + math.sqrt(linear * linear + 4.0 * quadratic * room))
 
 
-def junction_feed(before: Line | Arc, after: Line | Arc, accel: float, jerk: float,
-                  period: float) -> float:
+def junction_feed(before, after, limits: Limits, period: float) -> float:
     """Highest feed (mm/s) at the junction from ``before`` into ``after``; ``inf`` if none.
 
-    The kicks (``kicks``) stay within ``SHARE`` of the acceleration and jerk limits; the
-    profile has zero acceleration and jerk at the junction, so what it adds in the
+    The kicks (``kicks``) stay within ``SHARE`` of the path's acceleration and jerk
+    limits, and their components on each axis within ``SHARE`` of that axis's limits;
+    the profile has zero acceleration and jerk at the junction, so what it adds in the
     neighbouring periods is small. The caller also bounds the feed by both segments' caps.
     """
-    turn, bend = turn_and_bend(before, after)
     T = period
-    return min(_highest_feed(bend, turn / T, SHARE * accel),
-               _highest_feed(bend / T, turn / (T * T), SHARE * jerk))
+    feed = math.inf
+    for turn, bend, A, J in _budgets(*turn_and_bend(before, after), limits):
+        feed = min(feed, _highest_feed(bend, turn / T, SHARE * A),
+                   _highest_feed(bend / T, turn / (T * T), SHARE * J))
+    return feed
+
+
+def run_kicks_fit(before, after, feed: float, limits: Limits, period: float,
+                  share: float) -> bool:
+    """Whether ``before`` and ``after`` may share one profile at up to ``feed``: the kicks
+    of their junction within ``share`` of the path's and every limited axis's limits."""
+    for turn, bend, A, J in _budgets(*turn_and_bend(before, after), limits):
+        a, j = kicks(turn, bend, feed, period)
+        if a > share * A or j > share * J:
+            return False
+    return True

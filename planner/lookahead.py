@@ -41,15 +41,15 @@ from gcode.segments import Arc, Dwell, Line
 from . import reach, transition
 from .blend import DEFAULT_BLEND_TOL, blend_corners
 from .caps import Caps, segment_caps
-from .junction import junction_feed, kicks, turn_and_bend
+from .junction import junction_feed, run_kicks_fit, turn_and_bend
 from .limits import Limits
 from .path import Run
 
 # Moves shorter than this (mm) carry no motion and are dropped.
 MIN_LENGTH = 1e-9
-# A junction joins two segments into one run when what it adds to the axes' sampled
+# A junction joins two segments into one run when what it adds to the sampled
 # acceleration and jerk at full feed (``junction.kicks``) is at most this share of the
-# limits; the run's caps then give up that much.
+# path's and every axis's limits; the run's caps then give up that share.
 MERGE_SHARE = 0.05
 # Longest chain of segments merged into one run; a chain longer than this is split at a
 # tangent junction, which the feed then crosses at its cap with zero acceleration.
@@ -194,22 +194,22 @@ def lookahead(segments: Iterable[Line | Arc | Dwell], limits: Limits, family: st
     pending: list[Line | Arc] = []
     pending_caps: Caps | None = None
     previous: Unit | None = None  # the run before the pending one (None after a stop)
-    kick_a = kick_j = 0.0  # the largest kicks of the pending run's inner junctions
+    kicked = False  # whether a junction inside the pending run has a kick
 
     def close_run() -> Iterator[tuple[Unit, float, float]]:
-        nonlocal pending, previous, kick_a, kick_j
+        nonlocal pending, previous, kicked
         caps = pending_caps
-        if kick_a > 0.0 or kick_j > 0.0:
+        if kicked:
             # Junctions inside the run are crossed at speed with the profile's own
-            # acceleration and jerk: leave room for what they add on the axes.
-            caps = Caps(caps.feed, caps.accel - kick_a, caps.jerk - kick_j, caps.snap)
+            # acceleration and jerk: leave room for what they add (MERGE_SHARE).
+            keep = 1.0 - MERGE_SHARE
+            caps = Caps(caps.feed, caps.accel * keep, caps.jerk * keep, caps.snap)
         unit = Unit(Run(pending), None, caps)
         before = previous.run.last if previous is not None else None
         if before is not None and not (exact_stop or before.exact_stop):
             unit.junction = min(unit.caps.feed, previous.caps.feed,
-                                junction_feed(before, unit.run.first, limits.accel,
-                                              limits.jerk, period))
-        previous, pending, kick_a, kick_j = unit, [], 0.0, 0.0
+                                junction_feed(before, unit.run.first, limits, period))
+        previous, pending, kicked = unit, [], False
         yield from queue.push(unit)
 
     for seg in segments:
@@ -226,10 +226,10 @@ def lookahead(segments: Iterable[Line | Arc | Dwell], limits: Limits, family: st
             tail = pending[-1]
             if (not exact_stop and not tail.exact_stop and len(pending) < MAX_RUN_SEGMENTS
                     and caps == pending_caps):
-                a, j = kicks(*turn_and_bend(tail, seg), caps.feed, period)
-                if a <= MERGE_SHARE * caps.accel and j <= MERGE_SHARE * caps.jerk:
+                turn, bend = turn_and_bend(tail, seg)
+                if run_kicks_fit(tail, seg, caps.feed, limits, period, MERGE_SHARE):
                     pending.append(seg)
-                    kick_a, kick_j = max(kick_a, a), max(kick_j, j)
+                    kicked = kicked or bool(turn.any() or bend.any())
                     continue
             yield from close_run()
         pending, pending_caps = [seg], caps

@@ -261,5 +261,5 @@ def test_junction_feed_of_collinear_lines_is_unlimited_and_of_a_reversal_tiny():
     a = Line(np.zeros(3), np.array([1.0, 0, 0]), 10.0, 1)
     b = Line(np.array([1.0, 0, 0]), np.array([2.0, 0, 0]), 10.0, 2)
     back = Line(np.array([1.0, 0, 0]), np.zeros(3), 10.0, 2)
-    assert junction_feed(a, b, 1000, 30000, 1e-3) == math.inf
-    assert junction_feed(a, back, 1000, 30000, 1e-3) == pytest.approx(30000e-6 / 2 / 2)
+    assert junction_feed(a, b, LIMITS, 1e-3) == math.inf
+    assert junction_feed(a, back, LIMITS, 1e-3) == pytest.approx(30000e-6 / 2 / 2)

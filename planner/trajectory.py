@@ -176,7 +176,12 @@ def _sample_block(block: Block, k: np.ndarray, period: float) -> Samples:
     t = k * period
     if block.profile is None:
         return _at_rest(k, period, block.segment.position, block.line)
-    tau = np.clip(t - block.start, 0.0, block.duration)
+    # Time into the block from small integer offsets: t - start would carry the rounding
+    # of t (about 1e-16 t) into every sample, noise the axes' jerk would show late in a
+    # long program.
+    k0 = int(k[0])
+    offset = k0 * period - block.start
+    tau = np.clip((k - k0) * period + offset, 0.0, block.duration)
     s, v, a, j, snap = block.profile.evaluate(tau)
     s = np.clip(s, 0.0, block.path.length)
     return Samples(t, block.path.point(s), v, a, j, snap, block.path.lines(s))

@@ -20,8 +20,9 @@ behaviour (each case checked against rs274's canonical moves):
   (then down to R if that is above R).
 * The moves are made in exact-path mode (``exact_stop=True``), as LinuxCNC switches to
   it for the cycle; the first rise to R keeps the mode in force.
-* G73 and G83 peck by Q (> 0); G83 retracts to the clearance level between pecks, G73
-  only by 0.010 inch (0.254 mm); both go back down to 0.010 inch above the last depth.
+* G73 and G83 peck by Q (> 0); G83 retracts to R between pecks (rs274 2.9; older
+  sources say the clearance level), G73 only by 0.010 inch (0.254 mm); both go back down
+  to 0.010 inch above the last depth and end at the clearance level.
   G82 and G89 dwell P seconds at the bottom; G85 feeds out to R, then rapids to the
   clearance level; G89 feeds out to it; G86 dwells, stops the spindle and rapids out (the
   spindle must be turning); G87 back-bores (I J offset, K the top of the counterbore;
@@ -204,7 +205,7 @@ def run(it: Interpreter, block: Block, motion: int, cw: CodeWord | None) -> None
             while depth > bottom:
                 move(False, aa, bb, depth)
                 if motion == 83:
-                    move(True, aa, bb, clear)
+                    move(True, aa, bb, r)
                 move(True, aa, bb, depth + delta)
                 depth -= peck
             move(False, aa, bb, bottom)

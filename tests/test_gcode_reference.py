@@ -2,11 +2,15 @@
 
 ``tests/gcode_cases/reference/*.ngc`` exercise arcs in all three planes (IJK and R of
 both signs, full circles, P turns, helices, a spiral within tolerance), G91 and G90.1,
-inch units, modal motion, dwell, block delete and spaces inside words. Next to each is
-``<case>.expected.json``: LinuxCNC 2.9's own moves for it, written by
-``regenerate.py`` from LinuxCNC's ``gcode.parse`` callbacks at double precision. Every
-end point and arc centre must agree to 1e-9 mm, with the same source line, kind,
-plane, direction and number of turns.
+inch units, modal motion, dwell, block delete and spaces inside words (``arcs_*``,
+``inch_modal``); parameters, expressions, subroutines, loops and conditionals
+(``params_control``); work offsets, G10, G92, G52, G53, G28/G30, G43.1 (``offsets``);
+canned cycles and polar coordinates (``cycles``); G93 inverse time (``inverse_time``).
+Next to each is ``<case>.expected.json``: LinuxCNC 2.9's own moves for it, written by
+``regenerate.py`` from LinuxCNC's ``gcode.parse`` callbacks at double precision, in
+machine coordinates. Every end point and arc centre must agree to 1e-9 mm, with the
+same source line, kind, plane, direction and number of turns, and every feed to 1e-9
+relative.
 """
 
 from __future__ import annotations
@@ -31,7 +35,7 @@ def _turns(sweep: float) -> int:
 
 
 def test_there_are_reference_cases():
-    assert len(PROGRAMS) >= 3
+    assert len(PROGRAMS) >= 7
     assert all(p.with_suffix(".expected.json").exists() for p in PROGRAMS)
 
 
@@ -47,6 +51,8 @@ def test_case_program_matches_linuxcnc_to_a_nanometre(path):
         if ev["kind"] == "dwell":
             assert isinstance(seg, Dwell) and seg.seconds == pytest.approx(ev["seconds"])
             continue
+        if "feed" in ev:
+            assert seg.feed == pytest.approx(ev["feed"], rel=1e-9), (seg, ev)
         if ev["kind"] in ("rapid", "feed"):
             assert isinstance(seg, Line) and seg.rapid == (ev["kind"] == "rapid")
             np.testing.assert_allclose(seg.end, ev["end"], rtol=0, atol=TOL)
@@ -64,6 +70,7 @@ def test_case_program_matches_linuxcnc_to_a_nanometre(path):
 def test_case_program_segments_are_continuous_and_arcs_sweep_to_their_end(path):
     program = gcode.parse_file(path)
     position = np.zeros(3)
+    assert all(np.all(np.isfinite(seg.length)) for seg in program.segments)
     for seg in program.segments:
         if isinstance(seg, Dwell):
             assert np.array_equal(seg.position, position)

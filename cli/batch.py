@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import contextlib
 import io
-import math
 import multiprocessing
 import os
 import queue
@@ -69,45 +68,47 @@ class Outcome:
     outputs: list[str] = field(default_factory=list)
 
 
-def _rows_expected(duration: float, period: float) -> int:
-    return int(math.ceil(duration / period - 1e-9)) + 1
+def _count_lines(path: Path) -> int:
+    """Number of lines of ``path`` (for the progress bar; about 20 ms for 25 MB)."""
+    lines = 0
+    with open(path, "rb") as handle:
+        while chunk := handle.read(1 << 20):
+            lines += chunk.count(b"\n")
+    return max(lines, 1)
 
 
 def run_job(job: Job, progress: Callable[[int, int], None] | None = None) -> Outcome:
     """Plan ``job.program`` and write its outputs; failures come back in the ``Outcome``.
 
-    ``progress(rows_done, rows_total)`` is called once per sampled chunk.
+    ``progress(line, lines)`` (the source line being sampled, of the file's lines) is
+    called once per sampled chunk.
     """
     import gcode
     from planner.samples import Samples
-    from planner.trajectory import plan, sample
+    from planner.trajectory import Summary, plan_blocks, sample_blocks
 
     outcome = Outcome(str(job.program))
     machine = job.machine
     try:
         try:
-            parsed = gcode.parse_file(job.program)
-        except gcode.GCodeError as error:
-            raise Failure("", EXIT_PROGRAM, error.diagnostics) from error
+            reader = gcode.open_program(job.program)
         except OSError as error:
             raise Failure(f"cannot read {job.program}: {error.strerror or error}", EXIT_IO) from error
-        outcome.warnings = list(parsed.warnings)
-        planned = plan(parsed.segments, machine.limits, machine.profile, period=machine.period)
-        outcome.blocks = len(planned.blocks)
-        outcome.moves = sum(1 for b in planned.blocks if b.profile is not None)
-        outcome.duration, outcome.peak_feed = planned.duration, planned.peak_feed
-        total = _rows_expected(planned.duration, machine.period)
+        # The program streams: read, planned and sampled a piece at a time, so memory does
+        # not grow with its length. Its cycle time is known only at the end, so the
+        # progress bar follows the source line being sampled.
+        summary = Summary()
+        blocks = plan_blocks(reader.segments(), machine.limits, machine.profile,
+                             **machine.planning())
         keep = [] if job.rrd is not None else None
-        done = 0
+        total_lines = _count_lines(job.program) if progress is not None else 0
 
         def chunks():
-            nonlocal done
-            for chunk in sample(planned, machine.period):
+            for chunk in sample_blocks(blocks, machine.period, summary=summary):
                 if keep is not None:
                     keep.append(chunk)
-                done += len(chunk)
                 if progress is not None:
-                    progress(done, total)
+                    progress(int(chunk.line[-1]), total_lines)
                 yield chunk
 
         try:
@@ -134,10 +135,15 @@ def run_job(job: Job, progress: Callable[[int, int], None] | None = None) -> Out
                                     limits={"feed": machine.limits.feed, "accel": machine.limits.accel,
                                             "jerk": machine.limits.jerk, "snap": machine.limits.snap})
                     outcome.outputs.append(str(job.rrd))
+        except gcode.GCodeError as error:
+            raise Failure("", EXIT_PROGRAM, error.diagnostics) from error
         except BrokenPipeError:
             raise  # stdout's reader went away: the command ends quietly
         except OSError as error:
             raise Failure(f"cannot write output: {error.strerror or error}", EXIT_IO) from error
+        outcome.warnings = list(reader.warnings)
+        outcome.blocks, outcome.moves = summary.blocks, summary.moves
+        outcome.duration, outcome.peak_feed = summary.duration, summary.peak_feed
         outcome.ok = True
     except Failure as failure:
         outcome.code, outcome.error, outcome.diagnostics = failure.code, str(failure), failure.diagnostics

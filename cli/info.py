@@ -16,7 +16,7 @@ import click
 from planner.limits import FAMILIES
 
 from .errors import EXIT_OK, Failure
-from .options import count, load_program, machine_options, pop_machine_options
+from .options import count, load_program, machine_options, pop_machine_options, path_options
 from .render import render_diagnostic, render_error
 
 
@@ -58,6 +58,7 @@ def render_summary(info: dict) -> str:
                 type=click.Path(exists=True, dir_okay=False, path_type=Path), metavar="PROGRAM...")
 @click.option("--json", "as_json", is_flag=True, help="Print a JSON list with one object per program.")
 @machine_options
+@path_options
 @click.pass_context
 def info_command(ctx, programs, as_json, **options):
     """Cycle time, block counts by type, profile cases, the cycle times of the three

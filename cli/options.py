@@ -95,11 +95,14 @@ def read_machine(path: Path | None) -> Machine:
 
 
 def machine_from_options(machine_file=None, family=None, period=None, max_feed=None,
-                         max_accel=None, max_jerk=None, max_snap=None, rapid=None) -> Machine:
+                         max_accel=None, max_jerk=None, max_snap=None, rapid=None,
+                         blend_tol=None, exact_stop=False) -> Machine:
     """The effective machine: the file's settings with the command-line values on top."""
     return read_machine(machine_file).with_overrides(
         profile=family,
         period=period,
+        blend_tol=blend_tol,
+        exact_stop=True if exact_stop else None,
         feed=max_feed / 60.0 if max_feed else None,
         accel=max_accel,
         jerk=max_jerk,
@@ -108,9 +111,30 @@ def machine_from_options(machine_file=None, family=None, period=None, max_feed=N
     )
 
 
+PATH_OPTION_NAMES = ("blend_tol", "exact_stop")
+
+
+def path_options(function):
+    """``--blend-tol`` and ``--exact-stop``: how the planner treats corners."""
+    options = [
+        click.option("--blend-tol", type=POSITIVE, metavar="MM",
+                     help="Corner-blending tolerance where the program's G64 gives no P "
+                     "[default: the machine file's, else 0.01]."),
+        click.option("--exact-stop", is_flag=True,
+                     help="Stop at the end of every block, as if the whole program were G61 "
+                     "(no lookahead through junctions, no blending)."),
+    ]
+    for option in reversed(options):
+        function = option(function)
+    return function
+
+
 def pop_machine_options(kwargs: dict) -> Machine:
-    """Remove the ``machine_options`` values from a command's ``kwargs``; the machine."""
-    return machine_from_options(**{name: kwargs.pop(name) for name in MACHINE_OPTION_NAMES})
+    """Remove the ``machine_options`` (and ``path_options``, where the command has them)
+    values from a command's ``kwargs``; the machine."""
+    values = {name: kwargs.pop(name) for name in MACHINE_OPTION_NAMES}
+    values.update({name: kwargs.pop(name) for name in PATH_OPTION_NAMES if name in kwargs})
+    return machine_from_options(**values)
 
 
 def load_program(path: Path, *, echo_warnings: bool = True):

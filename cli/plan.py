@@ -18,7 +18,7 @@ import click
 
 from .batch import Job, Outcome, Progress, run_jobs
 from .errors import EXIT_OK, EXIT_USAGE, Failure
-from .options import POSITIVE, count, machine_options, pop_machine_options
+from .options import POSITIVE, count, machine_options, pop_machine_options, path_options
 from .output import FORMATS, format_of
 from .render import render_diagnostic, render_error
 
@@ -145,6 +145,7 @@ def _first_error(outcome: Outcome, width: int = 72) -> str:
 @click.option("-q", "--quiet", is_flag=True,
               help="No warnings, no progress bar and no summary (errors are still shown).")
 @machine_options
+@path_options
 @click.pass_context
 def plan_command(ctx, programs, output, out_dir, fmt, rrd, recordings, workers, quiet, **limits):
     """Plan each PROGRAM and write its setpoints on a uniform time grid.

@@ -22,7 +22,7 @@ import click
 from planner.limits import FAMILIES, Machine
 
 from .errors import EXIT_IO, EXIT_USAGE, Failure
-from .options import load_program, machine_options, pop_machine_options
+from .options import load_program, machine_options, pop_machine_options, path_options
 from .output import atomic_output
 
 
@@ -92,6 +92,7 @@ def spawn_viewer(command: list[str]) -> int:
 @click.option("--max-rate", type=click.FloatRange(min=0.0, min_open=True), metavar="HZ",
               help="Log the time series at most this often (long programs) [default: every sample].")
 @machine_options
+@path_options
 def view_command(source, compare, save, no_viewer, max_rate, **options):
     """Open PROGRAM (planned now) or a recording in the rerun viewer.
 

@@ -71,7 +71,7 @@ def plan(program: Program | Iterable, machine: Machine | None = None,
          family: str | None = None) -> Plan:
     """Plan a program (or a list of segments) with ``machine``'s limits and profile."""
     m = machine or DEFAULT_MACHINE
-    return _plan(_segments(program), m.limits, family or m.profile, period=m.period)
+    return _plan(_segments(program), m.limits, family or m.profile, **m.planning())
 
 
 def setpoints(planned: Plan, period: float = DEFAULT_PERIOD) -> Samples:

@@ -150,8 +150,9 @@ class Limits:
 
 @dataclass(frozen=True)
 class Tolerances:
-    """Geometric tolerances, mm (read and validated; used by corner blending and curve
-    approximation, which later versions add)."""
+    """Geometric tolerances, mm: ``blend``, the corner-blending tolerance where a program's
+    G64 gives none; ``chord``, the chord error allowed on curves (read and validated for
+    NURBS planning, which a later version adds)."""
 
     blend: float = 0.01
     chord: float = 0.001
@@ -178,12 +179,23 @@ class Machine:
     rotary: dict[str, AxisLimits] = field(default_factory=dict)
     name: str = ""
     source: str | None = None
+    exact_stop: bool = False
 
     def with_overrides(self, *, profile: str | None = None, period: float | None = None,
+                       blend_tol: float | None = None, exact_stop: bool | None = None,
                        **limits) -> "Machine":
         """A copy with command-line values replacing the file's (``None`` keeps it)."""
+        tolerances = self.tolerances if blend_tol is None else replace(self.tolerances,
+                                                                        blend=blend_tol)
         return replace(self, limits=self.limits.with_overrides(**limits),
-                       profile=profile or self.profile, period=period or self.period)
+                       profile=profile or self.profile, period=period or self.period,
+                       tolerances=tolerances,
+                       exact_stop=self.exact_stop if exact_stop is None else exact_stop)
+
+    def planning(self) -> dict:
+        """Keyword arguments for ``planner.trajectory.plan`` and ``plan_blocks``."""
+        return {"period": self.period, "exact_stop": self.exact_stop,
+                "blend_tol": self.tolerances.blend}
 
     def as_dict(self) -> dict:
         """The effective settings as plain data (the schema of the machine file, plus

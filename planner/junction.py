@@ -43,7 +43,7 @@ def end_tangent(seg: Line | Arc, at_end: bool) -> np.ndarray:
     it themselves (``end_tangent(at_end)``)."""
     if isinstance(seg, Line):
         return (seg.end - seg.start) / seg.length
-    if not isinstance(seg, Arc):
+    if not isinstance(seg, Arc) and hasattr(seg, "end_tangent"):
         return seg.end_tangent(at_end)
     return seg.tangent(np.array([seg.length if at_end else 0.0]))[0]
 
@@ -54,7 +54,14 @@ def curvature_vector(seg: Line | Arc, at_end: bool) -> np.ndarray:
     if isinstance(seg, Line):
         return np.zeros(3)
     if not isinstance(seg, Arc):
-        return seg.curvature_vector(at_end)
+        if hasattr(seg, "curvature_vector"):
+            return seg.curvature_vector(at_end)
+        # dT/ds = k N, from the tangent a small step inside the end.
+        L = seg.length
+        h = 1e-6 * L
+        s = np.array([L - h, L] if at_end else [0.0, h])
+        t1, t2 = seg.tangent(s)
+        return (t2 - t1) / h
     point = seg.end if at_end else seg.start
     p, q, _ = seg.axes
     inward = np.zeros(3)

@@ -1,13 +1,18 @@
 """The real-program corpus against LinuxCNC's interpreter (rs274 2.9.0~pre1).
 
-Programs whose features are all inside the supported subset must run and produce the
-same moves as rs274's canonical calls (``_rs274_reference/<path>.canon.gz``), in order:
-STRAIGHT_TRAVERSE, STRAIGHT_FEED, ARC_FEED (end, centre, direction and turns), DWELL
-and PROGRAM_STOP, and the feed rate in force. rs274 prints ``%.4f`` in program units,
-so positions agree to half a unit in the fourth decimal (5e-5 mm, or 1.27e-3 mm in an
-inch program) -- that is the resolution of the reference, not a tolerance of the
-interpreter. Programs outside the subset must fail cleanly, naming the construct.
-The LinuxCNC expected-failure programs in scope must fail with the same meaning.
+Programs whose features are all supported must run and produce the same moves as rs274's
+canonical calls (``_rs274_reference/<path>.canon.gz``), in order: STRAIGHT_TRAVERSE,
+STRAIGHT_FEED, ARC_FEED (end, centre, direction and turns), DWELL and PROGRAM_STOP, the
+feed rate and the path mode in force, in machine coordinates (the work, G92 and tool
+offsets rs274 announces are added to its program coordinates). rs274 prints ``%.4f`` in
+program units, so positions agree to half a unit in the fourth decimal (5e-5 mm, or
+1.27e-3 mm in an inch program) -- that is the resolution of the reference, not a
+tolerance of the interpreter. Where LinuxCNC's own ``gcode`` module is installed, the
+same programs are also compared with it at double precision, to 1e-6 mm.
+
+Programs outside the supported subset must fail cleanly, naming the construct at its
+line and column. LinuxCNC's expected-failure programs must fail with the same meaning as
+LinuxCNC's expected text.
 
 The corpus lives beside the repository (``/work/shared/corpus``, or ``$JOUNCE_CORPUS``);
 these tests are skipped where it is absent. No corpus file is copied into the repository.
@@ -17,9 +22,11 @@ from __future__ import annotations
 
 import csv
 import gzip
+import json
 import math
 import os
 import re
+import subprocess
 from pathlib import Path
 
 import numpy as np
@@ -31,92 +38,112 @@ from gcode.segments import Arc, Dwell, Line
 CORPUS = Path(os.environ.get("JOUNCE_CORPUS", "/work/shared/corpus"))
 REFERENCE = CORPUS / "_rs274_reference"
 BAD = "LinuxCNC_linuxcnc/tests/interp/bad/"
+TP = "LinuxCNC_linuxcnc/tests/trajectory-planner/circular-arcs/nc_files/"
+LINUXCNC_MOVES = Path(__file__).resolve().parent / "gcode_cases" / "reference" / \
+    "linuxcnc_moves.py"
+SYSTEM_PYTHON = "/usr/bin/python3"
 
 needs_corpus = pytest.mark.skipif(not (CORPUS / "MANIFEST.tsv").exists(),
                                   reason=f"corpus not found at {CORPUS}")
 
-# Programs whose every feature is supported: they run and agree with rs274.
+# Programs rs274 accepts whose every feature is supported: they run and agree with it.
 IN_SCOPE = [
+    "LinuxCNC_linuxcnc/nc_files/3D_Chips.ngc",
+    "LinuxCNC_linuxcnc/nc_files/polar.ngc",
     "LinuxCNC_linuxcnc/nc_files/tort.ngc",
-    "LinuxCNC_linuxcnc/tests/trajectory-planner/circular-arcs/nc_files/performance/"
-    "circle_small_segments_ncd.ngc",
-    "LinuxCNC_linuxcnc/tests/trajectory-planner/circular-arcs/nc_files/performance/"
-    "random_lines_0.001in.ngc",
-    "LinuxCNC_linuxcnc/tests/trajectory-planner/circular-arcs/nc_files/quick-tests/"
-    "tangent_helix.ngc",
-    "LinuxCNC_linuxcnc/tests/trajectory-planner/circular-arcs/nc_files/quick-tests/"
-    "zero_length_move.ngc",
+    TP + "performance/circle_small_segments_ncd.ngc",
+    TP + "performance/random_lines_0.001in.ngc",
+    TP + "performance/trochoidal.ngc",
+    TP + "performance/Cereal.ngc",
+    TP + "quick-tests/tangent_helix.ngc",
+    TP + "quick-tests/zero_length_move.ngc",
     "LinuxCNC_linuxcnc/tests/interp/g6164/test.ngc",
     "LinuxCNC_linuxcnc/tests/interp/fractional-linenumbers/test.ngc",
+    "LinuxCNC_linuxcnc/tests/interp/m98m99/01-basics/test.ngc",
+    "LinuxCNC_linuxcnc/tests/interp/good/good-arc.small.metric.center-format.ngc",
+    "LinuxCNC_linuxcnc/configs/sim/axis/remap/extend-builtins/nc_files/examples.ngc",
     "dillonhuff_gpr/gcode_samples/linuxcnc_sample.ngc",
     "CauldronDevelopmentLLC_CAMotics/examples/tiger/tiger.nc",
     "CauldronDevelopmentLLC_CAMotics/examples/vcarve/vcarve.ngc",
-    "cncjs_cncjs/examples/gcode/arc-yz-plane.gcode",
-    "vlachoudis_bCNC/tests/static/sample.gcode",
+    "SafetyDav3_cnc-sprayer/tests/fusion-inch.nc",
     "fragmuffin_pygcode/tests/test-files/linuxcnc/Mach3 write.tap",
 ]
 
-# Programs that use something outside the subset: (file, code, text the first error
-# must contain). rs274's own verdict is in MANIFEST.tsv; see the notes for each.
+# rs274 rejects these only because they end without M2/M30 or '%'; jounce runs them
+# (warning W103) and their moves agree with what rs274 made before it stopped.
+NO_PROGRAM_END = [
+    "cncjs_cncjs/examples/gcode/arc-yz-plane.gcode",
+    "vlachoudis_bCNC/tests/static/sample.gcode",
+]
+
+# Programs that use something unsupported, or that rs274 also rejects: (file, code,
+# text the first error must contain, line, col). rs274's verdict is in MANIFEST.tsv.
 OUT_OF_SCOPE = [
-    # (file, code, text in the message, line, col) of the first error.
-    ("LinuxCNC_linuxcnc/nc_files/3D_Chips.ngc", "E204", "parameter '#'", 8, 1),
-    ("LinuxCNC_linuxcnc/nc_files/cone.ngc", "E201", "'G28' (reference return)", 2, 13),
-    ("LinuxCNC_linuxcnc/nc_files/daisy.ngc", "E203", "o-word 'O100'", 3, 1),
-    ("LinuxCNC_linuxcnc/nc_files/polar.ngc", "E201", "'G81' (canned cycle)", 9, 1),
-    ("LinuxCNC_linuxcnc/nc_files/systems.ngc", "E201", "'G54' (work coordinate system)", 1, 1),
+    # rs274 accepts these; they need rotary axes, splines or cutter compensation.
+    ("LinuxCNC_linuxcnc/nc_files/daisy.ngc", "E202", "'A0' (rotary axis", 25, 11),
+    ("LinuxCNC_linuxcnc/nc_files/systems.ngc", "E201", "'G5.1' (quadratic spline)", 15, 1),
     ("LinuxCNC_linuxcnc/nc_files/nurbs/G5/nurbs-xy.ngc", "E201", "'G5.2' (NURBS)", 11, 1),
+    (TP + "diagnostic/abc_tangent.ngc", "E202", "'A0' (rotary axis", 4, 10),
+    ("LinuxCNC_linuxcnc/tests/interp/inverse-time-with-comp/inverse.ngc", "E201",
+     "cutter radius compensation (G42.1) is not supported", 4, 1),
+    ("LinuxCNC_linuxcnc/tests/interp/unit-conversion/test.ngc", "E202", "'A0' (rotary axis",
+     9, 20),
+    ("LinuxCNC_linuxcnc/tests/interp/cam-nisley/cam.ngc", "E201",
+     "cutter radius compensation (G42) is not supported", 74, 1),
+    ("LinuxCNC_linuxcnc/tests/interp/rotation/g53/g53.ngc", "E203",
+     "coordinate system rotation 'R45'", 2, 20),
+    # rs274 rejects these too (its reason in the comment where it differs).
+    ("LinuxCNC_linuxcnc/nc_files/cone.ngc", "E202", "'B0' (rotary axis", 6, 4),  # W axis
     ("LinuxCNC_linuxcnc/nc_files/nurbs/G5/butterfly-zx.ngc", "E201", "'G5.2' (NURBS)", 12, 1),
-    ("LinuxCNC_linuxcnc/nc_files/nurbs/G6/Curva_Stella #1=1.ngc", "E201", "'G54'", 1, 9),
+    ("LinuxCNC_linuxcnc/nc_files/nurbs/G6/Curva_Stella #1=1.ngc", "E201", "'G6.2' (NURBS)",
+     12, 1),
     ("LinuxCNC_linuxcnc/configs/sim/axis/vismach/5axis/table-rotary-tilting/demos/"
      "boat-xyzac.ngc", "E201", "'M428'", 2, 1),
     ("LinuxCNC_linuxcnc/configs/sim/axis/vismach/5axis/table-rotary-tilting/demos/"
      "impeller-7bl-xyzac.ngc", "E201", "'M428'", 4, 1),
-    ("LinuxCNC_linuxcnc/tests/trajectory-planner/circular-arcs/nc_files/performance/"
-     "trochoidal.ngc", "E201", "'G54'", 8, 1),
-    ("LinuxCNC_linuxcnc/tests/trajectory-planner/circular-arcs/nc_files/performance/"
-     "Cereal.ngc", "E201", "'G53' (machine coordinates)", 17, 4),
-    ("LinuxCNC_linuxcnc/tests/trajectory-planner/circular-arcs/nc_files/diagnostic/"
-     "abc_tangent.ngc", "E202", "'A0' (rotary axis", 4, 10),
-    ("LinuxCNC_linuxcnc/tests/trajectory-planner/circular-arcs/nc_files/wz-tests/130207L.ngc",
-     "E201", "'G92.1'", 1, 1),
+    (TP + "wz-tests/130207L.ngc", "E201", "'M111' (user-defined M code)", 2, 1),
     # G64 R is a planner dial of a newer fork; rs274 2.9 rejects it the same way.
     ("LinuxCNC_linuxcnc/tests/interp/g64-r-planner/test.ngc", "E304",
      "R word with no g code that uses it", 2, 8),
-    ("LinuxCNC_linuxcnc/tests/interp/inverse-time-with-comp/inverse.ngc", "E203",
-     "o-word 'o100'", 2, 1),
-    ("LinuxCNC_linuxcnc/tests/interp/unit-conversion/test.ngc", "E201", "'G54'", 7, 1),
-    ("LinuxCNC_linuxcnc/tests/interp/m98m99/01-basics/test.ngc", "E201",
-     "'M98' (subprogram call)", 6, 1),
-    ("LinuxCNC_linuxcnc/tests/interp/cam-nisley/cam.ngc", "E204", "parameter '#'", 6, 1),
-    ("LinuxCNC_linuxcnc/tests/interp/rotation/g53/g53.ngc", "E201", "'G10'", 2, 1),
-    # The good arc is computed by an expression; see the test that evaluates it.
-    ("LinuxCNC_linuxcnc/tests/interp/good/good-arc.small.metric.center-format.ngc", "E205",
-     "expression '['", 4, 15),
-    ("LinuxCNC_linuxcnc/tests/interp/m98m99/03-error-M98-no-P-word/test.ngc", "E201",
-     "'M98'", 4, 1),
-    ("Michael-F-Bryan_gcode-rs/tests/data/program_1.gcode", "E203", "o-word 'O1000'", 3, 1),
+    ("Michael-F-Bryan_gcode-rs/tests/data/program_1.gcode", "E305",
+     "cannot do g1 with zero feed rate", 9, 1),
     ("Michael-F-Bryan_gcode-rs/tests/data/_program_3.gcode", "E201", "'G71' (lathe", 3, 1),
-    ("Michael-F-Bryan_gcode-rs/tests/data/_mach3.gcode", "E201", "'G53'", 4, 1),
+    ("Michael-F-Bryan_gcode-rs/tests/data/_mach3.gcode", "E317",
+     "must use g0 or g1 with g53", 4, 1),
     ("Michael-F-Bryan_gcode-rs/tests/data/_gcodeLexer_samples.ngc", "E103",
      "unclosed comment", 8, 2),
-    ("fragmuffin_pygcode/tests/test-files/linuxcnc/unsupported/Colt.tap", "E201", "'G71'", 3, 5),
-    ("dillonhuff_gpr/gcode_samples/camaster_sample.tap", "E205", "expression '['", 1, 2),
+    ("fragmuffin_pygcode/tests/test-files/linuxcnc/unsupported/Colt.tap", "E201", "'G71'", 3,
+     5),
+    ("dillonhuff_gpr/gcode_samples/camaster_sample.tap", "E101", "stray character '['", 1, 2),
     ("dillonhuff_gpr/gcode_samples/mazak_sample.EIA", "E201", "'G53.5'", 2, 1),
     ("cncjs_cncjs/examples/gcode/helical-thread-milling.gcode", "E201",
-     "'G42' (cutter radius compensation)", 5, 1),
-    # In scope, but wrong: after a full circle, "N55 X.75" continues G2 with no centre.
-    # rs274 fails here with the same text.
+     "cutter radius compensation (G42) is not supported", 5, 1),
+    # After a full circle, "N55 X.75" continues G2 with no centre; rs274 says the same.
     ("cncjs_cncjs/examples/gcode/full-circle-without-xyz.gcode", "E401",
      "R i j k words all missing for arc", 11, 5),
-    ("cncjs_cncjs/examples/gcode/part.gcode", "E201", "'G92'", 2, 1),
-    ("SafetyDav3_cnc-sprayer/tests/fusion-inch.nc", "E201", "'G28'", 9, 1),
-    ("SafetyDav3_cnc-sprayer/advanced-tests/7997A.NC", "E203", "o-word 'O7997A'", 2, 1),
-    ("LinuxCNC_linuxcnc/configs/sim/axis/remap/extend-builtins/nc_files/examples.ngc",
-     "E201", "'M61' (set tool number)", 8, 1),
-    (BAD + "g64-m19-r-ambiguous.ngc", "E201", "'M19'", 2, 5),
-    (BAD + "nested.ngc", "E203", "o-word 'O1'", 3, 1),
-    (BAD + "ccomp-gouging.ngc", "E201", "'G41.1' (cutter radius compensation)", 3, 1),
+    # "G92 E0" (a 3D printer's extruder reset): rs274 "All axes missing with g52 or g92".
+    ("cncjs_cncjs/examples/gcode/part.gcode", "E202", "'E0' (extruder", 2, 5),
+    ("SafetyDav3_cnc-sprayer/advanced-tests/7997A.NC", "E111",
+     "unknown control command 'a' in o-word 'O7997'", 2, 6),
+]
+
+# LinuxCNC's programs meant to fail: (file, code, line, col). The first error must carry
+# the meaning of LinuxCNC's expected text (the file's first line, as rs274 prints it).
+EXPECTED_FAIL = [
+    (BAD + "bad-arc.small.metric.center-format.ngc", "E407", 6, 1),
+    (BAD + "bad-arc.medium.metric.center-format.ngc", "E407", 6, 1),
+    (BAD + "bad-arc.big.imperial.center-format.ngc", "E407", 6, 1),
+    (BAD + "no-feed-rate.ngc", "E305", 2, 1),
+    (BAD + "no-ijr.ngc", "E401", 2, 1),
+    (BAD + "g64-r-on-g61.ngc", "E304", 2, 5),
+    (BAD + "nested.ngc", "E501", 6, 3),
+    ("LinuxCNC_linuxcnc/tests/interp/m98m99/03-error-M98-no-P-word/test.ngc", "E508", 4, 1),
+]
+# These fail too, but on a construct jounce does not support before reaching LinuxCNC's
+# reason: M19 (then the missing program end), G41.1 (then the gouge).
+EXPECTED_FAIL_UNSUPPORTED = [
+    (BAD + "g64-m19-r-ambiguous.ngc", "E201", "'M19' (spindle orientation)", 2, 5),
+    (BAD + "ccomp-gouging.ngc", "E201", "cutter radius compensation (G41.1)", 3, 1),
 ]
 
 
@@ -260,53 +287,98 @@ def _manifest() -> dict[str, dict]:
 
 
 # -- tests --------------------------------------------------------------------------------
+def _settings(path: Path) -> gcode.Settings:
+    """The tool table rs274 was run with (its folder's test.tbl, else generic.tbl)."""
+    table = path.parent / "test.tbl"
+    if not table.exists():
+        table = REFERENCE / "generic.tbl"
+    # rs274 standalone reads tool tables in inches.
+    return gcode.Settings(tool_table=gcode.read_tool_table(table, units="inch"))
+
+
+def _read(name: str) -> gcode.Program:
+    path = CORPUS / name
+    return gcode.parse_file(path, _settings(path))
+
+
+def _first_error(name: str) -> gcode.Diagnostic:
+    path = CORPUS / name
+    with pytest.raises(gcode.GCodeError) as caught:
+        gcode.parse_file(path, _settings(path))
+    first = caught.value.diagnostics[0]
+    assert first.severity == "error"
+    source_lines = path.read_bytes().decode("latin-1").split("\n")
+    assert first.source == source_lines[first.line - 1].rstrip("\r")
+    return first
+
+
 @needs_corpus
-def test_every_corpus_program_is_listed_as_in_scope_or_out_of_scope():
+def test_every_corpus_program_is_listed_once():
     programs = {f for f, row in _manifest().items() if row["kind"] in ("program", "expected-FAIL")}
-    bad_in_scope = {BAD + n for n in ("bad-arc.small.metric.center-format.ngc",
-                                      "bad-arc.medium.metric.center-format.ngc",
-                                      "bad-arc.big.imperial.center-format.ngc",
-                                      "no-feed-rate.ngc", "no-ijr.ngc", "g64-r-on-g61.ngc")}
-    listed = set(IN_SCOPE) | {case[0] for case in OUT_OF_SCOPE} | bad_in_scope
-    assert programs == listed
+    lists = [IN_SCOPE, NO_PROGRAM_END, [c[0] for c in OUT_OF_SCOPE],
+             [c[0] for c in EXPECTED_FAIL], [c[0] for c in EXPECTED_FAIL_UNSUPPORTED]]
+    listed = [name for names in lists for name in names]
+    assert len(listed) == len(set(listed)) and set(listed) == programs
 
 
 @needs_corpus
-@pytest.mark.parametrize("name", IN_SCOPE)
+def test_every_program_rs274_accepts_is_in_scope_or_names_an_unsupported_construct():
+    accepted = {f for f, row in _manifest().items()
+                if row["kind"] == "program" and row["rs274_2.9.0pre1_result"] == "ok"}
+    unsupported = {c[0] for c in OUT_OF_SCOPE if c[1] in ("E201", "E202", "E203")}
+    assert accepted == set(IN_SCOPE) | (accepted & unsupported)
+    assert len(IN_SCOPE) == 19 and len(accepted - set(IN_SCOPE)) == 8
+
+
+@needs_corpus
+@pytest.mark.parametrize("name", IN_SCOPE + NO_PROGRAM_END)
 def test_in_scope_corpus_program_agrees_with_rs274_canon(name):
-    program = gcode.parse_file(CORPUS / name)
+    program = _read(name)
     events = read_canon(REFERENCE / (name + ".canon.gz"))
     assert compare_with_canon(program, events) == []
     assert program.lines == len((CORPUS / name).read_bytes().decode("latin-1").splitlines())
+    if name in NO_PROGRAM_END:
+        assert [w.code for w in program.warnings][-1:] == ["W103"]
 
 
 @needs_corpus
-@pytest.mark.parametrize("name,code,text,line,col", OUT_OF_SCOPE)
+@pytest.mark.parametrize("name", IN_SCOPE[:6])
+def test_streaming_the_corpus_gives_the_same_segments(name):
+    path = CORPUS / name
+    whole = _read(name).segments
+    reader = gcode.open_program(path, _settings(path))
+    streamed = list(reader.segments())
+    assert len(streamed) == len(whole)
+    for a, b in zip(streamed, whole):
+        assert type(a) is type(b) and a.line == b.line and np.array_equal(a.end if not
+               isinstance(a, Dwell) else a.position, b.end if not isinstance(b, Dwell)
+               else b.position)
+
+
+@needs_corpus
+@pytest.mark.parametrize("name,code,text,line,col", OUT_OF_SCOPE + EXPECTED_FAIL_UNSUPPORTED)
 def test_out_of_scope_corpus_program_fails_cleanly_naming_the_construct(name, code, text,
                                                                          line, col):
-    with pytest.raises(gcode.GCodeError) as caught:
-        gcode.parse_file(CORPUS / name)
-    first = caught.value.diagnostics[0]
-    assert (first.code, first.line, first.col) == (code, line, col)
-    assert text in first.message and first.severity == "error"
-    source_lines = (CORPUS / name).read_bytes().decode("latin-1").split("\n")
-    assert first.source == source_lines[first.line - 1].rstrip("\r")
+    first = _first_error(name)
+    assert (first.code, first.line, first.col) == (code, line, col), first
+    assert text in first.message
 
 
-def _with_expressions_evaluated(path: Path) -> str:
-    """The program with each ``[...]`` expression replaced by its value.
+def _normal(text: str) -> str:
+    return " ".join(text.lower().replace("-", " ").split())
 
-    The bad-arc programs compute their I word as ``[a + [b * sqrt[2]]]``; expressions
-    are outside the subset, so the test evaluates them (they use only + - * and sqrt)
-    and hands the front end the literal number, formatted with 17 significant digits.
-    """
-    def value(match: re.Match) -> str:
-        expr = match[0].replace("[", "(").replace("]", ")")
-        assert re.fullmatch(r"[\d\s.+\-*()sqrt]+", expr), expr
-        return repr(eval(expr, {"__builtins__": {}}, {"sqrt": math.sqrt}))
 
-    text = path.read_text()
-    return re.sub(r"\[.*\]", value, text)
+@needs_corpus
+@pytest.mark.parametrize("name,code,line,col", EXPECTED_FAIL)
+def test_linuxcnc_expected_failures_fail_with_linuxcncs_meaning(name, code, line, col):
+    first = _first_error(name)
+    assert (first.code, first.line, first.col) == (code, line, col), first
+    expected = _manifest()[name]["expected_error"] or \
+        (CORPUS / name).read_text().splitlines()[0].lstrip(";( ").rstrip(" )")
+    rs274 = _manifest()[name]["rs274_2.9.0pre1_result"].removeprefix("ERROR: ")
+    assert _normal(rs274).startswith(_normal(expected)[:20])
+    # The same meaning: LinuxCNC's words (up to the first colon) are in the message.
+    assert _normal(rs274.split(":")[0]) in _normal(first.message), (rs274, first.message)
 
 
 @needs_corpus
@@ -320,10 +392,11 @@ def _with_expressions_evaluated(path: Path) -> str:
 ])
 def test_linuxcnc_bad_arc_programs_fail_with_both_radii_as_linuxcnc_reports_them(
         name, start, center, end, r1, r2, abs_err, rel_err):
+    # The I word of each is an expression ([a + [b * sqrt[2]]]), evaluated by jounce.
     path = CORPUS / BAD / name
     expected = path.read_text().splitlines()[0].lstrip(";")
     with pytest.raises(gcode.GCodeError) as caught:
-        gcode.parse_text(_with_expressions_evaluated(path), str(path))
+        gcode.parse_file(path)
     [diag] = caught.value.diagnostics
     assert diag.code == "E407" and diag.line == 6 and diag.col == 1
     assert diag.message == expected[0].lower() + expected[1:]
@@ -333,12 +406,8 @@ def test_linuxcnc_bad_arc_programs_fail_with_both_radii_as_linuxcnc_reports_them
 
 @needs_corpus
 def test_linuxcnc_good_arc_just_inside_the_tolerance_runs_and_keeps_its_end_point():
-    path = CORPUS / "LinuxCNC_linuxcnc/tests/interp/good/good-arc.small.metric.center-format.ngc"
-    program = gcode.parse_text(_with_expressions_evaluated(path), str(path))
-    events = read_canon(REFERENCE / "LinuxCNC_linuxcnc/tests/interp/good/"
-                        "good-arc.small.metric.center-format.ngc.canon.gz")
-    assert compare_with_canon(program, events) == []
-    arc = program.segments[-1]
+    arc = _read("LinuxCNC_linuxcnc/tests/interp/good/good-arc.small.metric.center-format.ngc"
+                ).segments[-1]
     assert isinstance(arc, Arc) and list(arc.end) == [50.0, 0.0, 0.0]
     # Centre 25 - 0.0099 sqrt 2: r1 = 24.98600, r2 = 25.01400; a slight spiral.
     assert arc.start_radius == pytest.approx(25 - 0.0099 * math.sqrt(2), abs=1e-12)
@@ -346,26 +415,68 @@ def test_linuxcnc_good_arc_just_inside_the_tolerance_runs_and_keeps_its_end_poin
 
 
 @needs_corpus
-@pytest.mark.parametrize("name,code,line,col", [
-    ("no-feed-rate.ngc", "E305", 2, 1),
-    ("no-ijr.ngc", "E401", 2, 1),
-    ("g64-r-on-g61.ngc", "E304", 2, 5),
-])
-def test_linuxcnc_bad_programs_in_scope_fail_with_linuxcncs_error_text(name, code, line, col):
-    path = CORPUS / BAD / name
-    expected = path.read_text().splitlines()[0].lstrip(";")
-    with pytest.raises(gcode.GCodeError) as caught:
-        gcode.parse_file(path)
-    [diag] = caught.value.diagnostics
-    assert (diag.code, diag.line, diag.col) == (code, line, col)
-    assert expected.lower() in diag.message.lower()
-
-
-@needs_corpus
-def test_manifest_errors_for_in_scope_bad_programs_match_the_stored_rs274_stderr():
+def test_manifest_errors_for_bad_programs_match_the_stored_rs274_stderr():
     """The expected texts used above are what rs274 itself printed."""
-    for name in ("no-feed-rate.ngc", "no-ijr.ngc", "g64-r-on-g61.ngc",
+    for name in ("no-feed-rate.ngc", "no-ijr.ngc", "g64-r-on-g61.ngc", "nested.ngc",
                  "bad-arc.small.metric.center-format.ngc"):
         stderr = (REFERENCE / BAD / (name + ".stderr.txt")).read_text().splitlines()
         expected = (CORPUS / BAD / name).read_text().splitlines()[0].lstrip(";")
         assert stderr[-2].strip() == expected
+
+
+# -- LinuxCNC's own gcode module, at double precision ---------------------------------------
+def _has_linuxcnc() -> bool:
+    if not os.path.exists(SYSTEM_PYTHON):
+        return False
+    probe = subprocess.run([SYSTEM_PYTHON, "-I", "-c", "import gcode; gcode.parse"],
+                           capture_output=True)
+    return probe.returncode == 0
+
+
+needs_linuxcnc = pytest.mark.skipif(not (CORPUS / "MANIFEST.tsv").exists() or
+                                    not _has_linuxcnc(),
+                                    reason="corpus or LinuxCNC's gcode module not available")
+
+# This build of LinuxCNC's module crashes on tool changes and tool table lookups; with the
+# corpus's all-zero tool table these words move nothing, so both sides read the program
+# without them.
+_TOOL_WORDS = re.compile(r"(?<![A-Za-z])(?:[Tt]\s*(?:\d+|#<[^>]*>|#\d+)|[Mm]\s*0*6(?![\d.])|"
+                         r"[Mm]\s*61\s*[Qq]\s*\d+|[Gg]\s*43(?:\.\d)?(?:\s*[Hh]\s*\d+)?|"
+                         r"[Gg]\s*49|[Hh]\s*\d+)")
+
+
+def _without_tool_words(path: Path, out: Path) -> Path:
+    text = path.read_bytes().decode("latin-1")
+    out.write_text(_TOOL_WORDS.sub(" ", text), encoding="latin-1")
+    return out
+
+
+@needs_linuxcnc
+def test_in_scope_corpus_programs_agree_with_linuxcncs_gcode_module_to_a_micrometre(tmp_path):
+    # The module's embedded interpreter ignores M98 (rs274 runs it; see the canon test).
+    names = [n for n in IN_SCOPE + NO_PROGRAM_END if "m98m99" not in n]
+    copies = [_without_tool_words(CORPUS / n, tmp_path / f"{i}{Path(n).suffix}")
+              for i, n in enumerate(names)]
+    run = subprocess.run([SYSTEM_PYTHON, str(LINUXCNC_MOVES), *map(str, copies)],
+                         capture_output=True, text=True, check=True, cwd=tmp_path)
+    results = [json.loads(line) for line in run.stdout.splitlines()]
+    worst = 0.0
+    for name, copy, result in zip(names, copies, results, strict=True):
+        events = result["events"]
+        segments = [s for s in gcode.parse_file(copy).segments if s.kind != "dwell"
+                    or s.seconds > 0]  # gcode.parse reports no M0/M1
+        moves = [e for e in events if e["kind"] != "dwell" or e["seconds"] > 0]
+        assert len(segments) == len(moves), name
+        for seg, ev in zip(segments, moves):
+            assert seg.line == ev["line"], (name, seg, ev)
+            if ev["kind"] == "dwell":
+                continue
+            if ev["kind"] == "arc":
+                p, q, n = seg.axes
+                got = [seg.end[p], seg.end[q], seg.end[n], seg.center[p], seg.center[q]]
+                want = ev["end12"] + [ev["end_normal"]] + ev["centre12"]
+            else:
+                got, want = list(seg.end), ev["end"]
+            worst = max(worst, float(np.max(np.abs(np.subtract(got, want)))))
+            assert np.allclose(got, want, rtol=0, atol=1e-6), (name, seg, ev)
+    assert worst < 1e-6

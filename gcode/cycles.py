@@ -140,6 +140,13 @@ def run(it: Interpreter, block: Block, motion: int, cw: CodeWord | None) -> None
                 if letter not in words:
                     raise fail(f"{letter.lower()} word missing with G87")
         ijk = tuple(words[k].value if k in words else ijk[i] for i, k in enumerate("IJK"))
+    limit = it.settings.max_loop_iterations
+    if repeats > limit:
+        raise fail(f"'L{l_word.text}' repeats more than Settings.max_loop_iterations "
+                   f"({limit})", l_word.col)
+    if motion in (73, 83) and (r - bottom) / peck > limit:
+        raise fail(f"peck depth Q{peck:g} would make more than Settings.max_loop_iterations "
+                   f"({limit}) pecks")
     if motion in (86, 87) and it.spindle == 0:
         raise fail(f"spindle not turning in '{name}': start it with M3 or M4", col)
 
@@ -156,6 +163,7 @@ def run(it: Interpreter, block: Block, motion: int, cw: CodeWord | None) -> None
 
     def move(rapid: bool, a: float, b: float, c: float, exact: bool = True) -> None:
         xyz = machine(a, b, c)
+        it._check_reach(block, xyz, col)
         end = _frozen(xyz)
         if exact:
             seg = Line(it.position, end, None if rapid else feed, line, rapid, True, None)

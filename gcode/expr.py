@@ -63,18 +63,27 @@ class EvalError(Exception):
         self.message = message
 
 
+#: Limits that keep reading and evaluating within Python's recursion limit: how deep
+#: values may nest while they are read (brackets, signs, parameters, functions), and how
+#: deep the tree of operations may grow (a sum of 1,000 terms is 1,000 deep).
+MAX_NESTING = 100
+MAX_DEPTH = 400
+
+
 class Expr:
     """A value to compute when its block runs: ``expr(params) -> float``.
 
-    ``text`` is the source text (blanks removed), ``col`` its 1-based column.
+    ``text`` is the source text (blanks removed), ``col`` its 1-based column, ``depth``
+    the depth of its tree of operations.
     """
 
-    __slots__ = ("fn", "text", "col")
+    __slots__ = ("fn", "text", "col", "depth")
 
-    def __init__(self, fn: Callable, text: str, col: int):
+    def __init__(self, fn: Callable, text: str, col: int, depth: int = 1):
         self.fn = fn
         self.text = text
         self.col = col
+        self.depth = depth
 
     def __call__(self, params) -> float:
         return self.fn(params)
@@ -235,6 +244,7 @@ class Reader:
         self.cols = cols
         self.source = source
         self.n = len(text)
+        self.nesting = 0
 
     def col(self, i: int) -> int:
         cols = self.cols
@@ -256,9 +266,18 @@ class Reader:
         With ``need_col``, a missing value is E102 at that column (a word letter with no
         number); otherwise it is a malformed expression (E110) where the value should be.
         """
+        self.nesting += 1
+        try:
+            return self._value(i, what, need_col)
+        finally:
+            self.nesting -= 1
+
+    def _value(self, i: int, what: str, need_col: int | None) -> tuple[Value, int]:
         text = self.text
         if i >= self.n or text[i] in "]=/*":
             raise self._missing(i, what, need_col)
+        if self.nesting > MAX_NESTING:
+            raise self.error(i, f"expression nested more than {MAX_NESTING} deep")
         c = text[i]
         if c in "0123456789.":
             return self.number(i, what, need_col)
@@ -273,7 +292,7 @@ class Reader:
             if v.__class__ is float:
                 return -v, j
             fn = v.fn
-            return self._expr(lambda p: -fn(p), i, j), j
+            return self._expr(lambda p: -fn(p), i, j, v), j
         if "a" <= c <= "z":
             return self.function(i, what, need_col)
         raise self._missing(i, what, need_col)
@@ -302,8 +321,12 @@ class Reader:
                            f"'{digits[:20]}...'")
         return value, j
 
-    def _expr(self, fn: Callable, i: int, j: int) -> Expr:
-        return Expr(fn, self.span(i, j), self.col(i))
+    def _expr(self, fn: Callable, i: int, j: int, *children: Value) -> Expr:
+        depth = 1 + max((c.depth for c in children if c.__class__ is Expr), default=0)
+        if depth > MAX_DEPTH:
+            raise self.error(i, f"expression too long: more than {MAX_DEPTH} operations "
+                             "deep")
+        return Expr(fn, self.span(i, j), self.col(i), depth)
 
     def bracket(self, i: int) -> tuple[Value, int]:
         """``[binary]`` starting at ``text[i] == '['``."""
@@ -358,7 +381,7 @@ class Reader:
                     continue
                 except EvalError:
                     pass  # reported when (and if) the block runs
-            left = self._expr(_binary_node(fn, left, right, col), i, k)
+            left = self._expr(_binary_node(fn, left, right, col), i, k, left, right)
             j = k
 
     def parameter(self, i: int) -> tuple[Value, int]:
@@ -371,7 +394,7 @@ class Reader:
         col = target.col
         if index.__class__ is float:
             return self._expr(lambda p: p.read_number(index, col), i, j), j
-        return self._expr(lambda p: p.read_number(index.fn(p), col), i, j), j
+        return self._expr(lambda p: p.read_number(index.fn(p), col), i, j, index), j
 
     def target(self, i: int) -> tuple[Target, int]:
         """The parameter named after the ``#`` at ``text[i]``."""
@@ -424,14 +447,14 @@ class Reader:
             if arg.__class__ is float and arg2.__class__ is float:
                 return math.degrees(math.atan2(arg, arg2)), k
             return self._expr(lambda p: math.degrees(math.atan2(_ev(arg, p), _ev(arg2, p))),
-                              i, k), k
+                              i, k, arg, arg2), k
         fn = _UNARY[name]
         if arg.__class__ is float:
             try:
                 return _finite(fn(arg, col), col), k
             except EvalError:
                 pass
-        return self._expr(lambda p: _finite(fn(_ev(arg, p), col), col), i, k), k
+        return self._expr(lambda p: _finite(fn(_ev(arg, p), col), col), i, k, arg), k
 
 
 def _binary_node(fn, left: Value, right: Value, col: int) -> Callable:

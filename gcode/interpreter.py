@@ -179,6 +179,8 @@ _TINY = 1e-12  # arc_data_r: a chord this close to the diameter is a semicircle
 _FULL_CIRCLE_CHORD = 1e-9
 _TWO_PI = 2.0 * math.pi
 _ZERO = (0.0, 0.0, 0.0)
+#: No machine axis is a thousand kilometres long; beyond this a coordinate is an error.
+MAX_COORDINATE = 1e9  # mm
 
 
 class SemanticError(Exception):
@@ -925,7 +927,16 @@ class Interpreter:
         return (radius * math.cos(angle) * unit + self.offset[0],
                 radius * math.sin(angle) * unit + self.offset[1])
 
+    def _check_reach(self, block: Block, xyz, col: int) -> None:
+        """Raise if a point is out of any machine's reach (or not a number)."""
+        if not (abs(xyz[0]) <= MAX_COORDINATE and abs(xyz[1]) <= MAX_COORDINATE
+                and abs(xyz[2]) <= MAX_COORDINATE):
+            raise self._error(block, col, "E323", "coordinate out of range: "
+                              f"({xyz[0]:.6g}, {xyz[1]:.6g}, {xyz[2]:.6g}) mm, expected at "
+                              f"most {MAX_COORDINATE:g} mm from the origin on each axis")
+
     def _rapid(self, block: Block, xyz) -> None:
+        self._check_reach(block, xyz, _first_col(block))
         end = _frozen(xyz)
         self.segments.append(Line(self.position, end, None, block.line, True,
                                   self.exact_stop, self.blend_tol))
@@ -947,6 +958,10 @@ class Interpreter:
             raise self._error(block, col, "E305", "cannot do g1 with zero feed rate: "
                               "expected an F word on this line or before it")
         xyz = self._end_point(block, block.words, g53)
+        x, y, z = xyz
+        if not (-MAX_COORDINATE <= x <= MAX_COORDINATE and -MAX_COORDINATE <= y <=
+                MAX_COORDINATE and -MAX_COORDINATE <= z <= MAX_COORDINATE):
+            self._check_reach(block, xyz, col)
         end = _frozen(xyz)
         if motion == 0:
             seg = Line(self.position, end, None, block.line, True, self.exact_stop,
@@ -1001,6 +1016,7 @@ class Interpreter:
                                   f"in {plane_name} plane: an R-form arc needs an end point")
 
         end = self._end_point(block, words)
+        self._check_reach(block, end, col)
         s1, s2 = start[p], start[q]
         off1, off2 = self.offset[p], self.offset[q]  # program = (machine - offset) / unit
         e1, e2 = end[p], end[q]

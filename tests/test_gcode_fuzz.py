@@ -156,12 +156,15 @@ _WORD = st.one_of(
     _CODES,
     st.tuples(_param(_NUMBER), _VALUE).map(lambda t: f"{t[0]}={t[1]}"),
     st.sampled_from(["(comment)", "(msg, hi)", "(", ")", ";rest", "/", "%"]))
-_KEYWORDS = ["sub", "endsub", "call", "return", "if", "elseif", "else", "endif", "while",
-             "endwhile", "do", "repeat", "endrepeat", "break", "continue", "foo", ""]
-_OWORD = st.tuples(st.sampled_from(["o1", "o2", "o<s>", "O100", "o[1]", "o"]),
-                   st.sampled_from(_KEYWORDS),
-                   st.lists(_VALUE.map(lambda v: f"[{v}]"), max_size=3)).map(
-    lambda t: f"{t[0]} {t[1]} {' '.join(t[2])}")
+_KEYWORDS = {"sub": 0, "endsub": 0, "call": 2, "return": 1, "if": 1, "elseif": 1, "else": 0,
+             "endif": 0, "while": 1, "endwhile": 0, "do": 0, "repeat": 1, "endrepeat": 0,
+             "break": 0, "continue": 0}
+_GOOD_OWORD = st.tuples(
+    st.sampled_from(["o1", "o2", "o<s>", "O100", "o[1]"]), st.sampled_from(sorted(_KEYWORDS)),
+    st.lists(_VALUE.map(lambda v: f"[{v}]"), min_size=1, max_size=2)).map(
+    lambda t: f"{t[0]} {t[1]} {' '.join(t[2][:_KEYWORDS[t[1]]])}")
+_BAD_OWORD = st.sampled_from(["o foo", "o1 foo", "o1 if", "O1000", "o<x"])
+_OWORD = st.integers(0, 9).flatmap(lambda k: _BAD_OWORD if k == 0 else _GOOD_OWORD)
 _WORDS = st.lists(_WORD, max_size=6).map(" ".join)
 _LINE = st.one_of(_WORDS, _WORDS, _WORDS, _OWORD)
 

@@ -305,6 +305,15 @@ class NurbsPiece:
             g = geometry(self.curve.derivatives(np.array([u]), 3, left=at_end))
         return g
 
+    def feed_limit(self, s, limits: Limits | None = None) -> np.ndarray:
+        """The limit curve (mm/s) at arc lengths ``s`` from the piece's start, evaluated on
+        the piece's own side of the knots at its ends (``limits`` default: those it was
+        split with)."""
+        g, shape = self._geometry(s)
+        return limit_from_geometry(g.curvature, g.curvature_rate, g.curvature_torsion,
+                                   self.feed, limits or self.limits, self.period,
+                                   self.chord_tol).reshape(shape)
+
     def end_tangent(self, at_end: bool) -> np.ndarray:
         """Unit tangent at the piece's end (``at_end``) or start, one-sided at knots."""
         return self._end_geometry(at_end).tangent[0]
@@ -394,7 +403,9 @@ def _sample_spans(curve, a: np.ndarray, b: np.ndarray, n: np.ndarray, limit=None
         k, kp, kt = k.copy(), kp.copy(), kt.copy()
         k[bad], kp[bad], kt[bad] = k[near], kp[near], kt[near]
     values = (k, kp, kt, limit(k, kp, kt) if limit is not None else None)
-    return u, left, span, values
+    singular = np.zeros(u.size, dtype=bool)
+    singular[bad] = True
+    return u, left, span, values, singular
 
 
 def _refine(curve, lo, hi, column, sign, limit):
@@ -406,10 +417,13 @@ def _refine(curve, lo, hi, column, sign, limit):
     best = 0.5 * (lo + hi)
     for _ in range(_REFINE_ROUNDS):
         uu = lo[:, None] + (hi - lo)[:, None] * t[None, :]
-        values, _ = _evaluate(curve, uu.ravel(), False, limit if column == 3 else None)
-        if values is None:
-            break
-        f = values[column].reshape(-1, m) * sign
+        g = geometry(curve.derivatives(uu.ravel(), 3))
+        k, kp, kt = g.curvature, np.abs(g.curvature_rate), g.curvature_torsion
+        bad = ~np.isfinite(k) | ~np.isfinite(kp) | ~np.isfinite(kt)
+        k, kp, kt = (np.where(bad, 0.0, x) for x in (k, kp, kt))
+        f = (k, kp, kt)[column] if column < 3 else limit(k, kp, kt)
+        # a point where dC/du = 0 is never the extremum found (module docstring)
+        f = np.where(bad, -np.inf, f * sign).reshape(-1, m)
         j = np.argmax(f, axis=1)
         best = uu[rows, j]
         lo, hi = uu[rows, np.maximum(j - 1, 0)], uu[rows, np.minimum(j + 1, m - 1)]
@@ -428,7 +442,7 @@ def _section_points(curve, a: float, b: float, limit) -> _Points:
     spans = breaks[(breaks >= a) & (breaks <= b)]
     sa, sb = spans[:-1], spans[1:]
     n0 = np.full(sa.size, MIN_SAMPLES)
-    u, _, span, values = _sample_spans(curve, sa, sb, n0)
+    u, _, span, values, _ = _sample_spans(curve, sa, sb, n0)
     s = _chord_length(curve, u)  # estimates are enough to choose the sampling
     k = values[0]
     same = span[1:] == span[:-1]
@@ -437,7 +451,7 @@ def _section_points(curve, a: float, b: float, limit) -> _Points:
     length = np.bincount(span[1:][same], ds[same], sa.size)
     n = np.clip(np.maximum(np.ceil(length / SAMPLE_LENGTH), np.ceil(turn / SAMPLE_TURN)),
                 MIN_SAMPLES, MAX_SAMPLES).astype(int)
-    u, left, span, values = _sample_spans(curve, sa, sb, n, limit)
+    u, left, span, values, singular = _sample_spans(curve, sa, sb, n, limit)
     table = np.column_stack(values)
     inner = np.flatnonzero((span[2:] == span[:-2])) + 1  # triplets inside one span
     # The first and last two intervals of each span are searched too: an extremum just
@@ -453,6 +467,8 @@ def _section_points(curve, a: float, b: float, limit) -> _Points:
         peak = inner[(mid >= before) & (mid >= after)
                      & ((mid > before + noise) | (mid > after + noise))]
         peak = np.union1d(peak, ends)
+        # no search next to a point where dC/du = 0 (module docstring)
+        peak = peak[~singular[peak - 1] & ~singular[peak + 1]]
         extra.append(_refine(curve, u[peak - 1], u[peak + 1], column, sign, limit))
     ue = np.setdiff1d(np.concatenate(extra), spans)  # knots are sampled on both sides
     if ue.size:

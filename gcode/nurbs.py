@@ -6,8 +6,8 @@ What lives here:
   validated on construction (``NurbsError`` names the rule and the offending index);
   bulk evaluation of positions and derivatives in the parameter u (scipy's ``BSpline`` on
   homogeneous coordinates), one-sided at knots when asked; arc length ``s(u)`` by adaptive
-  Gauss-Legendre quadrature and its inverse ``u(s)`` (safeguarded Newton on the exact
-  integrand, seeded from the quadrature table).
+  Gauss-Legendre quadrature and its inverse ``u(s)`` (a piecewise Chebyshev table fitted
+  to a safeguarded Newton solve on the exact integrand).
 * ``geometry``: tangent, curvature, its arc-length derivative and the binormal part of the
   third arc-length derivative from the u-derivatives.
 * ``Nurbs``: the segment (same interface as ``segments.Line`` and ``segments.Arc``:
@@ -23,10 +23,15 @@ last; ``Nurbs.point`` returns them bit-exactly at s = 0 and s = length.
 
 Arc length: each knot span is integrated with 16-point Gauss-Legendre, halved until the
 whole-interval and two-halves values differ by at most ``ARC_TOL`` (1e-13) of the length;
-the halves are kept, so the total is good to about 1e-13 relative or better (checked
-against the exact circle, 100 pi, in the tests). The inverse solves
-``s(u) = s_i + GL(u_i, u)`` on the table interval [u_i, u_(i+1)] that holds s, where the
-16-point rule is already converged, so u(s) is as accurate as s(u) itself.
+the halves are kept, so the total is good to about 1e-13 relative or better (all reference
+lengths agree to 3e-15, the exact circle's 100 pi to 2e-16). ``solve`` inverts it by
+Newton on ``s(u) = s_i + GL(u_i, u)`` within the table interval [u_i, u_(i+1)] holding s,
+where the 16-point rule has converged, to 2e-16 of the length. ``param``, the fast path
+the sampler uses, evaluates a 16-term Chebyshev series of u(s) per piece of that table,
+fitted to ``solve`` and checked against it at 15 other points per piece when the curve is
+first inverted: the point it gives lies within ``INVERSE_TOL`` (2e-15) of the length along
+the curve from the exact one, plus a few ulp of u times |dC/du| (u resolves no better).
+That costs about 0.4 us per sample instead of tens of B-spline evaluations.
 """
 
 from __future__ import annotations

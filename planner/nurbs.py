@@ -40,28 +40,36 @@ Splitting (``split``). The curve is cut first where it is not C2 in u (knots of 
 the tangent too where the multiplicity reaches the degree: a corner). Each such section is
 sampled densely (every knot span, at least 64 points, and more so that consecutive samples
 are at most 0.05 mm and 0.01 rad of turning apart), at both sides of every knot. The
-critical points are the local minima and maxima of the sampled limit curve, refined by
-repeated local resampling (about 1e-9 of the sample spacing in u), and the knots, where k'
-and with it v_lim may jump. Between two consecutive critical points v_lim is monotone, so
-its minimum over any run of such stretches is at one of the stretch ends, all of which are
-evaluated: the minimum over a piece is exact. Stretches where v_lim changes by more than
-``RATIO`` are cut further at samples where it crosses the levels v_min * RATIO^i, and then
+critical points are the local minima and maxima of the sampled limit curve, refined by six
+rounds of 33-point resampling of the bracket around each (the first and last interval of
+every span are searched as well, since an extremum just inside a knot shows in no triplet
+of samples), and the knots, where k' and with it v_lim may jump. Between two consecutive
+critical points v_lim is monotone, so its minimum over any run of such stretches is at one
+of the stretch ends, all of which are evaluated: the minimum over a piece is exact (to the
+refinement, far below FEED_MARGIN). Stretches where v_lim changes by more than ``RATIO``
+(2) are cut further at samples where it crosses the levels v_min * RATIO^i, and then
 neighbours are merged back while the merged piece's max / min stays within ``RATIO``, so
-wiggles of the limit curve do not make pieces. Every piece's caps then keep
-``caps.feed <= min v_lim over the piece`` (by construction; ``nurbs_caps`` takes that
-minimum, less 1e-9 of it), so the planned feed never exceeds the limit curve between
-critical points, and the cost of planning each piece at its minimum is at most a factor
-``RATIO`` on the feed within a piece. The piece maxima of k, |k'| and |k tau| come from
-the same samples and their refined local maxima.
+wiggles of the limit curve make no pieces (butterfly: 151 pieces). Every piece's caps keep
+``caps.feed <= min v_lim over the piece`` (``nurbs_caps`` takes that minimum, less
+``FEED_MARGIN`` of it), so the planned feed never exceeds the limit curve between critical
+points, by construction. The piece maxima of k, |k'| and |k tau| come from the same
+samples and their refined local maxima.
+
+The price is a piecewise-constant cap: a piece runs at most at its own minimum (within a
+factor ``RATIO`` of the limit there), and the profile families end every piece at zero
+acceleration and jerk. A smaller ratio follows v_lim more closely but gives more, shorter
+pieces, each a separate acceleration; for the smooth family on the butterfly 2 was the best
+of 1.1 to 5 (1.25 for the trapezoid).
 
 A point where dC/du = 0 (a repeated control point at a curve end, as LinuxCNC's G5.2
 example writes) has unbounded curvature, so v_lim tends to 0 there (like s^(1/4) for a
 doubled end point of a cubic). Such a sample takes the values of its neighbour, so the
-limit curve is not enforced within one sample spacing of that point: a profile that
-starts there from rest (as it must: the junction into it is a corner) rises like s^(4/5)
-or slower and stays below the true limit there, and the normal acceleration and jerk
-(k v^2, k^2 v^3, k' v^3) tend to 0 with it. ``end_tangent`` and ``curvature_vector`` take
-their values ``_SINGULAR_NUDGE`` of the piece inside such a point.
+limit curve is not enforced within one sample spacing of that point. ``end_tangent`` and
+``curvature_vector`` take their values ``_SINGULAR_NUDGE`` of the piece inside it, where
+the curvature is huge, so the junction there comes out as a practical stop; a profile
+that starts from (nearly) rest rises like s^(4/5) or slower, below the true limit, and the
+normal acceleration and jerk (k v^2, k^2 v^3, k' v^3) tend to 0 with it. An interior
+point where dC/du = 0 (a cusp) is not treated specially.
 """
 
 from __future__ import annotations

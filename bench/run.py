@@ -551,9 +551,10 @@ def profile_end_to_end(bench: Bench, name: str, path: Path, top: int) -> dict:
         return f"{function} ({file}:{line})"
 
     hot = sorted(self_time.items(), key=lambda kv: -kv[1])[:top]
-    wanted = ("parse_file", "plan", "sample", "write_csv", "_sample_block", "evaluate",
-              "lookahead", "plan_blocks", "plan_profile", "reach", "segment_caps",
-              "junction_feed", "point", "lines", "_table", "write_csv", "execute", "__iter__")
+    wanted = ("parse_file", "plan", "sample_blocks", "write_csv", "write_parquet",
+              "_sample_block", "evaluate", "lookahead", "plan_blocks", "plan_profile", "reach",
+              "segment_caps", "junction_feed", "blend_corners", "_worth_blending", "close_run",
+              "push", "point", "lines", "_table", "execute")
     stages = sorted(((label(k), v) for k, v in inclusive.items() if k[0] in wanted
                      and ("site-packages" not in k[1]) and v > 0.005 * total),
                     key=lambda kv: -kv[1])
@@ -635,6 +636,14 @@ def ratios(bench: Bench, big: str) -> tuple[str, list[dict]]:
         r = bench.get(input_name, measure)
         return r.median if r and r.values else None
 
+    def paired(a, b):
+        """Ratios of the runs made side by side (repeat by repeat): min - max."""
+        ra, rb = bench.get(big, a), bench.get(big, b)
+        if not (ra and rb and ra.values and len(ra.values) == len(rb.values)):
+            return ""
+        each = [x / y for x, y in zip(ra.values, rb.values)]
+        return f"paired runs {min(each):.2g} - {max(each):.2g}; "
+
     parse = med("parse (gcode.parse_file)")
     for peer in ("gcodeparser", "pygcode"):
         other = med(f"peer {peer} parse")
@@ -642,7 +651,8 @@ def ratios(bench: Bench, big: str) -> tuple[str, list[dict]]:
         target = f">= {TARGET_PARSE_VS_GCODEPARSER:g}x" if peer == "gcodeparser" else "(info)"
         passed = None if value is None or peer != "gcodeparser" else value >= TARGET_PARSE_VS_GCODEPARSER
         add(f"parse lines/s, jounce / {peer}", value, target, passed,
-            f"({si(parse)} vs {si(other)} lines/s)" if value else "")
+            f"({paired('parse (gcode.parse_file)', f'peer {peer} parse')}"
+            f"{si(parse)} vs {si(other)} lines/s)" if value else "")
     plan = med("plan (plan_blocks, smooth, lookahead)")
     rk = med("peer ruckig rest-to-rest (7-seg, per block)")
     value = plan / rk if plan and rk else None
@@ -680,6 +690,25 @@ def profile_report(results: list[dict]) -> str:
         for label, t, share in res["inclusive"]:
             out.append(f"    {share * 100:5.1f} %  {t:7.2f} s  {label}")
     return "\n".join(out)
+
+
+def report_from_json(path: Path) -> str:
+    """The table, targets and profiles of a ``--json`` file (also of an interrupted run)."""
+    data = json.loads(path.read_text())
+    args = argparse.Namespace(repeat=data["repeat"], plan_repeat=data["plan_repeat"],
+                              e2e_repeat=data["e2e_repeat"], source=data.get("source", ""),
+                              quiet=True, json=None)
+    bench = Bench(args, path.parent)
+    bench.info = data["inputs"]
+    for r in data["rows"]:
+        bench.rows.append(Row(r["input"], r["measure"], r["unit"], r["values"], r["note"]))
+    text = table(bench).replace(machine_name(), data["machine"])
+    cam = [name for name in bench.info if name.startswith("cam-")]
+    if cam:
+        text += "\n" + ratios(bench, cam[0])[0]
+    if data.get("profiles"):
+        text += "\n" + profile_report(data["profiles"])
+    return text
 
 
 # ------------------------------------------------------------------------ main
@@ -753,7 +782,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--tmp", help="directory for the generated files (default: a new "
                         "temporary directory, removed at the end)")
     parser.add_argument("-q", "--quiet", action="store_true", help="no progress on stderr")
+    parser.add_argument("--report", nargs="+", metavar="JSON",
+                        help="print the table again from files written by --json, and stop")
     args = parser.parse_args(argv)
+    if args.report:
+        for path in args.report:
+            print(report_from_json(Path(path)), flush=True)
+        return 0
     if args.repeat < 1:
         parser.error("--repeat must be >= 1")
     args.plan_repeat = args.plan_repeat or args.repeat

@@ -929,9 +929,11 @@ class Interpreter:
 
     def _check_reach(self, block: Block, xyz, col: int) -> None:
         """Raise if a point is out of any machine's reach (or not a number)."""
-        if not (abs(xyz[0]) <= MAX_COORDINATE and abs(xyz[1]) <= MAX_COORDINATE
-                and abs(xyz[2]) <= MAX_COORDINATE):
-            raise self._error(block, col, "E323", "coordinate out of range: "
+        bad = [a for a in range(3) if not abs(xyz[a]) <= MAX_COORDINATE]
+        if bad:
+            word = block.words.get(_AXES[bad[0]])
+            raise self._error(block, word.col if word is not None else col, "E323",
+                              "coordinate out of range: "
                               f"({xyz[0]:.6g}, {xyz[1]:.6g}, {xyz[2]:.6g}) mm, expected at "
                               f"most {MAX_COORDINATE:g} mm from the origin on each axis")
 

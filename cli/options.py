@@ -96,12 +96,13 @@ def read_machine(path: Path | None) -> Machine:
 
 def machine_from_options(machine_file=None, family=None, period=None, max_feed=None,
                          max_accel=None, max_jerk=None, max_snap=None, rapid=None,
-                         blend_tol=None, exact_stop=False) -> Machine:
+                         blend_tol=None, chord_tol=None, exact_stop=False) -> Machine:
     """The effective machine: the file's settings with the command-line values on top."""
     return read_machine(machine_file).with_overrides(
         profile=family,
         period=period,
         blend_tol=blend_tol,
+        chord_tol=chord_tol,
         exact_stop=True if exact_stop else None,
         feed=max_feed / 60.0 if max_feed else None,
         accel=max_accel,
@@ -111,7 +112,7 @@ def machine_from_options(machine_file=None, family=None, period=None, max_feed=N
     )
 
 
-PATH_OPTION_NAMES = ("blend_tol", "exact_stop")
+PATH_OPTION_NAMES = ("blend_tol", "chord_tol", "exact_stop")
 
 
 def path_options(function):
@@ -120,6 +121,9 @@ def path_options(function):
         click.option("--blend-tol", type=POSITIVE, metavar="MM",
                      help="Corner-blending tolerance where the program's G64 gives no P "
                      "[default: the machine file's, else 0.01]."),
+        click.option("--chord-tol", type=POSITIVE, metavar="MM",
+                     help="Chord error allowed per period on NURBS curves "
+                     "[default: the machine file's, else 0.001]."),
         click.option("--exact-stop", is_flag=True,
                      help="Stop at the end of every block, as if the whole program were G61 "
                      "(no lookahead through junctions, no blending)."),

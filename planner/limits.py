@@ -160,6 +160,7 @@ class Tolerances:
 
 DEFAULT_LIMITS = Limits()
 DEFAULT_PERIOD = 0.001
+DEFAULT_CHORD_TOL = 0.001
 DEFAULT_PROFILE = "smooth"
 
 
@@ -182,11 +183,14 @@ class Machine:
     exact_stop: bool = False
 
     def with_overrides(self, *, profile: str | None = None, period: float | None = None,
-                       blend_tol: float | None = None, exact_stop: bool | None = None,
-                       **limits) -> "Machine":
+                       blend_tol: float | None = None, chord_tol: float | None = None,
+                       exact_stop: bool | None = None, **limits) -> "Machine":
         """A copy with command-line values replacing the file's (``None`` keeps it)."""
-        tolerances = self.tolerances if blend_tol is None else replace(self.tolerances,
-                                                                        blend=blend_tol)
+        tolerances = self.tolerances
+        if blend_tol is not None:
+            tolerances = replace(tolerances, blend=blend_tol)
+        if chord_tol is not None:
+            tolerances = replace(tolerances, chord=chord_tol)
         return replace(self, limits=self.limits.with_overrides(**limits),
                        profile=profile or self.profile, period=period or self.period,
                        tolerances=tolerances,
@@ -195,7 +199,7 @@ class Machine:
     def planning(self) -> dict:
         """Keyword arguments for ``planner.trajectory.plan`` and ``plan_blocks``."""
         return {"period": self.period, "exact_stop": self.exact_stop,
-                "blend_tol": self.tolerances.blend}
+                "blend_tol": self.tolerances.blend, "chord_tol": self.tolerances.chord}
 
     def as_dict(self) -> dict:
         """The effective settings as plain data (the schema of the machine file, plus

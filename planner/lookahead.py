@@ -40,6 +40,7 @@ from gcode.segments import Arc, Dwell, Line
 
 from . import reach, transition
 from .blend import DEFAULT_BLEND_TOL, blend_corners
+from .limits import DEFAULT_CHORD_TOL
 from .caps import Caps, segment_caps
 from .junction import junction_feed, run_kicks_fit, turn_and_bend
 from .limits import Limits
@@ -179,15 +180,32 @@ def segment_limits(seg, limits: Limits) -> Caps:
     return own(limits) if own is not None else segment_caps(seg, limits)
 
 
+def _split_curves(segments, limits: Limits, period: float, chord_tol: float):
+    """NURBS segments become pieces between the critical points of their feed-limit curve
+    (``planner.nurbs.split``); everything else passes through."""
+    from gcode.nurbs import Nurbs
+
+    for seg in segments:
+        if isinstance(seg, Nurbs):
+            from .nurbs import split
+
+            yield from split(seg, limits, period, chord_tol)
+        else:
+            yield seg
+
+
 def lookahead(segments: Iterable[Line | Arc | Dwell], limits: Limits, family: str,
               period: float, exact_stop: bool = False, blend: bool = True,
-              blend_tol: float = DEFAULT_BLEND_TOL) -> Iterator[tuple[Unit, float, float]]:
+              blend_tol: float = DEFAULT_BLEND_TOL,
+              chord_tol: float = DEFAULT_CHORD_TOL) -> Iterator[tuple[Unit, float, float]]:
     """Stream ``(unit, v_in, v_out)`` for every run and dwell of ``segments``, in order.
 
     ``exact_stop`` stops at every segment end (as G61 does for the segments it covers).
     ``blend`` replaces G64 corners by transition curves within the program's G64 P
-    tolerance, else ``blend_tol`` mm (``planner.blend``).
+    tolerance, else ``blend_tol`` mm (``planner.blend``). NURBS curves are planned on the
+    curve, piece by piece, with ``chord_tol`` mm of chord error allowed per period.
     """
+    segments = _split_curves(segments, limits, period, chord_tol)
     if blend and not exact_stop:
         segments = blend_corners(segments, limits, period, blend_tol, family)
     queue = _Queue(family)

@@ -23,7 +23,7 @@ from gcode.segments import Arc, Dwell, Line
 from . import plan_profile
 from .blend import DEFAULT_BLEND_TOL
 from .caps import Caps
-from .limits import DEFAULT_PERIOD, Limits
+from .limits import DEFAULT_CHORD_TOL, DEFAULT_PERIOD, Limits
 from .lookahead import lookahead
 from .path import Run
 from .samples import Samples
@@ -70,12 +70,13 @@ class Plan:
 
 def plan_blocks(segments: Iterable[Line | Arc | Dwell], limits: Limits, family: str = "smooth",
                 *, period: float = DEFAULT_PERIOD, exact_stop: bool = False,
-                blend: bool = True, blend_tol: float = DEFAULT_BLEND_TOL) -> Iterator[Block]:
+                blend: bool = True, blend_tol: float = DEFAULT_BLEND_TOL,
+                chord_tol: float = DEFAULT_CHORD_TOL) -> Iterator[Block]:
     """Stream the timed blocks of ``segments``: corner blending and lookahead, then one
     profile per run (see ``planner.lookahead.lookahead`` for the options)."""
     t = 0.0
     for unit, v0, v1 in lookahead(segments, limits, family, period, exact_stop, blend,
-                                  blend_tol):
+                                  blend_tol, chord_tol):
         if unit.dwell is not None:
             yield Block([unit.dwell], None, None, t, unit.dwell.seconds)
             t += unit.dwell.seconds
@@ -113,14 +114,14 @@ class Summary:
 
 def plan(segments: Iterable[Line | Arc | Dwell], limits: Limits, family: str = "smooth",
          *, period: float = DEFAULT_PERIOD, exact_stop: bool = False, blend: bool = True,
-         blend_tol: float = DEFAULT_BLEND_TOL) -> Plan:
+         blend_tol: float = DEFAULT_BLEND_TOL, chord_tol: float = DEFAULT_CHORD_TOL) -> Plan:
     """Plan every segment and keep the blocks; see ``plan_blocks``. ``period`` is the
     interpolation period the junction limits assume (s); ``exact_stop`` stops at every
     segment end. For long programs stream with ``plan_blocks`` and ``sample_blocks``."""
     summary = Summary()
     blocks: list[Block] = []
     for block in plan_blocks(segments, limits, family, period=period, exact_stop=exact_stop,
-                             blend=blend, blend_tol=blend_tol):
+                             blend=blend, blend_tol=blend_tol, chord_tol=chord_tol):
         blocks.append(block)
         summary.add(block)
     return Plan(blocks, family, limits, np.array(summary.final_position, dtype=float),

@@ -263,3 +263,33 @@ def test_junction_feed_of_collinear_lines_is_unlimited_and_of_a_reversal_tiny():
     back = Line(np.array([1.0, 0, 0]), np.zeros(3), 10.0, 2)
     assert junction_feed(a, b, LIMITS, 1e-3) == math.inf
     assert junction_feed(a, back, LIMITS, 1e-3) == pytest.approx(30000e-6 / 2 / 2)
+
+
+def test_a_nurbs_segment_is_split_and_planned_on_the_curve_by_the_lookahead():
+    import json
+    from pathlib import Path
+
+    from gcode.nurbs import Nurbs, NurbsCurve
+    from planner.nurbs import NurbsPiece, split
+
+    path = (Path(__file__).resolve().parents[2] / "shared" / "reference" / "nurbs" / "curves"
+            / "butterfly.json")
+    if not path.exists():
+        pytest.skip(f"reference curve {path} not present")
+    data = json.loads(path.read_text())
+    points = np.array(data["control_points"], dtype=float)
+    points = np.column_stack([points, np.zeros(len(points))])  # the butterfly is planar
+    curve = NurbsCurve(data["degree"], points, data["weights"], data["knots"])
+    seg = Nurbs(curve, 100.0, 1)
+    planned = plan([seg], LIMITS, "smooth")
+    pieces = [s for b in planned.blocks for s in b.segments]
+    assert all(isinstance(p, NurbsPiece) for p in pieces)
+    assert len(pieces) == len(split(seg, LIMITS, PERIOD, 0.001))
+    rows = rows_of(planned)
+    np.testing.assert_array_equal(rows.position[-1], seg.end)
+    assert sum(p.length for p in pieces) == pytest.approx(382.859558, abs=1e-6)
+    # Every row is on the curve: its distance to a dense sampling of the curve is tiny.
+    dense = seg.point(np.linspace(0.0, seg.length, 200001))
+    sample_rows = rows.position[:: max(len(rows.position) // 150, 1)]
+    gaps = [np.min(np.linalg.norm(dense - p, axis=1)) for p in sample_rows]
+    assert max(gaps) < 1e-3  # dense spacing 1.9e-3 mm: the nearest sample is within half

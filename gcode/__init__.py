@@ -14,10 +14,18 @@ Public API::
     Diagnostic   (file, line, col, code, message, source, severity; caret_col)
     CODES        (every diagnostic code with its one-line meaning)
 
-Reading goes ``source`` lines -> ``parser`` (which uses ``lexer``) -> blocks ->
-``interpreter`` -> ``segments``, driven by ``runner`` one line at a time. Syntax errors are collected over the whole file (one per line, up to
+Reading goes ``source`` lines -> ``parser`` (which uses ``lexer`` and ``expr``) ->
+blocks -> ``interpreter`` (with ``params`` and ``cycles``) -> ``segments``, driven by
+``runner`` one line at a time; ``control`` runs o-word subroutines and loops, keeping
+only the lines they come back to, so a plain CAM program streams in constant memory.
+Syntax errors are collected over the whole file (one per line, up to
 ``parser.MAX_ERRORS``); the interpreter stops at the first semantic error. All of them
-are raised together, in source order, as one ``GCodeError``.
+are raised together, in source order, as one ``GCodeError`` (a stream raises it when it
+reaches the first error, after yielding the segments before it).
+
+Segments are in machine coordinates: the work, G92 and tool offsets are applied, with
+their initial values from ``Settings`` (all zero by default, as in LinuxCNC with an
+empty parameter file).
 
 What this package does not do: format diagnostics for people (``cli``), or anything
 with time, speed limits or sampling (``planner``). See ``interpreter`` for exactly which

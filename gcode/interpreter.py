@@ -955,15 +955,15 @@ class Interpreter:
 
     def _straight(self, block: Block, motion: int, motion_cw: CodeWord | None,
                   g53: bool) -> None:
-        col = motion_cw.col if motion_cw is not None else _first_col(block)
         if motion == 1 and self.feed == 0.0 and not self.inverse_time:
+            col = motion_cw.col if motion_cw is not None else _first_col(block)
             raise self._error(block, col, "E305", "cannot do g1 with zero feed rate: "
                               "expected an F word on this line or before it")
         xyz = self._end_point(block, block.words, g53)
         x, y, z = xyz
         if not (-MAX_COORDINATE <= x <= MAX_COORDINATE and -MAX_COORDINATE <= y <=
                 MAX_COORDINATE and -MAX_COORDINATE <= z <= MAX_COORDINATE):
-            self._check_reach(block, xyz, col)
+            self._check_reach(block, xyz, _first_col(block))
         end = _frozen(xyz)
         if motion == 0:
             seg = Line(self.position, end, None, block.line, True, self.exact_stop,
@@ -972,6 +972,7 @@ class Interpreter:
             feed = self.feed
             if self.inverse_time:
                 length = math.dist(self.xyz, xyz)
+                col = motion_cw.col if motion_cw is not None else _first_col(block)
                 feed = self._inverse_feed(block, length, "G1", col)
             seg = Line(self.position, end, feed, block.line, False, self.exact_stop,
                        self.blend_tol)

@@ -1,10 +1,11 @@
 """Lexer: one source line to its words, each with its span.
 
-What lives here: splitting the text of one line into words (a letter and a number),
-dropping ``( )`` and ``;`` comments and the whitespace RS274NGC ignores, and reporting
-malformed text with the exact column. What does not: line-level structure (``%``
-lines, block delete, line numbers, duplicate words: ``parser``) and any meaning of the
-words (``interpreter``).
+What lives here: splitting the text of one line into words (a letter and a value),
+parameter settings (``#1 = ...``) and an o-word statement (``o100 if [...]``), dropping
+``( )`` and ``;`` comments and the whitespace RS274NGC ignores, and reporting malformed
+text with the exact column. What does not: reading expressions (``expr``), line-level
+structure (``%`` lines, block delete, line numbers, duplicate words: ``parser``) and any
+meaning of the words (``interpreter``).
 
 RS274NGC ignores spaces and tabs everywhere outside comments, so ``G 1 X 1 0.5`` is
 ``G1 X10.5`` and ``X  16.339`` is ``X16.339``. A number is an optional sign and digits
@@ -13,7 +14,9 @@ with at most one decimal point and at least one digit: ``1``, ``1.``, ``.5``,
 
 Speed: a line of words, blanks and well-formed comments -- nearly every line a CAM
 system writes -- is checked by one compiled regular expression and split by another;
-only malformed lines go through the character-by-character scanner, which reports them.
+only other lines (expressions, parameters, o-words, malformed text) go through the
+general scanner, which first compacts the line (blanks removed, each comment replaced by
+a separator, lower case) keeping each character's column.
 """
 
 from __future__ import annotations

@@ -259,6 +259,7 @@ class Flow:
                 n += 1
             start = n
             source.perm[n] = found
+            source.kept.pop(n, None)
             while True:
                 n += 1
                 body = source.get(n)
@@ -269,6 +270,7 @@ class Flow:
                 if body is ERROR:
                     raise Halt(body)
                 source.perm[n] = body
+                source.kept.pop(n, None)
                 if body.__class__ is Subprogram and body.keyword == "m99":
                     break
             self.labels[label] = start
@@ -288,6 +290,7 @@ class Flow:
         """Record the subroutine whose ``sub`` line is ``item``; returns its endsub line."""
         source = self.source
         source.perm[item.line] = item
+        source.kept.pop(item.line, None)
         n = item.line + 1
         while True:
             found = source.get(n)
@@ -298,6 +301,7 @@ class Flow:
             if found is ERROR:
                 raise Halt(found)
             source.perm[n] = found
+            source.kept.pop(n, None)  # kept for good now
             if found.__class__ is Control:
                 if found.keyword == "sub":
                     raise self._error(found, found.oword.col, "E501", "nested subroutine "

@@ -39,7 +39,7 @@ from . import diagnostics as D
 from .expr import EvalError, Expr
 from .interpreter import SemanticError
 from .lexer import OWord
-from .parser import END, ERROR, Block, Control, Subprogram
+from .parser import END, ERROR, Control, Subprogram
 
 EOF = "eof"
 MAX_CALL_DEPTH = 9  # rs274ngc: "Too many subroutine levels" for the tenth

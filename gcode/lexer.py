@@ -25,7 +25,7 @@ import math
 import re
 from typing import NamedTuple
 
-from .expr import Expr, LexError, Name, Number, Reader, Target, Value
+from .expr import Expr, LexError, Reader, Target, Value
 
 
 class Word(NamedTuple):

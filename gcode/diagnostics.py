@@ -40,7 +40,7 @@ CODES: dict[str, str] = {
     "E301": "two codes from the same modal group on one line",
     "E302": "axis words with no motion mode active",
     "E303": "axis words on a line with G80",
-    "E304": "I, J, K, P, Q or R word with no code on the line that uses it",
+    "E304": "I, J, K, P, Q, R, L or H word with no code on the line that uses it",
     "E305": "feed move (G1, G2, G3) with no feed rate set",
     "E306": "negative feed rate",
     "E307": "G4 without a non-negative P (dwell seconds)",

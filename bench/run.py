@@ -286,12 +286,45 @@ def jounce_command() -> list[str]:
     return [sys.executable, "-c", "from cli.main import main; main()"]
 
 
-def run_cli(args: list[str], stderr_path: Path) -> tuple[float, int, float, str]:
-    """Run ``jounce`` with ``args``; (wall s, exit code, max RSS MB, stderr text)."""
+class TimedOut(Exception):
+    """The command line did not finish within ``--e2e-timeout``."""
+
+    def __init__(self, seconds: float, rss_mb: float):
+        super().__init__(f"did not finish in {seconds:.0f} s")
+        self.seconds, self.rss_mb = seconds, rss_mb
+
+
+def _peak_rss_mb(pid: int) -> float:
+    try:
+        for text in Path(f"/proc/{pid}/status").read_text().splitlines():
+            if text.startswith("VmHWM:"):
+                return int(text.split()[1]) / 1024.0
+    except (OSError, ValueError):
+        pass
+    return 0.0
+
+
+def run_cli(args: list[str], stderr_path: Path, timeout: float | None = None
+            ) -> tuple[float, int, float, str]:
+    """Run ``jounce`` with ``args``; (wall s, exit code, max RSS MB, stderr text).
+
+    With ``timeout`` the run is stopped (SIGTERM, which the command line cleans up after)
+    once it has taken that long, and ``TimedOut`` carries the peak RSS it had reached.
+    """
     with open(stderr_path, "wb") as err:
         t0 = time.perf_counter()
         proc = subprocess.Popen(jounce_command() + args, stdout=subprocess.DEVNULL, stderr=err)
-        _, status, usage = os.wait4(proc.pid, 0)
+        peak = 0.0
+        while True:
+            pid, status, usage = os.wait4(proc.pid, 0 if timeout is None else os.WNOHANG)
+            if pid:
+                break
+            peak = max(peak, _peak_rss_mb(proc.pid))
+            if time.perf_counter() - t0 > timeout:
+                proc.terminate()
+                os.wait4(proc.pid, 0)
+                raise TimedOut(time.perf_counter() - t0, peak)
+            time.sleep(0.5)
         wall = time.perf_counter() - t0
     proc.returncode = os.waitstatus_to_exitcode(status)
     text = stderr_path.read_text(errors="replace")
@@ -304,13 +337,8 @@ _CYCLE = re.compile(r"cycle time ([0-9.eE+-]+) s")
 def bench_jounce(bench: Bench, name: str, path: Path, *, peers: bool) -> None:
     """Every jounce measurement of one input (and, with ``peers``, the peers')."""
     import gcode
-    from cli.output import write_csv, write_parquet
-    from planner.limits import DEFAULT_MACHINE
-    from planner.trajectory import plan_blocks, sample_blocks
 
     args = bench.args
-    machine = DEFAULT_MACHINE
-    period = machine.period
     lines = count_lines(path)
     info = bench.info.setdefault(name, {"path": str(path), "lines": lines,
                                         "bytes": path.stat().st_size})
@@ -351,6 +379,24 @@ def bench_jounce(bench: Bench, name: str, path: Path, *, peers: bool) -> None:
                   note="no streaming API in gcode/__init__.py yet")
 
     # -- plan: smooth family with lookahead, streaming blocks, segments already read
+    duration = info.get("motion_s", args.motion or 0.0)
+    if args.plan_repeat == 0:
+        bench.log(f"{name}: planning skipped (--plan-repeat 0)")
+    else:
+        duration = _bench_plan(bench, name, path, info, peers)
+    _bench_e2e(bench, name, path, info, duration)
+
+
+def _bench_plan(bench: Bench, name: str, path: Path, info: dict, peers: bool) -> float:
+    """Plan, the ruckig peer and in-process sampling/writing; returns the motion duration."""
+    import gcode
+    from cli.output import write_csv, write_parquet
+    from planner.limits import DEFAULT_MACHINE
+    from planner.trajectory import plan_blocks, sample_blocks
+
+    args = bench.args
+    machine = DEFAULT_MACHINE
+    period = machine.period
     program = gcode.parse_file(path)
     segments = program.segments
     blocks = None
@@ -413,16 +459,34 @@ def bench_jounce(bench: Bench, name: str, path: Path, *, peers: bool) -> None:
         bench.checkpoint()
     del blocks
     _clear()
+    return duration
 
-    # -- end to end: the real command line, timed whole, with its peak memory
+
+def _bench_e2e(bench: Bench, name: str, path: Path, info: dict, duration: float) -> None:
+    """The real command line, timed whole, with its peak memory."""
+    args = bench.args
+    out_csv = bench.tmp / f"{name}.csv"
+    out_pq = bench.tmp / f"{name}.parquet"
     if args.no_e2e:
         return
     formats = [("CSV", out_csv), ("Parquet", out_pq)]
     formats = [f for f in formats if f[0].lower() in args.e2e_formats.lower().split(",")]
     for rep in range(args.e2e_repeat):
         for fmt, out in formats:
-            wall, code, rss, err = run_cli(["plan", str(path), "-o", str(out)],
-                                           bench.tmp / "stderr.txt")
+            try:
+                wall, code, rss, err = run_cli(["plan", str(path), "-o", str(out)],
+                                               bench.tmp / "stderr.txt", args.e2e_timeout)
+            except TimedOut as stop:
+                bound = f"; < {duration / stop.seconds:.3g}x real time" if duration else ""
+                bench.row(name, f"end to end {fmt} (jounce plan)", "x real time",
+                          note=f"stopped: {stop}{bound}")
+                bench.row(name, f"peak RSS {fmt} (jounce plan)", "MB",
+                          note=f"at least {stop.rss_mb:.0f} MB when stopped")
+                info[f"e2e_{fmt.lower()}_stopped_s"] = stop.seconds
+                info[f"e2e_{fmt.lower()}_rss_at_stop_mb"] = stop.rss_mb
+                for leftover in out.parent.glob(f".{out.name}.*.part"):
+                    leftover.unlink()
+                continue
             if code != 0:
                 bench.row(name, f"end to end {fmt} (jounce plan)", "x real time",
                           note=f"exit {code}: {err.strip().splitlines()[-1][:70] if err.strip() else ''}")
@@ -434,7 +498,7 @@ def bench_jounce(bench: Bench, name: str, path: Path, *, peers: bool) -> None:
             bench.row(name, f"peak RSS {fmt} (jounce plan)", "MB", higher_is_better=False).values.append(rss)
             if out.exists():
                 out.unlink()
-        bench.log(f"{name}: end-to-end repeat {rep + 1}/{args.e2e_repeat}: {wall:.1f} s")
+        bench.log(f"{name}: end-to-end repeat {rep + 1}/{args.e2e_repeat}")
         bench.checkpoint()
 
 
@@ -759,6 +823,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--repeat", type=int, default=3, help="timings per measure (medians)")
     parser.add_argument("--plan-repeat", type=int, help="timings of the planner (default --repeat)")
     parser.add_argument("--e2e-repeat", type=int, help="command-line runs per format (default --repeat)")
+    parser.add_argument("--e2e-timeout", type=float,
+                        help="stop a command-line run after this many seconds (reported with "
+                        "the peak RSS it had reached and a bound on its real-time factor)")
+    parser.add_argument("--motion", type=float,
+                        help="motion duration (s) to bound the real-time factor by when "
+                        "planning is skipped (--plan-repeat 0), from an earlier run")
     parser.add_argument("--e2e-formats", default="csv,parquet", help="csv, parquet or both")
     parser.add_argument("--sample-rows", type=int, default=2_000_000,
                         help="sample and write in process only the leading blocks covering about "
@@ -791,7 +861,7 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     if args.repeat < 1:
         parser.error("--repeat must be >= 1")
-    args.plan_repeat = args.plan_repeat or args.repeat
+    args.plan_repeat = args.repeat if args.plan_repeat is None else args.plan_repeat
     args.e2e_repeat = args.e2e_repeat or args.repeat
     wanted = {s.strip() for s in args.inputs.split(",") if s.strip()}
     tmp = Path(tempfile.mkdtemp(prefix="jounce-bench-", dir=args.tmp))

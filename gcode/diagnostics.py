@@ -61,7 +61,7 @@ CODES: dict[str, str] = {
     "E321": "polar coordinates problem (outside G17, with X or Y, incremental at the "
             "origin)",
     "E322": "tool length offset problem (G43.1 with no axes, G43.2 with no H)",
-    "E323": "coordinate out of range (more than 1e9 mm from the origin, or not a number)",
+    "E323": "point out of range (more than 1e9 mm from the machine origin, or not a number)",
     # Arc geometry.
     "E401": "arc with none of R, I, J, K",
     "E402": "arc with both R and I/J/K",

@@ -181,6 +181,7 @@ _TWO_PI = 2.0 * math.pi
 _ZERO = (0.0, 0.0, 0.0)
 #: No machine axis is a thousand kilometres long; beyond this a coordinate is an error.
 MAX_COORDINATE = 1e9  # mm
+_REACH2 = MAX_COORDINATE * MAX_COORDINATE
 
 
 class SemanticError(Exception):
@@ -396,19 +397,50 @@ class Interpreter:
             cw = None
             motion = None
         f = words.get("F")
+        unit = self.unit
         if f is not None:
             if f.value < 0:
                 return False
-            feed = f.value * self.unit / 60.0
+            feed = f.value * unit / 60.0
             self.feed_word = f.value
         else:
             feed = self.feed
         if motion == 1 and feed == 0.0:
             return False
         self.feed = feed
-        if motion is not None:
-            self.motion = motion
-            self._straight(block, motion, cw, False)
+        if motion is None:
+            return True
+        self.motion = motion
+        # _straight, unrolled for the common case (no G53, no polar words, G94).
+        x, y, z = self.xyz
+        wx, wy, wz = words.get("X"), words.get("Y"), words.get("Z")
+        if self.absolute:
+            ox, oy, oz = self.offset
+            if wx is not None:
+                x = wx.value * unit + ox
+            if wy is not None:
+                y = wy.value * unit + oy
+            if wz is not None:
+                z = wz.value * unit + oz
+        else:
+            if wx is not None:
+                x += wx.value * unit
+            if wy is not None:
+                y += wy.value * unit
+            if wz is not None:
+                z += wz.value * unit
+        if not x * x + y * y + z * z <= _REACH2:  # also false for NaN
+            self._check_reach(block, (x, y, z), _first_col(block))
+        end = _from_buffer(_pack3(x, y, z), dtype=float)
+        if motion == 0:
+            seg = Line(self.position, end, None, block.line, True, self.exact_stop,
+                       self.blend_tol)
+        else:
+            seg = Line(self.position, end, feed, block.line, False, self.exact_stop,
+                       self.blend_tol)
+        self.segments.append(seg)
+        self.position = end
+        self.xyz = (x, y, z)
         return True
 
     def _execute(self, block: Block) -> None:
@@ -929,13 +961,15 @@ class Interpreter:
 
     def _check_reach(self, block: Block, xyz, col: int) -> None:
         """Raise if a point is out of any machine's reach (or not a number)."""
-        bad = [a for a in range(3) if not abs(xyz[a]) <= MAX_COORDINATE]
-        if bad:
-            word = block.words.get(_AXES[bad[0]])
+        x, y, z = xyz
+        if not x * x + y * y + z * z <= _REACH2:
+            # Point at the word of the largest coordinate.
+            far = max(range(3), key=lambda a: abs(xyz[a]) if xyz[a] == xyz[a] else math.inf)
+            word = block.words.get(_AXES[far])
             raise self._error(block, word.col if word is not None else col, "E323",
                               "coordinate out of range: "
-                              f"({xyz[0]:.6g}, {xyz[1]:.6g}, {xyz[2]:.6g}) mm, expected at "
-                              f"most {MAX_COORDINATE:g} mm from the origin on each axis")
+                              f"({x:.6g}, {y:.6g}, {z:.6g}) mm, expected at most "
+                              f"{MAX_COORDINATE:g} mm from the machine origin")
 
     def _rapid(self, block: Block, xyz) -> None:
         self._check_reach(block, xyz, _first_col(block))
@@ -961,8 +995,7 @@ class Interpreter:
                               "expected an F word on this line or before it")
         xyz = self._end_point(block, block.words, g53)
         x, y, z = xyz
-        if not (-MAX_COORDINATE <= x <= MAX_COORDINATE and -MAX_COORDINATE <= y <=
-                MAX_COORDINATE and -MAX_COORDINATE <= z <= MAX_COORDINATE):
+        if not x * x + y * y + z * z <= _REACH2:
             self._check_reach(block, xyz, _first_col(block))
         end = _frozen(xyz)
         if motion == 0:
@@ -1110,6 +1143,7 @@ class Interpreter:
 
 
 _pack3 = struct.Struct("3d").pack
+_from_buffer = np.frombuffer
 
 
 def _frozen(values) -> np.ndarray:

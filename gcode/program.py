@@ -62,7 +62,7 @@ class ProgramReader:
             raise RuntimeError("ProgramReader.read() after segments() was started")
         self._started = True
         segments: list[Segment] = []
-        for batch in self._run.batches():
+        for batch in self._run.batches(own_consumer=True):
             segments.extend(batch)
         return Program(filename=self.filename, segments=segments, warnings=self.warnings,
                        lines=self.lines, inch=self.inch, end_line=self.end_line)

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import gc
 from collections.abc import Iterator
+from operator import length_hint
 
 from .diagnostics import Diagnostic, GCodeError
 from .diagnostics import make as _make
@@ -24,10 +25,6 @@ from .source import Lines
 #: Segments per batch: large enough that the per-batch cost vanishes, small enough that
 #: a batch is a few hundred kilobytes.
 BATCH = 512
-
-
-def _exhausted():
-    raise StopIteration
 
 
 _MISSING = object()
@@ -53,7 +50,8 @@ class Source:
         self.kept: dict[int, object] = {}
         self.perm: dict[int, object] = {}
         self.last_text = ""  # the text of the last line read
-        self._next_text = _exhausted
+        self._iter: Iterator[str] = iter(())  # the rest of the current chunk
+        self._next_text = self._iter.__next__
 
     def release(self, upto: int) -> None:
         """One keeper less; with none left, drop the kept lines before line ``upto``."""
@@ -75,11 +73,25 @@ class Source:
         return text
 
     def _refill(self) -> str | None:
+        it = self.chunk()
+        return None if it is None else self._next_text()
+
+    def chunk(self) -> Iterator[str] | None:
+        """The iterator over the unread lines of the current chunk, from line ``next``.
+
+        Reads the next chunk when this one is done; None at the end of the file. Whoever
+        takes lines from it directly must update ``next`` and ``last_text``.
+        """
+        it = self._iter
+        if length_hint(it):
+            return it
         while (lines := self.lines.chunk()) is not None:
             if lines:
-                self._next_text = iter(lines).__next__
-                return self._next_text()
-        self._next_text = _exhausted
+                self._iter = it = iter(lines)
+                self._next_text = it.__next__
+                return it
+        self._iter = iter(())
+        self._next_text = self._iter.__next__
         return None
 
     def get(self, n: int):
@@ -105,7 +117,7 @@ class Source:
 
     def count_rest(self) -> int:
         """Consume the lines not yet read; returns how many there were."""
-        rest = sum(1 for _ in iter(self._next_text, None))
+        rest = sum(1 for _ in self._iter)
         return rest + self.lines.count_rest()
 
     def _skip_to(self, n: int):
@@ -143,10 +155,13 @@ class Run:
     def end_line(self) -> int | None:
         return self.interp.end_line
 
-    def batches(self) -> Iterator[list]:
+    def batches(self, own_consumer: bool = False) -> Iterator[list]:
+        """Lists of segments in order. ``own_consumer``: the caller only collects them
+        (``ProgramReader.read``), so the garbage collector stays paused across the yields
+        too; otherwise it runs while the consumer has a batch."""
         enabled = gc.isenabled()
         try:
-            yield from self._batches(enabled)
+            yield from self._batches(enabled and not own_consumer)
         finally:
             if enabled:
                 gc.enable()
@@ -161,37 +176,90 @@ class Run:
         get = source.get
         execute = interp.execute
         segments = interp.segments
+        parse = self.parser.parse
+        flow = self.flow
+        block_class = Block
+        batch = BATCH
         error: Diagnostic | None = None
+        item = None
         pc = 1
         while True:
-            item = get(pc)
-            pc += 1
-            if item is None:
-                continue
-            if item.__class__ is Block:
-                try:
-                    execute(item)
-                except SemanticError as failure:
-                    error = failure.diagnostic
+            if pc == source.next and not source.keeping:
+                # Reading straight on, nothing to come back to: take the lines from the
+                # chunk here (the plain CAM path), until a line that is not a block.
+                lines = source.chunk()
+                if lines is None:
+                    item = EOF
                     break
-                if interp.end_line is not None:
+                n = pc
+                text = None
+                stop = False
+                for text in lines:
+                    item = parse(text, n)
+                    n += 1
+                    if item is None:
+                        continue
+                    if item.__class__ is not block_class:
+                        break
+                    try:
+                        execute(item)
+                    except SemanticError as failure:
+                        error = failure.diagnostic
+                        stop = True
+                        break
+                    if interp.end_line is not None:
+                        stop = True
+                        break
+                    if len(segments) >= batch:
+                        source.next = n  # the consumer may look (tests do)
+                        interp.segments = []
+                        if gc_enabled:
+                            gc.enable()
+                        yield segments
+                        gc.disable()
+                        segments = interp.segments
+                else:
+                    item = None
+                source.next = pc = n
+                if text is not None:
+                    source.last_text = text
+                if stop:
                     break
-                if len(segments) >= BATCH:
-                    interp.segments = []
-                    if gc_enabled:
-                        gc.enable()
-                    yield segments
-                    gc.disable()
-                    segments = interp.segments
-            elif item.__class__ is Control or item.__class__ is Subprogram:
+                if item is None:
+                    continue  # the chunk is done: the next one
+            else:
+                item = get(pc)
+                pc += 1
+                if item is None:
+                    continue
+                if item.__class__ is Block:
+                    try:
+                        execute(item)
+                    except SemanticError as failure:
+                        error = failure.diagnostic
+                        break
+                    if interp.end_line is not None:
+                        break
+                    if len(segments) >= BATCH:
+                        interp.segments = []
+                        if gc_enabled:
+                            gc.enable()
+                        yield segments
+                        gc.disable()
+                        segments = interp.segments
+                    continue
+            if item.__class__ is Control or item.__class__ is Subprogram:
+                if source.keeping:
+                    source.kept.setdefault(pc - 1, item)
                 try:
-                    pc = self.flow.step(item, pc)
+                    pc = flow.step(item, pc)
                 except SemanticError as failure:
                     error = failure.diagnostic
                     break
                 except Halt as halt:
                     item = halt.item
                     break
+                segments = interp.segments  # the rest of a M98/M99 line may have run
             else:  # EOF, END or ERROR
                 break
         broken = error is not None or item is ERROR

@@ -185,7 +185,8 @@ class Parameters:
 
     def ret(self, value: float | None) -> None:
         self.frames.pop()
-        if value is None:
+        if value is None:  # rs274: a return without a value leaves #<_value> 0
+            self.value = 0.0
             self.value_returned = 0.0
         else:
             self.value = value

@@ -97,29 +97,10 @@ def path_caps(feed: float, curvature: float, torsion: float, limits: Limits) -> 
 
     Straight segments (``curvature == 0``) get the machine limits unchanged.
     """
-    A, J = limits.accel, limits.jerk
-    k, t = curvature, torsion
-    if k <= 0.0:
-        return Caps(feed, A, J, limits.snap)
-
-    def admissible(v: float) -> bool:
-        a_t, j_t = _tangential(v, k, t, A, J)
-        return a_t >= _TANGENTIAL_SHARE * A and j_t >= _TANGENTIAL_SHARE * J
-
-    if admissible(feed):
-        vc = feed
-    else:
-        lo, hi = 0.0, feed
-        # The conditions are monotone in v: bisect to a relative width of 1e-12.
-        while hi - lo > 1e-12 * hi:
-            mid = 0.5 * (lo + hi)
-            if admissible(mid):
-                lo = mid
-            else:
-                hi = mid
-        vc = lo
-    a_t, j_t = _tangential(vc, k, t, A, J)
-    return Caps(vc, a_t, j_t, limits.snap)
+    if curvature <= 0.0:
+        return Caps(feed, limits.accel, limits.jerk, limits.snap)
+    return _curve_caps(feed, [_resultant(curvature, torsion, limits.accel, limits.jerk)],
+                       limits.snap)
 
 
 def _line_caps(feed: float, direction: np.ndarray, rapid: bool, limits: Limits) -> Caps:

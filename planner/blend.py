@@ -358,7 +358,7 @@ def blend_corners(segments: Iterable[Line | Arc | Dwell], limits: Limits, period
             t_in, t_out = _direction(held), _direction(seg)
             feed_in = limits.rapid if held.rapid else min(held.feed, limits.feed)
             feed_out = limits.rapid if seg.rapid else min(seg.feed, limits.feed)
-            kink = junction_feed(held, seg, limits, period)
+            kink = junction_feed(held, seg, limits, period, family)
             if kink < min(feed_in, feed_out):
                 tol = held.blend_tol if held.blend_tol else default_tol
                 d = blend_distance(t_in, t_out, tol, held.length, seg.length)

@@ -108,24 +108,37 @@ def _highest_feed(quadratic: float, linear: float, room: float) -> float:
     """Largest v >= 0 with quadratic v^2 + linear v <= room (inf if both are 0)."""
     if not math.isfinite(room):
         return math.inf
+    if room <= 0.0:
+        return 0.0 if (quadratic > 0.0 or linear > 0.0) else math.inf
     if quadratic <= 0.0:
         return room / linear if linear > 0.0 else math.inf
     return 2.0 * room / (linear + math.sqrt(linear * linear + 4.0 * quadratic * room))
 
 
-def junction_feed(before, after, limits: Limits, period: float) -> float:
+# Share of the acceleration and jerk limits a junction's kicks may take, per profile
+# family. A smooth profile leaves the junction with zero acceleration and jerk that grow
+# only at the snap limit, so the kicks may take half. An S-curve's jerk steps to its
+# limit at once, so there is no jerk to spare (a kinked junction stops); a trapezoid's
+# acceleration does the same.
+SHARES = {"smooth": (SHARE, SHARE), "scurve": (SHARE, 0.0), "trapezoid": (0.0, math.inf)}
+
+
+def junction_feed(before, after, limits: Limits, period: float,
+                  family: str = "smooth") -> float:
     """Highest feed (mm/s) at the junction from ``before`` into ``after``; ``inf`` if none.
 
-    The kicks (``kicks``) stay within ``SHARE`` of the path's acceleration and jerk
-    limits, and their components on each axis within ``SHARE`` of that axis's limits;
-    the profile has zero acceleration and jerk at the junction, so what it adds in the
-    neighbouring periods is small. The caller also bounds the feed by both segments' caps.
+    The kicks (``kicks``) stay within the family's share (``SHARES``) of the path's
+    acceleration and jerk limits, and their components on each axis within that share of
+    the axis's limits. The caller also bounds the feed by both segments' caps.
     """
     T = period
+    share_a, share_j = SHARES[family]
     feed = math.inf
     for turn, bend, A, J in _budgets(*turn_and_bend(before, after), limits):
-        feed = min(feed, _highest_feed(bend, turn / T, SHARE * A),
-                   _highest_feed(bend / T, turn / (T * T), SHARE * J))
+        if turn == 0.0 and bend == 0.0:
+            continue
+        feed = min(feed, _highest_feed(bend, turn / T, share_a * A),
+                   _highest_feed(bend / T, turn / (T * T), share_j * J))
     return feed
 
 

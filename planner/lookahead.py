@@ -226,7 +226,8 @@ def lookahead(segments: Iterable[Line | Arc | Dwell], limits: Limits, family: st
         before = previous.run.last if previous is not None else None
         if before is not None and not (exact_stop or before.exact_stop):
             unit.junction = min(unit.caps.feed, previous.caps.feed,
-                                junction_feed(before, unit.run.first, limits, period))
+                                junction_feed(before, unit.run.first, limits, period,
+                                              family))
         previous, pending, kicked = unit, [], False
         yield from queue.push(unit)
 

@@ -131,8 +131,7 @@ def test_corners_of_every_angle_hold_axis_limits_and_end_exactly(angle, family):
     acc = np.abs(np.diff(p, 2, axis=0)) / PERIOD**2
     jerk = np.abs(np.diff(p, 3, axis=0)) / PERIOD**3
     assert acc.max() <= LIMITS.accel * 1.01
-    if family == "smooth":
-        assert jerk.max() <= LIMITS.jerk * 1.02
+    assert jerk.max() <= LIMITS.jerk * 1.02
     a = math.radians(angle)
     np.testing.assert_allclose(p[-1], [10 + 10 * math.cos(a), 10 * math.sin(a), 0], atol=1e-9)
     assert rows.feed[-1] == 0.0

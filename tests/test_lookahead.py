@@ -110,6 +110,20 @@ def test_an_unblended_right_angle_corner_is_practically_a_stop():
     assert planned.blocks[0].v1 == pytest.approx(30000 * 1e-6 / 2 / math.sqrt(2), rel=1e-12)
 
 
+def test_an_s_curve_stops_at_a_kink_a_smooth_profile_passes_slowly():
+    # An S-curve's jerk steps to its limit as it leaves a junction, so the velocity step
+    # of a kink has no jerk to spare; a smooth profile's jerk starts from zero.
+    text = "G21 F6000\nG1 X10\nG1 X20 Y0.01\nM2\n"
+    segments = gcode.parse_text(text).segments
+    smooth = plan(segments, LIMITS, "smooth", blend=False)
+    scurve = plan(segments, LIMITS, "scurve", blend=False)
+    assert smooth.blocks[0].v1 > 1.0
+    assert scurve.blocks[0].v1 == 0.0
+    for planned in (smooth, scurve):
+        p = rows_of(planned).position
+        assert np.max(np.abs(np.diff(p, 3, axis=0))) / PERIOD**3 <= LIMITS.jerk * (1 + 1e-6)
+
+
 def _whole_program_feeds(units, family):
     """Backward and forward passes over all runs at once (reference for the streaming queue)."""
     n = len(units)

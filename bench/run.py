@@ -294,41 +294,58 @@ class TimedOut(Exception):
         self.seconds, self.rss_mb = seconds, rss_mb
 
 
-def _peak_rss_mb(pid: int) -> float:
+# The command line runs under this small watcher, itself a fresh interpreter: a child's
+# ru_maxrss also counts the memory of the process it was forked from (Linux carries the
+# old address space's high-water mark over exec), so measuring straight from this
+# process, which may hold a few hundred MB by then, would overstate the peak.
+_WATCHER = r"""
+import json, os, signal, subprocess, sys, time
+report, command = sys.argv[1], sys.argv[2:]
+t0 = time.perf_counter()
+child = subprocess.Popen(command)
+stopped = False
+def stop(signum, frame):
+    global stopped
+    stopped = True
+    child.terminate()
+signal.signal(signal.SIGTERM, stop)
+while True:
     try:
-        for text in Path(f"/proc/{pid}/status").read_text().splitlines():
-            if text.startswith("VmHWM:"):
-                return int(text.split()[1]) / 1024.0
-    except (OSError, ValueError):
-        pass
-    return 0.0
+        _, status, usage = os.wait4(child.pid, 0)
+        break
+    except InterruptedError:
+        continue
+with open(report, "w") as out:
+    json.dump({"wall": time.perf_counter() - t0, "code": os.waitstatus_to_exitcode(status),
+               "maxrss_kib": usage.ru_maxrss, "stopped": stopped}, out)
+"""
 
 
 def run_cli(args: list[str], stderr_path: Path, timeout: float | None = None
             ) -> tuple[float, int, float, str]:
     """Run ``jounce`` with ``args``; (wall s, exit code, max RSS MB, stderr text).
 
-    With ``timeout`` the run is stopped (SIGTERM, which the command line cleans up after)
-    once it has taken that long, and ``TimedOut`` carries the peak RSS it had reached.
+    The wall time is taken around the command alone (by the watcher). With ``timeout``
+    the run is stopped (SIGTERM, which the command line cleans up after) once it has
+    taken that long, and ``TimedOut`` carries the peak RSS it had reached.
     """
+    report = stderr_path.with_suffix(".rusage.json")
     with open(stderr_path, "wb") as err:
         t0 = time.perf_counter()
-        proc = subprocess.Popen(jounce_command() + args, stdout=subprocess.DEVNULL, stderr=err)
-        peak = 0.0
-        while True:
-            pid, status, usage = os.wait4(proc.pid, 0 if timeout is None else os.WNOHANG)
-            if pid:
-                break
-            peak = max(peak, _peak_rss_mb(proc.pid))
-            if time.perf_counter() - t0 > timeout:
-                proc.terminate()
-                os.wait4(proc.pid, 0)
-                raise TimedOut(time.perf_counter() - t0, peak)
-            time.sleep(0.5)
-        wall = time.perf_counter() - t0
-    proc.returncode = os.waitstatus_to_exitcode(status)
+        proc = subprocess.Popen([sys.executable, "-c", _WATCHER, str(report)] + jounce_command()
+                                + args, stdout=subprocess.DEVNULL, stderr=err)
+        try:
+            proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            proc.terminate()
+            proc.wait()
+        waited = time.perf_counter() - t0
+    result = json.loads(report.read_text())
+    rss = result["maxrss_kib"] / 1024.0  # ru_maxrss is KiB on Linux
+    if result["stopped"]:
+        raise TimedOut(waited, rss)
     text = stderr_path.read_text(errors="replace")
-    return wall, proc.returncode, usage.ru_maxrss / 1024.0, text  # ru_maxrss is KiB on Linux
+    return result["wall"], result["code"], rss, text
 
 
 _CYCLE = re.compile(r"cycle time ([0-9.eE+-]+) s")
@@ -481,7 +498,7 @@ def _bench_e2e(bench: Bench, name: str, path: Path, info: dict, duration: float)
                 bench.row(name, f"end to end {fmt} (jounce plan)", "x real time",
                           note=f"stopped: {stop}{bound}")
                 bench.row(name, f"peak RSS {fmt} (jounce plan)", "MB",
-                          note=f"at least {stop.rss_mb:.0f} MB when stopped")
+                          note=f"{stop.rss_mb:.0f} MB when stopped")
                 info[f"e2e_{fmt.lower()}_stopped_s"] = stop.seconds
                 info[f"e2e_{fmt.lower()}_rss_at_stop_mb"] = stop.rss_mb
                 for leftover in out.parent.glob(f".{out.name}.*.part"):

@@ -30,7 +30,7 @@ from typing import Callable
 
 from planner.limits import Machine
 
-from .errors import EXIT_IO, EXIT_PROGRAM, Failure
+from .errors import EXIT_INTERRUPTED, EXIT_IO, EXIT_PROGRAM, Failure
 from .output import atomic_output, partial_files, write_csv, write_parquet
 
 
@@ -236,12 +236,20 @@ class Progress:
 # ---------------------------------------------------------------------------- running
 
 
+_IN_JOB = False  # in a worker process: whether a job is running (its files need cleaning)
+
+
 def _raise_interrupt(signum, frame):
-    raise KeyboardInterrupt
+    """SIGTERM in a worker: unwind a running job (its temporary files are removed on the
+    way out); between jobs, or while the process winds down, leave at once and quietly."""
+    if _IN_JOB:
+        raise KeyboardInterrupt
+    os._exit(EXIT_INTERRUPTED)
 
 
 def _worker(tasks, results) -> None:
     """Worker process: run jobs from ``tasks`` until ``None``; report to ``results``."""
+    global _IN_JOB
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, _raise_interrupt)
     # the forkserver may have been started while the main process held signals back
@@ -261,7 +269,12 @@ def _worker(tasks, results) -> None:
                     last[0] = now
                     results.put(("progress", index, done, total))
 
-            results.put(("done", index, run_job(job, progress)))
+            _IN_JOB = True
+            try:
+                outcome = run_job(job, progress)
+            finally:
+                _IN_JOB = False
+            results.put(("done", index, outcome))
     except KeyboardInterrupt:
         return
 

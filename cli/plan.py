@@ -10,7 +10,6 @@ processes and the progress bar (``batch``), the option types (``options``).
 from __future__ import annotations
 
 import glob
-import os
 import sys
 from pathlib import Path
 
@@ -18,7 +17,7 @@ import click
 
 from .batch import Job, Outcome, Progress, run_jobs
 from .errors import EXIT_OK, EXIT_USAGE, Failure
-from .options import POSITIVE, count, machine_options, pop_machine_options, path_options
+from .options import count, machine_options, pop_machine_options, path_options
 from .output import FORMATS, format_of
 from .render import render_diagnostic, render_error
 

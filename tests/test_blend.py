@@ -9,8 +9,7 @@ import numpy as np
 import pytest
 
 import gcode
-from gcode.segments import Line
-from planner.blend import Blend, blend_distance, curve_caps
+from planner.blend import Blend, blend_distance
 from planner.limits import Limits
 from planner.samples import Samples
 from planner.trajectory import plan, sample
@@ -104,13 +103,11 @@ def test_curve_caps_hold_the_resultant_acceleration_and_jerk_on_the_blend():
         speed = np.linalg.norm(c1, axis=1)
         # Derivatives of position with respect to arc length from those in u.
         p1 = c1 / speed[:, None]
-        du_ds = 1.0 / speed
         dspeed_du = (c1 * c2).sum(axis=1) / speed
         p2 = (c2 - p1 * dspeed_du[:, None]) / speed[:, None] ** 2
         # p3 by differencing p2 along s (smooth: central differences are ample here).
         s = np.concatenate(([0.0], np.cumsum(0.5 * (speed[1:] + speed[:-1]) * np.diff(u))))
         p3 = np.gradient(p2, s, axis=0)
-        del du_ds
         v = caps.feed
         for a in (caps.accel, -caps.accel):
             for j in (caps.jerk, -caps.jerk):

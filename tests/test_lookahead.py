@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import gcode
-from gcode.segments import Arc, Line
+from gcode.segments import Line
 from planner import InfeasibleProfile, plan_profile, reach
 from planner.junction import junction_feed
 from planner.limits import Limits

@@ -209,14 +209,9 @@ def _value_range(arrays: list[np.ndarray]) -> tuple[float, float]:
     return lo - pad, hi + pad
 
 
-def _blueprint(rrb, rr, t: np.ndarray, position: np.ndarray, peak_feed: float, plots: list):
-    """Toolpath on the left, one plot per row of ``plots`` stacked on the right.
-
-    ``plots`` holds (title, entity paths, (y_min, y_max)); the last one (axis positions) goes
-    under the toolpath, so that the four path quantities share the window's height. The y ranges
-    are fixed from the data because the viewer fits its axes to what has arrived when it first
-    draws, which for a file still loading is a flat line at +/- 1.
-    """
+def _time_series_views(rrb, rr, t: np.ndarray, plots: list, legend: bool) -> list:
+    """One time-series view per (title, entity paths, (y_min, y_max)) in ``plots``, each
+    showing the whole program."""
     whole_program = rr.TimeRange(
         start=rrb.TimeRangeBoundary.absolute(nanos=int(round(t[0] * 1e9))),
         end=rrb.TimeRangeBoundary.absolute(nanos=int(round(t[-1] * 1e9))),
@@ -224,7 +219,7 @@ def _blueprint(rrb, rr, t: np.ndarray, position: np.ndarray, peak_feed: float, p
     everything = rrb.VisibleTimeRange(
         "time", start=rrb.TimeRangeBoundary.infinite(), end=rrb.TimeRangeBoundary.infinite()
     )
-    views = [
+    return [
         rrb.TimeSeriesView(
             origin="/",
             contents=contents,
@@ -233,10 +228,21 @@ def _blueprint(rrb, rr, t: np.ndarray, position: np.ndarray, peak_feed: float, p
             axis_x=rrb.TimeAxis(view_range=whole_program, link="Independent"),
             axis_y=rrb.ScalarAxis(range=y_range),
             time_ranges=[everything],
-            plot_legend=rrb.PlotLegend(visible=False),
+            plot_legend=rrb.PlotLegend(visible=legend),
         )
         for title, contents, y_range in plots
     ]
+
+
+def _blueprint(rrb, rr, t: np.ndarray, position: np.ndarray, peak_feed: float, plots: list):
+    """Toolpath on the left, one plot per row of ``plots`` stacked on the right.
+
+    ``plots`` holds (title, entity paths, (y_min, y_max)); the last one (axis positions) goes
+    under the toolpath, so that the four path quantities share the window's height. The y ranges
+    are fixed from the data because the viewer fits its axes to what has arrived when it first
+    draws, which for a file still loading is a flat line at +/- 1.
+    """
+    views = _time_series_views(rrb, rr, t, [plot[:3] for plot in plots], legend=False)
 
     # the operator's view: from the front right and above, Z up
     lo, hi = position.min(axis=0), position.max(axis=0)
@@ -470,25 +476,7 @@ def write_comparison(
 
 def _comparison_blueprint(rrb, rr, t, position, families, plots):
     """Toolpaths on the left, the five overlaid plots (with legends) on the right."""
-    whole = rr.TimeRange(
-        start=rrb.TimeRangeBoundary.absolute(nanos=int(round(t[0] * 1e9))),
-        end=rrb.TimeRangeBoundary.absolute(nanos=int(round(t[-1] * 1e9))),
-    )
-    everything = rrb.VisibleTimeRange(
-        "time", start=rrb.TimeRangeBoundary.infinite(), end=rrb.TimeRangeBoundary.infinite()
-    )
-    views = [
-        rrb.TimeSeriesView(
-            origin="/",
-            contents=contents,
-            name=title,
-            axis_x=rrb.TimeAxis(view_range=whole, link="Independent"),
-            axis_y=rrb.ScalarAxis(range=y_range),
-            time_ranges=[everything],
-            plot_legend=rrb.PlotLegend(visible=True),
-        )
-        for title, contents, y_range, _, _ in plots
-    ]
+    views = _time_series_views(rrb, rr, t, [plot[:3] for plot in plots], legend=True)
     lo, hi = position.min(axis=0), position.max(axis=0)
     centre = (lo + hi) / 2
     size = float(max(np.max(hi - lo), 1e-3))

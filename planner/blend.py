@@ -38,7 +38,7 @@ import numpy as np
 
 from gcode.segments import Arc, Dwell, Line
 
-from . import reach, transition
+from . import _ORDER, reach, transition
 from .caps import Caps
 from .junction import junction_feed
 from .limits import INF, Limits
@@ -307,9 +307,6 @@ def _trimmed(line: Line, start_cut: float, end_cut: float) -> Line | None:
     end = line.end - end_cut * d if end_cut > 0.0 else line.end
     return Line(start, end, line.feed, line.line, rapid=line.rapid,
                 exact_stop=line.exact_stop, blend_tol=line.blend_tol)
-
-
-_ORDER = {"trapezoid": 1, "scurve": 2, "smooth": 3}
 
 
 def _worth_blending(family: str, blend: Blend, feed: float, len_in: float, len_out: float,

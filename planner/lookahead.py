@@ -38,7 +38,7 @@ from typing import Iterable, Iterator
 
 from gcode.segments import Arc, Dwell, Line
 
-from . import reach, transition
+from . import _ORDER, reach, transition
 from .blend import DEFAULT_BLEND_TOL, blend_corners
 from .limits import DEFAULT_CHORD_TOL
 from .caps import Caps, segment_caps
@@ -93,7 +93,7 @@ class _Queue:
 
     def __init__(self, family: str):
         self.family = family
-        self.order = {"trapezoid": 1, "scurve": 2, "smooth": 3}[family]
+        self.order = _ORDER[family]
         self.units: deque[Unit] = deque()
         self.unprocessed = 0
         self.head_feed = 0.0

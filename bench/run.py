@@ -633,7 +633,7 @@ def profile_end_to_end(bench: Bench, name: str, path: Path, top: int) -> dict:
 
     hot = sorted(self_time.items(), key=lambda kv: -kv[1])[:top]
     wanted = ("parse_file", "plan", "sample_blocks", "write_csv", "write_parquet",
-              "_sample_block", "evaluate", "lookahead", "plan_blocks", "plan_profile", "reach",
+              "_sample_pieces", "evaluate", "lookahead", "plan_blocks", "plan_profile", "reach",
               "segment_caps", "junction_feed", "blend_corners", "_worth_blending", "close_run",
               "push", "point", "lines", "_table", "execute")
     stages = sorted(((label(k), v) for k, v in inclusive.items() if k[0] in wanted

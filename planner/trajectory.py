@@ -21,7 +21,7 @@ import numpy as np
 from gcode.segments import Arc, Dwell, Line
 
 from . import plan_profile
-from .blend import DEFAULT_BLEND_TOL
+from .blend import DEFAULT_BLEND_TOL, Blend
 from .caps import Caps
 from .limits import DEFAULT_CHORD_TOL, DEFAULT_PERIOD, Limits
 from .lookahead import lookahead
@@ -150,11 +150,14 @@ def sample_blocks(blocks: Iterable[Block], period: float, chunk_rows: int = 262_
     Each block owns the grid points in [start, start + duration). One last row at the
     first grid point at or after the end of the program holds the final position
     exactly, at rest. ``summary``, if given, is filled in as the blocks pass.
+
+    The blocks of a chunk are evaluated together (``_sample_pieces``): CAM blocks hold a
+    few dozen rows each, so per-block numpy calls would set the rate.
     """
     if not period > 0.0:
         raise ValueError("period must be positive")
     summary = Summary() if summary is None else summary
-    pending: list[Samples] = []
+    pending: list[tuple[Block, int, int]] = []
     rows = 0
     for block in blocks:
         summary.add(block)
@@ -162,30 +165,197 @@ def sample_blocks(blocks: Iterable[Block], period: float, chunk_rows: int = 262_
         k1 = _grid_index(block.start + block.duration, period)
         for lo in range(k0, k1, chunk_rows):
             hi = min(k1, lo + chunk_rows)
-            pending.append(_sample_block(block, np.arange(lo, hi), period))
+            pending.append((block, lo, hi))
             rows += hi - lo
             if rows >= chunk_rows:
-                yield Samples.concat(pending)
+                yield _sample_pieces(pending, period)
                 pending, rows = [], 0
     k_end = _grid_index(summary.duration, period)
-    pending.append(_at_rest(np.array([k_end]), period, summary.final_position,
-                            summary.last_line))
-    yield Samples.concat(pending)
+    end = _at_rest(np.array([k_end]), period, summary.final_position, summary.last_line)
+    yield Samples.concat([_sample_pieces(pending, period), end]) if pending else end
 
 
-def _sample_block(block: Block, k: np.ndarray, period: float) -> Samples:
+def _sample_pieces(pieces: list[tuple[Block, int, int]], period: float) -> Samples:
+    """The rows ``lo <= k < hi`` of every ``(block, lo, hi)`` in ``pieces``, in order.
+
+    Computes, row for row, the same floating-point operations as ``Profile.evaluate`` and
+    the path's ``point`` on each piece alone (so the values are identical; the tests keep
+    that per-block sampler as the reference), but as a few numpy calls over all rows:
+    the profiles of a chunk are stacked into one array per order, and the positions of
+    single-line blocks are interpolated together. Other paths (blends, arcs, runs of
+    several segments) are evaluated per block through their ``point``.
+    """
+    nb = len(pieces)
+    counts = np.fromiter((hi - lo for _, lo, hi in pieces), dtype=np.int64, count=nb)
+    n = int(counts.sum())
+    firsts = np.fromiter((lo for _, lo, _ in pieces), dtype=np.int64, count=nb)
+    # which piece each row belongs to, and the row's grid index k
+    row_piece = np.repeat(np.arange(nb), counts)
+    bounds = np.zeros(nb + 1, dtype=np.int64)
+    np.cumsum(counts, out=bounds[1:])
+    local = np.arange(n, dtype=np.int64) - bounds[:-1][row_piece]
+    k = firsts[row_piece] + local
     t = k * period
-    if block.profile is None:
-        return _at_rest(k, period, block.segment.position, block.line)
-    # Time into the block from small integer offsets: t - start would carry the rounding
-    # of t (about 1e-16 t) into every sample, noise the axes' jerk would show late in a
-    # long program.
-    k0 = int(k[0])
-    offset = k0 * period - block.start
-    tau = np.clip((k - k0) * period + offset, 0.0, block.duration)
-    s, v, a, j, snap = block.profile.evaluate(tau)
-    s = np.clip(s, 0.0, block.path.length)
-    return Samples(t, block.path.point(s), v, a, j, snap, block.path.lines(s))
+    position = np.empty((n, 3))
+    feed = np.zeros(n)
+    accel = np.zeros(n)
+    jerk = np.zeros(n)
+    snap = np.zeros(n)
+    line = np.empty(n, dtype=np.int64)
+
+    by_order: dict[int, list[int]] = {}
+    for i, (block, _, _) in enumerate(pieces):
+        if block.profile is None:
+            a, b = bounds[i], bounds[i + 1]
+            position[a:b] = block.segment.position
+            line[a:b] = block.line
+        else:
+            by_order.setdefault(block.profile.order, []).append(i)
+    for order, members in by_order.items():
+        idx = np.array(members, dtype=np.int64)
+        rows = _rows_of(idx, counts, bounds)
+        which = np.repeat(np.arange(len(idx)), counts[idx])
+        blocks = [pieces[i][0] for i in members]
+        data = np.stack([b.profile.data for b in blocks])
+        durations = np.array([b.duration for b in blocks])
+        offsets = firsts[idx] * period - np.array([b.start for b in blocks])
+        # Time into the block from small integer offsets: t - start would carry the
+        # rounding of t (about 1e-16 t) into every sample, noise the axes' jerk would
+        # show late in a long program.
+        tau = np.clip(local[rows] * period + offsets[which], 0.0, durations[which])
+        s, v, a, j, d = _evaluate_stacked(data, order, which, tau)
+        lengths = np.array([b.path.length for b in blocks])
+        s = np.clip(s, 0.0, lengths[which])
+        feed[rows], accel[rows], jerk[rows], snap[rows] = v, a, j, d
+        _positions(blocks, which, rows, s, counts[idx], position, line)
+    return Samples(t, position, feed, accel, jerk, snap, line)
+
+
+def _rows_of(idx: np.ndarray, counts: np.ndarray, bounds: np.ndarray) -> np.ndarray:
+    """The row numbers of the pieces ``idx`` (ascending), concatenated."""
+    c = counts[idx]
+    starts = np.repeat(bounds[idx] - np.concatenate(([0], np.cumsum(c)[:-1])), c)
+    return np.arange(int(c.sum()), dtype=np.int64) + starts
+
+
+def _evaluate_stacked(data: np.ndarray, order: int, which: np.ndarray, tau: np.ndarray):
+    """``Profile.evaluate`` of the profiles ``data`` (one per row, stacked), row ``r`` of
+    the result being profile ``which[r]`` at ``tau[r]``: the same operations, gathered."""
+    n = (data.shape[1] - 6) // 7
+    m = n + 1
+    tq = np.clip(tau, 0.0, data[which, m - 1])
+    # searchsorted(times[1:], t, side="right") per row: the number of phase ends <= t
+    # (the phase start times are non-decreasing)
+    kp = (data[which, 1:m] <= tq[:, None]).sum(axis=1)
+    flat = which * data.shape[1] + kp
+    values = data.ravel()
+    dt = tq - values[flat]
+    s0 = values[flat + m]
+    v0 = values[flat + 2 * m]
+    a0 = values[flat + 3 * m]
+    if order == 1:
+        s = s0 + dt * (v0 + dt * (0.5 * a0))
+        v = v0 + dt * a0
+        return s, v, a0, 0.0, 0.0
+    j0 = values[flat + 4 * m]
+    if order == 2:
+        s = s0 + dt * (v0 + dt * (0.5 * a0 + dt * (j0 / 6.0)))
+        v = v0 + dt * (a0 + dt * (0.5 * j0))
+        a = a0 + dt * j0
+        return s, v, a, j0, 0.0
+    d = values[flat + 6 * n + 5]
+    s = s0 + dt * (v0 + dt * (0.5 * a0 + dt * (j0 / 6.0 + dt * (d / 24.0))))
+    v = v0 + dt * (a0 + dt * (0.5 * j0 + dt * (d / 6.0)))
+    a = a0 + dt * (j0 + dt * (0.5 * d))
+    j = j0 + dt * d
+    return s, v, a, j, d
+
+
+def _positions(blocks: list[Block], which: np.ndarray, rows: np.ndarray, s: np.ndarray,
+               counts: np.ndarray, position: np.ndarray, line: np.ndarray) -> None:
+    """Fill ``position`` and ``line`` at ``rows`` (block ``blocks[which[r]]`` at run arc
+    length ``s[r]``). Blocks of one ``Line`` are interpolated together, exactly as
+    ``Line.point`` does; every other path through its own ``point`` and ``lines``."""
+    single = np.fromiter((len(b.path.segments) == 1 and b.path.segments[0].__class__ is Line
+                          for b in blocks), dtype=bool, count=len(blocks))
+    mask = single[which]
+    if mask.any():
+        segs = [b.path.segments[0] for b, one in zip(blocks, single) if one]
+        pick = np.cumsum(single) - 1
+        w = pick[which[mask]]
+        starts = np.array([seg.start for seg in segs])
+        ends = np.array([seg.end for seg in segs])
+        lengths = np.array([seg.length for seg in segs])
+        u = (s[mask] / lengths[w])[:, None]
+        # Interpolate from both ends so that s = L gives ``end`` bit-exactly.
+        position[rows[mask]] = starts[w] * (1.0 - u) + ends[w] * u
+        line[rows[mask]] = np.array([seg.line for seg in segs], dtype=np.int64)[w]
+    if mask.all():
+        return
+    curves = np.fromiter((len(b.path.segments) == 1 and b.path.segments[0].__class__ is Blend
+                          for b in blocks), dtype=bool, count=len(blocks))
+    if curves.any():
+        segs = [b.path.segments[0] for b, one in zip(blocks, curves) if one]
+        mask = curves[which]
+        pick = np.cumsum(curves) - 1
+        position[rows[mask]] = _blend_points(segs, pick[which[mask]], s[mask], counts[curves])
+        line[rows[mask]] = np.array([seg.line for seg in segs], dtype=np.int64)[pick[which[mask]]]
+    at = 0
+    for b, c, one, curve in zip(blocks, counts.tolist(), single.tolist(), curves.tolist()):
+        if not (one or curve):
+            r = rows[at:at + c]
+            position[r] = b.path.point(s[at:at + c])
+            line[r] = b.path.lines(s[at:at + c])
+        at += c
+
+
+def _blend_points(blends: list[Blend], which: np.ndarray, s: np.ndarray,
+                  counts: np.ndarray) -> np.ndarray:
+    """``Blend.point`` of many blends at once: row ``r`` is ``blends[which[r]]`` at arc
+    length ``s[r]``; the rows of each blend are consecutive, ``counts`` of them.
+
+    The same operations as ``Blend.parameter`` and ``Blend.point`` row for row (the arc
+    length table gathered per row), so the values are identical; only the final product
+    with the control points is made per blend, as ``Blend._eval`` makes it.
+    """
+    grids = np.stack([b._s_grid for b in blends])
+    slopes = np.stack([b._ds_du for b in blends])
+    lengths = np.array([b.length for b in blends])[which]
+    width_of_table = grids.shape[1]
+    table = width_of_table - 1
+    sq = np.clip(s, 0.0, lengths)
+    # searchsorted(grid, s, side="right") per row: the table edges <= s
+    k = np.clip((grids[which] <= sq[:, None]).sum(axis=1) - 1, 0, table - 1)
+    flat = which * width_of_table + k
+    g, dg = grids.ravel(), slopes.ravel()
+    h = 1.0 / table
+    s0, s1 = g[flat], g[flat + 1]
+    m0, m1 = dg[flat] * h, dg[flat + 1] * h
+    c2 = 3.0 * (s1 - s0) - 2.0 * m0 - m1
+    c3 = 2.0 * (s0 - s1) + m0 + m1
+    width = s1 - s0
+    x = np.divide(sq - s0, width, out=np.zeros_like(sq), where=width > 0)
+    for _ in range(4):
+        f = s0 + x * (m0 + x * (c2 + x * c3)) - sq
+        slope = m0 + x * (2.0 * c2 + 3.0 * x * c3)
+        x = np.clip(x - np.divide(f, slope, out=np.zeros_like(f), where=slope > 0), 0.0, 1.0)
+    u = ((k + x) * h)[:, None]
+    degree = len(blends[0].control) - 1
+    i = np.arange(degree + 1)
+    coef = np.array([math.comb(degree, c) for c in i], dtype=float)
+    basis = coef * u**i * (1.0 - u) ** (degree - i)
+    out = np.empty((len(s), 3))
+    at = 0
+    for b, c in zip(blends, counts.tolist()):
+        out[at:at + c] = basis[at:at + c] @ b.control
+        at += c
+    ends = s >= lengths
+    if ends.any():
+        out[ends] = np.array([b.end for b in blends])[which[ends]]
+    starts = s <= 0.0
+    if starts.any():
+        out[starts] = np.array([b.start for b in blends])[which[starts]]
+    return out
 
 
 def _at_rest(k: np.ndarray, period: float, position: np.ndarray, line: int) -> Samples:

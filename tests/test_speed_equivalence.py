@@ -1,0 +1,130 @@
+"""The fast paths give the same numbers as the plain ones they replace.
+
+* Sampling: ``sample_blocks`` evaluates the blocks of a chunk together
+  (``trajectory._sample_pieces``). Its rows must be bit-identical to sampling each block on
+  its own through ``Profile.evaluate`` and the path's ``point`` / ``lines``, the per-block
+  sampler it replaced, kept here as the reference.
+
+The programs: the samples/ directory and real corpus programs (skipped where the corpus is
+absent), each family, with corner blends, arcs, dwells, rapids and runs of several lines.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import gcode
+from planner import api
+from planner.limits import Limits
+from planner.samples import Samples
+from planner.trajectory import _at_rest, _grid_index, plan_blocks, sample_blocks
+
+SAMPLES = Path(__file__).resolve().parent.parent / "samples"
+CORPUS = Path(os.environ.get("JOUNCE_CORPUS", "/work/shared/corpus"))
+TP = "LinuxCNC_linuxcnc/tests/trajectory-planner/circular-arcs/nc_files/"
+CORPUS_PROGRAMS = [
+    "CauldronDevelopmentLLC_CAMotics/examples/tiger/tiger.nc",
+    "LinuxCNC_linuxcnc/nc_files/3D_Chips.ngc",
+    TP + "performance/circle_small_segments_ncd.ngc",
+    TP + "performance/trochoidal.ngc",
+    TP + "quick-tests/tangent_helix.ngc",
+]
+MAX_SEGMENTS = 1500
+PERIOD = 0.001
+
+
+def _reference_block(block, k: np.ndarray, period: float) -> Samples:
+    """One block's rows ``k``, evaluated on their own (the sampler before chunk stacking)."""
+    t = k * period
+    if block.profile is None:
+        return _at_rest(k, period, block.segment.position, block.line)
+    k0 = int(k[0])
+    offset = k0 * period - block.start
+    tau = np.clip((k - k0) * period + offset, 0.0, block.duration)
+    s, v, a, j, snap = block.profile.evaluate(tau)
+    s = np.clip(s, 0.0, block.path.length)
+    return Samples(t, block.path.point(s), v, a, j, snap, block.path.lines(s))
+
+
+def _reference(blocks, period: float, chunk_rows: int) -> Samples:
+    """Every block's rows, block by block, in pieces of at most ``chunk_rows`` rows (each
+    piece counts its time from its own first row, as the sampler does)."""
+    parts = []
+    for block in blocks:
+        k0 = _grid_index(block.start, period)
+        k1 = _grid_index(block.start + block.duration, period)
+        for lo in range(k0, k1, chunk_rows):
+            parts.append(_reference_block(block, np.arange(lo, min(k1, lo + chunk_rows)),
+                                          period))
+    return Samples.concat(parts)
+
+
+def _columns(samples: Samples) -> np.ndarray:
+    return np.column_stack([samples.t, samples.position, samples.feed, samples.accel,
+                            samples.jerk, samples.snap, samples.line.astype(float)])
+
+
+def _programs():
+    programs = sorted(SAMPLES.glob("*.ngc"))
+    programs += [CORPUS / p for p in CORPUS_PROGRAMS if (CORPUS / p).is_file()]
+    return programs
+
+
+def _segments(path: Path) -> list:
+    segments = []
+    for seg in gcode.open_program(path).segments():
+        segments.append(seg)
+        if len(segments) >= MAX_SEGMENTS:
+            break
+    return segments
+
+
+@pytest.mark.parametrize("family", ["smooth", "scurve", "trapezoid"])
+@pytest.mark.parametrize("path", _programs(), ids=lambda p: p.name)
+def test_stacked_sampler_rows_are_bit_identical_to_per_block_sampling(path, family):
+    machine = api.machine()
+    blocks = list(plan_blocks(_segments(path), machine.limits, family,
+                              **machine.planning()))
+    assert blocks
+    chunks = list(sample_blocks(blocks, PERIOD, chunk_rows=3000))
+    got = Samples.concat(chunks)
+    want = _reference(blocks, PERIOD, 3000)
+    # the stacked sampler adds one final row at rest after the last block
+    assert len(got) == len(want) + 1
+    assert np.array_equal(_columns(got)[:-1], _columns(want))
+    last = blocks[-1]
+    end = last.segment.position if last.profile is None else last.path.end
+    assert np.array_equal(got.position[-1], end)
+    assert got.feed[-1] == 0.0 and got.t[-1] >= last.start + last.duration - 1e-9 * PERIOD
+    # chunks of about chunk_rows rows (a block's rows are split at chunk_rows)
+    assert all(len(c) <= 2 * 3000 for c in chunks)
+
+
+def test_stacked_sampler_mixes_dwells_rapids_and_multi_line_runs_exactly():
+    text = "\n".join([
+        "G21 G90 G64 P0.01 F600",
+        "G0 X10 Y0 Z1",
+        "G1 Z0",
+        # collinear lines: one run of several segments
+        "G1 X11", "G1 X12", "G1 X13.5",
+        "G4 P0.05",
+        "G1 X14 Y1",
+        "G2 X16 Y1 I1 J0",
+        "G1 X20 Y5", "G1 X20 Y9", "G1 X15 Y12",
+        "G4 P0.0101",
+        "G0 Z5",
+        "M2",
+    ])
+    segments = gcode.parse_text(text).segments
+    limits = Limits(feed=100.0, accel=1000.0, jerk=30000.0, snap=1.0e6, rapid=200.0)
+    blocks = list(plan_blocks(segments, limits, "smooth"))
+    assert any(b.profile is None for b in blocks)
+    assert any(b.path is not None and len(b.path.segments) > 1 for b in blocks)
+    for rows in (1, 7, 50, 100_000):
+        got = Samples.concat(list(sample_blocks(blocks, PERIOD, chunk_rows=rows)))
+        want = _reference(blocks, PERIOD, rows)
+        assert np.array_equal(_columns(got)[:-1], _columns(want))

@@ -15,9 +15,11 @@ from __future__ import annotations
 
 import contextlib
 import os
+import queue
 import tempfile
+import threading
 from pathlib import Path
-from typing import BinaryIO, Iterable, Iterator
+from typing import BinaryIO, Callable, Iterable, Iterator
 
 import numpy as np
 
@@ -32,6 +34,8 @@ DERIVATIVE_DECIMALS = 6
 
 
 FORMATS = ("csv", "parquet")
+# Chunks handed to the writer thread and not yet written, at most.
+_DEPTH = 2
 
 
 def format_of(path: str | Path, default: str = "csv") -> str:
@@ -95,17 +99,52 @@ def _table(chunk: Samples):
     })
 
 
+def _write_behind(chunks: Iterable[Samples], write: Callable[[Samples], None]) -> int:
+    """``write(chunk)`` for every chunk on a second thread while this one makes the next
+    chunk; returns the row count.
+
+    Formatting (pyarrow's CSV writer, Parquet's encoder and compressor) releases the GIL,
+    so on a machine with two cores writing overlaps planning and sampling. At most
+    ``_DEPTH`` chunks wait, so memory stays bounded. An error of the writer is raised
+    here once the thread has stopped; an error or interrupt while making chunks stops the
+    thread after the chunks already handed over.
+    """
+    pending: queue.Queue = queue.Queue(maxsize=_DEPTH)
+    failed: list[BaseException] = []
+
+    def work() -> None:
+        try:
+            while (chunk := pending.get()) is not None:
+                write(chunk)
+        except BaseException as error:  # noqa: BLE001 -- raised again in the caller
+            failed.append(error)
+            while pending.get() is not None:
+                pass
+
+    worker = threading.Thread(target=work, name="jounce-writer", daemon=True)
+    worker.start()
+    rows = 0
+    try:
+        for chunk in chunks:
+            if failed:
+                break
+            pending.put(chunk)
+            rows += len(chunk)
+    finally:
+        pending.put(None)
+        worker.join()
+    if failed:
+        raise failed[0]
+    return rows
+
+
 def write_csv(stream: BinaryIO, chunks: Iterable[Samples]) -> int:
     """Write a header and every chunk's rows to ``stream``; return the row count."""
     import pyarrow.csv as pacsv
 
     stream.write((",".join(COLUMNS) + "\n").encode())
     options = pacsv.WriteOptions(include_header=False, quoting_header="none")
-    rows = 0
-    for chunk in chunks:
-        pacsv.write_csv(_table(chunk), stream, options)
-        rows += len(chunk)
-    return rows
+    return _write_behind(chunks, lambda chunk: pacsv.write_csv(_table(chunk), stream, options))
 
 
 def _raw_table(chunk: Samples):
@@ -129,15 +168,16 @@ def write_parquet(path: str | Path, chunks: Iterable[Samples]) -> int:
     import pyarrow.parquet as pq
 
     writer = None
-    rows = 0
+
+    def write(chunk: Samples) -> None:
+        nonlocal writer
+        table = _raw_table(chunk)
+        if writer is None:
+            writer = pq.ParquetWriter(str(path), table.schema, compression="zstd")
+        writer.write_table(table)
+
     try:
-        for chunk in chunks:
-            table = _raw_table(chunk)
-            if writer is None:
-                writer = pq.ParquetWriter(str(path), table.schema, compression="zstd")
-            writer.write_table(table)
-            rows += len(chunk)
+        return _write_behind(chunks, write)
     finally:
         if writer is not None:
             writer.close()
-    return rows

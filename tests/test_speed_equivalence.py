@@ -11,6 +11,7 @@ absent), each family, with corner blends, arcs, dwells, rapids and runs of sever
 
 from __future__ import annotations
 
+import io
 import os
 from pathlib import Path
 
@@ -128,3 +129,74 @@ def test_stacked_sampler_mixes_dwells_rapids_and_multi_line_runs_exactly():
         got = Samples.concat(list(sample_blocks(blocks, PERIOD, chunk_rows=rows)))
         want = _reference(blocks, PERIOD, rows)
         assert np.array_equal(_columns(got)[:-1], _columns(want))
+
+
+# -- writing on a second thread ----------------------------------------------------------
+
+def _chunks(count: int, rows: int = 1000):
+    for i in range(count):
+        k = np.arange(i * rows, (i + 1) * rows)
+        x = np.sin(k * 1e-3) * 10.0
+        yield Samples(k * 1e-3, np.column_stack([x, -x, x / 3.0]), x, 2 * x, 3 * x, 4 * x, k)
+
+
+def test_csv_written_behind_is_byte_identical_to_writing_each_chunk_in_turn():
+    import pyarrow.csv as pacsv
+
+    from cli.output import COLUMNS, _table, write_csv
+
+    out = io.BytesIO()
+    assert write_csv(out, _chunks(7)) == 7000
+    want = io.BytesIO()
+    want.write((",".join(COLUMNS) + "\n").encode())
+    options = pacsv.WriteOptions(include_header=False, quoting_header="none")
+    for chunk in _chunks(7):
+        pacsv.write_csv(_table(chunk), want, options)
+    assert out.getvalue() == want.getvalue()
+    assert out.getvalue().count(b"\n") == 7001
+
+
+class _FailingStream(io.BytesIO):
+    """A file that fills up after ``after`` writes."""
+
+    def __init__(self, after: int):
+        super().__init__()
+        self.left = after
+
+    def write(self, data) -> int:
+        self.left -= 1
+        if self.left < 0:
+            raise OSError(28, "No space left on device")
+        return super().write(data)
+
+
+def test_a_failing_stream_raises_its_error_and_stops_taking_chunks():
+    from cli.output import write_csv
+
+    taken = []
+
+    def counted():
+        for chunk in _chunks(1000, rows=10):
+            taken.append(chunk)
+            yield chunk
+
+    with pytest.raises(OSError, match="No space left"):
+        write_csv(_FailingStream(after=1), counted())
+    assert len(taken) < 1000
+
+
+def test_an_error_while_making_chunks_is_raised_after_the_chunks_before_it_are_written(tmp_path):
+    import pyarrow.parquet as pq
+
+    from cli.output import write_parquet
+
+    def broken():
+        yield from _chunks(3)
+        raise RuntimeError("planner failed at line 12")
+
+    target = tmp_path / "out.parquet"
+    with pytest.raises(RuntimeError, match="line 12"):
+        write_parquet(target, broken())
+    table = pq.read_table(target)  # the writer was closed: a readable file of 3 chunks
+    assert table.num_rows == 3000
+    assert table.column("line").to_pylist()[-1] == 2999

@@ -238,17 +238,31 @@ def _rows_of(idx: np.ndarray, counts: np.ndarray, bounds: np.ndarray) -> np.ndar
     return np.arange(int(c.sum()), dtype=np.int64) + starts
 
 
+def _count_at_most(values: np.ndarray, base: np.ndarray, size: int, x: np.ndarray) -> np.ndarray:
+    """For each row r, how many of ``values[base[r] : base[r] + size]`` (non-decreasing)
+    are <= ``x[r]``: ``np.searchsorted(..., x[r], side="right")`` of each row's own table,
+    by bisection over all rows at once (no (rows, size) array)."""
+    lo = np.zeros(len(x), dtype=np.int64)
+    hi = np.full(len(x), size, dtype=np.int64)
+    for _ in range(size.bit_length()):
+        mid = (lo + hi) >> 1
+        below = values[base + np.minimum(mid, size - 1)] <= x
+        below &= mid < hi
+        lo = np.where(below, mid + 1, lo)
+        hi = np.where(below, hi, mid)
+    return lo
+
+
 def _evaluate_stacked(data: np.ndarray, order: int, which: np.ndarray, tau: np.ndarray):
     """``Profile.evaluate`` of the profiles ``data`` (one per row, stacked), row ``r`` of
     the result being profile ``which[r]`` at ``tau[r]``: the same operations, gathered."""
     n = (data.shape[1] - 6) // 7
     m = n + 1
-    tq = np.clip(tau, 0.0, data[which, m - 1])
-    # searchsorted(times[1:], t, side="right") per row: the number of phase ends <= t
-    # (the phase start times are non-decreasing)
-    kp = (data[which, 1:m] <= tq[:, None]).sum(axis=1)
-    flat = which * data.shape[1] + kp
+    tq = np.clip(tau, 0.0, data[:, m - 1][which])
     values = data.ravel()
+    # searchsorted(times[1:], t, side="right") per row: the number of phase ends <= t
+    flat = which * data.shape[1]
+    flat += _count_at_most(values, flat + 1, n, tq)
     dt = tq - values[flat]
     s0 = values[flat + m]
     v0 = values[flat + 2 * m]
@@ -324,10 +338,11 @@ def _blend_points(blends: list[Blend], which: np.ndarray, s: np.ndarray,
     width_of_table = grids.shape[1]
     table = width_of_table - 1
     sq = np.clip(s, 0.0, lengths)
-    # searchsorted(grid, s, side="right") per row: the table edges <= s
-    k = np.clip((grids[which] <= sq[:, None]).sum(axis=1) - 1, 0, table - 1)
-    flat = which * width_of_table + k
     g, dg = grids.ravel(), slopes.ravel()
+    # searchsorted(grid, s, side="right") - 1 per row: the table interval holding s
+    base = which * width_of_table
+    k = np.clip(_count_at_most(g, base, width_of_table, sq) - 1, 0, table - 1)
+    flat = base + k
     h = 1.0 / table
     s0, s1 = g[flat], g[flat + 1]
     m0, m1 = dg[flat] * h, dg[flat + 1] * h

@@ -200,3 +200,16 @@ def test_an_error_while_making_chunks_is_raised_after_the_chunks_before_it_are_w
     table = pq.read_table(target)  # the writer was closed: a readable file of 3 chunks
     assert table.num_rows == 3000
     assert table.column("line").to_pylist()[-1] == 2999
+
+
+def test_count_at_most_is_searchsorted_right_of_each_rows_own_table():
+    from planner.trajectory import _count_at_most
+
+    rng = np.random.default_rng(3)
+    for size in (1, 2, 3, 15, 16, 17, 129):
+        tables = np.sort(rng.integers(0, 6, size=(40, size)).astype(float), axis=1)
+        which = rng.integers(0, 40, size=500)
+        x = rng.integers(-1, 8, size=500) + rng.choice([0.0, 0.5], size=500)
+        got = _count_at_most(tables.ravel(), which * size, size, x)
+        want = [np.searchsorted(tables[w], v, side="right") for w, v in zip(which, x)]
+        assert got.tolist() == want

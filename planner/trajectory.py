@@ -137,6 +137,11 @@ def _grid_index(t: float, period: float) -> int:
     return k
 
 
+#: Rows evaluated together by the sampler: enough that the per-call overhead of numpy
+#: vanishes, few enough that its temporaries stay a few megabytes.
+_BATCH_ROWS = 32_768
+
+
 def sample(plan: Plan, period: float, chunk_rows: int = 262_144) -> Iterator[Samples]:
     """Setpoints of a kept ``plan``; see ``sample_blocks``."""
     return sample_blocks(plan.blocks, period, chunk_rows)
@@ -180,28 +185,39 @@ def _sample_pieces(pieces: list[tuple[Block, int, int]], period: float) -> Sampl
 
     Computes, row for row, the same floating-point operations as ``Profile.evaluate`` and
     the path's ``point`` on each piece alone (so the values are identical; the tests keep
-    that per-block sampler as the reference), but as a few numpy calls over all rows:
-    the profiles of a chunk are stacked into one array per order, and the positions of
-    single-line blocks are interpolated together. Other paths (blends, arcs, runs of
-    several segments) are evaluated per block through their ``point``.
+    that per-block sampler as the reference), but as a few numpy calls over many rows:
+    the profiles are stacked into one array per order, and the positions of single-line
+    and single-blend blocks are computed together. Other paths (arcs, runs of several
+    segments) are evaluated per block through their ``point``. The pieces go through in
+    batches of about ``_BATCH_ROWS`` rows, which bounds the temporaries.
     """
+    n = sum(hi - lo for _, lo, hi in pieces)
+    out = Samples(np.empty(n), np.empty((n, 3)), np.zeros(n), np.zeros(n), np.zeros(n),
+                  np.zeros(n), np.empty(n, dtype=np.int64))
+    at = first = rows = 0
+    for i, (_, lo, hi) in enumerate(pieces):
+        rows += hi - lo
+        if rows >= _BATCH_ROWS or i == len(pieces) - 1:
+            end = at + rows
+            _fill(pieces[first:i + 1], period, out.t[at:end], out.position[at:end],
+                  out.feed[at:end], out.accel[at:end], out.jerk[at:end], out.snap[at:end],
+                  out.line[at:end])
+            at, first, rows = end, i + 1, 0
+    return out
+
+
+def _fill(pieces, period, t, position, feed, accel, jerk, snap, line) -> None:
+    """``_sample_pieces`` of a batch, into the given row slices (feed .. snap zeroed)."""
     nb = len(pieces)
     counts = np.fromiter((hi - lo for _, lo, hi in pieces), dtype=np.int64, count=nb)
-    n = int(counts.sum())
+    n = len(t)
     firsts = np.fromiter((lo for _, lo, _ in pieces), dtype=np.int64, count=nb)
     # which piece each row belongs to, and the row's grid index k
     row_piece = np.repeat(np.arange(nb), counts)
     bounds = np.zeros(nb + 1, dtype=np.int64)
     np.cumsum(counts, out=bounds[1:])
     local = np.arange(n, dtype=np.int64) - bounds[:-1][row_piece]
-    k = firsts[row_piece] + local
-    t = k * period
-    position = np.empty((n, 3))
-    feed = np.zeros(n)
-    accel = np.zeros(n)
-    jerk = np.zeros(n)
-    snap = np.zeros(n)
-    line = np.empty(n, dtype=np.int64)
+    np.multiply(firsts[row_piece] + local, period, out=t)
 
     by_order: dict[int, list[int]] = {}
     for i, (block, _, _) in enumerate(pieces):
@@ -228,7 +244,6 @@ def _sample_pieces(pieces: list[tuple[Block, int, int]], period: float) -> Sampl
         s = np.clip(s, 0.0, lengths[which])
         feed[rows], accel[rows], jerk[rows], snap[rows] = v, a, j, d
         _positions(blocks, which, rows, s, counts[idx], position, line)
-    return Samples(t, position, feed, accel, jerk, snap, line)
 
 
 def _rows_of(idx: np.ndarray, counts: np.ndarray, bounds: np.ndarray) -> np.ndarray:

@@ -38,9 +38,12 @@ class Word(NamedTuple):
     col: int
 
 
-_NUMBER = r"[-+]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)"
+# Possessive: a number never gives back digits (what could follow a shorter match, a digit
+# or a '.', can follow no word), so a long malformed line fails in linear time, not in a
+# time that grows with the product of its numbers' lengths.
+_NUMBER = r"[-+]?(?:[0-9]++(?:\.[0-9]*+)?|\.[0-9]++)"
 # A line of words and blanks only, and one word of such a line.
-_FAST_LINE = re.compile(r"[ \t\r]*(?:[A-Za-z][ \t]*" + _NUMBER + r"[ \t\r]*)*", re.ASCII)
+_FAST_LINE = re.compile(r"[ \t\r]*+(?:[A-Za-z][ \t]*+" + _NUMBER + r"[ \t\r]*+)*+", re.ASCII)
 _FAST_WORD = re.compile(r"([A-Za-z])[ \t]*(" + _NUMBER + ")", re.ASCII)
 # A comment with no parenthesis inside it (a nested one is left for the scanner to report).
 _COMMENT = re.compile(r"\([^()]*\)")

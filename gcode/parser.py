@@ -43,6 +43,7 @@ are case-insensitive)::
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Iterator
 from typing import NamedTuple
 
@@ -50,13 +51,41 @@ from . import diagnostics as D
 from .codes import Code, cached, code_number, code_text
 from .diagnostics import Diagnostic
 from .expr import Expr
-from .lexer import LexError, Lexed, OWord, Word, lex_full, new_word, split_simple, to_float
+from .lexer import _NUMBER, LexError, Lexed, OWord, Word, lex_full, new_word, split_simple, to_float
 from .source import split_lines  # noqa: F401 - re-exported
 
 MAX_ERRORS = 20
 
 _SLOW = object()  # _simple_block: the line needs the full lexer
 _PLAIN = frozenset("0123456789.")
+
+
+# The line most CAM output is made of, in the order posts write it: an optional G0/G1
+# and X, Y, Z, F words with plain numbers, upper case, blanks only between words.
+# ``_cam_block`` makes its block straight from the match; every other line (comments,
+# other words or orders, lower case, blanks inside a word) takes the general path,
+# which gives the same block for these lines too (tests/test_speed_equivalence.py).
+_WORD = r"(?:({letter})(" + _NUMBER + r")[ \t]*+)?+"
+_CAM_LINE = re.compile(r"[ \t]*+(?:(G)(0?[01])(?![0-9.])[ \t]*+)?+"
+                       + "".join(_WORD.format(letter=c) for c in "XYZF"), re.ASCII).fullmatch
+_CAM_CODES = {"0": (0,), "00": (0,), "1": (1,), "01": (1,)}
+
+
+def _cam_block(match: re.Match, line: int, text: str) -> Block:
+    """The ``Block`` of a line ``_CAM_LINE`` matched (what ``_simple_block`` makes of it)."""
+    codes = []
+    words = {}
+    g = match.group
+    if g(1) is not None:
+        codes.append(new_word(CodeWord, ("G", _CAM_CODES[g(2)], line, match.start(1) + 1)))
+    for i in (3, 5, 7, 9):
+        letter = g(i)
+        if letter is not None:
+            number = g(i + 1)
+            col = match.start(i) + 1
+            words[letter] = new_word(Word, (letter, number, to_float(number, letter, col),
+                                            line, col))
+    return Block(line, text, codes, words, False, None)
 
 
 class CodeWord(NamedTuple):
@@ -213,6 +242,9 @@ class LineParser:
                     severity="warning"))
             return END
         try:
+            cam = _CAM_LINE(text)
+            if cam is not None and cam.lastindex is not None:
+                return _cam_block(cam, line, text)
             simple = split_simple(text)
             if simple is not None:
                 block = self._simple_block(simple, line, text)

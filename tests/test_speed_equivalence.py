@@ -1,5 +1,10 @@
 """The fast paths give the same numbers as the plain ones they replace.
 
+* Parsing: ``parser._CAM_LINE`` / ``_cam_block`` read the common CAM line straight from
+  one regular expression. For every such line of the corpus (and of random CAM-like
+  lines) the block must equal the one the general path makes, and every corpus program
+  must give the same segments, warnings and errors with the fast path switched off.
+
 * Sampling: ``sample_blocks`` evaluates the blocks of a chunk together
   (``trajectory._sample_pieces``). Its rows must be bit-identical to sampling each block on
   its own through ``Profile.evaluate`` and the path's ``point`` / ``lines``, the per-block
@@ -13,6 +18,7 @@ from __future__ import annotations
 
 import io
 import os
+import random
 from pathlib import Path
 
 import numpy as np
@@ -213,3 +219,149 @@ def test_count_at_most_is_searchsorted_right_of_each_rows_own_table():
         got = _count_at_most(tables.ravel(), which * size, size, x)
         want = [np.searchsorted(tables[w], v, side="right") for w, v in zip(which, x)]
         assert got.tolist() == want
+
+
+# -- parsing: the CAM line fast path -----------------------------------------------------
+
+def _corpus_files() -> list[Path]:
+    manifest = CORPUS / "MANIFEST.tsv"
+    if not manifest.exists():
+        return []
+    rows = [line.split("\t") for line in manifest.read_text().splitlines()[1:]]
+    return [CORPUS / r[0] for r in rows if len(r) > 8 and (CORPUS / r[0]).is_file()]
+
+
+def _general_block(text: str, n: int):
+    """The block of ``text`` through the general path (the lexer's split or the scanner)."""
+    from gcode import parser as P
+    from gcode.lexer import lex_full, split_simple
+
+    simple = split_simple(text)
+    if simple is not None:
+        block = P.LineParser._simple_block(simple, n, text)
+        if block is not P._SLOW:
+            return block
+    return P.LineParser._block(lex_full(text, n), n, text)
+
+
+def _same_block(a, b) -> bool:
+    return (a.__class__ is b.__class__ and a.line == b.line and a.source == b.source
+            and list(a.codes) == list(b.codes) and a.words == b.words
+            and all(x.value.__class__ is y.value.__class__ for x, y in
+                    zip(a.words.values(), b.words.values()))
+            and a.block_delete == b.block_delete and a.number == b.number
+            and a.dynamic == b.dynamic)
+
+
+def _lines_of_corpus():
+    for path in _corpus_files():
+        for n, text in enumerate(path.read_text(errors="replace").splitlines(), 1):
+            yield path, n, text
+
+
+def test_every_corpus_line_the_cam_path_takes_gives_the_general_paths_block():
+    from gcode import parser as P
+
+    taken = 0
+    for path, n, text in _lines_of_corpus():
+        match = P._CAM_LINE(text)
+        if match is None or match.lastindex is None:
+            continue
+        taken += 1
+        assert _same_block(P._cam_block(match, n, text), _general_block(text, n)), \
+            f"{path}:{n}: {text!r}"
+    if _corpus_files():
+        assert taken > 100_000  # tiger.nc alone has ~60 000 such lines
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_random_cam_like_lines_give_the_general_paths_block_or_take_the_general_path(seed):
+    from gcode import parser as P
+
+    rng = random.Random(seed)
+    numbers = ["1", "-2.5", ".5", "+3.", "7.25", "0", "-0.0000", "12345.6789", "9" * 320]
+    odd = ["G2", "G10", "G1.", "g1", "A1", "x1", "-", ".", "1e5", "(c)", ";x", "N10", "%",
+           "#1", "[1]", "00", "1", "X", "G", "\t", "  "]
+    taken = 0
+    for _ in range(3000):
+        parts = []
+        if rng.random() < 0.7:
+            parts.append(rng.choice(["G0", "G1", "G00", "G01"]))
+        for letter in "XYZF":
+            if rng.random() < 0.6:
+                parts.append(letter + rng.choice(numbers))
+        if rng.random() < 0.3:
+            parts.insert(rng.randrange(len(parts) + 1), rng.choice(odd))
+        if rng.random() < 0.1:
+            rng.shuffle(parts)
+        text = "".join(rng.choice(["", " ", " ", "\t", "  "]) + p for p in parts)
+        match = P._CAM_LINE(text)
+        if match is None or match.lastindex is None:
+            continue
+        taken += 1
+        try:
+            want = _general_block(text, 3)
+        except Exception as error:  # the general path refuses it: so must the fast path
+            with pytest.raises(type(error)):
+                P._cam_block(match, 3, text)
+            continue
+        assert _same_block(P._cam_block(match, 3, text), want), repr(text)
+    assert taken > 200
+
+
+def _outcome(path: Path):
+    try:
+        program = gcode.parse_file(path)
+    except gcode.GCodeError as error:
+        return "error", [str(d) for d in error.diagnostics]
+    return ([(s.__class__.__name__, repr(s)) for s in program.segments],
+            [str(w) for w in program.warnings])
+
+
+def test_every_corpus_program_gives_the_same_segments_and_diagnostics_without_the_cam_path(
+        monkeypatch):
+    from gcode import parser as P
+
+    files = [p for p in _corpus_files() if p.stat().st_size < 1_000_000]
+    if not files:
+        pytest.skip("corpus not found")
+    fast = {p: _outcome(p) for p in files}
+    monkeypatch.setattr(P, "_CAM_LINE", lambda text: None)
+    for p in files:
+        assert _outcome(p) == fast[p], p
+
+
+@pytest.mark.parametrize("text", [
+    "G1 X1 Y2 Z3 F600\nG1 X" + "9" * 320 + "\nM2",
+    "G1 X1 F600\nG1 Y2 X3\nG1 X1 X2\nM2",
+    "G0 X1\nG1 X2\nG01 Y3 F0\nM2",
+    "G1 X1 F600\nG1 X99999999999\nM2",
+    "%\nG1 X1 F600\n G1 Y2 \n%\nG1 X5",
+    "G1 X1 F600\nX2 Y3\nG0 Z1.\nG1 Z-.5\nM2",
+])
+def test_programs_give_the_same_result_and_diagnostics_without_the_cam_path(text, monkeypatch):
+    from gcode import parser as P
+
+    def outcome():
+        try:
+            program = gcode.parse_text(text, "t.ngc")
+        except gcode.GCodeError as error:
+            return "error", [str(d) for d in error.diagnostics]
+        return [repr(s) for s in program.segments], [str(w) for w in program.warnings]
+
+    fast = outcome()
+    monkeypatch.setattr(P, "_CAM_LINE", lambda text: None)
+    assert outcome() == fast
+
+
+def test_a_line_of_long_malformed_numbers_is_refused_in_linear_time():
+    import time
+
+    digits = "9" * 3000
+    text = f"G1 X{digits} Y{digits} Z{digits} F{digits}.5.\nM2"
+    started = time.perf_counter()
+    with pytest.raises(gcode.GCodeError) as caught:
+        gcode.parse_text(text, "long.ngc")
+    # before the numbers were matched possessively, 200-digit numbers took 30 s
+    assert time.perf_counter() - started < 2.0
+    assert [d.line for d in caught.value.diagnostics] == [1]

@@ -334,11 +334,16 @@ def reach(model, length, v0, vmax):
     return v0 + reach_excess(model, length, v0, dv_max)
 
 
+@lru_cache(maxsize=8192)
 def reach_excess(model, length, v0, dv_max):
     """dv of the rise from ``v0`` that covers exactly ``length``, with the rise of dv_max too long.
 
     Closed forms where the change reaches A (quadratic), for order 1 (always) and for order 2
     below A (a cubic); the order-3 pieces below A are solved bracketed.
+
+    Cached: the lookahead asks again for the same rise as later blocks revise a junction (about
+    four calls in ten repeat one of the last few thousand), and the answer is a pure function of
+    the arguments, so a repeat returns the very same float.
     """
     A = model.A
     dv_accel = model.dv_accel

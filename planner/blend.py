@@ -1,35 +1,80 @@
-"""Corner blending: each G64 corner between two lines becomes a curve within the tolerance.
+"""Corner blending: each G64 corner between lines and arcs becomes a curve within the tolerance.
 
 What lives here: ``Blend`` (the transition curve, with the segment interface the planner
-uses everywhere), ``blend_corners`` (a streaming pass that trims the lines at each corner
-and puts a blend between them) and ``curve_caps`` (feed, acceleration and jerk caps for a
-curve of varying curvature). What does not: planning the feed through the blends (the
-lookahead does that, as for any segment) or blending corners that involve arcs (those
-keep the junction limits of ``junction``).
+uses everywhere), ``blend_corners`` (a streaming pass that merges CAM noise, trims the
+blocks at each corner and puts a blend between them). What does not: planning the feed
+through the blends (the lookahead does that, as for any segment; the caps come from
+``planner.caps.curve_caps``), or blending NURBS pieces (those keep the junction limits of
+``junction``).
 
-The curve. A corner at C between directions ta (in) and tb (out) is replaced by a Bezier
-curve of degree 7 with control points
+The curve. A corner where block a (ending at arc length s = La) meets block b is replaced
+by a Bezier curve B(u) of degree 7 from a's point at La - d to b's point at d. At u = 0 it
+matches a's position and first three derivatives, at u = 1 b's::
 
-    P_i = C - d w_i ta,   P_(7-i) = C + d w_i tb,   w = (1, 3/4, 1/2, 1/4),  i = 0..3.
+    B(0) = a(La - d),  B'(0) = l a',  B''(0) = l^2 a'',  B'''(0) = l^3 a'''   (l = 7 d / 4)
 
-P0..P3 lie on the incoming line and P4..P7 on the outgoing one, so the curve's first
-three derivatives at each end point along the line: the tangent, the curvature (zero)
-and the derivative of curvature (zero) all match the lines. The curve is therefore
-continuous in curvature and in its derivative (G3), so the axes' jerk stays continuous
-at speed. Its farthest point from C is the middle, at 25.5/128 d |tb - ta| (the curve is
-symmetric), so the tolerance fixes d; d is also bounded by half of each adjacent line's
-length, so that the two blends of a line at most meet at its middle and never overlap.
-(LinuxCNC takes at most a quarter; half lets tessellated curves, whose segments are
-shorter than any useful blend, be blended at all.) A full reversal is not blended: the
-tool stops there.
+(and the same for b at u = 1), derivatives in the blocks' own arc length. With
+B'(0) = 7 (P1 - P0), B''(0) = 42 (P2 - 2 P1 + P0), B'''(0) = 210 (P3 - 3 P2 + 3 P1 - P0)
+this fixes the control points::
+
+    P1 = P0 + l a' / 7,  P2 = 2 P1 - P0 + l^2 a'' / 42,  P3 = 3 P2 - 3 P1 + P0 + l^3 a''' / 210
+
+and P6, P5, P4 from b with -l. So B(u) and a(La - d + l u) agree to third order at u = 0:
+tangent, curvature vector and its derivative (curvature rate, and torsion) match, the path
+is G3 at both ends of every blend, and the axes' jerk stays continuous at speed. On a line
+a' is its direction and a'' = a''' = 0, which puts P0..P3 on the line at d, 3d/4, d/2, d/4
+from the corner. On an arc or helix of radius r(theta) (linear in the angle, LinuxCNC's
+spiral), angle rate w = sweep / L and rise rate h = rise / L, in the radial and angular unit
+vectors e_r, e_t::
+
+    a'   = r' e_r + r w e_t + h n
+    a''  = 2 r' w e_t - r w^2 e_r
+    a''' = -3 r' w^2 e_r - r w^3 e_t          (r' = (r_end - r_start) / L)
+
+Between two lines the curve is symmetric, its farthest point from the corner is its middle,
+at 25.5/128 d |tb - ta|, and its shape depends on the turn alone: its length, largest
+curvature (times d) and curvature rate (times d^2) are tabulated once over the turn angle.
+Next to an arc, d is the largest (to 1 %) at which every point of the curve is within the
+tolerance of the programmed path it replaces (the two removed pieces), measured on 129
+points of the curve (the nearest point of an arc piece exactly, by projection, refined by
+Newton steps on a helix), and then checked on 1025 points.
+
+Bounds on d: at most ``MAX_SHARE`` (half) of each adjacent block, so the two blends of a
+block at most meet at its middle and never overlap (LinuxCNC takes at most a quarter; half
+lets tessellated curves, whose segments are shorter than any useful blend, be blended at
+all), and on an arc at most ``ARC_TURN`` (0.5 rad) of its angle, where a degree-7 curve
+still follows the circle's derivatives closely. Arcs are trimmed to a new ``Arc`` with the
+same centre, plane and radius law, so the remaining arc stays on the programmed circle.
+Helices are blended like arcs (the curve matches their torsion too); a line that leaves the
+arc's plane (a plunge into a helix) is blended in 3-D like any other corner. A full
+reversal (a turn of more than 179.99 degrees) is not blended: the tool stops there.
+
+Tangent junctions with a curvature jump (a line into a tangent arc). Passed on the path, the
+jump puts a step of k v^2 into the axes' acceleration within one period, which the junction
+limit keeps within half the jerk limit: about 20 mm/s into an arc of radius 25 mm. A blend
+replaces the jump by a curvature ramp (within the tolerance: a ramp of length l shifts the
+path by about k l^2 / 24), through which the feed may reach the arc's own cap, so such
+junctions are blended too, where ``_worth_blending`` finds it faster.
+
+CAM noise. Programs of tiny segments zig-zagging well inside the tolerance would make each
+blend short (half a segment) and tightly curved, and the feed would follow the ever
+different caps of those blends up and down. Before blending, consecutive lines whose
+corners the half-length bound would cut short are merged (``_merged``) while every
+intermediate programmed point stays within ``MERGE_SHARE`` (half) of the tolerance of the
+chord, as LinuxCNC's naive-CAM detector does (its G64 Q); the merged line lies within that
+distance d_m of the programmed path (every point of the chord has a point of the programmed
+polyline over it, within d_m), and the blends at its ends get the tolerance less d_m, so
+the total stays within the tolerance. A merged line reports the source line of its first
+programmed segment.
 
 Tolerance (as LinuxCNC reads G64): ``G64 P<tol>`` blends within ``tol`` mm; bare G64 and
 G64 P0 use the machine's default blend tolerance (``--blend-tol``, 0.01 mm by default).
-G61 and exact stop do not blend.
+G61 and exact stop neither merge nor blend.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 from math import comb
 from typing import Iterable, Iterator
@@ -39,21 +84,34 @@ import numpy as np
 from gcode.segments import Arc, Dwell, Line
 
 from . import _ORDER, reach, transition
-from .caps import Caps
-from .junction import junction_feed
-from .limits import INF, Limits
+from .caps import Caps, curve_caps, segment_caps
+from .junction import TANGENT_TOL, curvature_vector, end_tangent, junction_feed
+from .limits import Limits
 
 _W = np.array([1.0, 0.75, 0.5, 0.25])
-# Distance of the curve's middle from the corner per unit d and unit |tb - ta|.
+# Distance of the curve's middle from the corner per unit d and unit |tb - ta| (two lines).
 _MIDDLE = float(sum(comb(7, i) * _W[i] for i in range(4)) / 128.0)
-# Never blend over more than this share of an adjacent line.
+# Never blend over more than this share of an adjacent block.
 MAX_SHARE = 0.5
+# Never blend over more than this angle (rad) of an arc.
+ARC_TURN = 0.5
 # |tb - ta| above this (a turn of more than 179.99 degrees) is a reversal: no blend.
 _REVERSAL = 2.0 * math.sin(0.5 * math.radians(179.99))
 DEFAULT_BLEND_TOL = 0.01
+_COLLINEAR = 2.0 * math.sin(0.5 * TANGENT_TOL)
+# Share of the tolerance that merging CAM noise may take (``_merged``), and the most
+# programmed segments merged into one line.
+MERGE_SHARE = 0.5
+MAX_MERGE = 64
 
-_GL_X, _GL_W = np.polynomial.legendre.leggauss(4)
+# A blend is short and usually run at one feed, so its tangential profile keeps little:
+# what the caps trade for a higher feed through the corner.
+BLEND_SHARE_ACCEL = 0.1
+BLEND_SHARE_JERK = 0.25
+
 _TABLE = 128  # arc-length table intervals in u (cubic Hermite between them: ~1e-9 relative)
+_SEARCH_POINTS = 129  # points of the curve the d search measures
+_CHECK_POINTS = 1025  # points of the curve the final deviation check measures
 
 
 def _bernstein(n: int, u: np.ndarray) -> np.ndarray:
@@ -63,16 +121,130 @@ def _bernstein(n: int, u: np.ndarray) -> np.ndarray:
     return coef * u**i * (1.0 - u) ** (n - i)
 
 
-# Every blend is evaluated at the same parameters while it is built: the Gauss-Legendre
-# nodes of its arc-length table and a dense grid for its curvature, so their Bernstein
-# bases are computed once here.
-_EDGES = np.linspace(0.0, 1.0, _TABLE + 1)
-_HALF = 0.5 * (_EDGES[1:] - _EDGES[:-1])
-_NODES = ((0.5 * (_EDGES[1:] + _EDGES[:-1]))[:, None] + _HALF[:, None] * _GL_X[None, :]).ravel()
+def _gauss_nodes(intervals: int):
+    x, w = np.polynomial.legendre.leggauss(4)
+    edges = np.linspace(0.0, 1.0, intervals + 1)
+    half = 0.5 * (edges[1:] - edges[:-1])
+    nodes = ((0.5 * (edges[1:] + edges[:-1]))[:, None] + half[:, None] * x[None, :]).ravel()
+    return edges, nodes, (half[:, None] * w[None, :]).ravel()
+
+
+# Every blend is evaluated at the same parameters, so their Bernstein bases are computed
+# once here: Gauss-Legendre nodes for the length (32 intervals) and for the arc-length
+# table (``_TABLE`` intervals), and a dense grid for the curvature.
+_, _LEN_NODES, _LEN_WEIGHTS = _gauss_nodes(32)
+_LEN_BASIS = _bernstein(6, _LEN_NODES)
+_EDGES, _NODES, _NODE_WEIGHTS = _gauss_nodes(_TABLE)
 _NODE_BASIS = _bernstein(6, _NODES)
 _EDGE_BASIS = _bernstein(6, _EDGES)
 _DENSE = np.linspace(0.0, 1.0, 513)
-_DENSE_BASES = [_bernstein(n, _DENSE) for n in (6, 5, 4)]
+_SEARCH_BASIS = _bernstein(7, np.linspace(0.0, 1.0, _SEARCH_POINTS))
+_CHECK_BASIS = _bernstein(7, np.linspace(0.0, 1.0, _CHECK_POINTS))
+
+
+def _derivative_controls(control: np.ndarray) -> list[np.ndarray]:
+    out, q, n = [], control, 7
+    for _ in range(3):
+        q = n * (q[..., 1:, :] - q[..., :-1, :])
+        n -= 1
+        out.append(q)
+    return out
+
+
+def _bernstein_any(n: int, u: np.ndarray) -> np.ndarray:
+    """Bernstein basis of degree n at parameters ``u`` of any shape: (..., n + 1)."""
+    u = u[..., None]
+    i = np.arange(n + 1)
+    coef = np.array([comb(n, k) for k in range(n + 1)], dtype=float)
+    return coef * u**i * (1.0 - u) ** (n - i)
+
+
+def _shape_at(derivs, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Curvature and normal third derivative (see ``_shape``) at parameters ``u`` (..., m)
+    of the curves whose derivative control points are ``derivs`` (each (..., n, 3))."""
+    if u.ndim == 1:  # one grid for all curves: one matrix product
+        d1, d2, d3 = (np.moveaxis(np.tensordot(_bernstein_any(c.shape[-2] - 1, u), c,
+                                               axes=([1], [-2])), 0, -2) for c in derivs)
+    else:
+        d1, d2, d3 = (np.einsum("...mk,...kc->...mc", _bernstein_any(c.shape[-2] - 1, u), c)
+                      for c in derivs)
+    sigma = np.linalg.norm(d1, axis=-1)
+    t = d1 / sigma[..., None]
+
+    def normal(x):
+        return x - (x * t).sum(axis=-1)[..., None] * t
+
+    kappa = np.linalg.norm(normal(d2), axis=-1) / sigma**2
+    sigma_u = (d1 * d2).sum(axis=-1) / sigma
+    third = normal(d3 - 3.0 * d2 * (sigma_u / sigma)[..., None])
+    return kappa, np.linalg.norm(third, axis=-1) / sigma**3
+
+
+def _shape(derivs) -> tuple[np.ndarray, np.ndarray]:
+    """Largest curvature and largest normal part of d^3 p / ds^3 (k' N + k tau B) of Bezier
+    curves with derivative control points ``derivs`` (each (..., n, 3)).
+
+    With B', B'', B''' in u and sigma = |B'|: p'' = N(B'') / sigma^2 and the normal part
+    of p''' is N(B''' - 3 B'' sigma_u / sigma) / sigma^3, N the projection normal to the
+    tangent and sigma_u = B' . B'' / sigma. Sampled on 513 points, then twice on 33
+    points between the neighbours of the largest sample (the rate of a nearly reversing
+    corner peaks sharply); 1 % covers what falls between the samples of these smooth
+    polynomial ratios.
+    """
+    batch = derivs[0].shape[:-2]
+    values = _shape_at(derivs, _DENSE)
+    u = np.broadcast_to(_DENSE, batch + _DENSE.shape)
+    out = []
+    for q in range(2):
+        best = values[q].max(axis=-1)
+        i = values[q].argmax(axis=-1)[..., None]
+        lo = np.take_along_axis(u, np.maximum(i - 1, 0), -1)[..., 0]
+        hi = np.take_along_axis(u, np.minimum(i + 1, u.shape[-1] - 1), -1)[..., 0]
+        for _ in range(2):
+            fine = lo[..., None] + (hi - lo)[..., None] * np.linspace(0.0, 1.0, 33)
+            v = _shape_at(derivs, fine)[q]
+            best = np.maximum(best, v.max(axis=-1))
+            centre = np.take_along_axis(fine, v.argmax(axis=-1)[..., None], -1)[..., 0]
+            step = (hi - lo) / 32.0
+            lo, hi = np.maximum(centre - step, 0.0), np.minimum(centre + step, 1.0)
+        out.append(1.01 * best)
+    return out[0], out[1]
+
+
+def _line_controls(corner, t_in, t_out, d: float) -> np.ndarray:
+    a = np.array([-1.0, -0.75, -0.5, -0.25, 0.0, 0.0, 0.0, 0.0]) * d
+    b = np.array([0.0, 0.0, 0.0, 0.0, 0.25, 0.5, 0.75, 1.0]) * d
+    return corner + a[:, None] * t_in + b[:, None] * t_out
+
+
+@functools.cache
+def _line_shape_table(count: int = 1024):
+    """Length, largest curvature and curvature rate of the two-line blend with d = 1, over
+    turn angles from 0 to the reversal limit (planar, so the rate is |k'|); built on
+    first use."""
+    angles = np.linspace(0.0, 2.0 * math.asin(0.5 * _REVERSAL), count)
+    t_in = np.array([1.0, 0.0, 0.0])
+    t_out = np.stack([np.cos(angles), np.sin(angles), np.zeros(count)], axis=1)
+    a = np.array([-1.0, -0.75, -0.5, -0.25, 0.0, 0.0, 0.0, 0.0])
+    b = np.array([0.0, 0.0, 0.0, 0.0, 0.25, 0.5, 0.75, 1.0])
+    control = a[None, :, None] * t_in + b[None, :, None] * t_out[:, None, :]
+    derivs = _derivative_controls(control)
+    lengths = np.linalg.norm(_LEN_BASIS @ derivs[0], axis=-1) @ _LEN_WEIGHTS
+    kappas, rates = _shape([x[1:] for x in derivs])  # the straight line (0) has none
+    return angles, lengths, np.concatenate(([0.0], kappas)), np.concatenate(([0.0], rates))
+
+
+def line_shape(turn: float) -> tuple[float, float, float]:
+    """(length, largest curvature, largest curvature rate) of the two-line blend with d = 1
+    for a turn of ``turn`` radians; the bounds are the larger of the two neighbouring table
+    entries (both grow with the turn; the table keeps the 1 % margin of ``_shape``)."""
+    angles, lengths, kappas, rates = _line_shape_table()
+    x = turn / angles[1]
+    i = min(int(x), len(angles) - 2)
+    f = x - i
+    length = lengths[i] + f * (lengths[i + 1] - lengths[i])
+    return (float(length), float(max(kappas[i], kappas[i + 1])),
+            float(max(rates[i], rates[i + 1])))
 
 
 class Blend:
@@ -80,66 +252,63 @@ class Blend:
 
     Parameters
     ----------
-    corner : (3,) corner point C, mm
-    t_in, t_out : (3,) unit directions of the incoming and outgoing lines
-    d : distance from C to each end of the blend along the lines, mm
-    feed : programmed feed, mm/s (the lower of the two lines'); ``rapid`` for G0 corners
+    control : (8, 3) Bezier control points, mm
+    corner : (3,) the programmed corner (where the two blocks meet), mm
+    ends : the neighbours' unit tangents and curvature vectors (1/mm) where the blend
+        meets them, ``(t_in, t_out, k_in, k_out)``, each shape (3,)
+    pieces : the programmed path the blend replaces, ``((segment, s0, s1), ...)``
+    feed : programmed feed, mm/s (the lower of the two blocks'); ``None`` for G0 corners
     line : source line reported while the blend runs (the outgoing block's)
+    shape : (largest curvature, largest curvature rate) if known, else computed
     """
 
     kind = "blend"
     exact_stop = False
+    torsion = 0.0
 
-    def __init__(self, corner, t_in, t_out, d: float, feed, line: int, rapid: bool = False,
-                 blend_tol: float | None = None):
-        corner = np.asarray(corner, dtype=float)
-        self.control = np.vstack([corner - d * w * t_in for w in _W]
-                                 + [corner + d * w * t_out for w in _W[::-1]])
-        self.corner, self.d = corner, d
-        self._t_in, self._t_out = np.asarray(t_in, dtype=float), np.asarray(t_out, dtype=float)
+    def __init__(self, control, corner, ends, pieces, feed, line: int, rapid: bool = False,
+                 blend_tol: float | None = None, shape: tuple[float, float] | None = None):
+        self.control = np.asarray(control, dtype=float)
+        self.corner = np.asarray(corner, dtype=float)
+        self._t_in, self._t_out, self._k_in, self._k_out = ends
+        self.pieces = pieces
         self.feed, self.line, self.rapid, self.blend_tol = feed, line, rapid, blend_tol
         self.start = self.control[0].copy()
         self.end = self.control[-1].copy()
-        # In-plane basis for the planar curvature formulas.
-        e1 = t_in
-        e2 = t_out - (t_out @ t_in) * t_in
-        self._basis = np.vstack([e1, e2 / np.linalg.norm(e2)])
-        self._derivs = self._derivative_controls()
+        self._derivs = _derivative_controls(self.control)
+        speed = np.linalg.norm(_LEN_BASIS @ self._derivs[0], axis=1)
+        self.length = float(speed @ _LEN_WEIGHTS)
+        if shape is None:
+            shape = _shape(self._derivs)
+        self.max_curvature, self.max_curvature_rate = float(shape[0]), float(shape[1])
         self._caps = None
-        self._build_table()
-        self._curvature_extremes()
+        self._table = None
 
     # -- geometry in the parameter u ------------------------------------------------------
-    def _derivative_controls(self):
-        out, q, n = [], self.control, 7
-        for _ in range(3):
-            q = n * (q[1:] - q[:-1])
-            n -= 1
-            out.append(q)
-        return out
-
     def _eval(self, u: np.ndarray, order: int = 0) -> np.ndarray:
         ctrl = self.control if order == 0 else self._derivs[order - 1]
         return _bernstein(len(ctrl) - 1, u) @ ctrl
 
-    def _speed(self, u: np.ndarray) -> np.ndarray:
-        return np.linalg.norm(self._eval(u, 1), axis=1)
-
-    def _build_table(self) -> None:
-        speed = np.linalg.norm(_NODE_BASIS @ self._derivs[0], axis=1)
-        pieces = (speed.reshape(_TABLE, -1) * _GL_W).sum(axis=1) * _HALF
-        self._s_grid = np.concatenate(([0.0], np.cumsum(pieces)))
-        self._ds_du = np.linalg.norm(_EDGE_BASIS @ self._derivs[0], axis=1)
-        self.length = float(self._s_grid[-1])
+    def _arc_table(self):
+        """s at the ``_TABLE`` + 1 edges in u and ds/du there, built when first sampled;
+        scaled (by ~1e-12) so that its last entry is ``length`` exactly."""
+        if self._table is None:
+            speed = np.linalg.norm(_NODE_BASIS @ self._derivs[0], axis=1)
+            pieces = (speed * _NODE_WEIGHTS).reshape(_TABLE, -1).sum(axis=1)
+            s_grid = np.concatenate(([0.0], np.cumsum(pieces)))
+            s_grid *= self.length / s_grid[-1]
+            self._table = (s_grid, np.linalg.norm(_EDGE_BASIS @ self._derivs[0], axis=1))
+        return self._table
 
     def parameter(self, s: np.ndarray) -> np.ndarray:
         """u(s): the cubic Hermite interpolant of s(u) through the table (exact arc length
         and ds/du at each of its ``_TABLE`` + 1 edges), inverted by Newton's method."""
+        s_grid, ds_du = self._arc_table()
         s = np.clip(np.asarray(s, dtype=float), 0.0, self.length)
-        k = np.clip(np.searchsorted(self._s_grid, s, side="right") - 1, 0, _TABLE - 1)
+        k = np.clip(np.searchsorted(s_grid, s, side="right") - 1, 0, _TABLE - 1)
         h = 1.0 / _TABLE
-        s0, s1 = self._s_grid[k], self._s_grid[k + 1]
-        m0, m1 = self._ds_du[k] * h, self._ds_du[k + 1] * h
+        s0, s1 = s_grid[k], s_grid[k + 1]
+        m0, m1 = ds_du[k] * h, ds_du[k + 1] * h
         # s(x) = s0 + m0 x + c2 x^2 + c3 x^3 for x in [0, 1] across the interval
         c2 = 3.0 * (s1 - s0) - 2.0 * m0 - m1
         c3 = 2.0 * (s0 - s1) + m0 + m1
@@ -151,29 +320,7 @@ class Blend:
             x = np.clip(x - np.divide(f, slope, out=np.zeros_like(f), where=slope > 0), 0.0, 1.0)
         return (k + x) * h
 
-    def _planar(self, u: np.ndarray, bases=None):
-        b = self._basis.T
-        if bases is None:
-            d1, d2, d3 = (self._eval(u, k) @ b for k in (1, 2, 3))
-        else:
-            d1, d2, d3 = (basis @ (ctrl @ b) for basis, ctrl in zip(bases, self._derivs))
-        cross12 = d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]
-        cross13 = d1[:, 0] * d3[:, 1] - d1[:, 1] * d3[:, 0]
-        speed = np.hypot(d1[:, 0], d1[:, 1])
-        dot12 = (d1 * d2).sum(axis=1)
-        kappa = cross12 / speed**3
-        dkappa_du = cross13 / speed**3 - 3.0 * cross12 * dot12 / speed**5
-        return kappa, dkappa_du / speed
-
-    def _curvature_extremes(self) -> None:
-        kappa, rate = self._planar(_DENSE, _DENSE_BASES)
-        # Dense sampling of smooth polynomial ratios; 1 % covers what falls between samples.
-        self.max_curvature = 1.01 * float(np.max(np.abs(kappa)))
-        self.max_curvature_rate = 1.01 * float(np.max(np.abs(rate)))
-
     # -- the segment interface -------------------------------------------------------------
-    torsion = 0.0
-
     def point(self, s: np.ndarray) -> np.ndarray:
         s = np.asarray(s, dtype=float)
         out = self._eval(self.parameter(s.ravel())).reshape(s.shape + (3,))
@@ -188,197 +335,380 @@ class Blend:
 
     def curvature(self, s: np.ndarray) -> np.ndarray:
         s = np.asarray(s, dtype=float)
-        return np.abs(self._planar(self.parameter(s.ravel()))[0]).reshape(s.shape)
+        u = self.parameter(s.ravel())
+        d1, d2 = self._eval(u, 1), self._eval(u, 2)
+        cross = np.linalg.norm(np.cross(d1, d2), axis=1)
+        return (cross / np.linalg.norm(d1, axis=1) ** 3).reshape(s.shape)
 
     def end_tangent(self, at_end: bool) -> np.ndarray:
-        """The outgoing line's direction at the end, the incoming one's at the start."""
+        """The outgoing block's tangent at the end, the incoming one's at the start."""
         return self._t_out if at_end else self._t_in
 
     def curvature_vector(self, at_end: bool) -> np.ndarray:
-        """k N at either end: zero, the curve leaves and joins the lines straight."""
-        return np.zeros(3)
+        """k N at either end: that of the block the curve joins there."""
+        return self._k_out if at_end else self._k_in
 
     def caps(self, limits: Limits) -> Caps:
-        """Caps for the lookahead (``planner.caps.segment_caps`` knows only lines and arcs)."""
+        """Caps for the lookahead (``planner.caps.curve_caps`` with the blend's shares)."""
         if self._caps is None or self._caps[0] is not limits:
             feed = limits.rapid if self.rapid else min(self.feed, limits.feed)
-            caps = curve_caps(feed, self.max_curvature, self.max_curvature_rate, limits)
+            caps = curve_caps(feed, self.max_curvature, self.max_curvature_rate, limits,
+                              BLEND_SHARE_ACCEL, BLEND_SHARE_JERK)
             self._caps = (limits, caps)
         return self._caps[1]
 
     def deviation(self) -> float:
-        """Distance of the curve's farthest point (its middle) from the corner, mm."""
-        return float(np.linalg.norm(self._eval(np.array([0.5]))[0] - self.corner))
+        """Largest distance of the curve (1025 points) from the path it replaces, mm."""
+        return _deviation(_CHECK_BASIS @ self.control, self.pieces)
 
+
+# ------------------------------------------------------------------ programmed geometry
+
+def _arc_frame(arc: Arc, s: np.ndarray):
+    """Radial and angular unit vectors, radius and angle at arc lengths ``s`` of ``arc``."""
+    p, q, _ = arc.axes
+    L = arc.length
+    theta0 = math.atan2(arc.start[q] - arc.center[q], arc.start[p] - arc.center[p])
+    theta = theta0 + arc.sweep * s / L
+    r = arc.start_radius + (arc.end_radius - arc.start_radius) * s / L
+    e_r = np.zeros(np.shape(s) + (3,))
+    e_t = np.zeros(np.shape(s) + (3,))
+    e_r[..., p], e_r[..., q] = np.cos(theta), np.sin(theta)
+    e_t[..., p], e_t[..., q] = -np.sin(theta), np.cos(theta)
+    return e_r, e_t, r
+
+
+def _arc_derivatives(arc: Arc, s: np.ndarray):
+    """Position and its first three derivatives in s on ``arc`` (module docstring)."""
+    s = np.asarray(s, dtype=float)
+    L = arc.length
+    w, h = arc.sweep / L, arc.rise / L
+    dr = (arc.end_radius - arc.start_radius) / L
+    e_r, e_t, r = _arc_frame(arc, s)
+    r = r[..., None]
+    n = np.zeros(3)
+    n[arc.axes[2]] = 1.0
+    position = arc.point(s)
+    d1 = dr * e_r + r * w * e_t + h * n
+    d2 = 2.0 * dr * w * e_t - r * w * w * e_r
+    d3 = -3.0 * dr * w * w * e_r - r * w**3 * e_t
+    return position, d1, d2, d3
+
+
+def _local(seg: Line | Arc, s: float):
+    """(position, first, second, third derivative in arc length) of ``seg`` at ``s``."""
+    if isinstance(seg, Line):
+        direction = (seg.end - seg.start) / seg.length
+        zero = np.zeros(3)
+        return seg.point(np.array([s]))[0], direction, zero, zero
+    return tuple(x[0] for x in _arc_derivatives(seg, np.array([s])))
+
+
+def _end_controls(position, d1, d2, d3, lam: float) -> list[np.ndarray]:
+    """Four control points matching position and three derivatives (scaled by ``lam``:
+    positive at u = 0, negative at u = 1), from the end inwards."""
+    p1 = position + lam / 7.0 * d1
+    p2 = 2.0 * p1 - position + lam * lam / 42.0 * d2
+    p3 = 3.0 * p2 - 3.0 * p1 + position + lam**3 / 210.0 * d3
+    return [position, p1, p2, p3]
+
+
+def _distance_to_piece(points: np.ndarray, seg: Line | Arc, s0: float, s1: float) -> np.ndarray:
+    """Distance of ``points`` (n, 3) to ``seg`` between arc lengths s0 < s1; an upper
+    bound at most as large as the distance to some point of the piece (exact on lines
+    and planar arcs, Newton-refined on helices)."""
+    if isinstance(seg, Line):
+        a, b = seg.point(np.array([s0, s1]))
+        d = b - a
+        u = np.clip(((points - a) @ d) / (d @ d), 0.0, 1.0)
+        return np.linalg.norm(points - (a + u[:, None] * d), axis=1)
+    p, q, _ = seg.axes
+    L = seg.length
+    w = seg.sweep / L
+    theta0 = math.atan2(seg.start[q] - seg.center[q], seg.start[p] - seg.center[p])
+    mid = 0.5 * (s0 + s1)
+    alpha = np.arctan2(points[:, q] - seg.center[q], points[:, p] - seg.center[p])
+    delta = np.remainder(alpha - (theta0 + w * mid) + math.pi, 2.0 * math.pi) - math.pi
+    s = np.clip(mid + delta / w, s0, s1)
+    if seg.rise != 0.0:
+        for _ in range(3):
+            c, c1, c2, _ = _arc_derivatives(seg, s)
+            off = points - c
+            slope = -(off * c1).sum(axis=1)
+            curve = (c1 * c1).sum(axis=1) - (off * c2).sum(axis=1)
+            s = np.clip(s - np.divide(slope, curve, out=np.zeros_like(s), where=curve > 0),
+                        s0, s1)
+    return np.linalg.norm(points - seg.point(s), axis=1)
+
+
+def _deviation(points: np.ndarray, pieces) -> float:
+    near = np.min([_distance_to_piece(points, *piece) for piece in pieces], axis=0)
+    return float(np.max(near))
+
+
+# --------------------------------------------------------------------------- corners
 
 def blend_distance(t_in: np.ndarray, t_out: np.ndarray, tol: float, len_in: float,
                    len_out: float) -> float:
-    """d for a corner (see the module docstring); 0 where no blend is made."""
+    """d for a corner between two lines (see the module docstring); 0 where no blend is
+    made."""
     turn = float(np.linalg.norm(t_out - t_in))
     if turn <= 0.0 or turn >= _REVERSAL:
         return 0.0
     return min(tol / (_MIDDLE * turn), MAX_SHARE * len_in, MAX_SHARE * len_out)
 
 
-def _room(v: float, k: float, k_s: float, A: float, J: float, share_j: float):
-    """Tangential acceleration and jerk left at feed v on a planar curve.
-
-    Frenet frame, curvature k(s), path feed v, tangential a and j::
-
-        acceleration = a T + k v^2 N
-        jerk         = (j - k^2 v^3) T + (3 k v a + k' v^3) N
-
-    ``share_j`` of J is kept for the tangential jerk; the tangential acceleration gets what
-    the centripetal part and the normal jerk leave. Negative values: infeasible at v.
-    """
-    kv2 = k * v * v
-    a_t = math.sqrt(A * A - kv2 * kv2) if A * A > kv2 * kv2 else -1.0
-    if not math.isfinite(J):
-        return a_t, INF
-    reserved = share_j * J + k * k * v**3
-    if reserved >= J:
-        return -1.0, -1.0
-    normal = math.sqrt(J * J - reserved * reserved) - k_s * v**3
-    if normal < 0.0:
-        return -1.0, -1.0
-    if k * v > 0.0:
-        a_t = min(a_t, normal / (3.0 * k * v))
-    coupling = 3.0 * k * v * max(a_t, 0.0) + k_s * v**3
-    return a_t, math.sqrt(max(J * J - coupling * coupling, 0.0)) - k * k * v**3
+def _arc_controls(a: Line | Arc, b: Line | Arc, d: float) -> np.ndarray:
+    lam = 1.75 * d
+    head = _end_controls(*_local(a, a.length - d), lam)
+    tail = _end_controls(*_local(b, d), -lam)
+    return np.array(head + tail[::-1])
 
 
-# A blend is short and usually run at one feed, so its tangential profile keeps little:
-# what the caps trade for a higher feed through the corner.
-BLEND_SHARE_ACCEL = 0.1
-BLEND_SHARE_JERK = 0.25
+def _arc_distance(a: Line | Arc, b: Line | Arc, tol: float) -> float:
+    """Largest d (to 1 %, within the bounds of the module docstring) at which the curve
+    stays within ``tol`` of the two pieces it replaces; 0 if none is found."""
+    d_max = MAX_SHARE * min(a.length, b.length)
+    for seg in (a, b):
+        if isinstance(seg, Arc):
+            d_max = min(d_max, ARC_TURN * seg.length / abs(seg.sweep))
+
+    def deviation(d: float) -> float:
+        pieces = ((a, a.length - d, a.length), (b, 0.0, d))
+        return _deviation(_SEARCH_BASIS @ _arc_controls(a, b, d), pieces)
+
+    if deviation(d_max) <= tol:
+        return d_max
+    # The deviation grows like d at a kink and like d^2 at a tangent curvature jump:
+    # bisect log d between a fitting lo and a failing hi.
+    hi, lo = d_max, 0.0
+    d = d_max
+    for _ in range(60):
+        d *= 0.25
+        if deviation(d) <= tol:
+            lo = d
+            break
+        hi = d
+    if lo == 0.0:
+        return 0.0
+    while hi > 1.01 * lo:
+        mid = math.sqrt(lo * hi)
+        lo, hi = (mid, hi) if deviation(mid) <= tol else (lo, mid)
+    return lo
 
 
-def curve_caps(feed: float, k: float, k_s: float, limits: Limits,
-               share_a: float = BLEND_SHARE_ACCEL, share_j: float = BLEND_SHARE_JERK) -> Caps:
-    """Caps for a planar curve with |curvature| <= k (1/mm) and |dk/ds| <= k_s (1/mm^2).
-
-    The highest feed <= ``feed`` at which the tangential profile keeps at least
-    ``share_a`` of the path's (and every limited axis's) acceleration and ``share_j`` of
-    its jerk; each axis's component of the acceleration and jerk is at most the
-    resultant, so the axis limits are applied to the resultant too.
-    """
-    pairs = [(limits.accel, limits.jerk)]
-    snap = limits.snap
-    for axis in limits.axes:
-        if axis.limited:
-            feed = min(feed, axis.velocity)
-            snap = min(snap, axis.snap)
-            pairs.append((axis.acceleration, axis.jerk))
-
-    def admissible(v: float) -> bool:
-        for A, J in pairs:
-            a_t, j_t = _room(v, k, k_s, A, J, share_j)
-            # j_t equals share_j * J by construction wherever a_t is jerk-bound: compare
-            # with a margin for rounding.
-            if (math.isfinite(A) and a_t < share_a * A) or \
-                    (math.isfinite(J) and j_t < share_j * J * (1.0 - 1e-9)):
-                return False
-        return True
-
-    lo, hi = 0.0, feed
-    if admissible(feed):
-        lo = feed
-    # Each condition holds from 0 up to its limit feed: bisect to 1e-12 relative.
-    while hi - lo > 1e-12 * hi:
-        mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if admissible(mid) else (lo, mid)
-    rooms = [_room(lo, k, k_s, A, J, share_j) for A, J in pairs]
-    return Caps(lo, min(r[0] for r in rooms), min(r[1] for r in rooms), snap)
-
-
-def _direction(line: Line) -> np.ndarray:
-    return (line.end - line.start) / line.length
-
-
-def _trimmed(line: Line, start_cut: float, end_cut: float) -> Line | None:
-    """``line`` shortened by the given lengths at each end (None if nothing is left)."""
+def _trimmed(seg: Line | Arc, start_cut: float, end_cut: float) -> Line | Arc | None:
+    """``seg`` shortened by the given arc lengths at each end (None if nothing is left);
+    an arc keeps its centre, plane and radius law."""
     if start_cut <= 0.0 and end_cut <= 0.0:
-        return line
-    L = line.length
+        return seg
+    L = seg.length
     if L - start_cut - end_cut <= 1e-12 * max(L, 1.0):
         return None
-    d = _direction(line)
-    start = line.start + start_cut * d if start_cut > 0.0 else line.start
-    end = line.end - end_cut * d if end_cut > 0.0 else line.end
-    return Line(start, end, line.feed, line.line, rapid=line.rapid,
-                exact_stop=line.exact_stop, blend_tol=line.blend_tol)
+    start, end = seg.point(np.array([start_cut, L - end_cut]))
+    if start_cut <= 0.0:
+        start = seg.start
+    if end_cut <= 0.0:
+        end = seg.end
+    if isinstance(seg, Line):
+        return Line(start, end, seg.feed, seg.line, rapid=seg.rapid,
+                    exact_stop=seg.exact_stop, blend_tol=seg.blend_tol)
+    center = seg.center.copy()
+    center[seg.axes[2]] = start[seg.axes[2]]
+    sweep = seg.sweep * (L - start_cut - end_cut) / L
+    return Arc(start, end, center, seg.plane, sweep, seg.feed, seg.line,
+               exact_stop=seg.exact_stop, blend_tol=seg.blend_tol)
 
 
-def _worth_blending(family: str, blend: Blend, feed: float, len_in: float, len_out: float,
-                    limits: Limits) -> bool:
-    """Whether passing the corner through ``blend`` loses less time than stopping there.
+def _feed(seg, limits: Limits) -> float:
+    return limits.rapid if _rapid(seg) else min(seg.feed, limits.feed)
+
+
+def _rapid(seg) -> bool:
+    return getattr(seg, "rapid", False)
+
+
+def _worth_blending(family: str, caps_feed: float, length: float, feed: float, kink: float,
+                    len_in: float, len_out: float, limits: Limits) -> bool:
+    """Whether passing the corner through a blend (cap ``caps_feed``, ``length`` mm) loses
+    no more time than passing it unblended at the junction feed ``kink`` (0: a stop).
 
     Against passing the corner at F (the lower of the two feeds, or what half of the
-    shorter line lets the tool reach from rest), a stop loses T(F), the duration of the
-    fastest change 0 -> F (half of it on each side). Passing the blend at its cap vb loses
-    T(F - vb) (F - vb) / F on the two changes F -> vb -> F, plus l (1/vb - 1/F) on the
-    blend of length l itself.
+    shorter block lets the tool reach from rest), slowing to v and back loses
+    T(F - v) (F - v) / F on the two changes F -> v -> F (the duration of the fastest
+    change, half of it on each side); the blend loses that for v = its cap, plus
+    l (1/v - 1/F) on its length l.
     """
     A, J, S = limits.accel, limits.jerk, limits.snap
     change = transition.feed_change(_ORDER[family], A, J, S)
     F = min(feed, reach(family, 0.5 * min(len_in, len_out), 0.0, feed, A, J, S))
-    vb = min(blend.caps(limits).feed, F)
+    vb = min(caps_feed, F)
     if vb <= 0.0:
         return False
-    loss_blend = change.time(F - vb) * (F - vb) / F + blend.length * (1.0 / vb - 1.0 / F)
-    return loss_blend < change.time(F)
+    vj = min(kink, F)
+    loss_blend = change.time(F - vb) * (F - vb) / F + length * (1.0 / vb - 1.0 / F)
+    # A tie goes to the blend: a kink passed at speed steps the axes' jerk.
+    return loss_blend <= change.time(F - vj) * (F - vj) / F
+
+
+def _corner(held: Line | Arc, held_cut: float, seg: Line | Arc, tol: float,
+            limits: Limits, period: float, family: str) -> tuple[Blend, float] | None:
+    """The blend between ``held`` (its start already cut by ``held_cut``) and ``seg``, and
+    the length d it takes from each, or None where the corner is better left alone."""
+    feed_in, feed_out = _feed(held, limits), _feed(seg, limits)
+    kink = junction_feed(held, seg, limits, period, family)
+    if kink >= min(feed_in, feed_out):
+        return None
+    t_in, t_out = end_tangent(held, True), end_tangent(seg, False)
+    turn = float(np.linalg.norm(t_out - t_in))
+    if turn >= _REVERSAL:
+        return None
+    lines = isinstance(held, Line) and isinstance(seg, Line)
+    rapid = _rapid(held)
+    feed = None if rapid else min(held.feed, seg.feed)
+    if lines:
+        d = blend_distance(t_in, t_out, tol, held.length, seg.length)
+        if d <= 0.0:
+            return None
+        length, kappa, rate = line_shape(2.0 * math.asin(min(0.5 * turn, 1.0)))
+        length, kappa, rate = length * d, kappa / d, rate / (d * d)
+        lo_feed = min(feed_in, feed_out)
+    else:
+        d = _arc_distance(held, seg, tol)
+        if d <= 0.0:
+            return None
+        control = _arc_controls(held, seg, d)
+        derivs = _derivative_controls(control)
+        kappa, rate = (float(x) for x in _shape(derivs))
+        length = float(np.linalg.norm(_LEN_BASIS @ derivs[0], axis=1) @ _LEN_WEIGHTS)
+        lo_feed = min(segment_caps(held, limits).feed, segment_caps(seg, limits).feed)
+    cap = curve_caps(limits.rapid if rapid else min(feed, limits.feed), kappa, rate, limits,
+                     BLEND_SHARE_ACCEL, BLEND_SHARE_JERK)
+    if not _worth_blending(family, cap.feed, length, lo_feed, kink, held.length,
+                           seg.length, limits):
+        return None
+    before = _trimmed(held, held_cut, d) or held
+    after = _trimmed(seg, d, 0.0)
+    ends = (end_tangent(before, True), end_tangent(after, False),
+            curvature_vector(before, True), curvature_vector(after, False))
+    pieces = ((held, held.length - d, held.length), (seg, 0.0, d))
+    if lines:
+        control = _line_controls(held.end, t_in, t_out, d)
+        blend = Blend(control, held.end, ends, pieces, feed, seg.line, rapid=rapid,
+                      blend_tol=held.blend_tol, shape=(kappa, rate))
+    else:
+        blend = Blend(control, held.end, ends, pieces, feed, seg.line,
+                      blend_tol=held.blend_tol, shape=(kappa, rate))
+        if blend.deviation() > tol:
+            return None
+    blend._caps = (limits, cap)
+    return blend, d
+
+
+# ------------------------------------------------------------------------ CAM noise
+
+def _mergeable(seg) -> bool:
+    return isinstance(seg, Line) and not seg.exact_stop
+
+
+def _merged(segments: Iterable, default_tol: float) -> Iterator[tuple[object, float]]:
+    """``(segment, deviation)``: consecutive lines merged within ``MERGE_SHARE`` of the
+    tolerance (module docstring), each with its largest distance from the programmed
+    path (0 for segments passed through)."""
+    points = np.empty((MAX_MERGE + 1, 3))
+    count = 0  # points in ``points``: the chain's start and the ends of its lines
+    first: Line | None = None
+    last: Line | None = None
+    deviation = 0.0
+    collinear = 0  # collinear junctions in the chain
+
+    def flush():
+        if count == 2:
+            return last, 0.0
+        return Line(points[0].copy(), points[count - 1].copy(), first.feed, first.line,
+                    rapid=first.rapid, blend_tol=first.blend_tol), deviation
+
+    for seg in segments:
+        if isinstance(seg, Line) and seg.length < 1e-9:
+            continue
+        if count and _mergeable(seg) and count <= MAX_MERGE and seg.feed == first.feed \
+                and seg.rapid == first.rapid and seg.blend_tol == first.blend_tol:
+            tol = MERGE_SHARE * (seg.blend_tol or default_tol)
+            t_in = (last.end - last.start) / last.length
+            t_out = (seg.end - seg.start) / seg.length
+            turn = float(np.linalg.norm(t_out - t_in))
+            # Only where the half-length bound would cut the blend short. Collinear
+            # lines already share a run (``lookahead``) and keep their source lines, so
+            # they only continue a chain that has a corner.
+            if (_COLLINEAR < turn or count > 2 + collinear) and \
+                    turn * _MIDDLE * MAX_SHARE * min(last.length, seg.length) < 2.0 * tol:
+                a, b = points[0], seg.end
+                chord = b - a
+                inner = points[1:count]
+                u = np.clip(((inner - a) @ chord) / (chord @ chord), 0.0, 1.0)
+                far = float(np.max(np.linalg.norm(inner - (a + u[:, None] * chord), axis=1)))
+                if far <= tol:
+                    points[count] = seg.end
+                    count += 1
+                    collinear += turn <= _COLLINEAR
+                    last, deviation = seg, far
+                    continue
+        if count:
+            yield flush()
+            count = 0
+        if _mergeable(seg):
+            points[0], points[1] = seg.start, seg.end
+            count, first, last, deviation, collinear = 2, seg, seg, 0.0, 0
+        else:
+            yield seg, 0.0
+    if count:
+        yield flush()
 
 
 def blend_corners(segments: Iterable[Line | Arc | Dwell], limits: Limits, period: float,
                   default_tol: float = DEFAULT_BLEND_TOL, family: str = "smooth",
                   exact_stop: bool = False) -> Iterator[Line | Arc | Dwell | Blend]:
-    """Stream ``segments`` with every blendable corner replaced by a ``Blend``.
+    """Stream ``segments`` with CAM noise merged and every blendable corner replaced by a
+    ``Blend``.
 
-    A corner is blended when both sides are lines of the same kind (two feed moves or two
-    rapids), the incoming one is in G64 mode (not G61) and not ``exact_stop``, the turn is
-    large enough that passing it unblended would limit the feed below both lines' feeds
-    (``junction.junction_feed``) yet not a reversal, and the blend loses less time than
-    stopping would (``_worth_blending``): a sharp corner with a tight tolerance gives a
-    blend so tightly curved that its feed cap is a few mm/s, and stopping is then faster.
+    A corner is blended when both sides are lines or arcs of the same kind (feed moves or
+    two rapids), the incoming one is in G64 mode (not G61) and not ``exact_stop``, the
+    junction would limit the feed below both blocks' feeds (``junction.junction_feed``:
+    a kink, or a tangent curvature jump) yet is not a reversal, and the blend loses less
+    time than the unblended junction (``_worth_blending``): a sharp corner with a tight
+    tolerance gives a blend so tightly curved that its feed cap is a few mm/s, and
+    stopping is then faster.
     """
-    held: Line | Arc | Dwell | None = None  # the segment waiting for its successor
+    if exact_stop:
+        yield from segments
+        return
+    held = None  # the segment waiting for its successor
     held_cut = 0.0  # how much of ``held`` a blend at its start already took
-    for seg in segments:
-        if isinstance(seg, Line) and seg.length < 1e-9:
-            continue
+    held_dev = 0.0  # how far ``held`` lies from the programmed path (merged lines)
+    for seg, dev in _merged(segments, default_tol):
         if held is None:
-            held, held_cut = seg, 0.0
+            held, held_cut, held_dev = seg, 0.0, dev
             continue
-        d = 0.0
-        if (not exact_stop and isinstance(held, Line) and isinstance(seg, Line)
-                and not held.exact_stop and held.rapid == seg.rapid):
-            t_in, t_out = _direction(held), _direction(seg)
-            feed_in = limits.rapid if held.rapid else min(held.feed, limits.feed)
-            feed_out = limits.rapid if seg.rapid else min(seg.feed, limits.feed)
-            kink = junction_feed(held, seg, limits, period, family)
-            if kink < min(feed_in, feed_out):
-                tol = held.blend_tol if held.blend_tol else default_tol
-                d = blend_distance(t_in, t_out, tol, held.length, seg.length)
-        blend = None
-        if d > 0.0:
-            feed = None if held.rapid else min(held.feed, seg.feed)
-            blend = Blend(held.end, t_in, t_out, d, feed, seg.line, rapid=held.rapid,
-                          blend_tol=held.blend_tol)
-            if not _worth_blending(family, blend, min(feed_in, feed_out), held.length,
-                                   seg.length, limits):
-                blend = None
-        if blend is not None:
+        made = None
+        if (isinstance(held, (Line, Arc)) and isinstance(seg, (Line, Arc))
+                and not held.exact_stop
+                and _rapid(held) == _rapid(seg)):
+            tol = (held.blend_tol or default_tol) - max(held_dev, dev)
+            if tol > 0.0:
+                made = _corner(held, held_cut, seg, tol, limits, period, family)
+        if made is not None:
+            blend, d = made
             before = _trimmed(held, held_cut, d)
             if before is not None:
                 yield before
             yield blend
-            held, held_cut = seg, d
+            held, held_cut, held_dev = seg, d, dev
         else:
-            rest = _trimmed(held, held_cut, 0.0) if isinstance(held, Line) else held
+            rest = _trimmed(held, held_cut, 0.0) if isinstance(held, (Line, Arc)) else held
             if rest is not None:
                 yield rest
-            held, held_cut = seg, 0.0
+            held, held_cut, held_dev = seg, 0.0, dev
     if held is not None:
-        rest = _trimmed(held, held_cut, 0.0) if isinstance(held, Line) else held
+        rest = _trimmed(held, held_cut, 0.0) if isinstance(held, (Line, Arc)) else held
         if rest is not None:
             yield rest

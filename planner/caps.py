@@ -197,16 +197,66 @@ def _arc_caps(feed: float, arc, limits: Limits) -> Caps:
     return _curve_caps(feed, rooms, snap)
 
 
-def _other_curve_caps(feed: float, segment, limits: Limits) -> Caps:
-    rooms = [_resultant(segment.max_curvature, segment.torsion, limits.accel, limits.jerk)]
+def _every_resultant(feed: float, limits: Limits, room) -> Caps:
+    """``_curve_caps`` with ``room(A, J)`` for the path's and every limited axis's limits
+    (each axis's component of the acceleration and jerk is at most the resultant)."""
+    rooms = [room(limits.accel, limits.jerk)]
     snap = limits.snap
     for axis in limits.axes:
         if axis.limited:
             feed = min(feed, axis.velocity)
             snap = min(snap, axis.snap)
-            rooms.append(_resultant(segment.max_curvature, segment.torsion,
-                                    axis.acceleration, axis.jerk))
+            rooms.append(room(axis.acceleration, axis.jerk))
     return _curve_caps(feed, rooms, snap)
+
+
+def _other_curve_caps(feed: float, segment, limits: Limits) -> Caps:
+    k, t = segment.max_curvature, segment.torsion
+    return _every_resultant(feed, limits, lambda A, J: _resultant(k, t, A, J))
+
+
+def _varying(k: float, k_s: float, A: float, J: float, share_a: float, share_j: float):
+    """Tangential room on a curve of varying curvature (transition curves).
+
+    With |curvature| <= k and the normal part of d^3 p / ds^3 (k' N + k tau B, see
+    ``planner.nurbs``) at most ``k_s`` in length::
+
+        acceleration = a T + k v^2 N
+        jerk         = (j - k^2 v^3) T + 3 k v a N + (k' N + k tau B) v^3
+
+    ``share_j`` of J is kept for the tangential jerk and the tangential acceleration gets
+    what the centripetal part and the normal jerk leave; the thresholds are ``share_a`` A
+    and ``share_j`` J (the jerk one a hair lower: where the acceleration is jerk-bound
+    the tangential jerk left equals ``share_j`` J up to rounding).
+    """
+
+    def room(v: float) -> tuple[float, float]:
+        kv2 = k * v * v
+        a_t = math.sqrt(A * A - kv2 * kv2) if A * A > kv2 * kv2 else -1.0
+        if not math.isfinite(J):
+            return a_t, INF
+        reserved = share_j * J + k * k * v ** 3
+        if reserved >= J:
+            return -1.0, -1.0
+        normal = math.sqrt(J * J - reserved * reserved) - k_s * v ** 3
+        if normal < 0.0:
+            return -1.0, -1.0
+        if k * v > 0.0:
+            a_t = min(a_t, normal / (3.0 * k * v))
+        coupling = 3.0 * k * v * max(a_t, 0.0) + k_s * v ** 3
+        return a_t, math.sqrt(max(J * J - coupling * coupling, 0.0)) - k * k * v ** 3
+
+    return room, share_a * A, share_j * J * (1.0 - 1e-9)
+
+
+def curve_caps(feed: float, k: float, k_s: float, limits: Limits, share_a: float,
+               share_j: float) -> Caps:
+    """Caps for a curve with |curvature| <= ``k`` (1/mm) and normal third derivative
+    <= ``k_s`` (1/mm^2): the highest feed <= ``feed`` at which the tangential profile keeps
+    ``share_a`` of the path's and every limited axis's acceleration and ``share_j`` of its
+    jerk (``_varying``), and what is left there."""
+    return _every_resultant(feed, limits,
+                            lambda A, J: _varying(k, k_s, A, J, share_a, share_j))
 
 
 def segment_caps(segment, limits: Limits) -> Caps:

@@ -39,7 +39,7 @@ from typing import Iterable, Iterator
 from gcode.segments import Arc, Dwell, Line
 
 from . import _ORDER, reach, transition
-from .blend import DEFAULT_BLEND_TOL, blend_corners
+from .blend import DEFAULT_BLEND_TOL, Blend, blend_corners
 from .limits import DEFAULT_CHORD_TOL
 from .caps import Caps, segment_caps
 from .junction import junction_feed, run_kicks_fit, turn_and_bend
@@ -55,6 +55,11 @@ MERGE_SHARE = 0.05
 # Longest chain of segments merged into one run; a chain longer than this is split at a
 # tangent junction, which the feed then crosses at its cap with zero acceleration.
 MAX_RUN_SEGMENTS = 200_000
+# Envelope (``_envelope``): feed caps within ENVELOPE_FEED (relative) count as equal, and
+# segments share a run only when their acceleration and jerk caps are within
+# ENVELOPE_RATIO.
+ENVELOPE_FEED = 0.01
+ENVELOPE_RATIO = 0.5
 
 
 @dataclass(slots=True, eq=False)
@@ -180,6 +185,37 @@ def segment_limits(seg, limits: Limits) -> Caps:
     return own(limits) if own is not None else segment_caps(seg, limits)
 
 
+def _envelope(order: int, run: Caps, run_length: float, excess: float, caps: Caps,
+              length: float) -> tuple[Caps, float] | None:
+    """Caps for a run extended, across a curvature-continuous junction next to a blend,
+    by a segment with other caps; None where the two are better planned apart.
+
+    Every run boundary has zero acceleration and jerk, so a chain of blends and the
+    short lines between them, each with caps of its own, would make the feed rise and
+    fall at every piece (CAM noise: caps that differ a little from blend to blend). They
+    share one run at the lower caps (an envelope of the feed) where the part with the
+    higher feed cap is too short to gain from it: shorter than the fastest change from
+    the lower feed cap to the higher one and back (with its own caps), and where neither
+    loses more than ``ENVELOPE_RATIO`` of its acceleration and jerk caps. ``excess`` is
+    the length of the run whose own feed cap exceeds the run's; returns the merged caps
+    and the new ``excess``.
+    """
+    merged = Caps(min(run.feed, caps.feed), min(run.accel, caps.accel),
+                  min(run.jerk, caps.jerk), min(run.snap, caps.snap))
+    if merged.accel < ENVELOPE_RATIO * max(run.accel, caps.accel) or \
+            merged.jerk < ENVELOPE_RATIO * max(run.jerk, caps.jerk):
+        return None
+    lo, hi = merged.feed, max(run.feed, caps.feed)
+    if hi <= lo * (1.0 + ENVELOPE_FEED):
+        return merged, excess
+    higher = caps if caps.feed > run.feed else run
+    model = transition.feed_change(order, higher.accel, higher.jerk, higher.snap)
+    room = 2.0 * transition.change_distance(model, lo, hi - lo)
+    if higher is caps:
+        return (merged, excess + length) if excess + length <= room else None
+    return (merged, run_length) if run_length <= room else None
+
+
 def _split_curves(segments, limits: Limits, period: float, chord_tol: float):
     """NURBS segments become pieces between the critical points of their feed-limit curve
     (``planner.nurbs.split``); everything else passes through."""
@@ -231,6 +267,8 @@ def lookahead(segments: Iterable[Line | Arc | Dwell], limits: Limits, family: st
         previous, pending, kicked = unit, [], False
         yield from queue.push(unit)
 
+    order = _ORDER[family]
+    pending_length = excess = 0.0  # the pending run's length, and see ``_envelope``
     for seg in segments:
         if isinstance(seg, Dwell):
             if pending:
@@ -243,15 +281,26 @@ def lookahead(segments: Iterable[Line | Arc | Dwell], limits: Limits, family: st
         caps = segment_limits(seg, limits)
         if pending:
             tail = pending[-1]
-            if (not exact_stop and not tail.exact_stop and len(pending) < MAX_RUN_SEGMENTS
-                    and caps == pending_caps):
-                turn, bend = turn_and_bend(tail, seg)
-                if run_kicks_fit(tail, seg, caps.feed, limits, period, MERGE_SHARE):
-                    pending.append(seg)
-                    kicked = kicked or bool(turn.any() or bend.any())
-                    continue
+            if not exact_stop and not tail.exact_stop and len(pending) < MAX_RUN_SEGMENTS:
+                if caps == pending_caps:
+                    turn, bend = turn_and_bend(tail, seg)
+                    if run_kicks_fit(tail, seg, caps.feed, limits, period, MERGE_SHARE):
+                        pending.append(seg)
+                        pending_length += seg.length
+                        kicked = kicked or bool(turn.any() or bend.any())
+                        continue
+                elif isinstance(seg, Blend) or isinstance(tail, Blend):
+                    turn, bend = turn_and_bend(tail, seg)
+                    merged = None if (turn.any() or bend.any()) else _envelope(
+                        order, pending_caps, pending_length, excess, caps, seg.length)
+                    if merged is not None:
+                        pending.append(seg)
+                        pending_caps, excess = merged
+                        pending_length += seg.length
+                        continue
             yield from close_run()
         pending, pending_caps = [seg], caps
+        pending_length, excess = seg.length, 0.0
     if pending:
         yield from close_run()
     yield from queue.finish()

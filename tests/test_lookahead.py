@@ -87,7 +87,8 @@ def test_a_new_feed_rate_never_lets_a_block_exceed_its_own_f():
 def test_a_line_into_a_tangent_arc_limits_the_junction_by_the_curvature_jump():
     # Line along +X into a CCW quarter arc of radius 5 tangent to it.
     text = "G21 G17 F6000\nG1 X10\nG3 X15 Y5 I0 J5\nM2\n"
-    planned = plan(gcode.parse_text(text).segments, LIMITS, "smooth")
+    # Unblended (G64 blends this junction: tests/test_blend_arcs.py).
+    planned = plan(gcode.parse_text(text).segments, LIMITS, "smooth", blend=False)
     first, second = planned.blocks
     # The normal acceleration jumps by v^2 / r within one period: keep the jump
     # within J T / 2, so v <= sqrt(J T r / 2) = sqrt(30000 * 0.001 * 5 / 2).

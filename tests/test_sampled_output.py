@@ -36,12 +36,11 @@ def _distance_to_polyline(a, b, points):
 def _distance_to_segment(seg, points: np.ndarray) -> np.ndarray:
     """Distance (mm) of each point from the programmed path of ``seg``.
 
-    For a blend that is the corner it replaces: the two programmed legs around it.
+    For a blend that is the corner it replaces: the two programmed blocks around it.
     """
     if isinstance(seg, Blend):
-        c = seg.corner
-        return np.minimum(_distance_to_polyline(seg.start, c, points),
-                          _distance_to_polyline(c, seg.end, points))
+        return np.min([_distance_to_segment(piece, points) for piece, _, _ in seg.pieces],
+                      axis=0)
     if isinstance(seg, Line):
         d = seg.end - seg.start
         L2 = float(d @ d)

@@ -362,6 +362,22 @@ class Blend:
         return _deviation(_CHECK_BASIS @ self.control, self.pieces)
 
 
+def line_blend(corner, t_in, t_out, d: float, feed, line: int, rapid: bool = False,
+               blend_tol: float | None = None) -> Blend:
+    """The blend of a corner at ``corner`` between lines with unit directions ``t_in`` and
+    ``t_out``, taking ``d`` mm of each (shape from the per-turn table)."""
+    corner = np.asarray(corner, dtype=float)
+    t_in, t_out = np.asarray(t_in, dtype=float), np.asarray(t_out, dtype=float)
+    turn = float(np.linalg.norm(t_out - t_in))
+    _, kappa, rate = line_shape(2.0 * math.asin(min(0.5 * turn, 1.0)))
+    legs = (Line(corner - d * t_in, corner, feed, line), Line(corner, corner + d * t_out, feed, line))
+    pieces = ((legs[0], 0.0, d), (legs[1], 0.0, d))
+    zero = np.zeros(3)
+    return Blend(_line_controls(corner, t_in, t_out, d), corner, (t_in, t_out, zero, zero),
+                 pieces, feed, line, rapid=rapid, blend_tol=blend_tol,
+                 shape=(kappa / d, rate / (d * d)))
+
+
 # ------------------------------------------------------------------ programmed geometry
 
 def _arc_frame(arc: Arc, s: np.ndarray):
@@ -645,8 +661,11 @@ def _merged(segments: Iterable, default_tol: float) -> Iterator[tuple[object, fl
                 a, b = points[0], seg.end
                 chord = b - a
                 inner = points[1:count]
-                u = np.clip(((inner - a) @ chord) / (chord @ chord), 0.0, 1.0)
+                L2 = float(chord @ chord)
+                u = np.clip(((inner - a) @ chord) / L2, 0.0, 1.0) if L2 > 1e-18 else 0.0 * inner[:, 0]
                 far = float(np.max(np.linalg.norm(inner - (a + u[:, None] * chord), axis=1)))
+                if L2 <= 1e-18:  # a chain back to its start: keep the loop
+                    far = math.inf
                 if far <= tol:
                     points[count] = seg.end
                     count += 1

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import gcode
-from planner.blend import Blend, blend_distance
+from planner.blend import Blend, _shape_at, blend_distance, line_blend
 from planner.limits import Limits
 from planner.samples import Samples
 from planner.trajectory import plan, sample
@@ -30,19 +30,27 @@ def corner_program(angle_deg: float, tol: float | None = None, length: float = 1
             f"G1 X{length + length * math.cos(a):.12f} Y{length * math.sin(a):.12f}\nM2\n")
 
 
-def _distance_to_legs(blend: Blend, points: np.ndarray) -> np.ndarray:
-    def to_segment(a, b):
-        d = b - a
-        u = np.clip(((points - a) @ d) / (d @ d), 0.0, 1.0)
-        return np.linalg.norm(points - (a + u[:, None] * d), axis=1)
+def _distance_to_segment(a, b, points: np.ndarray) -> np.ndarray:
+    d = b - a
+    u = np.clip(((points - a) @ d) / (d @ d), 0.0, 1.0)
+    return np.linalg.norm(points - (a + u[:, None] * d), axis=1)
 
-    return np.minimum(to_segment(blend.start, blend.corner), to_segment(blend.corner, blend.end))
+
+def _distance_to_legs(blend: Blend, points: np.ndarray) -> np.ndarray:
+    return np.minimum(_distance_to_segment(blend.start, blend.corner, points),
+                      _distance_to_segment(blend.corner, blend.end, points))
+
+
+def _middle_offset(blend: Blend) -> float:
+    """Distance of the curve's middle from the corner (the farthest point of a two-line
+    blend from it)."""
+    return float(np.linalg.norm(blend._eval(np.array([0.5]))[0] - blend.corner))
 
 
 def make_blend(angle_deg: float, d: float = 1.0) -> Blend:
     a = math.radians(angle_deg)
-    return Blend(np.zeros(3), np.array([1.0, 0, 0]), np.array([math.cos(a), math.sin(a), 0.0]),
-                 d, 50.0, 1)
+    return line_blend(np.zeros(3), np.array([1.0, 0, 0]),
+                      np.array([math.cos(a), math.sin(a), 0.0]), d, 50.0, 1)
 
 
 @pytest.mark.parametrize("angle", [1, 30, 90, 150, 179.9])
@@ -52,7 +60,7 @@ def test_the_blend_leaves_and_joins_the_lines_with_zero_curvature_and_zero_curva
     np.testing.assert_allclose(b.tangent(s)[0], [1, 0, 0], atol=1e-12)
     a = math.radians(angle)
     np.testing.assert_allclose(b.tangent(s)[1], [math.cos(a), math.sin(a), 0], atol=1e-12)
-    kappa, rate = b._planar(np.array([0.0, 1.0]))
+    kappa, rate = _shape_at(b._derivs, np.array([0.0, 1.0]))
     np.testing.assert_allclose(kappa, 0.0, atol=1e-12)
     np.testing.assert_allclose(rate, 0.0, atol=1e-9)
     np.testing.assert_array_equal(b.point(np.array([0.0]))[0], b.start)
@@ -65,12 +73,13 @@ def test_the_blend_stays_within_the_tolerance_of_the_programmed_corner(angle):
     a = math.radians(angle)
     t_out = np.array([math.cos(a), math.sin(a), 0.0])
     d = blend_distance(t_in, t_out, 0.01, 100.0, 100.0)
-    b = Blend(np.zeros(3), t_in, t_out, d, 50.0, 1)
+    b = line_blend(np.zeros(3), t_in, t_out, d, 50.0, 1)
     s = np.linspace(0.0, b.length, 4001)
     points = b.point(s)
     # The middle is exactly the tolerance away from the corner, and no point of the
     # curve is farther than that from the programmed path (the two legs).
-    assert b.deviation() == pytest.approx(0.01, rel=1e-12)
+    assert _middle_offset(b) == pytest.approx(0.01, rel=1e-12)
+    assert b.deviation() <= 0.01
     off = _distance_to_legs(b, points)
     assert np.max(off) <= 0.01 * (1 + 1e-9)
     assert np.argmax(off) == pytest.approx(2000, abs=1)
@@ -132,21 +141,23 @@ def test_corners_of_every_angle_hold_axis_limits_and_end_exactly(angle, family):
     a = math.radians(angle)
     np.testing.assert_allclose(p[-1], [10 + 10 * math.cos(a), 10 * math.sin(a), 0], atol=1e-9)
     assert rows.feed[-1] == 0.0
-    blends = []
-    for block in planned.blocks:
-        for seg in block.segments:
-            if isinstance(seg, Blend):
-                blends.append(seg)
-                rows_in = (rows.t >= block.start) & (rows.t < block.start + block.duration)
-                assert np.all(_distance_to_legs(seg, p[rows_in]) <= 0.01 + 1e-6)
+    blends = [s for block in planned.blocks for s in block.segments if isinstance(s, Blend)]
+    # Every row within the tolerance of the two programmed lines.
+    corner = np.array([10.0, 0.0, 0.0])
+    legs = (np.zeros(3), corner, p[-1])
+    off = np.minimum(_distance_to_segment(legs[0], legs[1], p),
+                     _distance_to_segment(legs[1], legs[2], p))
+    assert off.max() <= 0.01 + 1e-6
     if angle in (0, 180):
         assert blends == []
 
 
 def test_a_one_degree_corner_passes_near_full_feed_and_a_reversal_stops():
     gentle = plan(gcode.parse_text(corner_program(1.0)).segments, LIMITS, "smooth")
-    assert isinstance(gentle.blocks[1].segment, Blend)
-    assert gentle.blocks[0].v1 > 0.9 * LIMITS.feed
+    assert any(isinstance(s, Blend) for b in gentle.blocks for s in b.segments)
+    rows = rows_of(gentle)
+    at_corner = np.argmin(np.linalg.norm(rows.position - [10.0, 0.0, 0.0], axis=1))
+    assert rows.feed[at_corner] > 0.9 * LIMITS.feed
     reverse = plan(gcode.parse_text(corner_program(180.0)).segments, LIMITS, "smooth")
     assert reverse.blocks[0].v1 < 0.01
 
@@ -166,7 +177,8 @@ def test_g64_p_sets_the_tolerance_of_the_blends():
     tight = plan(gcode.parse_text(corner_program(10.0, tol=0.001)).segments, LIMITS, "smooth")
     (b_loose,) = [s for b in loose.blocks for s in b.segments if isinstance(s, Blend)]
     tight_blends = [s for b in tight.blocks for s in b.segments if isinstance(s, Blend)]
-    assert b_loose.deviation() == pytest.approx(0.1, rel=1e-9)
+    assert _middle_offset(b_loose) == pytest.approx(0.1, rel=1e-9)
+    assert b_loose.deviation() <= 0.1
     assert all(b.deviation() <= 0.001 * (1 + 1e-9) for b in tight_blends)
     assert loose.duration <= tight.duration
 

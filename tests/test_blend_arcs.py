@@ -1,0 +1,296 @@
+"""Blends next to arcs and helices, CAM noise, and random line/arc chains.
+
+Finite-difference tolerances: per-axis acceleration and jerk are second and third forward
+differences of the sampled positions over the period (an average of the derivative, so
+never above its largest value); they may exceed the limits by 1 % and 2 % for rounding,
+as in tests/test_blend.py. Deviations are distances of the sampled positions from the
+programmed lines and arcs computed here (exact for lines and planar arcs), within the
+tolerance + 1e-6 mm.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+import numpy as np
+import pytest
+
+import gcode
+from gcode.segments import Arc, Line
+from planner.blend import Blend, blend_corners
+from planner.limits import Limits
+from planner.samples import Samples
+from planner.trajectory import plan, sample
+
+LIMITS = Limits(feed=100.0, accel=1000.0, jerk=30000.0, snap=1.0e6, rapid=200.0)
+PERIOD = 0.001
+CASES = int(os.environ.get("JOUNCE_RANDOM_CASES", "10000"))
+ANGLES = [0, 1, 30, 90, 150, 179.9, 180]
+
+
+def rows_of(planned, period=PERIOD) -> Samples:
+    return Samples.concat(list(sample(planned, period)))
+
+
+def distance_to_program(points: np.ndarray, segments) -> np.ndarray:
+    """Distance of each point from the programmed lines and planar arcs."""
+    best = np.full(len(points), np.inf)
+    for seg in segments:
+        if isinstance(seg, Line):
+            d = seg.end - seg.start
+            u = np.clip(((points - seg.start) @ d) / (d @ d), 0.0, 1.0)
+            dist = np.linalg.norm(points - (seg.start + u[:, None] * d), axis=1)
+        elif isinstance(seg, Arc):
+            assert seg.rise == 0.0
+            p, q, n = seg.axes
+            x, y = points[:, p] - seg.center[p], points[:, q] - seg.center[q]
+            a0 = math.atan2(seg.start[q] - seg.center[q], seg.start[p] - seg.center[p])
+            along = np.mod((np.arctan2(y, x) - a0) * np.sign(seg.sweep), 2 * math.pi)
+            inside = along <= abs(seg.sweep)
+            radial = np.hypot(np.hypot(x, y) - seg.radius, points[:, n] - seg.start[n])
+            ends = np.minimum(np.linalg.norm(points - seg.start, axis=1),
+                              np.linalg.norm(points - seg.end, axis=1))
+            dist = np.where(inside, np.minimum(radial, ends), ends)
+        else:
+            continue
+        best = np.minimum(best, dist)
+    return best
+
+
+def axis_fd(p: np.ndarray, period=PERIOD):
+    acc = np.abs(np.diff(p, 2, axis=0)).max() / period**2
+    jerk = np.abs(np.diff(p, 3, axis=0)).max() / period**3
+    return acc, jerk
+
+
+def _arc_words(start, heading, radius, sweep_deg, ccw=True):
+    """G2/G3 words for an arc leaving ``start`` along ``heading`` (radians)."""
+    side = 1.0 if ccw else -1.0
+    cx = start[0] - side * radius * math.sin(heading)
+    cy = start[1] + side * radius * math.cos(heading)
+    a0 = math.atan2(start[1] - cy, start[0] - cx)
+    a1 = a0 + side * math.radians(sweep_deg)
+    end = (cx + radius * math.cos(a1), cy + radius * math.sin(a1))
+    word = "G3" if ccw else "G2"
+    return (f"{word} X{end[0]:.12f} Y{end[1]:.12f} I{cx - start[0]:.12f} "
+            f"J{cy - start[1]:.12f}\n"), end
+
+
+def line_arc_program(angle_deg: float, tol: float = 0.01) -> str:
+    """A 10 mm line along +X into an arc (radius 5, 60 degrees) turning by ``angle_deg``."""
+    words, _ = _arc_words((10.0, 0.0), math.radians(angle_deg), 5.0, 60.0)
+    return f"G21 G64 P{tol} F6000\nG1 X10\n{words}M2\n"
+
+
+def arc_arc_program(angle_deg: float, tol: float = 0.01) -> str:
+    """A CW arc ending at the origin heading +X, then a CCW arc turning by ``angle_deg``."""
+    # The first arc: centre (0, -5), from 60 degrees before the top to the top (0, 0).
+    a0 = math.radians(150.0)
+    start = (5.0 * math.cos(a0), -5.0 + 5.0 * math.sin(a0))
+    first = (f"G0 X{start[0]:.12f} Y{start[1]:.12f}\n"
+             f"G2 X0 Y0 I{-start[0]:.12f} J{-5.0 - start[1]:.12f}\n")
+    words, _ = _arc_words((0.0, 0.0), math.radians(angle_deg), 4.0, 60.0)
+    return f"G21 G64 P{tol} F6000\n{first}{words}M2\n"
+
+
+def _blends(planned):
+    return [s for b in planned.blocks for s in b.segments if isinstance(s, Blend)]
+
+
+def _check(text, tol=0.01, family="smooth"):
+    segments = gcode.parse_text(text).segments
+    planned = plan(segments, LIMITS, family)
+    rows = rows_of(planned)
+    p = rows.position
+    acc, jerk = axis_fd(p)
+    assert acc <= LIMITS.accel * 1.01
+    assert jerk <= LIMITS.jerk * 1.02
+    assert np.max(distance_to_program(p, segments)) <= tol + 1e-6
+    np.testing.assert_array_equal(p[-1], segments[-1].end)
+    assert rows.feed[-1] == 0.0
+    return planned, segments
+
+
+@pytest.mark.parametrize("angle", ANGLES)
+@pytest.mark.parametrize("kind", ["line-arc", "arc-arc"])
+def test_corners_next_to_arcs_stay_within_tolerance_and_limits(kind, angle):
+    text = (line_arc_program if kind == "line-arc" else arc_arc_program)(angle)
+    planned, segments = _check(text)
+    blends = _blends(planned)
+    for b in blends:
+        assert b.deviation() <= 0.01
+    unblended = plan(segments, LIMITS, "smooth", blend=False)
+    assert planned.duration <= unblended.duration * (1 + 1e-9)
+    if angle == 180:
+        assert not blends  # a reversal stops
+    if angle in (0, 1):
+        # A tangent curvature jump and a gentle kink are blended and pass faster.
+        assert blends
+        assert planned.duration < unblended.duration
+
+
+def test_the_trimmed_arc_keeps_the_programmed_circle():
+    segments = gcode.parse_text(line_arc_program(1.0)).segments
+    arc = segments[1]
+    out = list(blend_corners(segments, LIMITS, PERIOD))
+    (trimmed,) = [s for s in out if isinstance(s, Arc)]
+    np.testing.assert_array_equal(trimmed.center[:2], arc.center[:2])
+    assert trimmed.start_radius == pytest.approx(arc.radius, rel=1e-12)
+    assert trimmed.end_radius == pytest.approx(arc.radius, rel=1e-12)
+    np.testing.assert_array_equal(trimmed.end, arc.end)
+    assert trimmed.length < arc.length
+
+
+def _third_derivative_steps(first, second, h):
+    """Estimates of d^3p/ds^3 just before and just after the junction of two segments
+    (s measured along ``first`` then ``second``), from positions only."""
+    def path(s):
+        s = np.asarray(s, dtype=float)
+        out = np.empty(s.shape + (3,))
+        a = s <= first.length
+        out[a] = first.point(s[a])
+        out[~a] = second.point(s[~a] - first.length)
+        return out
+
+    def third(centre):
+        p = path(centre + h * np.array([-2.0, -1.0, 1.0, 2.0]))
+        return (p[3] - 2 * p[2] + 2 * p[1] - p[0]) / (2 * h**3)
+
+    s0 = first.length
+    return third(s0 - 3 * h), third(s0 + 3 * h)
+
+
+@pytest.mark.parametrize("text", [
+    line_arc_program(0.0), line_arc_program(1.0), arc_arc_program(1.0),
+    "G21 G64 P0.01 F6000\nG1 X10\nG3 X20 Y10 Z2 I0 J10\nG1 X20 Y20 Z5\nM2\n",
+], ids=["tangent-line-arc", "line-arc", "arc-arc", "line-helix-line"])
+def test_blends_meet_their_neighbours_to_the_third_derivative(text):
+    """G3 by finite differences of positions along the path: the normal part of d^3p/ds^3
+    estimated just before and just after every blend end differs by O(h) (halving h
+    halves the difference), where a jump would stay (an unblended line-arc junction jumps
+    in d^2p/ds^2 and its estimates would grow like 1/h)."""
+    out = [s for s in blend_corners(gcode.parse_text(text).segments, LIMITS, PERIOD)]
+    assert sum(isinstance(s, Blend) for s in out) == (2 if "Z" in text else 1)
+    for a, b in zip(out, out[1:]):
+        if not (isinstance(a, Blend) or isinstance(b, Blend)):
+            continue
+        np.testing.assert_allclose(a.point(np.array([a.length]))[0], b.start, atol=1e-12)
+        # The normal part k' N + k tau B (the tangential part, -k^2, follows from the
+        # curvature, compared below; it also carries the arc-length table's rounding).
+        t = b.tangent(np.array([0.0]))[0]
+        steps = []
+        for h in (4e-3, 2e-3):
+            jump = np.subtract(*_third_derivative_steps(a, b, h))
+            steps.append(np.linalg.norm(jump - (jump @ t) * t))
+        assert steps[1] <= 0.6 * steps[0] + 1e-4
+        # First and second derivatives agree too (tangent and curvature vector).
+        h = 1e-4
+        pa = a.point(a.length - h * np.array([2.0, 1.0, 0.0]))
+        pb = b.point(h * np.array([0.0, 1.0, 2.0]))
+        np.testing.assert_allclose((pa[2] - pa[1]) / h, (pb[1] - pb[0]) / h, atol=1e-3)
+        np.testing.assert_allclose((pa[2] - 2 * pa[1] + pa[0]) / h**2,
+                                   (pb[2] - 2 * pb[1] + pb[0]) / h**2, atol=5e-3)
+
+
+def test_tangent_line_arc_blend_beats_the_curvature_jump_limit():
+    # The unblended junction is held to sqrt(J T r / 2) = 8.66 mm/s (tests/test_lookahead).
+    text = "G21 G17 G64 P0.01 F6000\nG1 X10\nG3 X15 Y5 I0 J5\nM2\n"
+    segments = gcode.parse_text(text).segments
+    planned = plan(segments, LIMITS, "smooth")
+    assert _blends(planned)
+    assert max(b.profile.peak_feed for b in planned.blocks if b.profile) > 30.0
+    assert planned.duration < plan(segments, LIMITS, "smooth", blend=False).duration
+
+
+def test_axis_jerk_is_continuous_through_arc_blends():
+    """A jump in jerk shows as the same row-to-row step at any period; a continuous
+    jerk's step shrinks with the period."""
+    text = line_arc_program(20.0, tol=0.05)
+    steps = []
+    for period in (1e-3, 5e-4):
+        planned = plan(gcode.parse_text(text).segments, LIMITS, "smooth", period=period)
+        p = rows_of(planned, period).position
+        steps.append(np.max(np.abs(np.diff(np.diff(p, 3, axis=0) / period**3, axis=0))))
+    assert steps[1] < 0.75 * steps[0]
+
+
+def random_chain(rng, n: int) -> tuple[str, float]:
+    """Random lines and arcs (random turns at each junction, lengths from 0.01 mm)."""
+    x = y = heading = 0.0
+    words = []
+    for _ in range(n):
+        turn = math.radians(rng.choice([0.0, 1.0, 30.0, 90.0, 150.0, 179.9,
+                                        float(rng.uniform(0, 180))]))
+        heading += turn * rng.choice([-1.0, 1.0])
+        if rng.random() < 0.5:
+            length = 10 ** rng.uniform(-2, 1)
+            x, y = x + length * math.cos(heading), y + length * math.sin(heading)
+            words.append(f"G1 X{x:.12f} Y{y:.12f}\n")
+        else:
+            r = 10 ** rng.uniform(-1, 1)
+            ccw = bool(rng.random() < 0.5)
+            sweep = float(rng.uniform(1, 170))
+            text, (x, y) = _arc_words((x, y), heading, r, sweep, ccw)
+            words.append(text)
+            heading += math.radians(sweep) * (1.0 if ccw else -1.0)
+    tol = round(float(10 ** rng.uniform(-3, -1)), 6)
+    return f"G21 G64 P{tol:.6f} F{rng.uniform(600, 6000):.0f}\n" + "".join(words) + "M2\n", tol
+
+
+def test_random_line_arc_chains_hold_tolerance_limits_and_end_exactly():
+    rng = np.random.default_rng(55)
+    for _ in range(max(CASES // 2000, 3)):
+        text, tol = random_chain(rng, 12)
+        segments = gcode.parse_text(text).segments
+        planned = plan(segments, LIMITS, "smooth")
+        stopped = plan(segments, LIMITS, "smooth", exact_stop=True)
+        # Each blend is judged on its corner alone (``_worth_blending``): on chains of
+        # tiny arcs and lines that can lose a little against stopping everywhere.
+        assert planned.duration <= stopped.duration * 1.02
+        rows = rows_of(planned)
+        p = rows.position
+        np.testing.assert_array_equal(p[-1], segments[-1].end)
+        acc, jerk = axis_fd(p)
+        assert acc <= LIMITS.accel * 1.01
+        assert jerk <= LIMITS.jerk * 1.02
+        assert np.max(distance_to_program(p, segments)) <= tol + 1e-6
+
+
+def noisy_program(noise: float, radius: float, n: int = 1000, step: float = 0.05,
+                  seed: int = 3) -> str:
+    """A straight (radius 0) or circular path, a point every ``step`` mm, each moved
+    sideways by up to +-``noise`` mm; tolerance 0.01 mm."""
+    rng = np.random.default_rng(seed)
+    s = np.arange(1, n + 1) * step
+    off = rng.uniform(-noise, noise, n)
+    if radius:
+        x, y = (radius + off) * np.sin(s / radius), radius - (radius + off) * np.cos(s / radius)
+    else:
+        x, y = s, off
+    return "G21 G64 P0.01 F6000\n" + "".join(f"G1 X{a:.6f} Y{b:.6f}\n" for a, b in zip(x, y)) \
+        + "M2\n"
+
+
+def feed_minima(planned) -> int:
+    """Local minima of the sampled feed, the final stop excluded."""
+    f = rows_of(planned).feed
+    inner = f[1:-1]
+    minima = (inner < f[:-2]) & (inner <= f[2:]) & (inner > 0)
+    return int(np.sum(minima))
+
+
+def test_cam_noise_on_a_straight_path_does_not_make_the_feed_oscillate():
+    """+-0.002 mm of lateral noise every 0.05 mm, tolerance 0.01: merged within half the
+    tolerance, the path runs at the programmed feed nearly all the way, with at most two
+    feed minima (the clean path has none) and within 25 % of the clean cycle time."""
+    clean = plan(gcode.parse_text(noisy_program(0.0, 0.0)).segments, LIMITS, "smooth")
+    segments = gcode.parse_text(noisy_program(0.002, 0.0)).segments
+    noisy = plan(segments, LIMITS, "smooth")
+    unmerged = plan(segments, LIMITS, "smooth", blend=False)
+    assert feed_minima(clean) == 0
+    assert feed_minima(noisy) <= 2
+    assert noisy.duration <= 1.25 * clean.duration
+    assert noisy.duration < 0.5 * unmerged.duration
+    p = rows_of(noisy).position
+    assert np.max(distance_to_program(p, segments)) <= 0.01 + 1e-6

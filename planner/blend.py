@@ -99,6 +99,7 @@ ARC_TURN = 0.5
 _REVERSAL = 2.0 * math.sin(0.5 * math.radians(179.99))
 DEFAULT_BLEND_TOL = 0.01
 _COLLINEAR = 2.0 * math.sin(0.5 * TANGENT_TOL)
+_ZERO = np.zeros(3)
 # Share of the tolerance that merging CAM noise may take (``_merged``), and the most
 # programmed segments merged into one line.
 MERGE_SHARE = 0.5
@@ -468,7 +469,8 @@ def blend_distance(t_in: np.ndarray, t_out: np.ndarray, tol: float, len_in: floa
                    len_out: float) -> float:
     """d for a corner between two lines (see the module docstring); 0 where no blend is
     made."""
-    turn = float(np.linalg.norm(t_out - t_in))
+    diff = t_out - t_in
+    turn = math.sqrt(float(diff @ diff))
     if turn <= 0.0 or turn >= _REVERSAL:
         return 0.0
     return min(tol / (_MIDDLE * turn), MAX_SHARE * len_in, MAX_SHARE * len_out)
@@ -576,7 +578,7 @@ def _corner(held: Line | Arc, held_cut: float, seg: Line | Arc, tol: float,
     if kink >= min(feed_in, feed_out):
         return None
     t_in, t_out = end_tangent(held, True), end_tangent(seg, False)
-    turn = float(np.linalg.norm(t_out - t_in))
+    turn = math.sqrt(float((t_out - t_in) @ (t_out - t_in)))
     if turn >= _REVERSAL:
         return None
     lines = isinstance(held, Line) and isinstance(seg, Line)
@@ -603,16 +605,17 @@ def _corner(held: Line | Arc, held_cut: float, seg: Line | Arc, tol: float,
     if not _worth_blending(family, cap.feed, length, lo_feed, kink, held.length,
                            seg.length, limits):
         return None
-    before = _trimmed(held, held_cut, d) or held
-    after = _trimmed(seg, d, 0.0)
-    ends = (end_tangent(before, True), end_tangent(after, False),
-            curvature_vector(before, True), curvature_vector(after, False))
     pieces = ((held, held.length - d, held.length), (seg, 0.0, d))
     if lines:
+        ends = (t_in, t_out, _ZERO, _ZERO)
         control = _line_controls(held.end, t_in, t_out, d)
         blend = Blend(control, held.end, ends, pieces, feed, seg.line, rapid=rapid,
                       blend_tol=held.blend_tol, shape=(kappa, rate))
     else:
+        before = _trimmed(held, held_cut, d) or held
+        after = _trimmed(seg, d, 0.0)
+        ends = (end_tangent(before, True), end_tangent(after, False),
+                curvature_vector(before, True), curvature_vector(after, False))
         blend = Blend(control, held.end, ends, pieces, feed, seg.line,
                       blend_tol=held.blend_tol, shape=(kappa, rate))
         if blend.deviation() > tol:
@@ -644,15 +647,20 @@ def _merged(segments: Iterable, default_tol: float) -> Iterator[tuple[object, fl
         return Line(points[0].copy(), points[count - 1].copy(), first.feed, first.line,
                     rapid=first.rapid, blend_tol=first.blend_tol), deviation
 
+    last_dir = None
     for seg in segments:
-        if isinstance(seg, Line) and seg.length < 1e-9:
-            continue
+        if not isinstance(seg, Line):
+            direction = None
+        else:
+            length = seg.length
+            if length < 1e-9:
+                continue
+            direction = (seg.end - seg.start) / length
         if count and _mergeable(seg) and count <= MAX_MERGE and seg.feed == first.feed \
                 and seg.rapid == first.rapid and seg.blend_tol == first.blend_tol:
             tol = MERGE_SHARE * (seg.blend_tol or default_tol)
-            t_in = (last.end - last.start) / last.length
-            t_out = (seg.end - seg.start) / seg.length
-            turn = float(np.linalg.norm(t_out - t_in))
+            diff = direction - last_dir
+            turn = math.sqrt(float(diff @ diff))
             # Only where the half-length bound would cut the blend short. Collinear
             # lines already share a run (``lookahead``) and keep their source lines, so
             # they only continue a chain that has a corner.
@@ -662,15 +670,17 @@ def _merged(segments: Iterable, default_tol: float) -> Iterator[tuple[object, fl
                 chord = b - a
                 inner = points[1:count]
                 L2 = float(chord @ chord)
-                u = np.clip(((inner - a) @ chord) / L2, 0.0, 1.0) if L2 > 1e-18 else 0.0 * inner[:, 0]
-                far = float(np.max(np.linalg.norm(inner - (a + u[:, None] * chord), axis=1)))
+                u = (np.clip(((inner - a) @ chord) / L2, 0.0, 1.0) if L2 > 1e-18
+                     else 0.0 * inner[:, 0])
+                off = inner - (a + u[:, None] * chord)
+                far = math.sqrt(float(np.max(np.einsum("ij,ij->i", off, off))))
                 if L2 <= 1e-18:  # a chain back to its start: keep the loop
                     far = math.inf
                 if far <= tol:
                     points[count] = seg.end
                     count += 1
                     collinear += turn <= _COLLINEAR
-                    last, deviation = seg, far
+                    last, last_dir, deviation = seg, direction, far
                     continue
         if count:
             yield flush()
@@ -678,6 +688,7 @@ def _merged(segments: Iterable, default_tol: float) -> Iterator[tuple[object, fl
         if _mergeable(seg):
             points[0], points[1] = seg.start, seg.end
             count, first, last, deviation, collinear = 2, seg, seg, 0.0, 0
+            last_dir = direction
         else:
             yield seg, 0.0
     if count:

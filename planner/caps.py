@@ -52,6 +52,7 @@ is limited (S_t = min(S, S_i / rho)); the normal parts of the snap are not bound
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -197,16 +198,20 @@ def _arc_caps(feed: float, arc, limits: Limits) -> Caps:
     return _curve_caps(feed, rooms, snap)
 
 
+@functools.lru_cache(maxsize=8)
+def _limited_axes(limits: Limits) -> tuple:
+    return tuple(axis for axis in limits.axes if axis.limited)
+
+
 def _every_resultant(feed: float, limits: Limits, room) -> Caps:
     """``_curve_caps`` with ``room(A, J)`` for the path's and every limited axis's limits
     (each axis's component of the acceleration and jerk is at most the resultant)."""
     rooms = [room(limits.accel, limits.jerk)]
     snap = limits.snap
-    for axis in limits.axes:
-        if axis.limited:
-            feed = min(feed, axis.velocity)
-            snap = min(snap, axis.snap)
-            rooms.append(room(axis.acceleration, axis.jerk))
+    for axis in _limited_axes(limits):
+        feed = min(feed, axis.velocity)
+        snap = min(snap, axis.snap)
+        rooms.append(room(axis.acceleration, axis.jerk))
     return _curve_caps(feed, rooms, snap)
 
 

@@ -25,6 +25,12 @@ that into account:
   reaches (bisection on the braking distance). Runs are emitted once some later run in
   the queue is bound, because from then on their ``back[head + 1]`` is final.
 
+Runs across blends (``_envelope``): a blend and the lines or arcs it joins meet with
+continuous tangent and curvature, but each has caps of its own, so they would be separate
+runs whose boundaries have zero acceleration and jerk, and a chain of them (CAM noise) would
+make the feed rise and fall at every piece. Such neighbours share one run at the lower caps
+where the piece with the higher feed cap is too short to gain from it.
+
 This gives the same feeds as one pass over the whole program, while the queue holds
 at most the runs within a stopping distance of the next binding junction (plus one
 batch, see ``_Queue``): memory does not grow with the length of the program.

@@ -294,3 +294,12 @@ def test_cam_noise_on_a_straight_path_does_not_make_the_feed_oscillate():
     assert noisy.duration < 0.5 * unmerged.duration
     p = rows_of(noisy).position
     assert np.max(distance_to_program(p, segments)) <= 0.01 + 1e-6
+
+
+def test_cam_noise_on_a_gentle_arc_costs_little_and_does_not_oscillate():
+    """The same noise on an arc of radius 200 mm: at most three feed minima and within
+    75 % of the clean arc's time (the merged chords are shorter there than on a line)."""
+    clean = plan(gcode.parse_text(noisy_program(0.0, 200.0)).segments, LIMITS, "smooth")
+    noisy = plan(gcode.parse_text(noisy_program(0.002, 200.0)).segments, LIMITS, "smooth")
+    assert feed_minima(noisy) <= 3
+    assert noisy.duration <= 1.75 * clean.duration

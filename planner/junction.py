@@ -15,11 +15,13 @@ The tool follows the programmed path exactly, so at a junction its velocity vect
   jerk of that over T.
 
 The junction feed keeps both together within ``SHARE`` of the path's acceleration and
-jerk limits, and their components on each axis within ``SHARE`` of that axis's limits.
+jerk limits, and their components on each axis within ``SHARE`` of that axis's limits;
+the jerk step also within S T, what a snap-limited profile changes its jerk by in one
+period, so that the sampled jerk shows no jump beyond the profile's own.
 
 Collinear lines and truly tangent junctions get no limit beyond the two segments' own
-caps. A corner of more than a few degrees comes out as a practical stop: 0.01 mm/s at
-90 degrees with J = 30000 mm/s^3 and T = 1 ms. ``TANGENT_TOL`` is the angle below which a
+caps. A corner of more than a few degrees comes out as a practical stop: 0.0007 mm/s at
+90 degrees with S = 1e6 mm/s^4 and T = 1 ms. ``TANGENT_TOL`` is the angle below which a
 junction counts as tangent.
 """
 
@@ -82,12 +84,12 @@ def turn_and_bend(before, after) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _budgets(turn: np.ndarray, bend: np.ndarray, limits: Limits):
-    """(|turn|, |bend|, A, J) for the path and for every axis that has limits."""
+    """(|turn|, |bend|, A, J, S) for the path and for every axis that has limits."""
     out = [(float(np.linalg.norm(turn)), float(np.linalg.norm(bend)), limits.accel,
-            limits.jerk)]
+            limits.jerk, limits.snap)]
     for t_i, b_i, axis in zip(np.abs(turn), np.abs(bend), limits.axes):
         if axis.limited and (t_i > 0.0 or b_i > 0.0):
-            out.append((float(t_i), float(b_i), axis.acceleration, axis.jerk))
+            out.append((float(t_i), float(b_i), axis.acceleration, axis.jerk, axis.snap))
     return out
 
 
@@ -134,20 +136,30 @@ def junction_feed(before, after, limits: Limits, period: float,
     T = period
     share_a, share_j = SHARES[family]
     feed = math.inf
-    for turn, bend, A, J in _budgets(*turn_and_bend(before, after), limits):
+    for turn, bend, A, J, S in _budgets(*turn_and_bend(before, after), limits):
         if turn == 0.0 and bend == 0.0:
             continue
         feed = min(feed, _highest_feed(bend, turn / T, share_a * A),
-                   _highest_feed(bend / T, turn / (T * T), share_j * J))
+                   _highest_feed(bend / T, turn / (T * T), _jerk_room(share_j, J, S, T)))
     return feed
+
+
+def _jerk_room(share: float, J: float, S: float, period: float) -> float:
+    """The step a junction may put into the sampled jerk: ``share`` of J, and no more
+    than a snap-limited profile changes its jerk by in one period (S T), so that the
+    jerk shows no jump beyond the profile's own (an infinite share: not limited)."""
+    if not math.isfinite(share):
+        return share
+    return min(share * J, S * period)
 
 
 def run_kicks_fit(before, after, feed: float, limits: Limits, period: float,
                   share: float) -> bool:
     """Whether ``before`` and ``after`` may share one profile at up to ``feed``: the kicks
-    of their junction within ``share`` of the path's and every limited axis's limits."""
-    for turn, bend, A, J in _budgets(*turn_and_bend(before, after), limits):
+    of their junction within ``share`` of the path's and every limited axis's limits (the
+    jerk step also within S T, ``_jerk_room``)."""
+    for turn, bend, A, J, S in _budgets(*turn_and_bend(before, after), limits):
         a, j = kicks(turn, bend, feed, period)
-        if a > share * A or j > share * J:
+        if a > share * A or j > _jerk_room(share, J, S, period):
             return False
     return True

@@ -194,7 +194,7 @@ def test_blends_meet_their_neighbours_to_the_third_derivative(text):
 
 
 def test_tangent_line_arc_blend_beats_the_curvature_jump_limit():
-    # The unblended junction is held to sqrt(J T r / 2) = 8.66 mm/s (tests/test_lookahead).
+    # The unblended junction is held to sqrt(S T^2 r) = 2.2 mm/s (tests/test_lookahead).
     text = "G21 G17 G64 P0.01 F6000\nG1 X10\nG3 X15 Y5 I0 J5\nM2\n"
     segments = gcode.parse_text(text).segments
     planned = plan(segments, LIMITS, "smooth")

@@ -91,8 +91,8 @@ def test_a_line_into_a_tangent_arc_limits_the_junction_by_the_curvature_jump():
     planned = plan(gcode.parse_text(text).segments, LIMITS, "smooth", blend=False)
     first, second = planned.blocks
     # The normal acceleration jumps by v^2 / r within one period: keep the jump
-    # within J T / 2, so v <= sqrt(J T r / 2) = sqrt(30000 * 0.001 * 5 / 2).
-    expected = math.sqrt(30000 * 0.001 * 5 / 2)
+    # within min(J / 2, S T) = S T (1000 mm/s^3), so v <= sqrt(S T^2 r) = sqrt(5).
+    expected = math.sqrt(1.0e6 * 1e-6 * 5)
     assert first.v1 == pytest.approx(expected, rel=1e-12)
     assert second.v0 == first.v1
 
@@ -107,8 +107,9 @@ def test_consecutive_helix_turns_form_one_run():
 def test_an_unblended_right_angle_corner_is_practically_a_stop():
     text = "G21 F6000\nG1 X10\nG1 Y10\nM2\n"
     planned = plan(gcode.parse_text(text).segments, LIMITS, "smooth", blend=False)
-    # |t2 - t1| = sqrt(2): v = (J T^2 / 2) / sqrt(2) = 0.0106 mm/s.
-    assert planned.blocks[0].v1 == pytest.approx(30000 * 1e-6 / 2 / math.sqrt(2), rel=1e-12)
+    # |t2 - t1| = sqrt(2), the jerk step v sqrt(2) / T^2 within min(J / 2, S T) = S T:
+    # v = S T^3 / sqrt(2) = 0.0007 mm/s.
+    assert planned.blocks[0].v1 == pytest.approx(1.0e6 * 1e-9 / math.sqrt(2), rel=1e-12)
 
 
 def test_an_s_curve_stops_at_a_kink_a_smooth_profile_passes_slowly():
@@ -277,7 +278,7 @@ def test_junction_feed_of_collinear_lines_is_unlimited_and_of_a_reversal_tiny():
     b = Line(np.array([1.0, 0, 0]), np.array([2.0, 0, 0]), 10.0, 2)
     back = Line(np.array([1.0, 0, 0]), np.zeros(3), 10.0, 2)
     assert junction_feed(a, b, LIMITS, 1e-3) == math.inf
-    assert junction_feed(a, back, LIMITS, 1e-3) == pytest.approx(30000e-6 / 2 / 2)
+    assert junction_feed(a, back, LIMITS, 1e-3) == pytest.approx(1.0e6 * 1e-9 / 2)
 
 
 def test_a_nurbs_segment_is_split_and_planned_on_the_curve_by_the_lookahead():
@@ -308,3 +309,13 @@ def test_a_nurbs_segment_is_split_and_planned_on_the_curve_by_the_lookahead():
     sample_rows = rows.position[:: max(len(rows.position) // 150, 1)]
     gaps = [np.min(np.linalg.norm(dense - p, axis=1)) for p in sample_rows]
     assert max(gaps) < 1e-3  # dense spacing 1.9e-3 mm: the nearest sample is within half
+
+
+def test_an_unblended_corner_steps_the_axis_jerk_by_no_more_than_snap_times_period():
+    """The jerk a kink adds within one period stays within S T, what the profile's own
+    jerk may change by in a period: the sampled axis jerk steps by at most 2 S T."""
+    text = "G21 F6000\nG1 X10\nG1 Y10\nG1 X20 Y10.2\nM2\n"
+    planned = plan(gcode.parse_text(text).segments, LIMITS, "smooth", blend=False)
+    p = rows_of(planned).position
+    jerk = np.diff(p, 3, axis=0) / PERIOD**3
+    assert np.abs(np.diff(jerk, axis=0)).max() <= 2 * LIMITS.snap * PERIOD * 1.001

@@ -130,19 +130,22 @@ def test_the_path_limits_still_bound_the_resultant_when_they_are_tighter_than_th
 
 
 def test_a_right_angle_corner_is_limited_by_the_axis_that_turns_hardest():
-    # +x into +y: the tangent changes by (-1, 1, 0); at T = 1 ms x allows
-    # 0.5 min(8000e-6, 400e-3) / 1 = 4e-3 mm/s, y 0.5 min(20000e-6, 0.6) = 1e-2 mm/s, the
-    # path 0.5 min(2e5 * 1e-6, 5) / sqrt(2) = 7.1e-2 mm/s
+    # +x into +y: the tangent changes by (-1, 1, 0). The jerk step v |dt_i| / T^2 stays
+    # within min(J_i / 2, S_i T) (planner.junction): at T = 1 ms x allows
+    # min(4000, 400) * 1e-6 = 4e-4 mm/s, y min(10000, 1000) * 1e-6 = 1e-3 mm/s, the path
+    # min(1e5, 1e4) * 1e-6 / sqrt(2) = 7.1e-3 mm/s
     from planner.junction import junction_feed
 
     along_x = Line(np.zeros(3), np.array([10.0, 0, 0]), 50.0, 1)
     along_y = Line(np.array([10.0, 0, 0]), np.array([10.0, 10.0, 0]), 50.0, 2)
-    assert junction_feed(along_x, along_y, LIMITS, 1e-3) == pytest.approx(0.5 * 8000e-6, rel=1e-12)
+    assert junction_feed(along_x, along_y, LIMITS, 1e-3) == pytest.approx(400e-6, rel=1e-12)
     # a line into a tangent arc of radius 10 about (10, 10): the curvature vector jumps by
-    # 0.1 in y, so v <= sqrt(0.5 * 20000 * 1e-3 / 0.1) = 10 mm/s (the path allows 31.6)
+    # 0.1 in y, so v <= sqrt(min(10000, 1000) * 1e-3 / 0.1) = sqrt(10) mm/s (the path
+    # allows 10)
     arc = Arc(np.array([10.0, 0, 0]), np.array([20.0, 10.0, 0]), np.array([10.0, 10.0, 0]),
               17, math.pi / 2, 50.0, 2)
-    assert junction_feed(along_x, arc, LIMITS, 1e-3) == pytest.approx(10.0, rel=1e-12)
+    assert junction_feed(along_x, arc, LIMITS, 1e-3) == pytest.approx(math.sqrt(10.0),
+                                                                      rel=1e-12)
     unlimited = Limits(feed=200, accel=5000, jerk=2e5, snap=1e7, rapid=300)
     assert junction_feed(along_x, along_y, unlimited, 1e-3) == pytest.approx(
-        0.5 * 2e5 * 1e-6 / math.sqrt(2), rel=1e-12)
+        1e4 * 1e-6 / math.sqrt(2), rel=1e-12)

@@ -51,9 +51,9 @@ reversal (a turn of more than 179.99 degrees) is not blended: the tool stops the
 
 Tangent junctions with a curvature jump (a line into a tangent arc). Passed on the path, the
 jump puts a step of k v^2 into the axes' acceleration within one period, which the junction
-limit keeps within half the jerk limit: about 20 mm/s into an arc of radius 25 mm. A blend
-replaces the jump by a curvature ramp (within the tolerance: a ramp of length l shifts the
-path by about k l^2 / 24), through which the feed may reach the arc's own cap, so such
+limit keeps within S T of jerk (``junction``): about 5 mm/s into an arc of radius 25 mm. A
+blend replaces the jump by a curvature ramp (within the tolerance: a ramp of length l shifts
+the path by about k l^2 / 24), through which the feed may reach the arc's own cap, so such
 junctions are blended too, where ``_worth_blending`` finds it faster.
 
 CAM noise. Programs of tiny segments zig-zagging well inside the tolerance would make each

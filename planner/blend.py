@@ -371,10 +371,10 @@ def line_blend(corner, t_in, t_out, d: float, feed, line: int, rapid: bool = Fal
     t_in, t_out = np.asarray(t_in, dtype=float), np.asarray(t_out, dtype=float)
     turn = float(np.linalg.norm(t_out - t_in))
     _, kappa, rate = line_shape(2.0 * math.asin(min(0.5 * turn, 1.0)))
-    legs = (Line(corner - d * t_in, corner, feed, line), Line(corner, corner + d * t_out, feed, line))
+    legs = (Line(corner - d * t_in, corner, feed, line),
+            Line(corner, corner + d * t_out, feed, line))
     pieces = ((legs[0], 0.0, d), (legs[1], 0.0, d))
-    zero = np.zeros(3)
-    return Blend(_line_controls(corner, t_in, t_out, d), corner, (t_in, t_out, zero, zero),
+    return Blend(_line_controls(corner, t_in, t_out, d), corner, (t_in, t_out, _ZERO, _ZERO),
                  pieces, feed, line, rapid=rapid, blend_tol=blend_tol,
                  shape=(kappa / d, rate / (d * d)))
 

@@ -116,7 +116,8 @@ _CHECK_POINTS = 1025  # points of the curve the final deviation check measures
 
 
 def _bernstein(n: int, u: np.ndarray) -> np.ndarray:
-    u = u[:, None]
+    """Bernstein basis of degree n at parameters ``u`` of any shape: (..., n + 1)."""
+    u = u[..., None]
     i = np.arange(n + 1)
     coef = np.array([comb(n, k) for k in range(n + 1)], dtype=float)
     return coef * u**i * (1.0 - u) ** (n - i)
@@ -152,22 +153,14 @@ def _derivative_controls(control: np.ndarray) -> list[np.ndarray]:
     return out
 
 
-def _bernstein_any(n: int, u: np.ndarray) -> np.ndarray:
-    """Bernstein basis of degree n at parameters ``u`` of any shape: (..., n + 1)."""
-    u = u[..., None]
-    i = np.arange(n + 1)
-    coef = np.array([comb(n, k) for k in range(n + 1)], dtype=float)
-    return coef * u**i * (1.0 - u) ** (n - i)
-
-
 def _shape_at(derivs, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Curvature and normal third derivative (see ``_shape``) at parameters ``u`` (..., m)
     of the curves whose derivative control points are ``derivs`` (each (..., n, 3))."""
     if u.ndim == 1:  # one grid for all curves: one matrix product
-        d1, d2, d3 = (np.moveaxis(np.tensordot(_bernstein_any(c.shape[-2] - 1, u), c,
+        d1, d2, d3 = (np.moveaxis(np.tensordot(_bernstein(c.shape[-2] - 1, u), c,
                                                axes=([1], [-2])), 0, -2) for c in derivs)
     else:
-        d1, d2, d3 = (np.einsum("...mk,...kc->...mc", _bernstein_any(c.shape[-2] - 1, u), c)
+        d1, d2, d3 = (np.einsum("...mk,...kc->...mc", _bernstein(c.shape[-2] - 1, u), c)
                       for c in derivs)
     sigma = np.linalg.norm(d1, axis=-1)
     t = d1 / sigma[..., None]

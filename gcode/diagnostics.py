@@ -10,7 +10,7 @@ Codes are stable: tests and users may match on them. Messages are lower case, na
 offending word and say what was expected. ``E1xx`` are malformed text (lexer, parser),
 ``E2xx`` are constructs this front end deliberately does not support, ``E3xx`` are
 semantic errors in a block, ``E4xx`` are arc geometry errors, ``E5xx`` are control flow
-(o-word) errors, ``Wxxx`` are warnings.
+(o-word) errors, ``E7xx`` NURBS and spline blocks, ``Wxxx`` are warnings.
 """
 
 from __future__ import annotations
@@ -72,6 +72,22 @@ CODES: dict[str, str] = {
     "E407": "arc whose end radius differs from its start radius beyond LinuxCNC's tolerance",
     "E408": "R-form arc whose radius is too small to reach the end point",
     "E409": "R-form arc that ends where it starts (use I/J/K for a full circle)",
+    # NURBS and splines (nurbs_blocks).
+    "E701": "word or code inside a NURBS block sequence that does not belong there",
+    "E702": "G06.2 / G6.2 sequence ended with fewer knot-only blocks than its rank (Fanuc "
+            "PS1004)",
+    "E703": "NURBS sequence left before it is complete (G06.2 before any knot-only block, "
+            "Fanuc PS1005; G5.2 without G5.3)",
+    "E704": "more knot-only blocks than the rank (knots must be control points + rank)",
+    "E705": "NURBS knots that decrease",
+    "E706": "NURBS knot vector not clamped (the first or last rank knots differ)",
+    "E707": "NURBS knot repeated more than rank times, or a break in the curve at a knot",
+    "E708": "NURBS weight (R, or P with G5.2) missing where required or not greater than 0",
+    "E709": "first control point of a G06.2 / G6.2 curve is not the current position",
+    "E710": "NURBS rank or order out of range, or too few control points for it",
+    "E711": "NURBS or spline block without a word it needs (K, X with Y, I with J, P with Q)",
+    "E712": "spline or NURBS use LinuxCNC refuses (outside G17, Z words, G5.3 without G5.2, "
+            "G93)",
     # Control flow (o-words).
     "E501": "nested subroutine definition (a sub inside a sub)",
     "E502": "o-word statement with no matching one (endif without if, endsub outside a "
@@ -90,6 +106,7 @@ CODES: dict[str, str] = {
     "W104": "G64 Q (naive CAM tolerance) is accepted and ignored",
     "W105": "G43 with no tool table, or a tool not in it: the offset is 0",
     "W106": "O-word program number (O1000) on a line of its own: ignored, as LinuxCNC does",
+    "W107": "G5.2 L of 3 or less: the order is 3, as LinuxCNC reads it",
 }
 
 

@@ -16,7 +16,9 @@ Supported, with LinuxCNC's meaning (``SUPPORTED`` below is the table the README 
 * Motion: G0 G1 G2 G3 (IJK and R forms, P turns, helices in G17 G18 G19), G80, canned
   cycles G73 G81 G82 G83 G85 G86 G87 G89 with G98/G99 and L repeats (``cycles``), G4 P
   dwell, G53 (machine coordinates, with G0 or G1), G28/G30 (via an intermediate point
-  to ``Settings.g28_position``/``g30_position``), G28.1/G30.1 (store them).
+  to ``Settings.g28_position``/``g30_position``), G28.1/G30.1 (store them); NURBS
+  G06.2 / G6.2 and G5.2 / G5.3 block sequences and the G5 / G5.1 splines, read by
+  ``nurbs_blocks`` into ``Nurbs`` segments.
 * Modes: G17 G18 G19, G20 G21, G90 G91, G90.1 G91.1, G93 (inverse time) G94, G61
   G61.1 (both ``exact_stop=True``), G64 [P tolerance] [Q, ignored], G40, G43 [H] G43.1
   G43.2 G49 (tool length offsets from ``Settings.tool_table``), G54-G59.3, G10 L1 (tool
@@ -82,6 +84,7 @@ from .expr import EvalError, LexError
 from .lexer import Assign, Word
 from .params import Parameters, integer
 from .parser import Block, CodeWord, code_of_value
+from . import nurbs_blocks
 from .segments import Arc, Dwell, Line
 from .settings import DEFAULT, Settings
 
@@ -89,6 +92,7 @@ from .settings import DEFAULT, Settings
 G_GROUPS: dict[Code, int] = {
     (0,): 1, (1,): 1, (2,): 1, (3,): 1, (80,): 1, (73,): 1,
     (81,): 1, (82,): 1, (83,): 1, (85,): 1, (86,): 1, (87,): 1, (89,): 1,
+    (5,): 1, (5, 1): 1, (5, 2): 1, (5, 3): 1, (6, 2): 1,  # nurbs_blocks
     (4,): 0, (10,): 0, (28,): 0, (28, 1): 0, (30,): 0, (30, 1): 0, (52,): 0, (53,): 0,
     (92,): 0, (92, 1): 0, (92, 2): 0, (92, 3): 0,
     (17,): 2, (18,): 2, (19,): 2,
@@ -119,8 +123,7 @@ _SYSTEM_NAMES = {v: k for k, v in _SYSTEMS.items()}
 
 # What known but unsupported codes do, for the error message.
 _UNSUPPORTED_G: dict[Code, str] = {
-    (5,): "cubic spline", (5, 1): "quadratic spline", (5, 2): "NURBS", (5, 3): "NURBS",
-    (6, 2): "NURBS", (7,): "lathe diameter mode", (8,): "lathe radius mode",
+    (7,): "lathe diameter mode", (8,): "lathe radius mode",
     (33,): "spindle-synchronized motion", (33, 1): "rigid tapping",
     (41,): "cutter radius compensation", (41, 1): "cutter radius compensation",
     (42,): "cutter radius compensation", (42, 1): "cutter radius compensation",
@@ -144,7 +147,7 @@ _UNSUPPORTED_M.update({(n,): "override control" for n in range(48, 54)})
 _UNSUPPORTED_M.update({(n,): "digital or analog I/O" for n in range(62, 69)})
 _UNSUPPORTED_M.update({(n,): "user-defined M code" for n in range(100, 200)})
 
-_SUPPORTED_G_TEXT = ("G0 G1 G2 G3 G4 G10 G17 G18 G19 G20 G21 G28 G28.1 G30 G30.1 G40 G43 "
+_SUPPORTED_G_TEXT = ("G0 G1 G2 G3 G4 G5 G5.1 G5.2 G5.3 G6.2 G10 G17 G18 G19 G20 G21 G28 G28.1 G30 G30.1 G40 G43 "
                      "G43.1 G43.2 G49 G52 G53 G54-G59.3 G61 G61.1 G64 G73 G80 G81 G82 G83 "
                      "G85 G86 G87 G89 G90 G90.1 G91 G91.1 G92 G92.1 G92.2 G92.3 G93 G94 "
                      "G98 G99")
@@ -270,11 +273,19 @@ class Interpreter:
         self.cycle_q = 0.0
         self.cycle_ijk = (0.0, 0.0, 0.0)
         self.cycle_il: float | None = None  # the initial level of a series of cycles
+        # NURBS and splines (``nurbs_blocks``): the open G06.2 / G5.2 sequence, and the
+        # first control point offset of a G5 without I J (-P, -Q of the previous G5).
+        self.nurbs: nurbs_blocks.Sequence | None = None
+        self.spline_tangent = (0.0, 0.0)
 
     # -- diagnostics -------------------------------------------------------------------
     def _error(self, block, col: int, code: str, message: str) -> SemanticError:
         return SemanticError(D.make(self.filename, block.line, col, code, message,
                                     block.source))
+
+    def _error_at(self, line: int, col: int, source: str, code: str,
+                  message: str) -> SemanticError:
+        return SemanticError(D.make(self.filename, line, col, code, message, source))
 
     def _warn(self, block, col: int, code: str, message: str) -> None:
         self.warnings.append(D.make(self.filename, block.line, col, code, message,
@@ -327,10 +338,17 @@ class Interpreter:
         """Run one block; raises ``SemanticError``. Sets ``end_line`` on M2/M30."""
         if block.dynamic is not None:
             block = self._resolve(block)
+        if self.nurbs is not None and nurbs_blocks.take(self, block):
+            return
         if self._fast_on and _FAST_LETTERS.issuperset(block.words) and \
                 self._execute_fast(block):
             return
         self._execute(block)
+
+    def finish(self, line: int, source: str) -> None:
+        """The program text ends here (no M2/M30): an open NURBS sequence is an error."""
+        if self.nurbs is not None:
+            nurbs_blocks.finish(self, line, source)
 
     def _resolve(self, block: Block) -> Block:
         """The block with its values computed and its parameter settings made.
@@ -518,9 +536,18 @@ class Interpreter:
             motion = self.motion  # a block like "I1" continues a modal arc
         else:
             motion = None
+        spline = motion_cw if motion_cw is not None and motion_cw.code in nurbs_blocks.CODES \
+            else None
+        if spline is not None:
+            motion = None
+            own = nurbs_blocks.own_words(spline.code)
+            checked = Block(block.line, block.source, block.codes,
+                            {k: w for k, w in words.items() if k not in own},
+                            block.block_delete, block.number)
         arc = motion == 2 or motion == 3
         cycle = motion in CYCLES
-        self._check_words(block, groups, motion, mode0, path_cw)
+        self._check_words(checked if spline is not None else block, groups, motion, mode0,
+                          path_cw)
 
         # G93/G94, F, S, T, M6, spindle, coolant.
         feed_cw = groups.get(("G", 5))
@@ -586,7 +613,10 @@ class Interpreter:
         elif mode0 is not None and mode0.code in ((92, 1), (92, 2), (92, 3)):
             self._g92_family(mode0.code)
 
-        if motion_cw is not None and motion is None:
+        if spline is not None:
+            self.cycle_il = None
+            nurbs_blocks.start(self, block, spline)
+        elif motion_cw is not None and motion is None:
             self.motion = None
             self.cycle_il = None
         elif motion is not None:
@@ -1012,6 +1042,12 @@ class Interpreter:
         self.segments.append(seg)
         self.position = end
         self.xyz = xyz
+    def _emit_curve(self, seg) -> None:
+        """Append a ``Nurbs`` segment (``nurbs_blocks``) and move to its end."""
+        self.segments.append(seg)
+        self.position = seg.end
+        self.xyz = tuple(float(v) for v in seg.end)
+
     def _arc(self, block: Block, motion: int, motion_cw: CodeWord | None) -> None:
         words = block.words
         name = f"G{motion}"

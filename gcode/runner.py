@@ -262,6 +262,11 @@ class Run:
                 segments = interp.segments  # the rest of a M98/M99 line may have run
             else:  # EOF, END or ERROR
                 break
+        if error is None and item is not ERROR and interp.end_line is None:
+            try:
+                interp.finish(source.next - 1, source.last_text)
+            except SemanticError as failure:
+                error = failure.diagnostic
         broken = error is not None or item is ERROR
         if broken:
             self._check_rest()

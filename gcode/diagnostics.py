@@ -106,7 +106,7 @@ CODES: dict[str, str] = {
     "W104": "G64 Q (naive CAM tolerance) is accepted and ignored",
     "W105": "G43 with no tool table, or a tool not in it: the offset is 0",
     "W106": "O-word program number (O1000) on a line of its own: ignored, as LinuxCNC does",
-    "W107": "G5.2 L of 3 or less: the order is 3, as LinuxCNC reads it",
+    "W107": "G5.2 L below 3: the order is 3, as LinuxCNC reads it",
 }
 
 

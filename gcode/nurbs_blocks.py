@@ -34,11 +34,12 @@ the first block, in LinuxCNC's order of execution):
       G5.3
 
   The current point is control point 0 (weight P of a first block without X Y, else 1);
-  every further point needs X, Y and a weight P > 0. The order is 3 unless an L above 3
-  is given (LinuxCNC ignores L <= 3: warning W107). The knots are LinuxCNC's uniform
+  every further point needs both coordinates of the plane (X Y in G17, Z X in G18, Y Z
+  in G19, as LinuxCNC since 2.10) and a weight P > 0. The order is 3 unless an L above 3
+  is given (LinuxCNC ignores L <= 3: warning W107 for L1, L2). The knots are LinuxCNC's uniform
   clamped vector for n + 1 points of order k: k zeros, then 1, 2, ..., n - k + 1, then k
-  times n - k + 2. Z words are refused (LinuxCNC keeps Z where it is), so is any plane
-  but G17.
+  times n - k + 2. A word of the plane's normal axis is refused (LinuxCNC keeps that
+  coordinate where it is).
 * G5 X Y [I J] P Q and G5.1 X Y I J (LinuxCNC convert_spline): a cubic Bezier with
   control points start, start + (I, J), end + (P, Q), end; a quadratic one with start,
   start + (I, J), end. A G5 without I J takes (-P, -Q) of the previous G5 (0 at first).
@@ -63,6 +64,8 @@ import numpy as np
 from .lexer import Word
 from .nurbs import MAX_ORDER, Nurbs, NurbsCurve, NurbsError
 
+# plane -> (first axis, second axis, normal axis)
+_PLANE_AXES = {17: (0, 1, 2), 18: (2, 0, 1), 19: (1, 2, 0)}
 G5, G5_1, G5_2, G5_3, G6_2 = (5,), (5, 1), (5, 2), (5, 3), (6, 2)
 CODES = frozenset((G5, G5_1, G5_2, G5_3, G6_2))
 """The codes this module runs (all in modal group 1)."""
@@ -74,8 +77,8 @@ START_TOL = 1e-4
 DEFAULT_RANK = 4
 G52_ORDER = 3
 
-_OWN = {G5: "XYIJPQ", G5_1: "XYIJ", G5_2: "XYPL", G5_3: "", G6_2: "XYZKRPQ"}
-_SEQUENCE_WORDS = {G6_2: frozenset("XYZKR"), G5_2: frozenset("XYPL")}
+_OWN = {G5: "XYIJPQ", G5_1: "XYIJ", G5_2: "XYZPL", G5_3: "", G6_2: "XYZKRPQ"}
+_SEQUENCE_WORDS = {G6_2: frozenset("XYZKR"), G5_2: frozenset("XYZPL")}
 _RULE_CODES = {
     "degree": "E710", "too_few_points": "E710", "control_point": "E323", "weight": "E708",
     "knot_count": "E704", "knot_value": "E705", "knot_order": "E705",
@@ -285,13 +288,11 @@ def _add_point(interp, block, seq: Sequence, point, k: Word) -> None:
 
 # -- G5.2 / G5.3 -------------------------------------------------------------------------
 def _start_g5_2(interp, block, cw) -> None:
-    if interp.plane != 17:
-        raise interp._error(block, cw.col, "E712", f"'{cw.text}' outside the XY plane "
-                            f"(G{interp.plane}): LinuxCNC's G5.2 curves lie in G17")
     seq = Sequence(interp, block, cw, G52_ORDER)
     words = block.words
     p = words.get("P")
-    xy = "X" in words or "Y" in words
+    first, second, _ = _PLANE_AXES[interp.plane]
+    xy = "XYZ"[first] in words or "XYZ"[second] in words
     weight = p.value if p is not None and not xy else 1.0
     if not xy and p is not None and not p.value > 0:
         raise interp._error(block, p.col, "E708", f"weight 'P{p.text}' of the current point "
@@ -333,41 +334,45 @@ def _g5_2_words(interp, block, seq: Sequence) -> None:
         order = _order(interp, block, length, f"order 'L{length.text}'", 1)
         if order > G52_ORDER:
             seq.order = order
-        else:
+        elif order < G52_ORDER:
             interp._warn(block, length.col, "W107", f"'L{length.text}' is read as order 3: "
                          "LinuxCNC's G5.2 takes L only above 3")
-    z = words.get("Z")
+    first, second, normal = _PLANE_AXES[interp.plane]
+    names = "XYZ"[first] + " and " + "XYZ"[second]
+    z = words.get("XYZ"[normal])
     if z is not None:
-        raise interp._error(block, z.col, "E712", f"word 'Z{z.text}' in a G5.2 sequence: "
-                            "LinuxCNC's G5.2 curve lies in the XY plane, expected X Y P")
-    wx, wy = words.get("X"), words.get("Y")
+        raise interp._error(block, z.col, "E712", f"word '{z.letter}{z.text}' in a G5.2 "
+                            f"sequence in G{interp.plane}: the curve lies in the plane, "
+                            f"expected {names} with P")
+    wx, wy = words.get("XYZ"[first]), words.get("XYZ"[second])
     if wx is None and wy is None:
         p = words.get("P")
         if p is not None and seq.points and (len(seq.points) > 1 or block.line != seq.line):
-            raise interp._error(block, p.col, "E711", f"weight 'P{p.text}' without X and Y: "
+            raise interp._error(block, p.col, "E711", f"weight 'P{p.text}' without {names}: "
                                 "only the first G5.2 block may give P alone (the weight of "
                                 "the current point)")
         return
     if wx is None or wy is None:
         w = wx or wy
         raise interp._error(block, w.col, "E711", f"'{w.letter}{w.text}' alone: a G5.2 "
-                            "control point needs both X and Y")
+                            f"control point needs both {names}")
     p = words.get("P")
     if p is None or not p.value > 0:
         what = "missing" if p is None else f"'P{p.text}'"
         raise interp._error(block, p.col if p is not None else wx.col, "E708",
                             f"weight {what} for a G5.2 control point: expected P > 0 on "
                             "every control point")
-    unit, x0, y0, z0 = interp.unit, *seq.start
-    if interp.absolute:
-        x, y = wx.value * unit + interp.offset[0], wy.value * unit + interp.offset[1]
-    else:  # LinuxCNC: relative to where the sequence started
-        x, y = x0 + wx.value * unit, y0 + wy.value * unit
-    interp._check_reach(block, (x, y, z0), wx.col)
+    unit = interp.unit
+    point = list(seq.start)
+    for axis, w in ((first, wx), (second, wy)):
+        # G91: LinuxCNC takes every point relative to where the sequence started
+        point[axis] = w.value * unit + (interp.offset[axis] if interp.absolute
+                                        else seq.start[axis])
+    interp._check_reach(block, point, wx.col)
     index = len(seq.points)
-    seq.mark("control point", index, block, wx)
+    seq.mark("control point", index, block, min(wx, wy, key=lambda w: w.col))
     seq.mark("weight", index, block, p)
-    seq.points.append((x, y, z0))
+    seq.points.append(tuple(point))
     seq.weights.append(p.value)
 
 
@@ -472,7 +477,7 @@ def _left_error(interp, seq: Sequence, line: int, col: int, source: str, what: s
 
 def _expected(seq: Sequence) -> str:
     if seq.code == G5_2:
-        return "X Y P (and L) until G5.3"
+        return "the plane's two coordinates with P (and L) until G5.3"
     return "K with X Y Z R, then knot-only K blocks"
 
 

@@ -33,6 +33,7 @@ import numpy as np
 import pytest
 
 import gcode
+from gcode.nurbs import Nurbs
 from gcode.segments import Arc, Dwell, Line
 
 CORPUS = Path(os.environ.get("JOUNCE_CORPUS", "/work/shared/corpus"))
@@ -69,6 +70,22 @@ IN_SCOPE = [
     "fragmuffin_pygcode/tests/test-files/linuxcnc/Mach3 write.tap",
 ]
 
+# Programs with splines and NURBS that rs274 accepts: every other move agrees with its canon
+# as above; each G5 / G5.1 / G5.2 curve is a NURBS_FEED there with the same number of
+# control points (rs274 prints no more of it), and the points LinuxCNC's own ``gcode``
+# module puts on it lie on jounce's curve (``test_nurbs_corpus_curves_pass_through_...``).
+NURBS_IN_SCOPE = [
+    "LinuxCNC_linuxcnc/nc_files/systems.ngc",
+    "LinuxCNC_linuxcnc/nc_files/nurbs/G5/nurbs-xy.ngc",
+]
+# NURBS programs for newer LinuxCNC than the reference rs274 (G5.2 in G18, the G6.2
+# dialect): rs274 2.9.0~pre1 rejects them; jounce runs them, each curve through its
+# control points (first and last) with the knots and weights as written.
+NURBS_NEWER = [
+    ("LinuxCNC_linuxcnc/nc_files/nurbs/G5/butterfly-zx.ngc", 6),
+    ("LinuxCNC_linuxcnc/nc_files/nurbs/G6/Curva_Stella #1=1.ngc", 1),
+]
+
 # rs274 rejects these only because they end without M2/M30 or '%'; jounce runs them
 # (warning W103) and their moves agree with what rs274 made before it stopped.
 NO_PROGRAM_END = [
@@ -81,8 +98,6 @@ NO_PROGRAM_END = [
 OUT_OF_SCOPE = [
     # rs274 accepts these; they need rotary axes, splines or cutter compensation.
     ("LinuxCNC_linuxcnc/nc_files/daisy.ngc", "E202", "'A0' (rotary axis", 25, 11),
-    ("LinuxCNC_linuxcnc/nc_files/systems.ngc", "E201", "'G5.1' (quadratic spline)", 15, 1),
-    ("LinuxCNC_linuxcnc/nc_files/nurbs/G5/nurbs-xy.ngc", "E201", "'G5.2' (NURBS)", 11, 1),
     (TP + "diagnostic/abc_tangent.ngc", "E202", "'A0' (rotary axis", 4, 10),
     ("LinuxCNC_linuxcnc/tests/interp/inverse-time-with-comp/inverse.ngc", "E201",
      "cutter radius compensation (G42.1) is not supported", 4, 1),
@@ -94,9 +109,6 @@ OUT_OF_SCOPE = [
      "coordinate system rotation 'R45'", 2, 20),
     # rs274 rejects these too (its reason in the comment where it differs).
     ("LinuxCNC_linuxcnc/nc_files/cone.ngc", "E202", "'B0' (rotary axis", 6, 4),  # W axis
-    ("LinuxCNC_linuxcnc/nc_files/nurbs/G5/butterfly-zx.ngc", "E201", "'G5.2' (NURBS)", 12, 1),
-    ("LinuxCNC_linuxcnc/nc_files/nurbs/G6/Curva_Stella #1=1.ngc", "E201", "'G6.2' (NURBS)",
-     12, 1),
     ("LinuxCNC_linuxcnc/configs/sim/axis/vismach/5axis/table-rotary-tilting/demos/"
      "boat-xyzac.ngc", "E201", "'M428'", 2, 1),
     ("LinuxCNC_linuxcnc/configs/sim/axis/vismach/5axis/table-rotary-tilting/demos/"
@@ -208,6 +220,8 @@ def read_canon(path: Path) -> list[tuple]:
                 end[p], end[q], end[n] = e1 + offset[p], e2 + offset[q], normal + offset[n]
                 events.append(("arc", plane, end, c1 + offset[p], c2 + offset[q], rotation,
                                feed, unit))
+            elif name == "NURBS_FEED":  # NURBS_FEED(<control points>, ...)
+                events.append(("nurbs", int(args[0]), feed, unit))
             elif name == "DWELL":
                 events.append(("dwell", float(args[0])))
             elif name in ("PROGRAM_STOP", "OPTIONAL_PROGRAM_STOP"):
@@ -252,7 +266,15 @@ def compare_with_canon(program: gcode.Program, events: list[tuple]) -> list[str]
             if not isinstance(seg, Dwell) or abs(seg.seconds - ev[1]) > 0.5e-4:
                 problems.append(f"{where}: expected dwell {ev[1]}, got {seg}")
             continue
-        if kind in ("rapid", "feed"):
+        if kind == "nurbs":
+            _, count, feed, unit = ev
+            if not isinstance(seg, Nurbs) or len(seg.curve.control_points) != count:
+                problems.append(f"{where}: expected a curve of {count} control points, got "
+                                f"{seg}")
+                continue
+            if not math.isclose(seg.feed, feed, rel_tol=1e-4, abs_tol=1e-6):
+                problems.append(f"{where}: feed {seg.feed} mm/s, rs274 {feed} mm/s")
+        elif kind in ("rapid", "feed"):
             end, unit = ev[1], ev[-1]
             ok = isinstance(seg, Line) and seg.rapid == (kind == "rapid")
             if not ok or np.max(np.abs(seg.end - end)) > res(unit):
@@ -315,7 +337,8 @@ def _first_error(name: str) -> gcode.Diagnostic:
 @needs_corpus
 def test_every_corpus_program_is_listed_once():
     programs = {f for f, row in _manifest().items() if row["kind"] in ("program", "expected-FAIL")}
-    lists = [IN_SCOPE, NO_PROGRAM_END, [c[0] for c in OUT_OF_SCOPE],
+    lists = [IN_SCOPE, NO_PROGRAM_END, NURBS_IN_SCOPE, [c[0] for c in NURBS_NEWER],
+             [c[0] for c in OUT_OF_SCOPE],
              [c[0] for c in EXPECTED_FAIL], [c[0] for c in EXPECTED_FAIL_UNSUPPORTED]]
     listed = [name for names in lists for name in names]
     assert len(listed) == len(set(listed)) and set(listed) == programs
@@ -326,8 +349,8 @@ def test_every_program_rs274_accepts_is_in_scope_or_names_an_unsupported_constru
     accepted = {f for f, row in _manifest().items()
                 if row["kind"] == "program" and row["rs274_2.9.0pre1_result"] == "ok"}
     unsupported = {c[0] for c in OUT_OF_SCOPE if c[1] in ("E201", "E202", "E203")}
-    assert accepted == set(IN_SCOPE) | (accepted & unsupported)
-    assert len(IN_SCOPE) == 19 and len(accepted - set(IN_SCOPE)) == 8
+    assert accepted == set(IN_SCOPE) | set(NURBS_IN_SCOPE) | (accepted & unsupported)
+    assert len(IN_SCOPE) == 19 and len(accepted - set(IN_SCOPE) - set(NURBS_IN_SCOPE)) == 6
 
 
 @needs_corpus
@@ -339,6 +362,74 @@ def test_in_scope_corpus_program_agrees_with_rs274_canon(name):
     assert program.lines == len((CORPUS / name).read_bytes().decode("latin-1").splitlines())
     if name in NO_PROGRAM_END:
         assert [w.code for w in program.warnings][-1:] == ["W103"]
+
+
+@needs_corpus
+@pytest.mark.parametrize("name", NURBS_IN_SCOPE)
+def test_nurbs_corpus_program_agrees_with_rs274_canon(name):
+    program = _read(name)
+    events = read_canon(REFERENCE / (name + ".canon.gz"))
+    assert sum(isinstance(s, Nurbs) for s in program.segments) == \
+        sum(e[0] == "nurbs" for e in events) > 0
+    assert compare_with_canon(program, events) == []
+
+
+# LinuxCNC's gcode module samples each curve with nurbs_point at u = u_max i / d,
+# i = 1 .. d - 1 (d = 15 per control point, u_max = n - k + 2 on its integer knots), then
+# goes to the last control point. Evaluated at the same u (G5 / G5.1 have knots 0..1 and
+# u_max 1 as well), jounce's curve must give the same points: both evaluate the same
+# rational B-spline in double precision, so they differ by rounding (~1e-13 mm) and the
+# inch round trip of the module (x / 25.4 * 25.4); 1e-9 mm leaves room for both and would
+# still catch a knot vector off by anything. The biarcs LinuxCNC's motion controller makes
+# of the same points are not compared: they are its approximation, not the curve.
+CURVE_POINT_TOL = 1e-9
+
+
+@needs_corpus
+@pytest.mark.skipif(not Path(SYSTEM_PYTHON).exists(), reason="no system Python")
+@pytest.mark.parametrize("name", NURBS_IN_SCOPE)
+def test_nurbs_corpus_curves_pass_through_linuxcncs_own_points(name):
+    path = CORPUS / name
+    result = subprocess.run([SYSTEM_PYTHON, str(LINUXCNC_MOVES), str(path)],
+                            capture_output=True, text=True, cwd=path.parent)
+    if result.returncode != 0 or not result.stdout.strip():
+        pytest.skip("LinuxCNC's gcode module is not installed: " + result.stderr[-200:])
+    events = json.loads(result.stdout.splitlines()[0])["events"]
+    curves = [s for s in _read(name).segments if isinstance(s, Nurbs)]
+    n_pts = [len(c.curve.control_points) for c in curves]
+    # the module emits one straight feed per sample; the moves of a curve come as a run of
+    # 15 n of them (the other straight feeds of these programs are single moves)
+    feeds = [e for e in events if e["kind"] == "feed"]
+    start = 0
+    checked = 0
+    for seg, n in zip(curves, n_pts):
+        while not np.allclose(feeds[start]["end"][:2], seg.curve.points(
+                np.array([seg.curve.knots[-1] / (15 * n)]))[0][:2], atol=1e-6):
+            start += 1
+        got = np.array([e["end"] for e in feeds[start:start + 15 * n]])
+        u = seg.curve.knots[-1] * np.arange(1, 15 * n) / (15 * n)
+        ours = seg.curve.points(u)
+        assert np.max(np.abs(got[:-1] - ours)) <= CURVE_POINT_TOL
+        assert np.max(np.abs(got[-1] - seg.end)) <= CURVE_POINT_TOL
+        start += 15 * n
+        checked += 1
+    assert checked == len(curves) > 0
+
+
+@needs_corpus
+@pytest.mark.parametrize("name,curves", NURBS_NEWER)
+def test_newer_linuxcnc_nurbs_programs_run_with_their_curves_through_their_end_points(
+        name, curves):
+    program = _read(name)
+    found = [s for s in program.segments if isinstance(s, Nurbs)]
+    assert len(found) == curves
+    for k, seg in enumerate(program.segments[1:], 1):
+        prev = program.segments[k - 1]
+        if not isinstance(prev, Dwell) and not isinstance(seg, Dwell):
+            assert np.array_equal(prev.end, seg.start)
+    for seg in found:
+        assert np.array_equal(seg.point(np.array([0.0, seg.length])),
+                              seg.curve.control_points[[0, -1]])
 
 
 @needs_corpus

@@ -368,7 +368,6 @@ def test_spindle_tool_coolant_and_cancel_codes_are_accepted_and_move_nothing():
 # -- what is not supported ------------------------------------------------------------------
 @pytest.mark.parametrize("word,what", [
     ("G95", "feed per revolution"),
-    ("G5.2", "NURBS"), ("G6.2", "NURBS"), ("G5", "cubic spline"), ("G5.1", "quadratic spline"),
     ("G33", "spindle-synchronized"), ("G38.2", "probing"), ("G17.1", "UV plane"),
     ("G84", "tapping cycle"), ("G74", "tapping cycle"), ("G88", "manual retract"),
     ("G76", "threading"),

@@ -21,7 +21,7 @@ from cli.output import COLUMNS, write_parquet
 from planner.samples import Samples
 
 SAMPLES = Path(__file__).resolve().parent.parent / "samples"
-PROGRAMS = sorted(p.name for p in SAMPLES.glob("*.ngc"))
+PROGRAMS = sorted(p.name for p in SAMPLES.iterdir() if p.suffix in (".ngc", ".nc"))
 EXE = Path(sys.executable).with_name("jounce")
 
 
@@ -42,7 +42,7 @@ def test_a_batch_with_one_failing_program_writes_the_others_and_exits_1(tmp_path
     out = tmp_path / "out"
     result = run("plan", programs, "--out-dir", out)
     assert result.exit_code == EXIT_PROGRAM
-    assert sorted(p.name for p in out.iterdir()) == sorted(n.replace(".ngc", ".csv") for n in PROGRAMS)
+    assert sorted(p.name for p in out.iterdir()) == sorted(str(Path(n).with_suffix(".csv")) for n in PROGRAMS)
     assert f"{programs / 'broken.ngc'}:3:4: error[E102]" in result.stderr
     table = result.stdout.splitlines()
     assert table[0].split() == ["program", "blocks", "cycle", "time", "(s)", "highest", "feed",

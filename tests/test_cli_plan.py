@@ -43,7 +43,8 @@ def test_version_is_printed():
     assert result.exit_code == 0 and result.output.startswith("jounce, version ")
 
 
-@pytest.mark.parametrize("name", sorted(p.name for p in SAMPLES.glob("*.ngc")))
+@pytest.mark.parametrize("name", sorted(p.name for p in SAMPLES.iterdir()
+                                         if p.suffix in (".ngc", ".nc")))
 def test_every_sample_runs_end_to_end_and_writes_a_csv_and_a_recording(tmp_path, name):
     src = tmp_path / name
     shutil.copy(SAMPLES / name, src)

@@ -101,6 +101,8 @@ def render_segments(records: list[dict]) -> str:
     rows = []
     for r in records:
         center = _xyz(r["center"]) if "center" in r else ""
+        if "degree" in r:  # NURBS: what the curve is made of, in the centre's column
+            center = f"degree {r['degree']}, {len(r['control_points'])} points"
         feed = "" if r["feed"] is None else f"{r['feed']:.4f}"
         if r["type"] == "dwell":
             feed = f"{r['seconds']:g} s"
@@ -120,7 +122,8 @@ def render_segments(records: list[dict]) -> str:
 @click.argument("program", type=click.Path(exists=True, dir_okay=False, path_type=Path))
 @click.option("--json", "as_json", is_flag=True,
               help="Print a JSON list of objects: line, type, start, end, center (arcs), "
-              "length (mm), feed (mm/s; null for rapids and dwells).")
+              "length (mm), feed (mm/s; null for rapids and dwells); NURBS curves add "
+              "degree, control_points, weights and knots.")
 def segments_command(program, as_json):
     """The path segments the interpreter made of PROGRAM: for debugging a program and for
     comparing with other interpreters.

@@ -136,7 +136,8 @@ def segment_records(segments: Iterable) -> list[dict]:
     ``center`` (arcs: [x, y, z], the normal coordinate that of the start), ``length`` (mm),
     ``feed`` (mm/s; None for rapids, which run at the machine's rapid rate, and dwells);
     arcs add ``plane`` (17, 18, 19), ``sweep`` (rad, signed, + counter-clockwise) and
-    ``radius`` (mm); dwells ``seconds``."""
+    ``radius`` (mm); dwells ``seconds``; NURBS curves ``degree``, ``control_points``
+    ([[x, y, z], ...] mm), ``weights`` and ``knots``."""
     records = []
     for seg in segments:
         kind = segment_type(seg)
@@ -156,6 +157,12 @@ def segment_records(segments: Iterable) -> list[dict]:
             record["feed"] = None if kind == "rapid" or feed is None else float(feed)
             if kind == "arc":
                 record.update(plane=int(seg.plane), sweep=float(seg.sweep), radius=float(seg.radius))
+            curve = getattr(seg, "curve", None) if kind == "nurbs" else None
+            if curve is not None:
+                record.update(degree=int(curve.degree),
+                              control_points=[_xyz(p) for p in curve.control_points],
+                              weights=[float(w) for w in curve.weights],
+                              knots=[float(k) for k in curve.knots])
         records.append(record)
     return records
 

@@ -19,6 +19,13 @@ that into account:
   largest ``reach`` over [0, back[i + 1]] sitting at an end of that interval. This is
   non-decreasing in ``back[i + 1]``, so a run whose value is its junction limit
   ("bound") no longer depends on anything after it, however the queue grows.
+* on a NURBS curve that choice would stop the tool between two pieces wherever a piece is
+  too short to brake to the next one's feed but long enough to brake to rest: a run of
+  NURBS pieces takes ``back[i] = min(junction[i], reach(run i, back[i + 1]))`` instead,
+  the entry feeds from which braking to exactly ``back[i + 1]`` fits (braking distance
+  grows with the entry feed, and lower entries cruise or accelerate to it). That is
+  non-decreasing in ``back[i + 1]`` too, never below min(junction[i], back[i + 1]), so
+  the feed drops only where a junction or the limit curve asks.
 * forward: the head run's start feed v_in is known. Its end feed is
   ``min(back[head + 1], reach(head, v_in))`` when that is reachable; when v_in must brake
   and braking to ``back[head + 1]`` does not fit, the highest w below it that braking
@@ -44,6 +51,7 @@ from .limits import DEFAULT_CHORD_TOL
 from .caps import Caps, segment_caps
 from .junction import junction_feed, run_kicks_fit, turn_and_bend
 from .limits import Limits
+from .nurbs import NurbsPiece
 from .path import Run
 
 # Moves shorter than this (mm) carry no motion and are dropped.
@@ -74,6 +82,7 @@ class Unit:
     length: float = 0.0
     model: object = None  # the family's feed-change model for these caps
     reach0: float = -1.0  # reach from rest, once computed
+    on_curve: bool = False  # a run of NURBS pieces: brakes only to the next run's feed
 
     def __post_init__(self) -> None:
         if self.run is not None:
@@ -110,6 +119,8 @@ class _Queue:
         return transition.reach(self._model(unit), unit.length, v, unit.caps.feed)
 
     def _back(self, unit: Unit, after: float) -> float:
+        if unit.on_curve:
+            return min(unit.junction, self._reach(unit, after))
         if unit.reach0 < 0.0:
             unit.reach0 = self._reach(unit, 0.0)
         return min(unit.junction, max(unit.reach0, self._reach(unit, after)))
@@ -222,7 +233,7 @@ def lookahead(segments: Iterable[Line | Arc | Dwell], limits: Limits, family: st
             # acceleration and jerk: leave room for what they add (MERGE_SHARE).
             keep = 1.0 - MERGE_SHARE
             caps = Caps(caps.feed, caps.accel * keep, caps.jerk * keep, caps.snap)
-        unit = Unit(Run(pending), None, caps)
+        unit = Unit(Run(pending), None, caps, on_curve=isinstance(pending[-1], NurbsPiece))
         before = previous.run.last if previous is not None else None
         if before is not None and not (exact_stop or before.exact_stop):
             unit.junction = min(unit.caps.feed, previous.caps.feed,

@@ -306,7 +306,11 @@ class NurbsPiece:
 
     def _end_geometry(self, at_end: bool):
         u = self.u1 if at_end else self.u0
-        g = geometry(self.curve.derivatives(np.array([u]), 3, left=at_end))
+        # Where the curve is C2 in u (inside a knot span, or at a knot of multiplicity at
+        # most degree - 2) both pieces meeting at u take the right-hand value, so that
+        # they agree bit for bit: their junction then has no turn and no bend to round to.
+        left = at_end and not _c2_at(self.curve, u)
+        g = geometry(self.curve.derivatives(np.array([u]), 3, left=left))
         if not np.isfinite(g.curvature[0]):
             # dC/du = 0 here: take the limit a little inside the piece
             u += (-1.0 if at_end else 1.0) * _SINGULAR_NUDGE * (self.u1 - self.u0)
@@ -541,6 +545,15 @@ def _cuts(points: _Points, s: np.ndarray, ratio: float) -> list[tuple[int, int]]
                 continue
         pieces.append([a, b, lo, hi])
     return [(a, b) for a, b, _, _ in pieces]
+
+
+def _c2_at(curve, u: float) -> bool:
+    """Whether the curve is C2 in u at ``u`` (an end of the domain counts as not)."""
+    breaks, mult = curve.breaks, curve.multiplicities
+    i = int(np.searchsorted(breaks, u))
+    if i < len(breaks) and breaks[i] == u:
+        return 0 < i < len(breaks) - 1 and mult[i] <= curve.degree - 2
+    return breaks[0] < u < breaks[-1]
 
 
 def _sections(curve) -> list[tuple[float, float]]:

@@ -385,35 +385,42 @@ def test_nurbs_corpus_program_agrees_with_rs274_canon(name):
 CURVE_POINT_TOL = 1e-9
 
 
-@needs_corpus
-@pytest.mark.skipif(not Path(SYSTEM_PYTHON).exists(), reason="no system Python")
-@pytest.mark.parametrize("name", NURBS_IN_SCOPE)
-def test_nurbs_corpus_curves_pass_through_linuxcncs_own_points(name):
-    path = CORPUS / name
+def linuxcnc_curve_deviation(path: Path, curves: list[Nurbs]) -> float | None:
+    """Largest distance (mm) between the points LinuxCNC's gcode module puts on each of
+    ``curves`` (the program's curves, in order) and jounce's curve at the same u; None if
+    the module is not installed."""
+    if not Path(SYSTEM_PYTHON).exists():
+        return None
     result = subprocess.run([SYSTEM_PYTHON, str(LINUXCNC_MOVES), str(path)],
                             capture_output=True, text=True, cwd=path.parent)
     if result.returncode != 0 or not result.stdout.strip():
-        pytest.skip("LinuxCNC's gcode module is not installed: " + result.stderr[-200:])
+        return None
     events = json.loads(result.stdout.splitlines()[0])["events"]
-    curves = [s for s in _read(name).segments if isinstance(s, Nurbs)]
-    n_pts = [len(c.curve.control_points) for c in curves]
     # the module emits one straight feed per sample; the moves of a curve come as a run of
-    # 15 n of them (the other straight feeds of these programs are single moves)
+    # 15 n of them (n control points)
     feeds = [e for e in events if e["kind"] == "feed"]
-    start = 0
-    checked = 0
-    for seg, n in zip(curves, n_pts):
+    start, worst = 0, 0.0
+    for seg in curves:
+        n = len(seg.curve.control_points)
         while not np.allclose(feeds[start]["end"][:2], seg.curve.points(
                 np.array([seg.curve.knots[-1] / (15 * n)]))[0][:2], atol=1e-6):
             start += 1
         got = np.array([e["end"] for e in feeds[start:start + 15 * n]])
-        u = seg.curve.knots[-1] * np.arange(1, 15 * n) / (15 * n)
-        ours = seg.curve.points(u)
-        assert np.max(np.abs(got[:-1] - ours)) <= CURVE_POINT_TOL
-        assert np.max(np.abs(got[-1] - seg.end)) <= CURVE_POINT_TOL
+        ours = seg.curve.points(seg.curve.knots[-1] * np.arange(1, 15 * n) / (15 * n))
+        worst = max(worst, float(np.max(np.abs(got[:-1] - ours))),
+                    float(np.max(np.abs(got[-1] - seg.end))))
         start += 15 * n
-        checked += 1
-    assert checked == len(curves) > 0
+    return worst
+
+
+@needs_corpus
+@pytest.mark.parametrize("name", NURBS_IN_SCOPE)
+def test_nurbs_corpus_curves_pass_through_linuxcncs_own_points(name):
+    curves = [s for s in _read(name).segments if isinstance(s, Nurbs)]
+    worst = linuxcnc_curve_deviation(CORPUS / name, curves)
+    if worst is None:
+        pytest.skip("LinuxCNC's gcode module is not installed")
+    assert len(curves) > 0 and worst <= CURVE_POINT_TOL
 
 
 @needs_corpus

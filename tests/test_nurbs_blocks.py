@@ -221,3 +221,14 @@ def test_samples_hold_the_reference_curves_exactly(sample, curve, scale):
     # G5.2 builds 0..10 where the data has 0..1 in steps of 0.1: the same curve
     assert np.allclose(c.knots, np.array(data["knots"]) * scale, rtol=0, atol=1e-12)
     assert seg.length == pytest.approx(data["computed"]["arc_length"], rel=1e-11)
+
+
+def test_g5_2_sample_is_the_curve_linuxcnc_makes_of_it():
+    from test_gcode_corpus import CURVE_POINT_TOL, linuxcnc_curve_deviation
+
+    path = SAMPLES / "omega_g5_2.ngc"
+    curves = [s for s in gcode.parse_file(path).segments if isinstance(s, Nurbs)]
+    worst = linuxcnc_curve_deviation(path, curves)
+    if worst is None:
+        pytest.skip("LinuxCNC's gcode module is not installed")
+    assert len(curves) == 1 and worst <= CURVE_POINT_TOL

@@ -1,10 +1,10 @@
 """Modal interpreter: blocks to segments in mm, following LinuxCNC's rs274ngc.
 
-This is the only module (with ``cycles``, its canned-cycle part) that knows what G-code
-words mean. It keeps the modal state (position, units, plane, distance modes, motion
+This is the only module (with ``cycles`` and ``nurbs_blocks``, its canned-cycle and NURBS
+parts) that knows what G-code words mean. It keeps the modal state (position, units, plane, distance modes, motion
 mode, feed, path control, offsets, tool), executes each block in LinuxCNC's order of
-execution and emits ``Line``, ``Arc`` and ``Dwell`` segments in mm and mm/s, in machine
-coordinates. It stops at the first semantic error (``SemanticError``, which carries one
+execution and emits ``Line``, ``Arc``, ``Dwell`` and ``Nurbs`` segments in mm and mm/s, in
+machine coordinates. It stops at the first semantic error (``SemanticError``, which carries one
 ``Diagnostic``).
 
 What it does not do: read text (``parser``), run o-word control flow (``control``),

@@ -61,6 +61,7 @@ import math
 
 import numpy as np
 
+from .codes import code_text
 from .lexer import Word
 from .nurbs import MAX_ORDER, Nurbs, NurbsCurve, NurbsError
 
@@ -92,10 +93,6 @@ def own_words(code) -> str:
     return _OWN[code]
 
 
-def _name(code) -> str:
-    return "G" + ".".join(str(c) for c in code)
-
-
 def _first_col(block) -> int:
     cols = [w.col for w in block.words.values()] + [c.col for c in block.codes]
     return min(cols) if cols else 1
@@ -111,7 +108,7 @@ class Sequence:
 
     def __init__(self, interp, block, cw, order: int):
         self.code = cw.code
-        self.name = _name(cw.code)
+        self.name = code_text("G", cw.code)
         self.line = block.line
         self.source = block.source
         self.order = order
@@ -153,6 +150,8 @@ def take(interp, block) -> bool:
     from .interpreter import G_GROUPS  # noqa: PLC0415 - the interpreter imports this module
 
     seq = interp.nurbs
+    if not block.words and not block.codes:
+        return True  # a line number or a block-deleted line: nothing to read
     foreign = [c for c in block.codes if c.code != seq.code and
                not (seq.code == G5_2 and c.code == G5_3)]
     ends = next((c for c in foreign if c.letter == "G" and G_GROUPS.get(c.code) == 1), None)

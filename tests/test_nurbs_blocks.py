@@ -5,6 +5,9 @@ the line and column of the offending word."""
 from __future__ import annotations
 
 import json
+import re
+import shutil
+import subprocess
 from pathlib import Path
 
 import numpy as np
@@ -232,3 +235,13 @@ def test_g5_2_sample_is_the_curve_linuxcnc_makes_of_it():
     if worst is None:
         pytest.skip("LinuxCNC's gcode module is not installed")
     assert len(curves) == 1 and worst <= CURVE_POINT_TOL
+
+
+@pytest.mark.skipif(shutil.which("rs274") is None, reason="rs274 (LinuxCNC) not installed")
+def test_rs274_reads_the_g5_2_sample_as_one_curve_of_the_same_points():
+    out = subprocess.run(["rs274", "-g", str(SAMPLES / "omega_g5_2.ngc")], capture_output=True,
+                         text=True, timeout=60).stdout
+    assert re.findall(r"NURBS_FEED\((\d+),", out) == ["12"]
+    [seg] = [s for s in gcode.parse_file(SAMPLES / "omega_g5_2.ngc").segments
+             if isinstance(s, Nurbs)]
+    assert len(seg.curve.control_points) == 12

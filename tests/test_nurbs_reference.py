@@ -125,9 +125,9 @@ def check_planned_curve(seg: Nurbs) -> None:
     p = samples.position
     # the final position exactly, at rest
     assert np.array_equal(p[-1], seg.end) and samples.feed[-1] == 0.0
-    # on the curve, independently: geomdl at the parameter our inverse gives is within
-    # ON_CURVE_TOL of the sample; where it is not, the distance from the sample to
-    # geomdl's curve is refined by Newton on (C(u) - p) . C'(u) = 0 from there
+    # on the curve, independently: the point geomdl evaluates (from the control points,
+    # weights and knots) at the parameter of the planned arc length is the sample, within
+    # ON_CURVE_TOL (so the sample is a point of the curve, whatever that parameter is)
     rows = np.unique(np.linspace(0, len(p) - 1, CHECKED_SAMPLES).astype(int))
     u = seg.curve.solve(_planned_s(plan, samples.t[rows], seg.length))
     gap = np.linalg.norm(geomdl_points(seg, u) - p[rows], axis=1)

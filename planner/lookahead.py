@@ -20,12 +20,15 @@ that into account:
   non-decreasing in ``back[i + 1]``, so a run whose value is its junction limit
   ("bound") no longer depends on anything after it, however the queue grows.
 * on a NURBS curve that choice would stop the tool between two pieces wherever a piece is
-  too short to brake to the next one's feed but long enough to brake to rest: a run of
-  NURBS pieces takes ``back[i] = min(junction[i], reach(run i, back[i + 1]))`` instead,
-  the entry feeds from which braking to exactly ``back[i + 1]`` fits (braking distance
-  grows with the entry feed, and lower entries cruise or accelerate to it). That is
-  non-decreasing in ``back[i + 1]`` too, never below min(junction[i], back[i + 1]), so
-  the feed drops only where a junction or the limit curve asks.
+  too short to brake to the next one's feed but long enough to brake to rest. A run of
+  NURBS pieces takes instead ``back[i] = min(junction[i], min over w >= back[i + 1] of
+  reach(run i, w))`` = ``min(junction[i], reach(run i, max(back[i + 1], w*)))``, w* the
+  feed where reach is lowest: every entry feed up to it can brake to exactly
+  ``back[i + 1]`` (braking distance grows with the entry feed, reach(back[i + 1]) is at
+  least that value, and lower entries cruise or accelerate). It is non-decreasing in
+  ``back[i + 1]``, as the streaming needs, and never below min(junction[i],
+  back[i + 1]) since reach(w) >= w: the feed drops only where a junction or the limit
+  curve asks.
 * forward: the head run's start feed v_in is known. Its end feed is
   ``min(back[head + 1], reach(head, v_in))`` when that is reachable; when v_in must brake
   and braking to ``back[head + 1]`` does not fit, the highest w below it that braking
@@ -83,6 +86,7 @@ class Unit:
     model: object = None  # the family's feed-change model for these caps
     reach0: float = -1.0  # reach from rest, once computed
     on_curve: bool = False  # a run of NURBS pieces: brakes only to the next run's feed
+    lowest: float = -1.0  # on a curve: the end feed w* where reach(w) is lowest, once found
 
     def __post_init__(self) -> None:
         if self.run is not None:
@@ -118,9 +122,29 @@ class _Queue:
         """``planner.reach`` for the unit's caps, without re-validating them per call."""
         return transition.reach(self._model(unit), unit.length, v, unit.caps.feed)
 
+    def _lowest(self, unit: Unit) -> float:
+        """The end feed w* in [0, cap] where ``reach(unit, w)`` is lowest (golden section:
+        reach falls, then rises with w)."""
+        if unit.lowest < 0.0:
+            lo, hi = 0.0, unit.caps.feed
+            g = 0.5 * (5 ** 0.5 - 1.0)
+            a, b = hi - g * (hi - lo), lo + g * (hi - lo)
+            ra, rb = self._reach(unit, a), self._reach(unit, b)
+            for _ in range(90):
+                if ra <= rb:
+                    hi, b, rb = b, a, ra
+                    a = hi - g * (hi - lo)
+                    ra = self._reach(unit, a)
+                else:
+                    lo, a, ra = a, b, rb
+                    b = lo + g * (hi - lo)
+                    rb = self._reach(unit, b)
+            unit.lowest = a if ra <= rb else b
+        return unit.lowest
+
     def _back(self, unit: Unit, after: float) -> float:
         if unit.on_curve:
-            return min(unit.junction, self._reach(unit, after))
+            return min(unit.junction, self._reach(unit, max(after, self._lowest(unit))))
         if unit.reach0 < 0.0:
             unit.reach0 = self._reach(unit, 0.0)
         return min(unit.junction, max(unit.reach0, self._reach(unit, after)))
@@ -191,6 +215,12 @@ def segment_limits(seg, limits: Limits) -> Caps:
     return own(limits) if own is not None else segment_caps(seg, limits)
 
 
+def _inside_curve(before, after) -> bool:
+    """Two pieces of one NURBS block: a stop at every block end is not a stop between them."""
+    return (isinstance(before, NurbsPiece) and isinstance(after, NurbsPiece)
+            and before.segment is after.segment)
+
+
 def _split_curves(segments, limits: Limits, period: float, chord_tol: float):
     """NURBS segments become pieces between the critical points of their feed-limit curve
     (``planner.nurbs.split``); everything else passes through."""
@@ -211,7 +241,8 @@ def lookahead(segments: Iterable[Line | Arc | Dwell], limits: Limits, family: st
               chord_tol: float = DEFAULT_CHORD_TOL) -> Iterator[tuple[Unit, float, float]]:
     """Stream ``(unit, v_in, v_out)`` for every run and dwell of ``segments``, in order.
 
-    ``exact_stop`` stops at every segment end (as G61 does for the segments it covers).
+    ``exact_stop`` stops at every segment end (as G61 does for the segments it covers); a
+    NURBS block's pieces go on into each other.
     ``blend`` replaces G64 corners by transition curves within the program's G64 P
     tolerance, else ``blend_tol`` mm (``planner.blend``). NURBS curves are planned on the
     curve, piece by piece, with ``chord_tol`` mm of chord error allowed per period.
@@ -235,7 +266,8 @@ def lookahead(segments: Iterable[Line | Arc | Dwell], limits: Limits, family: st
             caps = Caps(caps.feed, caps.accel * keep, caps.jerk * keep, caps.snap)
         unit = Unit(Run(pending), None, caps, on_curve=isinstance(pending[-1], NurbsPiece))
         before = previous.run.last if previous is not None else None
-        if before is not None and not (exact_stop or before.exact_stop):
+        if before is not None and not before.exact_stop and (
+                not exact_stop or _inside_curve(before, unit.run.first)):
             unit.junction = min(unit.caps.feed, previous.caps.feed,
                                 junction_feed(before, unit.run.first, limits, period,
                                               family))
@@ -254,8 +286,8 @@ def lookahead(segments: Iterable[Line | Arc | Dwell], limits: Limits, family: st
         caps = segment_limits(seg, limits)
         if pending:
             tail = pending[-1]
-            if (not exact_stop and not tail.exact_stop and len(pending) < MAX_RUN_SEGMENTS
-                    and caps == pending_caps):
+            if ((not exact_stop or _inside_curve(tail, seg)) and not tail.exact_stop
+                    and len(pending) < MAX_RUN_SEGMENTS and caps == pending_caps):
                 turn, bend = turn_and_bend(tail, seg)
                 if run_kicks_fit(tail, seg, caps.feed, limits, period, MERGE_SHARE):
                     pending.append(seg)

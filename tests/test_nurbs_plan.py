@@ -6,7 +6,7 @@ Before the lookahead braked monotonically on NURBS runs (and before the pieces o
 met with bit-identical tangents and curvature vectors where the curve is C2), the same
 plans (F = 6000 mm/min, A = 1000, J = 30000, S = 1e6, 1 ms, chord 0.001 mm) took 14.644 s
 (smooth, 19 stops inside the curve), 20.050 s (scurve, 146 stops) and 15.236 s
-(trapezoid, 146 stops); now 13.632 s, 12.439 s and 11.192 s with none.
+(trapezoid, 146 stops); now 13.633 s, 12.439 s and 11.192 s with none.
 """
 
 from __future__ import annotations
@@ -17,9 +17,10 @@ import numpy as np
 import pytest
 
 import gcode
-from gcode.nurbs import Nurbs
-from planner import trajectory
+from gcode.nurbs import Nurbs, NurbsCurve
+from planner import reach, trajectory
 from planner.junction import turn_and_bend
+from planner.lookahead import _Queue, lookahead
 from planner.limits import Limits
 from planner.nurbs import split
 from planner.samples import Samples
@@ -29,7 +30,7 @@ SAMPLE = Path(__file__).resolve().parent.parent / "samples" / "butterfly_g06_2.n
 LIMITS = Limits(feed=10000 / 60, accel=1000.0, jerk=30000.0, snap=1e6)
 PERIOD, CHORD = 0.001, 0.001
 # cycle times measured when this was written (s); a change that loses more than 1 ms fails
-CYCLE = {"smooth": 13.6318, "scurve": 12.4389, "trapezoid": 11.1922}
+CYCLE = {"smooth": 13.6326, "scurve": 12.4389, "trapezoid": 11.1922}
 
 
 @pytest.fixture(scope="module")
@@ -77,3 +78,55 @@ def test_butterfly_feed_fluctuation_is_far_below_a_hundredth_of_a_percent(butter
     # arc by about k^2 ds^2 / 24, which is what remains
     assert np.sqrt(np.mean(by_chord ** 2)) <= 1e-4
     assert np.max(np.abs(by_chord)) <= 1e-5
+
+
+def test_exact_stop_stops_at_the_end_of_the_curve_not_between_its_pieces(butterfly):
+    free = trajectory.plan([butterfly], LIMITS, "smooth", period=PERIOD, chord_tol=CHORD)
+    c = butterfly.curve
+    # the same curve again, moved to start where the first ends
+    again = Nurbs(NurbsCurve(c.degree, c.control_points + (butterfly.end - butterfly.start),
+                             c.weights, c.knots), butterfly.feed, butterfly.line + 60)
+    stop = trajectory.plan([butterfly, again], LIMITS, "smooth", period=PERIOD,
+                           chord_tol=CHORD, exact_stop=True)
+    ends = [b for b in stop.blocks if b.path.last.s1 == b.path.last.segment.length]
+    assert len(ends) == 2 and ends[0].v1 == 0.0
+    interior = [b.v1 for b in stop.blocks if b.path.last.s1 < b.path.last.segment.length]
+    assert min(interior) > 0.2
+    # a stop between two equal curves: twice the single plan
+    assert stop.duration == pytest.approx(2 * free.duration, rel=1e-9)
+
+
+@pytest.mark.parametrize("family", ["smooth", "scurve", "trapezoid"])
+def test_streamed_feeds_equal_a_whole_program_pass_over_two_curves(butterfly, family,
+                                                                  monkeypatch):
+    c = butterfly.curve
+    again = Nurbs(NurbsCurve(c.degree, c.control_points + (butterfly.end - butterfly.start),
+                             c.weights, c.knots), butterfly.feed, butterfly.line + 60)
+    for exact in (False, True):
+        streamed = list(lookahead([butterfly, again], LIMITS, family, PERIOD,
+                                  exact_stop=exact))
+        with monkeypatch.context() as m:
+            m.setattr(_Queue, "BATCH", 10 ** 9)  # one backward pass over everything
+            whole = list(lookahead([butterfly, again], LIMITS, family, PERIOD,
+                                   exact_stop=exact))
+        assert [(v0, v1) for _, v0, v1 in streamed] == [(v0, v1) for _, v0, v1 in whole]
+
+
+def test_curve_runs_take_the_lowest_reach_above_the_next_feed(butterfly):
+    units = [u for u, _, _ in lookahead([butterfly], LIMITS, "smooth", PERIOD)]
+    after = 0.0
+    for u in reversed(units):
+        c = u.caps
+        # min over w in [after, cap] of reach(w), densely (an independent search)
+        ws = np.linspace(after, c.feed, 400)
+        lowest = min(reach("smooth", u.length, float(w), c.feed, c.accel, c.jerk, c.snap)
+                     for w in ws)
+        assert u.on_curve
+        # the golden-section minimum is at most every sampled value, and close to the
+        # lowest of them (the samples are 1/400 of the cap apart)
+        assert u.back <= min(u.junction, lowest) * (1 + 1e-12)
+        assert u.back >= min(u.junction, lowest) * (1 - 1e-4)
+        # and a feed from which braking to exactly the next run's feed fits
+        r_after = reach("smooth", u.length, after, c.feed, c.accel, c.jerk, c.snap)
+        assert u.back <= r_after * (1 + 1e-12) and u.back >= min(u.junction, after)
+        after = u.back

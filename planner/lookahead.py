@@ -19,11 +19,27 @@ that into account:
   largest ``reach`` over [0, back[i + 1]] sitting at an end of that interval. This is
   non-decreasing in ``back[i + 1]``, so a run whose value is its junction limit
   ("bound") no longer depends on anything after it, however the queue grows.
+* on a NURBS curve that choice would stop the tool between two pieces wherever a piece is
+  too short to brake to the next one's feed but long enough to brake to rest. A run of
+  NURBS pieces takes instead ``back[i] = min(junction[i], min over w >= back[i + 1] of
+  reach(run i, w))`` = ``min(junction[i], reach(run i, max(back[i + 1], w*)))``, w* the
+  feed where reach is lowest: every entry feed up to it can brake to exactly
+  ``back[i + 1]`` (braking distance grows with the entry feed, reach(back[i + 1]) is at
+  least that value, and lower entries cruise or accelerate). It is non-decreasing in
+  ``back[i + 1]``, as the streaming needs, and never below min(junction[i],
+  back[i + 1]) since reach(w) >= w: the feed drops only where a junction or the limit
+  curve asks.
 * forward: the head run's start feed v_in is known. Its end feed is
   ``min(back[head + 1], reach(head, v_in))`` when that is reachable; when v_in must brake
   and braking to ``back[head + 1]`` does not fit, the highest w below it that braking
   reaches (bisection on the braking distance). Runs are emitted once some later run in
   the queue is bound, because from then on their ``back[head + 1]`` is final.
+
+Runs across blends (``_envelope``): a blend and the lines or arcs it joins meet with
+continuous tangent and curvature, but each has caps of its own, so they would be separate
+runs whose boundaries have zero acceleration and jerk, and a chain of them (CAM noise) would
+make the feed rise and fall at every piece. Such neighbours share one run at the lower caps
+where the piece with the higher feed cap is too short to gain from it.
 
 This gives the same feeds as one pass over the whole program, while the queue holds
 at most the runs within a stopping distance of the next binding junction (plus one
@@ -39,11 +55,12 @@ from typing import Iterable, Iterator
 from gcode.segments import Arc, Dwell, Line
 
 from . import _ORDER, reach, transition
-from .blend import DEFAULT_BLEND_TOL, blend_corners
+from .blend import DEFAULT_BLEND_TOL, Blend, blend_corners
 from .limits import DEFAULT_CHORD_TOL
 from .caps import Caps, segment_caps
 from .junction import junction_feed, run_kicks_fit, turn_and_bend
 from .limits import Limits
+from .nurbs import NurbsPiece
 from .path import Run
 
 # Moves shorter than this (mm) carry no motion and are dropped.
@@ -55,6 +72,11 @@ MERGE_SHARE = 0.05
 # Longest chain of segments merged into one run; a chain longer than this is split at a
 # tangent junction, which the feed then crosses at its cap with zero acceleration.
 MAX_RUN_SEGMENTS = 200_000
+# Envelope (``_envelope``): feed caps within ENVELOPE_FEED (relative) count as equal, and
+# segments share a run only when their acceleration and jerk caps are within
+# ENVELOPE_RATIO.
+ENVELOPE_FEED = 0.01
+ENVELOPE_RATIO = 0.5
 
 
 @dataclass(slots=True, eq=False)
@@ -74,6 +96,8 @@ class Unit:
     length: float = 0.0
     model: object = None  # the family's feed-change model for these caps
     reach0: float = -1.0  # reach from rest, once computed
+    on_curve: bool = False  # a run of NURBS pieces: brakes only to the next run's feed
+    lowest: float = -1.0  # on a curve: the end feed w* where reach(w) is lowest, once found
 
     def __post_init__(self) -> None:
         if self.run is not None:
@@ -109,7 +133,29 @@ class _Queue:
         """``planner.reach`` for the unit's caps, without re-validating them per call."""
         return transition.reach(self._model(unit), unit.length, v, unit.caps.feed)
 
+    def _lowest(self, unit: Unit) -> float:
+        """The end feed w* in [0, cap] where ``reach(unit, w)`` is lowest (golden section:
+        reach falls, then rises with w)."""
+        if unit.lowest < 0.0:
+            lo, hi = 0.0, unit.caps.feed
+            g = 0.5 * (5 ** 0.5 - 1.0)
+            a, b = hi - g * (hi - lo), lo + g * (hi - lo)
+            ra, rb = self._reach(unit, a), self._reach(unit, b)
+            for _ in range(90):
+                if ra <= rb:
+                    hi, b, rb = b, a, ra
+                    a = hi - g * (hi - lo)
+                    ra = self._reach(unit, a)
+                else:
+                    lo, a, ra = a, b, rb
+                    b = lo + g * (hi - lo)
+                    rb = self._reach(unit, b)
+            unit.lowest = a if ra <= rb else b
+        return unit.lowest
+
     def _back(self, unit: Unit, after: float) -> float:
+        if unit.on_curve:
+            return min(unit.junction, self._reach(unit, max(after, self._lowest(unit))))
         if unit.reach0 < 0.0:
             unit.reach0 = self._reach(unit, 0.0)
         return min(unit.junction, max(unit.reach0, self._reach(unit, after)))
@@ -180,6 +226,43 @@ def segment_limits(seg, limits: Limits) -> Caps:
     return own(limits) if own is not None else segment_caps(seg, limits)
 
 
+def _envelope(order: int, run: Caps, run_length: float, excess: float, caps: Caps,
+              length: float) -> tuple[Caps, float] | None:
+    """Caps for a run extended, across a curvature-continuous junction next to a blend,
+    by a segment with other caps; None where the two are better planned apart.
+
+    Every run boundary has zero acceleration and jerk, so a chain of blends and the
+    short lines between them, each with caps of its own, would make the feed rise and
+    fall at every piece (CAM noise: caps that differ a little from blend to blend). They
+    share one run at the lower caps (an envelope of the feed) where the part with the
+    higher feed cap is too short to gain from it: shorter than the fastest change from
+    the lower feed cap to the higher one and back (with its own caps), and where neither
+    loses more than ``ENVELOPE_RATIO`` of its acceleration and jerk caps. ``excess`` is
+    the length of the run whose own feed cap exceeds the run's; returns the merged caps
+    and the new ``excess``.
+    """
+    merged = Caps(min(run.feed, caps.feed), min(run.accel, caps.accel),
+                  min(run.jerk, caps.jerk), min(run.snap, caps.snap))
+    if merged.accel < ENVELOPE_RATIO * max(run.accel, caps.accel) or \
+            merged.jerk < ENVELOPE_RATIO * max(run.jerk, caps.jerk):
+        return None
+    lo, hi = merged.feed, max(run.feed, caps.feed)
+    if hi <= lo * (1.0 + ENVELOPE_FEED):
+        return merged, excess
+    higher = caps if caps.feed > run.feed else run
+    model = transition.feed_change(order, higher.accel, higher.jerk, higher.snap)
+    room = 2.0 * transition.change_distance(model, lo, hi - lo)
+    if higher is caps:
+        return (merged, excess + length) if excess + length <= room else None
+    return (merged, run_length) if run_length <= room else None
+
+
+def _inside_curve(before, after) -> bool:
+    """Two pieces of one NURBS block: a stop at every block end is not a stop between them."""
+    return (isinstance(before, NurbsPiece) and isinstance(after, NurbsPiece)
+            and before.segment is after.segment)
+
+
 def _split_curves(segments, limits: Limits, period: float, chord_tol: float):
     """NURBS segments become pieces between the critical points of their feed-limit curve
     (``planner.nurbs.split``); everything else passes through."""
@@ -200,7 +283,8 @@ def lookahead(segments: Iterable[Line | Arc | Dwell], limits: Limits, family: st
               chord_tol: float = DEFAULT_CHORD_TOL) -> Iterator[tuple[Unit, float, float]]:
     """Stream ``(unit, v_in, v_out)`` for every run and dwell of ``segments``, in order.
 
-    ``exact_stop`` stops at every segment end (as G61 does for the segments it covers).
+    ``exact_stop`` stops at every segment end (as G61 does for the segments it covers); a
+    NURBS block's pieces go on into each other.
     ``blend`` replaces G64 corners by transition curves within the program's G64 P
     tolerance, else ``blend_tol`` mm (``planner.blend``). NURBS curves are planned on the
     curve, piece by piece, with ``chord_tol`` mm of chord error allowed per period.
@@ -222,15 +306,18 @@ def lookahead(segments: Iterable[Line | Arc | Dwell], limits: Limits, family: st
             # acceleration and jerk: leave room for what they add (MERGE_SHARE).
             keep = 1.0 - MERGE_SHARE
             caps = Caps(caps.feed, caps.accel * keep, caps.jerk * keep, caps.snap)
-        unit = Unit(Run(pending), None, caps)
+        unit = Unit(Run(pending), None, caps, on_curve=isinstance(pending[-1], NurbsPiece))
         before = previous.run.last if previous is not None else None
-        if before is not None and not (exact_stop or before.exact_stop):
+        if before is not None and not before.exact_stop and (
+                not exact_stop or _inside_curve(before, unit.run.first)):
             unit.junction = min(unit.caps.feed, previous.caps.feed,
                                 junction_feed(before, unit.run.first, limits, period,
                                               family))
         previous, pending, kicked = unit, [], False
         yield from queue.push(unit)
 
+    order = _ORDER[family]
+    pending_length = excess = 0.0  # the pending run's length, and see ``_envelope``
     for seg in segments:
         if isinstance(seg, Dwell):
             if pending:
@@ -243,15 +330,27 @@ def lookahead(segments: Iterable[Line | Arc | Dwell], limits: Limits, family: st
         caps = segment_limits(seg, limits)
         if pending:
             tail = pending[-1]
-            if (not exact_stop and not tail.exact_stop and len(pending) < MAX_RUN_SEGMENTS
-                    and caps == pending_caps):
-                turn, bend = turn_and_bend(tail, seg)
-                if run_kicks_fit(tail, seg, caps.feed, limits, period, MERGE_SHARE):
-                    pending.append(seg)
-                    kicked = kicked or bool(turn.any() or bend.any())
-                    continue
+            if ((not exact_stop or _inside_curve(tail, seg)) and not tail.exact_stop
+                    and len(pending) < MAX_RUN_SEGMENTS):
+                if caps == pending_caps:
+                    turn, bend = turn_and_bend(tail, seg)
+                    if run_kicks_fit(tail, seg, caps.feed, limits, period, MERGE_SHARE):
+                        pending.append(seg)
+                        pending_length += seg.length
+                        kicked = kicked or bool(turn.any() or bend.any())
+                        continue
+                elif isinstance(seg, Blend) or isinstance(tail, Blend):
+                    turn, bend = turn_and_bend(tail, seg)
+                    merged = None if (turn.any() or bend.any()) else _envelope(
+                        order, pending_caps, pending_length, excess, caps, seg.length)
+                    if merged is not None:
+                        pending.append(seg)
+                        pending_caps, excess = merged
+                        pending_length += seg.length
+                        continue
             yield from close_run()
         pending, pending_caps = [seg], caps
+        pending_length, excess = seg.length, 0.0
     if pending:
         yield from close_run()
     yield from queue.finish()

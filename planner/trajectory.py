@@ -347,8 +347,9 @@ def _blend_points(blends: list[Blend], which: np.ndarray, s: np.ndarray,
     length table gathered per row), so the values are identical; only the final product
     with the control points is made per blend, as ``Blend._eval`` makes it.
     """
-    grids = np.stack([b._s_grid for b in blends])
-    slopes = np.stack([b._ds_du for b in blends])
+    tables = [b._arc_table() for b in blends]
+    grids = np.stack([grid for grid, _ in tables])
+    slopes = np.stack([slope for _, slope in tables])
     lengths = np.array([b.length for b in blends])[which]
     width_of_table = grids.shape[1]
     table = width_of_table - 1

@@ -253,15 +253,17 @@ def _rows_of(idx: np.ndarray, counts: np.ndarray, bounds: np.ndarray) -> np.ndar
     return np.arange(int(c.sum()), dtype=np.int64) + starts
 
 
-def _count_at_most(values: np.ndarray, base: np.ndarray, size: int, x: np.ndarray) -> np.ndarray:
-    """For each row r, how many of ``values[base[r] : base[r] + size]`` (non-decreasing)
-    are <= ``x[r]``: ``np.searchsorted(..., x[r], side="right")`` of each row's own table,
-    by bisection over all rows at once (no (rows, size) array)."""
+def _count_at_most(values: np.ndarray, base: np.ndarray, size, x: np.ndarray) -> np.ndarray:
+    """For each row r, how many of ``values[base[r] : base[r] + size[r]]`` (non-decreasing;
+    ``size`` an int or one per row, >= 1) are <= ``x[r]``: ``np.searchsorted(...,
+    x[r], side="right")`` of each row's own table, by bisection over all rows at once (no
+    (rows, size) array)."""
     lo = np.zeros(len(x), dtype=np.int64)
-    hi = np.full(len(x), size, dtype=np.int64)
-    for _ in range(size.bit_length()):
+    hi = np.broadcast_to(np.asarray(size, dtype=np.int64), lo.shape).copy()
+    last = hi - 1
+    for _ in range(int(hi.max(initial=0)).bit_length()):
         mid = (lo + hi) >> 1
-        below = values[base + np.minimum(mid, size - 1)] <= x
+        below = values[base + np.minimum(mid, last)] <= x
         below &= mid < hi
         lo = np.where(below, mid + 1, lo)
         hi = np.where(below, hi, mid)
@@ -303,39 +305,89 @@ def _evaluate_stacked(data: np.ndarray, order: int, which: np.ndarray, tau: np.n
 def _positions(blocks: list[Block], which: np.ndarray, rows: np.ndarray, s: np.ndarray,
                counts: np.ndarray, position: np.ndarray, line: np.ndarray) -> None:
     """Fill ``position`` and ``line`` at ``rows`` (block ``blocks[which[r]]`` at run arc
-    length ``s[r]``). Blocks of one ``Line`` are interpolated together, exactly as
-    ``Line.point`` does; every other path through its own ``point`` and ``lines``."""
-    single = np.fromiter((len(b.path.segments) == 1 and b.path.segments[0].__class__ is Line
-                          for b in blocks), dtype=bool, count=len(blocks))
-    mask = single[which]
-    if mask.any():
-        segs = [b.path.segments[0] for b, one in zip(blocks, single) if one]
-        pick = np.cumsum(single) - 1
-        w = pick[which[mask]]
-        starts = np.array([seg.start for seg in segs])
-        ends = np.array([seg.end for seg in segs])
-        lengths = np.array([seg.length for seg in segs])
-        u = (s[mask] / lengths[w])[:, None]
-        # Interpolate from both ends so that s = L gives ``end`` bit-exactly.
-        position[rows[mask]] = starts[w] * (1.0 - u) + ends[w] * u
-        line[rows[mask]] = np.array([seg.line for seg in segs], dtype=np.int64)[w]
-    if mask.all():
+    length ``s[r]``).
+
+    Paths made of lines and blends only are evaluated together, as ``Run.point`` and
+    ``Run.lines`` evaluate each: every row is mapped to its segment and the arc length
+    along it, then the lines' rows are interpolated at once as ``Line.point`` does (or,
+    in a run of lines only, from the segment's start along its direction, as ``Run``
+    does), and the blends' rows go through ``_blend_points``. Any other path (arcs,
+    NURBS pieces) through its own ``point`` and ``lines``.
+    """
+    simple = np.fromiter((all(seg.__class__ is Line or seg.__class__ is Blend
+                              for seg in b.path.segments) for b in blocks),
+                         dtype=bool, count=len(blocks))
+    if simple.any():
+        _simple_positions([b.path for b, ok in zip(blocks, simple) if ok],
+                          (np.cumsum(simple) - 1)[which[simple[which]]],
+                          rows[simple[which]], s[simple[which]], position, line)
+    if simple.all():
         return
-    curves = np.fromiter((len(b.path.segments) == 1 and b.path.segments[0].__class__ is Blend
-                          for b in blocks), dtype=bool, count=len(blocks))
-    if curves.any():
-        segs = [b.path.segments[0] for b, one in zip(blocks, curves) if one]
-        mask = curves[which]
-        pick = np.cumsum(curves) - 1
-        position[rows[mask]] = _blend_points(segs, pick[which[mask]], s[mask], counts[curves])
-        line[rows[mask]] = np.array([seg.line for seg in segs], dtype=np.int64)[pick[which[mask]]]
     at = 0
-    for b, c, one, curve in zip(blocks, counts.tolist(), single.tolist(), curves.tolist()):
-        if not (one or curve):
+    for b, c, ok in zip(blocks, counts.tolist(), simple.tolist()):
+        if not ok:
             r = rows[at:at + c]
             position[r] = b.path.point(s[at:at + c])
             line[r] = b.path.lines(s[at:at + c])
         at += c
+
+
+def _simple_positions(paths: list[Run], which: np.ndarray, rows: np.ndarray, s: np.ndarray,
+                      position: np.ndarray, line: np.ndarray) -> None:
+    """``_positions`` for runs of lines and blends; row r is ``paths[which[r]]`` at ``s[r]``
+    (the rows of each path consecutive, in the order of the paths)."""
+    segs = [seg for path in paths for seg in path.segments]
+    nseg = np.fromiter((len(path.segments) for path in paths), dtype=np.int64, count=len(paths))
+    base = np.zeros(len(paths), dtype=np.int64)
+    np.cumsum(nseg[:-1], out=base[1:])
+    ends = np.concatenate([path.ends for path in paths])
+    before = np.concatenate([np.concatenate(([0.0], path.ends[:-1])) for path in paths])
+    n_w = nseg[which]
+    # Run._index: the segment holding s (the last one from its end on)
+    idx = np.minimum(_count_at_most(ends, base[which], n_w, s), n_w - 1)
+    g = base[which] + idx
+    local = s - before[g]
+    seg_len = np.fromiter((seg.length for seg in segs), dtype=float, count=len(segs))
+    starts = np.array([seg.start for seg in segs])
+    stops = np.array([seg.end for seg in segs])
+    line[rows] = np.fromiter((seg.line for seg in segs), dtype=np.int64, count=len(segs))[g]
+    multi = n_w > 1
+    only_lines = np.fromiter((len(p.segments) > 1 and p._all_lines for p in paths),
+                             dtype=bool, count=len(paths))[which]
+    if only_lines.any():
+        # Run.point of a run of lines: from each start along (end - start) / its length
+        gl = g[only_lines]
+        dirs = (stops[gl] - starts[gl]) / (ends[gl] - before[gl])[:, None]
+        out = starts[gl] + dirs * local[only_lines][:, None]
+        at_end = s[only_lines] >= np.array([p.length for p in paths])[which[only_lines]]
+        if at_end.any():
+            last = np.array([p.end for p in paths])
+            out[at_end] = last[which[only_lines][at_end]]
+        position[rows[only_lines]] = out
+    rest = ~only_lines
+    if not rest.any():
+        return
+    # a single segment gets the run's s itself, a segment of a run its own clipped s
+    mixed = multi & rest
+    local[mixed] = np.clip(local[mixed], 0.0, seg_len[g[mixed]])
+    is_line = np.fromiter((seg.__class__ is Line for seg in segs), dtype=bool,
+                          count=len(segs))[g] & rest
+    if is_line.any():
+        gl = g[is_line]
+        u = (local[is_line] / seg_len[gl])[:, None]
+        # Line.point: interpolate from both ends so that s = L gives ``end`` bit-exactly
+        position[rows[is_line]] = starts[gl] * (1.0 - u) + stops[gl] * u
+    is_blend = rest & ~is_line
+    if is_blend.any():
+        gb = g[is_blend]
+        # consecutive rows of one segment make one group (Run.point evaluates them together)
+        new_group = np.ones(len(gb), dtype=bool)
+        new_group[1:] = gb[1:] != gb[:-1]
+        firsts = np.flatnonzero(new_group)
+        group_counts = np.diff(np.append(firsts, len(gb)))
+        blends = [segs[i] for i in gb[firsts].tolist()]
+        group = np.cumsum(new_group) - 1
+        position[rows[is_blend]] = _blend_points(blends, group, local[is_blend], group_counts)
 
 
 def _blend_points(blends: list[Blend], which: np.ndarray, s: np.ndarray,

@@ -9,10 +9,16 @@ What is checked (``h`` the sampling period, the median time step of the first ch
 
 * the time grid: every step equals ``h`` (within the time column's rounding); time
   increases;
-* per axis x, y, z: velocity, acceleration and jerk from forward differences of the
-  positions, Delta^n p / h^n, against the machine file's axis limits; the path
-  (resultant) speed, acceleration and jerk likewise against the path limits (speed
-  against the larger of the feed limit and the rapid rate);
+* per axis x, y, z: velocity, acceleration, jerk and snap from forward differences of the
+  positions, Delta^n p / h^n (n = 1..4), against the machine file's axis limits; the path
+  (resultant) speed, acceleration, jerk and snap likewise against the path limits (speed
+  against the larger of the feed limit and the rapid rate). The snap rows need positions
+  to many decimals: a fourth difference of values rounded to q may be off by 8 q, which
+  is 8e-10 / h^4 = 800 mm/s^4 at jounce's 10 decimals and 1 kHz, but 8e6 mm/s^4 (more
+  than a typical snap limit) for positions written to 6 decimals. The path snap row is
+  reported but not held against the path snap limit: jounce's own plans pass unblended
+  kinks at a feed whose velocity step shows as up to 2 S in the fourth difference, and the
+  normal snap on NURBS pieces is not bounded yet (``planner.caps``);
 * when the file has them, the tangential columns: 0 <= feed <= limit, |accel|, |jerk|,
   |snap| within their limits, their steps between rows within limit * h (continuity), and
   the feed against the speed the positions show.
@@ -51,7 +57,7 @@ from .output import format_of
 REQUIRED = ("t", "x", "y", "z")
 TANGENTIAL = ("feed", "accel", "jerk", "snap")
 _EPS = float(np.finfo(float).eps)
-_CARRY = 3  # rows kept from one chunk for the differences that reach into the next
+_CARRY = 4  # rows kept from one chunk for the differences that reach into the next
 
 
 @dataclass
@@ -235,10 +241,10 @@ class SetpointCheck:
 
         position = np.column_stack([data[a] for a in LINEAR_AXES])
         qp = max(self.quantum.get(a, 0.0) for a in LINEAR_AXES)
-        names = {1: "velocity", 2: "acceleration", 3: "jerk"}
-        units = {1: "mm/s", 2: "mm/s^2", 3: "mm/s^3"}
-        path_limits = {1: max(lim.feed, lim.rapid), 2: lim.accel, 3: lim.jerk}
-        for order in (1, 2, 3):
+        names = {1: "velocity", 2: "acceleration", 3: "jerk", 4: "snap"}
+        units = {1: "mm/s", 2: "mm/s^2", 3: "mm/s^3", 4: "mm/s^4"}
+        path_limits = {1: max(lim.feed, lim.rapid), 2: lim.accel, 3: lim.jerk, 4: lim.snap}
+        for order in (1, 2, 3, 4):
             if len(position) <= order:
                 break
             diff = np.diff(position, n=order, axis=0) / h ** order
@@ -253,8 +259,11 @@ class SetpointCheck:
                 axis_limit = getattr(lim.axes[i], names[order]) if limited else None
                 self._update(f"{axis} {names[order]}", units[order], np.abs(diff[:, i]), axis_limit,
                              allowance, data)
+            # the path snap is reported, not limited: see the module docstring
+            path_limited = limited and order < 4
             self._update(f"path {names[order]}", units[order], np.linalg.norm(diff, axis=1),
-                         path_limits[order] if limited else None, allowance * math.sqrt(3), data)
+                         path_limits[order] if path_limited else None, allowance * math.sqrt(3),
+                         data)
 
         column_limits = {"feed": max(lim.feed, lim.rapid), "accel": lim.accel, "jerk": lim.jerk,
                          "snap": lim.snap}

@@ -146,50 +146,74 @@ _CHECK_BASIS = _bernstein(7, np.linspace(0.0, 1.0, _CHECK_POINTS))
 
 def _derivative_controls(control: np.ndarray) -> list[np.ndarray]:
     out, q, n = [], control, 7
-    for _ in range(3):
+    for _ in range(4):
         q = n * (q[..., 1:, :] - q[..., :-1, :])
         n -= 1
         out.append(q)
     return out
 
 
-def _shape_at(derivs, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Curvature and normal third derivative (see ``_shape``) at parameters ``u`` (..., m)
-    of the curves whose derivative control points are ``derivs`` (each (..., n, 3))."""
+def _shape_at(derivs, u: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Curvature, normal third derivative, |d^3 p / ds^3| and |d^4 p / ds^4| (see
+    ``_shape``) at parameters ``u`` (..., m) of the curves whose derivative control points
+    are ``derivs`` (each (..., n, 3))."""
     if u.ndim == 1:  # one grid for all curves: one matrix product
-        d1, d2, d3 = (np.moveaxis(np.tensordot(_bernstein(c.shape[-2] - 1, u), c,
-                                               axes=([1], [-2])), 0, -2) for c in derivs)
+        d1, d2, d3, d4 = (np.moveaxis(np.tensordot(_bernstein(c.shape[-2] - 1, u), c,
+                                                   axes=([1], [-2])), 0, -2) for c in derivs)
     else:
-        d1, d2, d3 = (np.einsum("...mk,...kc->...mc", _bernstein(c.shape[-2] - 1, u), c)
-                      for c in derivs)
-    sigma = np.linalg.norm(d1, axis=-1)
-    t = d1 / sigma[..., None]
-
-    def normal(x):
-        return x - (x * t).sum(axis=-1)[..., None] * t
-
-    kappa = np.linalg.norm(normal(d2), axis=-1) / sigma**2
-    sigma_u = (d1 * d2).sum(axis=-1) / sigma
-    third = normal(d3 - 3.0 * d2 * (sigma_u / sigma)[..., None])
-    return kappa, np.linalg.norm(third, axis=-1) / sigma**3
+        d1, d2, d3, d4 = (np.einsum("...mk,...kc->...mc", _bernstein(c.shape[-2] - 1, u), c)
+                          for c in derivs)
+    p1, p2, p3, p4 = arc_length_derivatives(d1, d2, d3, d4)
+    kappa = np.linalg.norm(p2, axis=-1)
+    third = p3 - (p3 * p1).sum(axis=-1)[..., None] * p1
+    return (kappa, np.linalg.norm(third, axis=-1), np.linalg.norm(p3, axis=-1),
+            np.linalg.norm(p4, axis=-1))
 
 
-def _shape(derivs) -> tuple[np.ndarray, np.ndarray]:
-    """Largest curvature and largest normal part of d^3 p / ds^3 (k' N + k tau B) of Bezier
-    curves with derivative control points ``derivs`` (each (..., n, 3)).
+def arc_length_derivatives(d1, d2, d3, d4):
+    """Derivatives p1..p4 in arc length from the derivatives ``d1``..``d4`` (..., 3) in
+    any parameter u.
 
-    With B', B'', B''' in u and sigma = |B'|: p'' = N(B'') / sigma^2 and the normal part
-    of p''' is N(B''' - 3 B'' sigma_u / sigma) / sigma^3, N the projection normal to the
-    tangent and sigma_u = B' . B'' / sigma. Sampled on 513 points, then twice on 33
-    points between the neighbours of the largest sample (the rate of a nearly reversing
-    corner peaks sharply); 1 % covers what falls between the samples of these smooth
-    polynomial ratios.
+    With s1 = |d1| = ds/du and sn its u-derivatives, Faa di Bruno's formula for
+    d(u) = p(s(u)) gives::
+
+        d1 = p1 s1
+        d2 = p2 s1^2 + p1 s2
+        d3 = p3 s1^3 + 3 p2 s1 s2 + p1 s3
+        d4 = p4 s1^4 + 6 p3 s1^2 s2 + p2 (4 s1 s3 + 3 s2^2) + p1 s4
+
+    solved from the top; s2 = d1.d2 / s1, s3 = (d2.d2 + d1.d3 - s2^2) / s1 and
+    s4 = (3 d2.d3 + d1.d4 - 3 s2 s3) / s1 (differentiating s1^2 = d1.d1).
+    """
+    def dot(x, y):
+        return (x * y).sum(axis=-1)[..., None]
+
+    s1 = np.sqrt(dot(d1, d1))
+    s2 = dot(d1, d2) / s1
+    s3 = (dot(d2, d2) + dot(d1, d3) - s2 * s2) / s1
+    s4 = (3.0 * dot(d2, d3) + dot(d1, d4) - 3.0 * s2 * s3) / s1
+    p1 = d1 / s1
+    p2 = (d2 - p1 * s2) / s1**2
+    p3 = (d3 - 3.0 * p2 * s1 * s2 - p1 * s3) / s1**3
+    p4 = (d4 - 6.0 * p3 * s1**2 * s2 - p2 * (4.0 * s1 * s3 + 3.0 * s2 * s2) - p1 * s4) / s1**4
+    return p1, p2, p3, p4
+
+
+def _shape(derivs) -> tuple[np.ndarray, ...]:
+    """Largest curvature, largest normal part of d^3 p / ds^3 (k' N + k tau B), largest
+    |d^3 p / ds^3| and largest |d^4 p / ds^4| of Bezier curves with derivative control
+    points ``derivs`` (each (..., n, 3)); the arc-length derivatives come from
+    ``arc_length_derivatives``.
+
+    Sampled on 513 points, then twice on 33 points between the neighbours of the largest
+    sample (the rate of a nearly reversing corner peaks sharply); 1 % covers what falls
+    between the samples of these smooth polynomial ratios.
     """
     batch = derivs[0].shape[:-2]
     values = _shape_at(derivs, _DENSE)
     u = np.broadcast_to(_DENSE, batch + _DENSE.shape)
     out = []
-    for q in range(2):
+    for q in range(4):
         best = values[q].max(axis=-1)
         i = values[q].argmax(axis=-1)[..., None]
         lo = np.take_along_axis(u, np.maximum(i - 1, 0), -1)[..., 0]
@@ -202,7 +226,7 @@ def _shape(derivs) -> tuple[np.ndarray, np.ndarray]:
             step = (hi - lo) / 32.0
             lo, hi = np.maximum(centre - step, 0.0), np.minimum(centre + step, 1.0)
         out.append(1.01 * best)
-    return out[0], out[1]
+    return tuple(out)
 
 
 def _line_controls(corner, t_in, t_out, d: float) -> np.ndarray:
@@ -213,9 +237,9 @@ def _line_controls(corner, t_in, t_out, d: float) -> np.ndarray:
 
 @functools.cache
 def _line_shape_table(count: int = 1024):
-    """Length, largest curvature and curvature rate of the two-line blend with d = 1, over
-    turn angles from 0 to the reversal limit (planar, so the rate is |k'|); built on
-    first use."""
+    """Length and the ``_shape`` bounds (largest curvature, curvature rate, |p3|, |p4|) of
+    the two-line blend with d = 1, over turn angles from 0 to the reversal limit (planar,
+    so the rate is |k'|); built on first use."""
     angles = np.linspace(0.0, 2.0 * math.asin(0.5 * _REVERSAL), count)
     t_in = np.array([1.0, 0.0, 0.0])
     t_out = np.stack([np.cos(angles), np.sin(angles), np.zeros(count)], axis=1)
@@ -224,21 +248,27 @@ def _line_shape_table(count: int = 1024):
     control = a[None, :, None] * t_in + b[None, :, None] * t_out[:, None, :]
     derivs = _derivative_controls(control)
     lengths = np.linalg.norm(_LEN_BASIS @ derivs[0], axis=-1) @ _LEN_WEIGHTS
-    kappas, rates = _shape([x[1:] for x in derivs])  # the straight line (0) has none
-    return angles, lengths, np.concatenate(([0.0], kappas)), np.concatenate(([0.0], rates))
+    bounds = _shape([x[1:] for x in derivs])  # the straight line (0) has none
+    return (angles, lengths) + tuple(np.concatenate(([0.0], x)) for x in bounds)
 
 
-def line_shape(turn: float) -> tuple[float, float, float]:
-    """(length, largest curvature, largest curvature rate) of the two-line blend with d = 1
-    for a turn of ``turn`` radians; the bounds are the larger of the two neighbouring table
-    entries (both grow with the turn; the table keeps the 1 % margin of ``_shape``)."""
-    angles, lengths, kappas, rates = _line_shape_table()
+def line_shape(turn: float) -> tuple[float, ...]:
+    """(length, largest curvature, curvature rate, |p3|, |p4|) of the two-line blend with
+    d = 1 for a turn of ``turn`` radians (scale by d, 1/d, 1/d^2, 1/d^2, 1/d^3); the
+    bounds are the larger of the two neighbouring table entries (all grow with the turn;
+    the table keeps the 1 % margin of ``_shape``)."""
+    angles, lengths, *bounds = _line_shape_table()
     x = turn / angles[1]
     i = min(int(x), len(angles) - 2)
     f = x - i
     length = lengths[i] + f * (lengths[i + 1] - lengths[i])
-    return (float(length), float(max(kappas[i], kappas[i + 1])),
-            float(max(rates[i], rates[i + 1])))
+    return (float(length),) + tuple(float(max(b[i], b[i + 1])) for b in bounds)
+
+
+def _scaled_shape(turn: float, d: float) -> tuple[float, tuple[float, ...]]:
+    """Length and ``_shape`` bounds of the two-line blend taking ``d`` of each line."""
+    length, kappa, rate, m3, m4 = line_shape(turn)
+    return length * d, (kappa / d, rate / d**2, m3 / d**2, m4 / d**3)
 
 
 class Blend:
@@ -253,7 +283,8 @@ class Blend:
     pieces : the programmed path the blend replaces, ``((segment, s0, s1), ...)``
     feed : programmed feed, mm/s (the lower of the two blocks'); ``None`` for G0 corners
     line : source line reported while the blend runs (the outgoing block's)
-    shape : (largest curvature, largest curvature rate) if known, else computed
+    shape : the ``_shape`` bounds (largest curvature, curvature rate, |p3|, |p4|) if
+        known, else computed
     """
 
     kind = "blend"
@@ -275,6 +306,7 @@ class Blend:
         if shape is None:
             shape = _shape(self._derivs)
         self.max_curvature, self.max_curvature_rate = float(shape[0]), float(shape[1])
+        self.max_third, self.max_fourth = float(shape[2]), float(shape[3])
         self._caps = None
         self._table = None
 
@@ -346,8 +378,8 @@ class Blend:
         """Caps for the lookahead (``planner.caps.curve_caps`` with the blend's shares)."""
         if self._caps is None or self._caps[0] is not limits:
             feed = limits.rapid if self.rapid else min(self.feed, limits.feed)
-            caps = curve_caps(feed, self.max_curvature, self.max_curvature_rate, limits,
-                              BLEND_SHARE_ACCEL, BLEND_SHARE_JERK)
+            caps = _blend_caps(feed, (self.max_curvature, self.max_curvature_rate,
+                                      self.max_third, self.max_fourth), limits)
             self._caps = (limits, caps)
         return self._caps[1]
 
@@ -363,13 +395,13 @@ def line_blend(corner, t_in, t_out, d: float, feed, line: int, rapid: bool = Fal
     corner = np.asarray(corner, dtype=float)
     t_in, t_out = np.asarray(t_in, dtype=float), np.asarray(t_out, dtype=float)
     turn = float(np.linalg.norm(t_out - t_in))
-    _, kappa, rate = line_shape(2.0 * math.asin(min(0.5 * turn, 1.0)))
+    _, shape = _scaled_shape(2.0 * math.asin(min(0.5 * turn, 1.0)), d)
     legs = (Line(corner - d * t_in, corner, feed, line),
             Line(corner, corner + d * t_out, feed, line))
     pieces = ((legs[0], 0.0, d), (legs[1], 0.0, d))
     return Blend(_line_controls(corner, t_in, t_out, d), corner, (t_in, t_out, _ZERO, _ZERO),
                  pieces, feed, line, rapid=rapid, blend_tol=blend_tol,
-                 shape=(kappa / d, rate / (d * d)))
+                 shape=shape)
 
 
 # ------------------------------------------------------------------ programmed geometry
@@ -531,6 +563,12 @@ def _trimmed(seg: Line | Arc, start_cut: float, end_cut: float) -> Line | Arc | 
                exact_stop=seg.exact_stop, blend_tol=seg.blend_tol)
 
 
+def _blend_caps(feed: float, shape, limits: Limits) -> Caps:
+    """``curve_caps`` of a blend with the ``_shape`` bounds ``shape`` and the blend shares."""
+    kappa, rate, m3, m4 = shape
+    return curve_caps(feed, kappa, rate, limits, BLEND_SHARE_ACCEL, BLEND_SHARE_JERK, m3, m4)
+
+
 def _feed(seg, limits: Limits) -> float:
     return limits.rapid if _rapid(seg) else min(seg.feed, limits.feed)
 
@@ -581,8 +619,7 @@ def _corner(held: Line | Arc, held_cut: float, seg: Line | Arc, tol: float,
         d = blend_distance(t_in, t_out, tol, held.length, seg.length)
         if d <= 0.0:
             return None
-        length, kappa, rate = line_shape(2.0 * math.asin(min(0.5 * turn, 1.0)))
-        length, kappa, rate = length * d, kappa / d, rate / (d * d)
+        length, shape = _scaled_shape(2.0 * math.asin(min(0.5 * turn, 1.0)), d)
         lo_feed = min(feed_in, feed_out)
     else:
         d = _arc_distance(held, seg, tol)
@@ -590,11 +627,10 @@ def _corner(held: Line | Arc, held_cut: float, seg: Line | Arc, tol: float,
             return None
         control = _arc_controls(held, seg, d)
         derivs = _derivative_controls(control)
-        kappa, rate = (float(x) for x in _shape(derivs))
+        shape = tuple(float(x) for x in _shape(derivs))
         length = float(np.linalg.norm(_LEN_BASIS @ derivs[0], axis=1) @ _LEN_WEIGHTS)
         lo_feed = min(segment_caps(held, limits).feed, segment_caps(seg, limits).feed)
-    cap = curve_caps(limits.rapid if rapid else min(feed, limits.feed), kappa, rate, limits,
-                     BLEND_SHARE_ACCEL, BLEND_SHARE_JERK)
+    cap = _blend_caps(limits.rapid if rapid else min(feed, limits.feed), shape, limits)
     if not _worth_blending(family, cap.feed, length, lo_feed, kink, held.length,
                            seg.length, limits):
         return None
@@ -603,14 +639,14 @@ def _corner(held: Line | Arc, held_cut: float, seg: Line | Arc, tol: float,
         ends = (t_in, t_out, _ZERO, _ZERO)
         control = _line_controls(held.end, t_in, t_out, d)
         blend = Blend(control, held.end, ends, pieces, feed, seg.line, rapid=rapid,
-                      blend_tol=held.blend_tol, shape=(kappa, rate))
+                      blend_tol=held.blend_tol, shape=shape)
     else:
         before = _trimmed(held, held_cut, d) or held
         after = _trimmed(seg, d, 0.0)
         ends = (end_tangent(before, True), end_tangent(after, False),
                 curvature_vector(before, True), curvature_vector(after, False))
         blend = Blend(control, held.end, ends, pieces, feed, seg.line,
-                      blend_tol=held.blend_tol, shape=(kappa, rate))
+                      blend_tol=held.blend_tol, shape=shape)
         if blend.deviation() > tol:
             return None
     blend._caps = (limits, cap)

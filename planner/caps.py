@@ -61,6 +61,9 @@ import numpy as np
 from .limits import INF, Limits
 
 _TANGENTIAL_SHARE = 0.5
+# Share of every snap limit that the tangential profile keeps on a curve; the normal parts
+# of the snap get the rest (``_snap_room``).
+SNAP_SHARE = 0.5
 # direction components below this (of a unit vector) do not move the axis measurably
 _NEGLIGIBLE = 1e-12
 
@@ -93,6 +96,48 @@ def _tangential(v: float, k: float, t: float, A: float, J: float) -> tuple[float
     return a_t, j_t
 
 
+def _helix_shape(k: float, t: float) -> tuple[float, float, float]:
+    """(k, |p3|, |p4|) of a helix (constant k and t): p3 = -k^2 T + k t B and
+    p4 = -k (k^2 + t^2) N (pn: the n-th derivative in arc length)."""
+    return k, k * math.hypot(k, t), k * (k * k + t * t)
+
+
+def _snap_room(shape: tuple[float, float, float], S: float, need_a: float):
+    """The normal parts of the snap under the limit ``S`` (see the module docstring).
+
+    ``shape`` is (k, m3, m4): bounds on |p2|, |p3| and |p4| (arc-length derivatives).
+    Returns ``(limit(v) -> (a_s, j_s), ok(v) -> bool)``: the tangential acceleration and
+    jerk that keep k (4 v |j| + 3 a^2) + 6 m3 v^2 |a| + m4 v^4 within (1 - SNAP_SHARE) S
+    at feed ``v`` (m4 v^4 at most half of it, the acceleration terms half of the rest, the
+    jerk term what is left), and whether v keeps m4 v^4 within half of it and a_s at least
+    the smaller of ``need_a`` and half of a_s at rest; None where S is infinite or the
+    segment is straight.
+    """
+    k, m3, m4 = shape
+    if not math.isfinite(S) or k <= 0.0 and m3 <= 0.0 and m4 <= 0.0:
+        return None
+    R = (1.0 - SNAP_SHARE) * S
+    rest = math.sqrt(R / (6.0 * k)) if k > 0.0 else INF
+    need = min(need_a, 0.5 * rest)
+
+    def limit(v: float, a_t: float = INF) -> tuple[float, float]:
+        R1 = R - m4 * v ** 4
+        if R1 <= 0.0:
+            return -1.0, -1.0
+        b = 6.0 * m3 * v * v
+        root = b + math.sqrt(b * b + 6.0 * k * R1)
+        a_s = R1 / root if root > 0.0 else INF
+        a = max(min(a_t, a_s), 0.0)
+        used = 3.0 * k * a * a + b * a
+        j_s = (R1 - used) / (4.0 * k * v) if k * v > 0.0 else INF
+        return a_s, j_s
+
+    def ok(v: float) -> bool:
+        return m4 * v ** 4 <= 0.5 * R and limit(v)[0] >= need
+
+    return limit, ok
+
+
 def path_caps(feed: float, curvature: float, torsion: float, limits: Limits) -> Caps:
     """Caps for a segment programmed at ``feed`` (mm/s) with the given curvature (1/mm).
 
@@ -100,8 +145,15 @@ def path_caps(feed: float, curvature: float, torsion: float, limits: Limits) -> 
     """
     if curvature <= 0.0:
         return Caps(feed, limits.accel, limits.jerk, limits.snap)
-    return _curve_caps(feed, [_resultant(curvature, torsion, limits.accel, limits.jerk)],
-                       limits.snap)
+    shape = _helix_shape(curvature, torsion)
+    return _curve_caps(feed, [_with_snap(_resultant(curvature, torsion, limits.accel,
+                                                    limits.jerk), shape, limits.snap)],
+                       SNAP_SHARE * limits.snap)
+
+
+def _with_snap(room, shape, S: float):
+    """A room ``(room, need_a, need_j)`` with the snap room of ``shape`` under ``S``."""
+    return room + (_snap_room(shape, S, room[1]),)
 
 
 def _line_caps(feed: float, direction: np.ndarray, rapid: bool, limits: Limits) -> Caps:
@@ -146,12 +198,17 @@ def _resultant(k: float, t: float, A: float, J: float):
 
 def _curve_caps(feed: float, rooms: list, snap: float) -> Caps:
     """The highest feed <= ``feed`` at which every room keeps its thresholds, and the
-    tangential acceleration and jerk left there (the smallest over the rooms)."""
+    tangential acceleration and jerk left there (the smallest over the rooms).
+
+    A room is ``(room, need_a, need_j)`` or ``(room, need_a, need_j, snap_room)`` with
+    ``snap_room`` from ``_snap_room`` (or None)."""
 
     def admissible(v: float) -> bool:
-        for room, need_a, need_j in rooms:
+        for room, need_a, need_j, *extra in rooms:
             a_t, j_t = room(v)
             if (math.isfinite(need_a) and a_t < need_a) or (math.isfinite(need_j) and j_t < need_j):
+                return False
+            if extra and extra[0] is not None and not extra[0][1](v):
                 return False
         return True
 
@@ -168,9 +225,13 @@ def _curve_caps(feed: float, rooms: list, snap: float) -> Caps:
                 hi = mid
         vc = lo
     accel = jerk = INF
-    for room, _, _ in rooms:
+    for room, _, _, *extra in rooms:
         a_t, j_t = room(vc)
         accel, jerk = min(accel, a_t), min(jerk, j_t)
+    for room, _, _, *extra in rooms:
+        if extra and extra[0] is not None:
+            a_s, j_s = extra[0][0](vc, accel)
+            accel, jerk = min(accel, a_s), min(jerk, j_s)
     return Caps(vc, accel, jerk, snap)
 
 
@@ -181,14 +242,17 @@ def _arc_caps(feed: float, arc, limits: Limits) -> Caps:
     rho = max(arc.start_radius, arc.end_radius) * abs(w)
     h = abs(arc.rise) / L
     k, t = arc.max_curvature, arc.torsion
-    accel, jerk, snap = limits.accel, limits.jerk, limits.snap
-    rooms = [_resultant(k, t, limits.accel, limits.jerk)]
+    shape = _helix_shape(k, t)
+    accel, jerk = limits.accel, limits.jerk
+    snap = SNAP_SHARE * limits.snap
+    rooms = [_with_snap(_resultant(k, t, limits.accel, limits.jerk), shape, limits.snap)]
     for i in (p, q):
         axis = limits.axes[i]
         if rho > _NEGLIGIBLE and axis.limited:
             feed = min(feed, axis.velocity / rho)
-            snap = min(snap, axis.snap / rho)
-            rooms.append(_in_plane(k, w * w, rho, axis.acceleration, axis.jerk))
+            snap = min(snap, SNAP_SHARE * axis.snap / rho)
+            rooms.append(_with_snap(_in_plane(k, w * w, rho, axis.acceleration, axis.jerk),
+                                    shape, axis.snap))
     normal = limits.axes[n]
     if h > _NEGLIGIBLE:
         feed = min(feed, normal.velocity / h)
@@ -203,21 +267,23 @@ def _limited_axes(limits: Limits) -> tuple:
     return tuple(axis for axis in limits.axes if axis.limited)
 
 
-def _every_resultant(feed: float, limits: Limits, room) -> Caps:
+def _every_resultant(feed: float, limits: Limits, room, shape) -> Caps:
     """``_curve_caps`` with ``room(A, J)`` for the path's and every limited axis's limits
-    (each axis's component of the acceleration and jerk is at most the resultant)."""
-    rooms = [room(limits.accel, limits.jerk)]
+    (each axis's component of the acceleration, jerk and snap is at most the resultant),
+    each with the snap room of ``shape`` (k, m3, m4) under its snap limit."""
+    rooms = [_with_snap(room(limits.accel, limits.jerk), shape, limits.snap)]
     snap = limits.snap
     for axis in _limited_axes(limits):
         feed = min(feed, axis.velocity)
         snap = min(snap, axis.snap)
-        rooms.append(room(axis.acceleration, axis.jerk))
-    return _curve_caps(feed, rooms, snap)
+        rooms.append(_with_snap(room(axis.acceleration, axis.jerk), shape, axis.snap))
+    return _curve_caps(feed, rooms, SNAP_SHARE * snap)
 
 
 def _other_curve_caps(feed: float, segment, limits: Limits) -> Caps:
     k, t = segment.max_curvature, segment.torsion
-    return _every_resultant(feed, limits, lambda A, J: _resultant(k, t, A, J))
+    return _every_resultant(feed, limits, lambda A, J: _resultant(k, t, A, J),
+                            _helix_shape(k, t))
 
 
 def _varying(k: float, k_s: float, A: float, J: float, share_a: float, share_j: float):
@@ -255,13 +321,18 @@ def _varying(k: float, k_s: float, A: float, J: float, share_a: float, share_j: 
 
 
 def curve_caps(feed: float, k: float, k_s: float, limits: Limits, share_a: float,
-               share_j: float) -> Caps:
-    """Caps for a curve with |curvature| <= ``k`` (1/mm) and normal third derivative
-    <= ``k_s`` (1/mm^2): the highest feed <= ``feed`` at which the tangential profile keeps
-    ``share_a`` of the path's and every limited axis's acceleration and ``share_j`` of its
-    jerk (``_varying``), and what is left there."""
+               share_j: float, m3: float | None = None, m4: float = 0.0) -> Caps:
+    """Caps for a curve with |curvature| <= ``k`` (1/mm), normal third derivative
+    <= ``k_s`` (1/mm^2), |d^3 p / ds^3| <= ``m3`` (1/mm^2; default from k and k_s) and
+    |d^4 p / ds^4| <= ``m4`` (1/mm^3): the highest feed <= ``feed`` at which the
+    tangential profile keeps ``share_a`` of the path's and every limited axis's
+    acceleration and ``share_j`` of its jerk (``_varying``) and the normal parts of the snap
+    fit (``_snap_room``), and what is left there."""
+    if m3 is None:
+        m3 = math.hypot(k * k, k_s)
     return _every_resultant(feed, limits,
-                            lambda A, J: _varying(k, k_s, A, J, share_a, share_j))
+                            lambda A, J: _varying(k, k_s, A, J, share_a, share_j),
+                            (k, m3, m4))
 
 
 def segment_caps(segment, limits: Limits) -> Caps:

@@ -71,7 +71,7 @@ def test_a_gentle_arc_keeps_the_programmed_feed_and_most_of_the_acceleration():
 
 
 def test_a_tight_arc_caps_the_feed_where_half_the_limits_remain_tangential():
-    limits = Limits(feed=200, accel=1000, jerk=30000, snap=1e6)
+    limits = Limits(feed=200, accel=1000, jerk=30000, snap=1e30)  # no snap room to speak of
     caps = path_caps(200.0, 1.0, 0.0, limits)  # r = 1 mm
     assert caps.feed < 200.0
     assert min(caps.accel / 1000, caps.jerk / 30000) == pytest.approx(0.5, rel=1e-9)
@@ -86,7 +86,7 @@ def test_random_helices_hold_resultant_limits_at_every_corner_of_the_tangential_
         arc = _helix(radius, rise)
         A = 10 ** rng.uniform(2, 4)
         J = 10 ** rng.uniform(3.5, 6)
-        limits = Limits(feed=500, accel=A, jerk=J, snap=1e7)
+        limits = Limits(feed=500, accel=A, jerk=J, snap=1e30)  # the snap room: below
         feed = 10 ** rng.uniform(0, 2.5)
         caps = path_caps(feed, arc.max_curvature, arc.torsion, limits)
         assert 0 < caps.feed <= feed
@@ -97,3 +97,40 @@ def test_random_helices_hold_resultant_limits_at_every_corner_of_the_tangential_
                     acc, jerk = _resultant(arc, v, a, j)
                     assert acc <= A * (1 + 1e-12), (radius, rise, v, a, j)
                     assert jerk <= J * (1 + 1e-12), (radius, rise, v, a, j)
+
+
+def _helix_snap(arc: Arc, v: float, a: float, j: float, snap: float) -> float:
+    """|d^4 p / dt^4| on a helix about Z by the chain rule (Faa di Bruno) on the explicit
+    parametrisation: P4 v^4 + 6 P3 v^2 a + P2 (4 v j + 3 a^2) + P1 snap (Pn as in
+    ``_resultant``)."""
+    r, w, rise = arc.radius, arc.sweep / arc.length, arc.rise / arc.length
+    c, s = math.cos(0.3), math.sin(0.3)
+    d1 = np.array([-r * w * s, r * w * c, rise])
+    d2 = np.array([-r * w**2 * c, -r * w**2 * s, 0.0])
+    d3 = np.array([r * w**3 * s, -r * w**3 * c, 0.0])
+    d4 = np.array([r * w**4 * c, r * w**4 * s, 0.0])
+    return float(np.linalg.norm(d4 * v**4 + 6 * d3 * v**2 * a + d2 * (4 * v * j + 3 * a * a)
+                                + d1 * snap))
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_random_helices_hold_the_snap_limit_at_every_corner_of_the_tangential_box(seed):
+    rng = np.random.default_rng(100 + seed)
+    for _ in range(CASES // 4):
+        radius = 10 ** rng.uniform(-1.5, 2.5)
+        rise = rng.choice([0.0, 10 ** rng.uniform(-2, 1.5)])
+        arc = _helix(radius, rise)
+        A, J = 10 ** rng.uniform(2, 4), 10 ** rng.uniform(3.5, 6)
+        S = 10 ** rng.uniform(5, 8)
+        limits = Limits(feed=500, accel=A, jerk=J, snap=S)
+        caps = path_caps(10 ** rng.uniform(0, 2.5), arc.max_curvature, arc.torsion, limits)
+        assert 0 < caps.feed and caps.accel > 0 and caps.jerk > 0
+        assert caps.snap == pytest.approx(0.5 * S)
+        for v in (caps.feed, 0.5 * caps.feed):
+            for a in (caps.accel, -caps.accel):
+                for j in (caps.jerk, -caps.jerk):
+                    for q in (caps.snap, -caps.snap):
+                        acc, jerk = _resultant(arc, v, a, j)
+                        assert acc <= A * (1 + 1e-12) and jerk <= J * (1 + 1e-12)
+                        assert _helix_snap(arc, v, a, j, q) <= S * (1 + 1e-12), \
+                            (radius, rise, v, a, j, q)

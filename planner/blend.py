@@ -109,6 +109,9 @@ MAX_MERGE = 64
 # what the caps trade for a higher feed through the corner.
 BLEND_SHARE_ACCEL = 0.1
 BLEND_SHARE_JERK = 0.25
+# Of the snap limit: the tangential profile's share, and the most the snap at constant
+# feed (|p4| v^4, the curvature's second derivative at speed) may take.
+BLEND_SHARE_SNAP = (0.25, 0.5)
 
 _TABLE = 128  # arc-length table intervals in u (cubic Hermite between them: ~1e-9 relative)
 _SEARCH_POINTS = 129  # points of the curve the d search measures
@@ -566,7 +569,8 @@ def _trimmed(seg: Line | Arc, start_cut: float, end_cut: float) -> Line | Arc | 
 def _blend_caps(feed: float, shape, limits: Limits) -> Caps:
     """``curve_caps`` of a blend with the ``_shape`` bounds ``shape`` and the blend shares."""
     kappa, rate, m3, m4 = shape
-    return curve_caps(feed, kappa, rate, limits, BLEND_SHARE_ACCEL, BLEND_SHARE_JERK, m3, m4)
+    return curve_caps(feed, kappa, rate, limits, BLEND_SHARE_ACCEL, BLEND_SHARE_JERK, m3, m4,
+                      BLEND_SHARE_SNAP)
 
 
 def _feed(seg, limits: Limits) -> float:

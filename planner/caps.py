@@ -61,9 +61,14 @@ import numpy as np
 from .limits import INF, Limits
 
 _TANGENTIAL_SHARE = 0.5
-# Share of every snap limit that the tangential profile keeps on a curve; the normal parts
-# of the snap get the rest (``_snap_room``).
+# Shares of every snap limit on a curve (``_snap_room``): what the tangential profile keeps,
+# and at most what the snap at constant feed (|p4| v^4) may take; the rest of the normal
+# parts of the snap get what is left.
 SNAP_SHARE = 0.5
+SNAP_FEED_SHARE = 0.25
+# The feed cap keeps at least this share of the tangential acceleration the snap allows
+# at rest (or the room's own threshold, if lower).
+_SNAP_REST = 0.25
 # direction components below this (of a unit vector) do not move the axis measurably
 _NEGLIGIBLE = 1e-12
 
@@ -102,23 +107,26 @@ def _helix_shape(k: float, t: float) -> tuple[float, float, float]:
     return k, k * math.hypot(k, t), k * (k * k + t * t)
 
 
-def _snap_room(shape: tuple[float, float, float], S: float, need_a: float):
+def _snap_room(shape: tuple[float, float, float], S: float, need_a: float,
+               shares: tuple[float, float] = (SNAP_SHARE, SNAP_FEED_SHARE)):
     """The normal parts of the snap under the limit ``S`` (see the module docstring).
 
-    ``shape`` is (k, m3, m4): bounds on |p2|, |p3| and |p4| (arc-length derivatives).
-    Returns ``(limit(v) -> (a_s, j_s), ok(v) -> bool)``: the tangential acceleration and
-    jerk that keep k (4 v |j| + 3 a^2) + 6 m3 v^2 |a| + m4 v^4 within (1 - SNAP_SHARE) S
-    at feed ``v`` (m4 v^4 at most half of it, the acceleration terms half of the rest, the
-    jerk term what is left), and whether v keeps m4 v^4 within half of it and a_s at least
-    the smaller of ``need_a`` and half of a_s at rest; None where S is infinite or the
-    segment is straight.
+    ``shape`` is (k, m3, m4): bounds on |p2|, |p3| and |p4| (arc-length derivatives);
+    ``shares`` (tangential, feed): the share of S the tangential snap keeps, and the most
+    of S that m4 v^4 may take. Returns ``(limit(v, a) -> (a_s, j_s), ok(v) -> bool)``:
+    the tangential acceleration and jerk that keep k (4 v |j| + 3 a^2) + 6 m3 v^2 |a|
+    + m4 v^4 within R = (1 - tangential) S at feed ``v`` (the acceleration terms half of
+    what m4 v^4 leaves, the jerk term the rest, with |a| <= min(a, a_s)), and whether v
+    keeps m4 v^4 within ``feed`` S and a_s at least the smaller of ``need_a`` and
+    ``_SNAP_REST`` of a_s at rest; None where S is infinite or the segment is straight.
     """
     k, m3, m4 = shape
     if not math.isfinite(S) or k <= 0.0 and m3 <= 0.0 and m4 <= 0.0:
         return None
-    R = (1.0 - SNAP_SHARE) * S
+    tangential, at_feed = shares
+    R = (1.0 - tangential) * S
     rest = math.sqrt(R / (6.0 * k)) if k > 0.0 else INF
-    need = min(need_a, 0.5 * rest)
+    need = min(need_a, _SNAP_REST * rest)
 
     def limit(v: float, a_t: float = INF) -> tuple[float, float]:
         R1 = R - m4 * v ** 4
@@ -133,7 +141,7 @@ def _snap_room(shape: tuple[float, float, float], S: float, need_a: float):
         return a_s, j_s
 
     def ok(v: float) -> bool:
-        return m4 * v ** 4 <= 0.5 * R and limit(v)[0] >= need
+        return m4 * v ** 4 <= at_feed * S and limit(v)[0] >= need
 
     return limit, ok
 
@@ -151,9 +159,9 @@ def path_caps(feed: float, curvature: float, torsion: float, limits: Limits) -> 
                        SNAP_SHARE * limits.snap)
 
 
-def _with_snap(room, shape, S: float):
+def _with_snap(room, shape, S: float, shares=(SNAP_SHARE, SNAP_FEED_SHARE)):
     """A room ``(room, need_a, need_j)`` with the snap room of ``shape`` under ``S``."""
-    return room + (_snap_room(shape, S, room[1]),)
+    return room + (_snap_room(shape, S, room[1], shares),)
 
 
 def _line_caps(feed: float, direction: np.ndarray, rapid: bool, limits: Limits) -> Caps:
@@ -267,17 +275,19 @@ def _limited_axes(limits: Limits) -> tuple:
     return tuple(axis for axis in limits.axes if axis.limited)
 
 
-def _every_resultant(feed: float, limits: Limits, room, shape) -> Caps:
+def _every_resultant(feed: float, limits: Limits, room, shape,
+                     shares=(SNAP_SHARE, SNAP_FEED_SHARE)) -> Caps:
     """``_curve_caps`` with ``room(A, J)`` for the path's and every limited axis's limits
     (each axis's component of the acceleration, jerk and snap is at most the resultant),
-    each with the snap room of ``shape`` (k, m3, m4) under its snap limit."""
-    rooms = [_with_snap(room(limits.accel, limits.jerk), shape, limits.snap)]
+    each with the snap room of ``shape`` (k, m3, m4) under its snap limit (``shares``
+    as in ``_snap_room``)."""
+    rooms = [_with_snap(room(limits.accel, limits.jerk), shape, limits.snap, shares)]
     snap = limits.snap
     for axis in _limited_axes(limits):
         feed = min(feed, axis.velocity)
         snap = min(snap, axis.snap)
-        rooms.append(_with_snap(room(axis.acceleration, axis.jerk), shape, axis.snap))
-    return _curve_caps(feed, rooms, SNAP_SHARE * snap)
+        rooms.append(_with_snap(room(axis.acceleration, axis.jerk), shape, axis.snap, shares))
+    return _curve_caps(feed, rooms, shares[0] * snap)
 
 
 def _other_curve_caps(feed: float, segment, limits: Limits) -> Caps:
@@ -321,18 +331,19 @@ def _varying(k: float, k_s: float, A: float, J: float, share_a: float, share_j: 
 
 
 def curve_caps(feed: float, k: float, k_s: float, limits: Limits, share_a: float,
-               share_j: float, m3: float | None = None, m4: float = 0.0) -> Caps:
+               share_j: float, m3: float | None = None, m4: float = 0.0,
+               share_s: tuple[float, float] = (SNAP_SHARE, SNAP_FEED_SHARE)) -> Caps:
     """Caps for a curve with |curvature| <= ``k`` (1/mm), normal third derivative
     <= ``k_s`` (1/mm^2), |d^3 p / ds^3| <= ``m3`` (1/mm^2; default from k and k_s) and
     |d^4 p / ds^4| <= ``m4`` (1/mm^3): the highest feed <= ``feed`` at which the
     tangential profile keeps ``share_a`` of the path's and every limited axis's
     acceleration and ``share_j`` of its jerk (``_varying``) and the normal parts of the snap
-    fit (``_snap_room``), and what is left there."""
+    fit (``_snap_room`` with the shares ``share_s``), and what is left there."""
     if m3 is None:
         m3 = math.hypot(k * k, k_s)
     return _every_resultant(feed, limits,
                             lambda A, J: _varying(k, k_s, A, J, share_a, share_j),
-                            (k, m3, m4))
+                            (k, m3, m4), share_s)
 
 
 def segment_caps(segment, limits: Limits) -> Caps:

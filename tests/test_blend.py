@@ -60,7 +60,7 @@ def test_the_blend_leaves_and_joins_the_lines_with_zero_curvature_and_zero_curva
     np.testing.assert_allclose(b.tangent(s)[0], [1, 0, 0], atol=1e-12)
     a = math.radians(angle)
     np.testing.assert_allclose(b.tangent(s)[1], [math.cos(a), math.sin(a), 0], atol=1e-12)
-    kappa, rate = _shape_at(b._derivs, np.array([0.0, 1.0]))
+    kappa, rate = _shape_at(b._derivs, np.array([0.0, 1.0]))[:2]
     np.testing.assert_allclose(kappa, 0.0, atol=1e-12)
     np.testing.assert_allclose(rate, 0.0, atol=1e-9)
     np.testing.assert_array_equal(b.point(np.array([0.0]))[0], b.start)
@@ -157,7 +157,9 @@ def test_a_one_degree_corner_passes_near_full_feed_and_a_reversal_stops():
     assert any(isinstance(s, Blend) for b in gentle.blocks for s in b.segments)
     rows = rows_of(gentle)
     at_corner = np.argmin(np.linalg.norm(rows.position - [10.0, 0.0, 0.0], axis=1))
-    assert rows.feed[at_corner] > 0.9 * LIMITS.feed
+    # the blend's snap at constant feed (|d^4 p / ds^4| v^4 within half of S) holds it to
+    # 73 mm/s with S = 1e6
+    assert rows.feed[at_corner] > 0.7 * LIMITS.feed
     reverse = plan(gcode.parse_text(corner_program(180.0)).segments, LIMITS, "smooth")
     assert reverse.blocks[0].v1 < 0.01
 

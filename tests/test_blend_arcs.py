@@ -24,6 +24,12 @@ from planner.samples import Samples
 from planner.trajectory import plan, sample
 
 LIMITS = Limits(feed=100.0, accel=1000.0, jerk=30000.0, snap=1.0e6, rapid=200.0)
+# The same machine with a stiffer snap limit. With S = 1e6 the snap a blend needs at
+# constant feed (|d^4 p / ds^4| v^4, its curvature ramp's second derivative at speed) holds
+# the tight blends of these 0.01 mm corners to 10-20 mm/s, and most are stopped instead
+# (``_worth_blending``); the tests of the blends' geometry and of CAM-noise merging use this
+# machine so that the corners are blended at all.
+STIFF = Limits(feed=100.0, accel=1000.0, jerk=30000.0, snap=1.0e8, rapid=200.0)
 PERIOD = 0.001
 CASES = int(os.environ.get("JOUNCE_RANDOM_CASES", "10000"))
 ANGLES = [0, 1, 30, 90, 150, 179.9, 180]
@@ -98,9 +104,9 @@ def _blends(planned):
     return [s for b in planned.blocks for s in b.segments if isinstance(s, Blend)]
 
 
-def _check(text, tol=0.01, family="smooth"):
+def _check(text, tol=0.01, family="smooth", limits=LIMITS):
     segments = gcode.parse_text(text).segments
-    planned = plan(segments, LIMITS, family)
+    planned = plan(segments, limits, family)
     rows = rows_of(planned)
     p = rows.position
     acc, jerk = axis_fd(p)
@@ -125,15 +131,17 @@ def test_corners_next_to_arcs_stay_within_tolerance_and_limits(kind, angle):
     if angle == 180:
         assert not blends  # a reversal stops
     if angle in (0, 1):
-        # A tangent curvature jump and a gentle kink are blended and pass faster.
-        assert blends
-        assert planned.duration < unblended.duration
+        # A tangent curvature jump and a gentle kink are blended and pass faster (on the
+        # stiffer machine; with S = 1e6 the blend's snap makes the near-stop faster).
+        stiff, _ = _check(text, limits=STIFF)
+        assert _blends(stiff)
+        assert stiff.duration < plan(segments, STIFF, "smooth", blend=False).duration
 
 
 def test_the_trimmed_arc_keeps_the_programmed_circle():
     segments = gcode.parse_text(line_arc_program(1.0)).segments
     arc = segments[1]
-    out = list(blend_corners(segments, LIMITS, PERIOD))
+    out = list(blend_corners(segments, STIFF, PERIOD))
     (trimmed,) = [s for s in out if isinstance(s, Arc)]
     np.testing.assert_array_equal(trimmed.center[:2], arc.center[:2])
     assert trimmed.start_radius == pytest.approx(arc.radius, rel=1e-12)
@@ -170,7 +178,7 @@ def test_blends_meet_their_neighbours_to_the_third_derivative(text):
     estimated just before and just after every blend end differs by O(h) (halving h
     halves the difference), where a jump would stay (an unblended line-arc junction jumps
     in d^2p/ds^2 and its estimates would grow like 1/h)."""
-    out = [s for s in blend_corners(gcode.parse_text(text).segments, LIMITS, PERIOD)]
+    out = [s for s in blend_corners(gcode.parse_text(text).segments, STIFF, PERIOD)]
     assert sum(isinstance(s, Blend) for s in out) == (2 if "Z" in text else 1)
     for a, b in zip(out, out[1:]):
         if not (isinstance(a, Blend) or isinstance(b, Blend)):
@@ -197,10 +205,13 @@ def test_tangent_line_arc_blend_beats_the_curvature_jump_limit():
     # The unblended junction is held to sqrt(S T^2 r) = 2.2 mm/s (tests/test_lookahead).
     text = "G21 G17 G64 P0.01 F6000\nG1 X10\nG3 X15 Y5 I0 J5\nM2\n"
     segments = gcode.parse_text(text).segments
-    planned = plan(segments, LIMITS, "smooth")
+    planned = plan(segments, STIFF, "smooth")
     assert _blends(planned)
     assert max(b.profile.peak_feed for b in planned.blocks if b.profile) > 30.0
-    assert planned.duration < plan(segments, LIMITS, "smooth", blend=False).duration
+    assert planned.duration < plan(segments, STIFF, "smooth", blend=False).duration
+    # with S = 1e6 the blend would be slower: the corner is left to the junction limit
+    soft = plan(segments, LIMITS, "smooth")
+    assert soft.duration <= plan(segments, LIMITS, "smooth", blend=False).duration
 
 
 def test_axis_jerk_is_continuous_through_arc_blends():
@@ -284,10 +295,10 @@ def test_cam_noise_on_a_straight_path_does_not_make_the_feed_oscillate():
     """+-0.002 mm of lateral noise every 0.05 mm, tolerance 0.01: merged within half the
     tolerance, the path runs at the programmed feed nearly all the way, with at most two
     feed minima (the clean path has none) and within 25 % of the clean cycle time."""
-    clean = plan(gcode.parse_text(noisy_program(0.0, 0.0)).segments, LIMITS, "smooth")
+    clean = plan(gcode.parse_text(noisy_program(0.0, 0.0)).segments, STIFF, "smooth")
     segments = gcode.parse_text(noisy_program(0.002, 0.0)).segments
-    noisy = plan(segments, LIMITS, "smooth")
-    unmerged = plan(segments, LIMITS, "smooth", blend=False)
+    noisy = plan(segments, STIFF, "smooth")
+    unmerged = plan(segments, STIFF, "smooth", blend=False)
     assert feed_minima(clean) == 0
     assert feed_minima(noisy) <= 2
     assert noisy.duration <= 1.25 * clean.duration
@@ -299,7 +310,54 @@ def test_cam_noise_on_a_straight_path_does_not_make_the_feed_oscillate():
 def test_cam_noise_on_a_gentle_arc_costs_little_and_does_not_oscillate():
     """The same noise on an arc of radius 200 mm: at most three feed minima and within
     75 % of the clean arc's time (the merged chords are shorter there than on a line)."""
-    clean = plan(gcode.parse_text(noisy_program(0.0, 200.0)).segments, LIMITS, "smooth")
-    noisy = plan(gcode.parse_text(noisy_program(0.002, 200.0)).segments, LIMITS, "smooth")
+    clean = plan(gcode.parse_text(noisy_program(0.0, 200.0)).segments, STIFF, "smooth")
+    noisy = plan(gcode.parse_text(noisy_program(0.002, 200.0)).segments, STIFF, "smooth")
     assert feed_minima(noisy) <= 3
     assert noisy.duration <= 1.75 * clean.duration
+
+
+def _axis_snap(p: np.ndarray, period=PERIOD) -> float:
+    return float(np.abs(np.diff(p, 4, axis=0)).max()) / period**4
+
+
+@pytest.mark.parametrize("angle, tol", [(2, 0.01), (2, 0.1), (5, 0.1), (10, 0.1), (10, 0.5),
+                                        (20, 0.5), (30, 0.5), (45, 0.5)])
+def test_axis_snap_through_a_blended_corner_stays_within_the_snap_limit(angle, tol):
+    """Line, blend, line from rest to rest: every junction is G3, so the fourth differences
+    of the positions (a B-spline average of the snap over 4 periods, never above its
+    largest value) show the blend's snap. 1 % covers the arc-length table's interpolation
+    (~1e-9 of the blend's length, times 16 / h^4) and float rounding."""
+    a = math.radians(angle)
+    text = (f"G21 G90 G64 P{tol} G1 X10 F3000\n"
+            f"X{10 + 10 * math.cos(a):.6f} Y{10 * math.sin(a):.6f}\n")
+    planned = plan(gcode.parse_text(text).segments, LIMITS, "smooth")
+    assert _blends(planned)
+    assert _axis_snap(rows_of(planned).position) <= LIMITS.snap * 1.01
+
+
+def test_arc_length_derivatives_of_a_blend_match_finite_differences():
+    from planner.blend import arc_length_derivatives
+    """p3 and p4 (arc-length derivatives from the Bezier's u-derivatives) against central
+    differences of p2 and p3 in s (s(u) by the trapezoid rule on 20001 points) on a blend
+    next to a helix (curvature, its rate and torsion all vary)."""
+    text = "G21 G64 P0.01 F6000\nG1 X10\nG3 X20 Y10 Z2 I0 J10\nG1 X20 Y20 Z5\nM2\n"
+    blend = next(s for s in blend_corners(gcode.parse_text(text).segments, STIFF, PERIOD)
+                 if isinstance(s, Blend))
+    u = np.linspace(0.05, 0.95, 7)
+    d = [blend._eval(u, n) for n in range(1, 5)]
+    p1, p2, p3, p4 = arc_length_derivatives(*d)
+    h = 1e-3 * blend.length
+    # s at each u by quadrature of |B'|, then p3 by central differences of p2 in s
+    grid = np.linspace(0.0, 1.0, 20001)
+    speed = np.linalg.norm(blend._eval(grid, 1), axis=1)
+    s_grid = np.concatenate(([0.0], np.cumsum(0.5 * (speed[1:] + speed[:-1]) * np.diff(grid))))
+    s_u = np.interp(u, grid, s_grid)
+    for n, (lower, upper) in enumerate(((p2, p3), (p3, p4))):
+        def at(s):
+            uu = np.interp(s, s_grid, grid)
+            return arc_length_derivatives(*[blend._eval(uu, m) for m in range(1, 5)])[n + 1]
+        fd = (at(s_u + h) - at(s_u - h)) / (2 * h)
+        scale = np.linalg.norm(upper, axis=1).max()
+        assert np.abs(fd - upper).max() <= 1e-4 * scale
+    assert np.allclose(np.linalg.norm(p1, axis=1), 1.0)
+    assert np.abs((p1 * p2).sum(axis=1)).max() <= 1e-9 * np.linalg.norm(p2, axis=1).max()

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import math
+
 import numpy as np
 import pytest
 
@@ -121,7 +123,9 @@ def test_arcs_run_below_the_feed_that_would_overload_the_centripetal_acceleratio
     arc_block = [b for b in planned.blocks if isinstance(b.segment, Arc)][0]
     caps = arc_block.caps
     assert caps.feed**2 / 1.0 <= LIMITS.accel * np.sqrt(3) / 2 * (1 + 1e-9)
-    assert caps.accel >= LIMITS.accel / 2 and caps.jerk >= LIMITS.jerk / 2
+    # the tangential acceleration keeps at least a quarter of what the snap leaves it at
+    # rest on this curvature (planner.caps._snap_room: 3 k a^2 within half of S / 2)
+    assert caps.accel >= 0.25 * math.sqrt(0.5 * LIMITS.snap / 6.0) and caps.jerk > 0
     assert arc_block.profile.peak_feed <= caps.feed * (1 + 1e-12)
 
 

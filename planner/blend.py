@@ -83,7 +83,7 @@ import numpy as np
 
 from gcode.segments import Arc, Dwell, Line
 
-from . import _ORDER, reach, transition
+from . import _ORDER, plan_profile, reach, transition
 from .caps import Caps, curve_caps, segment_caps
 from .junction import TANGENT_TOL, curvature_vector, end_tangent, junction_feed
 from .limits import Limits
@@ -604,10 +604,35 @@ def _worth_blending(family: str, caps_feed: float, length: float, feed: float, k
     return loss_blend <= change.time(F - vj) * (F - vj) / F
 
 
+def _short(family: str, feed: float, len_in: float, len_out: float, limits: Limits) -> bool:
+    """Whether either block next to a corner is too short to reach ``feed`` from rest
+    within half its length: there ``_worth_blending``'s estimate may be off."""
+    A, J, S = limits.accel, limits.jerk, limits.snap
+    half = 0.5 * min(len_in, len_out)
+    return reach(family, half, 0.0, feed, A, J, S) < feed
+
+
+def _local_time(segments: list, limits: Limits, period: float, family: str) -> float:
+    """Time to run ``segments`` from rest to rest (lookahead and profiles, no blending)."""
+    from .lookahead import lookahead  # the lookahead blends through this module
+
+    total = 0.0
+    for unit, v0, v1 in lookahead(segments, limits, family, period, blend=False):
+        c = unit.caps
+        total += plan_profile(family, unit.length, v0, v1, c.feed, c.accel, c.jerk,
+                              c.snap).duration
+    return total
+
+
 def _corner(held: Line | Arc, held_cut: float, seg: Line | Arc, tol: float,
-            limits: Limits, period: float, family: str) -> tuple[Blend, float] | None:
+            limits: Limits, period: float, family: str,
+            prefix: tuple = ()) -> tuple[Blend, float] | None:
     """The blend between ``held`` (its start already cut by ``held_cut``) and ``seg``, and
-    the length d it takes from each, or None where the corner is better left alone."""
+    the length d it takes from each, or None where the corner is better left alone.
+
+    ``prefix``: the blend at the start of ``held`` and the block before it, if any; next
+    to a short block the choice is made by running them, ``held`` and ``seg`` from rest to
+    rest both ways (``_local_time``)."""
     feed_in, feed_out = _feed(held, limits), _feed(seg, limits)
     kink = junction_feed(held, seg, limits, period, family)
     if kink >= min(feed_in, feed_out):
@@ -645,15 +670,26 @@ def _corner(held: Line | Arc, held_cut: float, seg: Line | Arc, tol: float,
         blend = Blend(control, held.end, ends, pieces, feed, seg.line, rapid=rapid,
                       blend_tol=held.blend_tol, shape=shape)
     else:
-        before = _trimmed(held, held_cut, d) or held
+        before = _trimmed(held, held_cut, d)
+        if before is not None:
+            t0, k0 = end_tangent(before, True), curvature_vector(before, True)
+        else:  # the two blends of ``held`` meet: start where the previous one ended
+            rest = _trimmed(held, held_cut, 0.0) or held
+            t0, k0 = end_tangent(rest, False), curvature_vector(rest, False)
         after = _trimmed(seg, d, 0.0)
-        ends = (end_tangent(before, True), end_tangent(after, False),
-                curvature_vector(before, True), curvature_vector(after, False))
+        ends = (t0, end_tangent(after, False), k0, curvature_vector(after, False))
         blend = Blend(control, held.end, ends, pieces, feed, seg.line,
                       blend_tol=held.blend_tol, shape=shape)
         if blend.deviation() > tol:
             return None
     blend._caps = (limits, cap)
+    if _short(family, lo_feed, held.length - held_cut, seg.length, limits):
+        rest = _trimmed(held, held_cut, 0.0) or held
+        blended = [x for x in (_trimmed(held, held_cut, d), blend, _trimmed(seg, d, 0.0))
+                   if x is not None]
+        if _local_time([*prefix, *blended], limits, period, family) > \
+                _local_time([*prefix, rest, seg], limits, period, family):
+            return None
     return blend, d
 
 
@@ -748,6 +784,7 @@ def blend_corners(segments: Iterable[Line | Arc | Dwell], limits: Limits, period
     held = None  # the segment waiting for its successor
     held_cut = 0.0  # how much of ``held`` a blend at its start already took
     held_dev = 0.0  # how far ``held`` lies from the programmed path (merged lines)
+    prefix: tuple = ()  # the blend at the start of ``held`` and the block before it
     for seg, dev in _merged(segments, default_tol):
         if held is None:
             held, held_cut, held_dev = seg, 0.0, dev
@@ -758,7 +795,7 @@ def blend_corners(segments: Iterable[Line | Arc | Dwell], limits: Limits, period
                 and _rapid(held) == _rapid(seg)):
             tol = (held.blend_tol or default_tol) - max(held_dev, dev)
             if tol > 0.0:
-                made = _corner(held, held_cut, seg, tol, limits, period, family)
+                made = _corner(held, held_cut, seg, tol, limits, period, family, prefix)
         if made is not None:
             blend, d = made
             before = _trimmed(held, held_cut, d)
@@ -766,11 +803,13 @@ def blend_corners(segments: Iterable[Line | Arc | Dwell], limits: Limits, period
                 yield before
             yield blend
             held, held_cut, held_dev = seg, d, dev
+            prefix = (before, blend) if before is not None else (blend,)
         else:
             rest = _trimmed(held, held_cut, 0.0) if isinstance(held, (Line, Arc)) else held
             if rest is not None:
                 yield rest
             held, held_cut, held_dev = seg, 0.0, dev
+            prefix = ()
     if held is not None:
         rest = _trimmed(held, held_cut, 0.0) if isinstance(held, (Line, Arc)) else held
         if rest is not None:

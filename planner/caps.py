@@ -2,10 +2,10 @@
 
 What lives here: ``segment_caps``, which turns the machine's path limits and per-axis limits
 into the limits the tangential profile of one segment may use, so that the tool's
-*resultant* acceleration and jerk (tangential and normal together) stay within the path
-limits and every axis's velocity, acceleration and jerk within its own; ``path_caps`` (the
-path limits alone) is its building block. What does not: the profile itself, or how blocks
-meet.
+*resultant* acceleration, jerk and snap (tangential and normal together) stay within the
+path limits and every axis's velocity, acceleration, jerk and snap within its own;
+``path_caps`` (the path limits alone) is its building block. What does not: the profile
+itself, or how blocks meet.
 
 Path limits (Frenet frame T, N, B of a curve with constant curvature k and torsion t, path
 feed v, tangential acceleration a and jerk j)::
@@ -46,8 +46,39 @@ Per-axis limits (V_i, A_i, J_i, S_i of axis i):
 * Other curves (NURBS): every axis's component is at most the resultant, so the resultant
   bound above is applied with each axis's limits as well.
 
-Snap: on lines the per-axis snap is projected exactly; on curves only the tangential snap
-is limited (S_t = min(S, S_i / rho)); the normal parts of the snap are not bounded.
+Snap. With p(s) the path in arc length, pn its n-th derivative (p1 = T, |p2| = k) and the
+profile's v, a, j and snap q, Faa di Bruno's formula gives::
+
+    d^4 p / dt^4 = p1 q + p2 (4 v j + 3 a^2) + 6 p3 v^2 a + p4 v^4
+
+In the Frenet frame (k' = dk/ds, tau the torsion)::
+
+    p3 = -k^2 T + k' N + k tau B
+    p4 = -3 k k' T + (k'' - k^3 - k tau^2) N + (2 k' tau + k tau') B
+
+so the snap is (q - 6 k^2 v^2 a - 3 k k' v^4) T + (4 k v j + 3 k a^2 + 6 k' v^2 a
++ (k'' - k^3 - k tau^2) v^4) N + (6 k tau v^2 a + (2 k' tau + k tau') v^4) B: at constant
+feed a circle still needs k^3 v^4, and a curvature ramp k'' v^4. With bounds k, m3 >= |p3|
+and m4 >= |p4| over the segment::
+
+    |snap| <= |q| + k (4 v |j| + 3 a^2) + 6 m3 v^2 |a| + m4 v^4
+
+``_snap_room`` keeps the tangential snap within a share (``SNAP_SHARE``, a half; blends a
+quarter) of S and the rest within what is left: the feed cap keeps m4 v^4 within
+``SNAP_FEED_SHARE`` of S (a quarter; blends a half) and leaves the tangential acceleration
+at least ``_SNAP_REST`` of what 3 k a^2 may take at rest; at that feed the acceleration
+terms get half of what m4 v^4 leaves (which caps a) and 4 k v j the rest (which caps j).
+Each axis's snap is at most the resultant's, so the same room is applied with every
+limited axis's snap (on arcs the in-plane axes' tangential snap is rho q, as above). A
+helix has m3 = k sqrt(k^2 + tau^2) and m4 = k (k^2 + tau^2); blends compute p3 and p4 from
+their Bezier derivatives (``planner.blend.arc_length_derivatives``). On lines the per-axis
+snap is projected exactly.
+
+Not covered here: NURBS pieces (``planner.nurbs``) limit only the tangential snap, their
+normal snap (k'' v^4 and the coupling terms) is not bounded yet; junctions passed at speed
+(``planner.junction``) step the sampled velocity by up to S T^3, which fourth differences of
+the positions show as up to 2 S; other curves (``_other_curve_caps``) are treated as a
+helix of their largest curvature and torsion.
 """
 
 from __future__ import annotations

@@ -19,6 +19,7 @@ import pytest
 import gcode
 from gcode.segments import Arc, Line
 from planner.blend import Blend, blend_corners
+from planner.junction import curvature_vector, end_tangent
 from planner.limits import Limits
 from planner.samples import Samples
 from planner.trajectory import plan, sample
@@ -256,9 +257,11 @@ def test_random_line_arc_chains_hold_tolerance_limits_and_end_exactly():
         segments = gcode.parse_text(text).segments
         planned = plan(segments, LIMITS, "smooth")
         stopped = plan(segments, LIMITS, "smooth", exact_stop=True)
-        # Each blend is judged on its corner alone (``_worth_blending``): on chains of
-        # tiny arcs and lines that can lose a little against stopping everywhere.
-        assert planned.duration <= stopped.duration * 1.02
+        # Next to short blocks a blend is kept only where running the blocks from rest to
+        # rest is not slower with it (``planner.blend._corner``), but the choice is made
+        # corner by corner: a block blended at both ends can still lose up to ~0.5 %
+        # against stopping everywhere (measured over 200 chains).
+        assert planned.duration <= stopped.duration * 1.01
         rows = rows_of(planned)
         p = rows.position
         np.testing.assert_array_equal(p[-1], segments[-1].end)
@@ -361,3 +364,38 @@ def test_arc_length_derivatives_of_a_blend_match_finite_differences():
         assert np.abs(fd - upper).max() <= 1e-4 * scale
     assert np.allclose(np.linalg.norm(p1, axis=1), 1.0)
     assert np.abs((p1 * p2).sum(axis=1)).max() <= 1e-9 * np.linalg.norm(p2, axis=1).max()
+
+
+def _kinked_rows(planned, n_rows: int, period=PERIOD, reach: int = 3) -> np.ndarray:
+    """Rows within ``reach`` periods of a block boundary where the path turns or its
+    curvature vector jumps (a corner or a line-arc junction left to the junction limit)."""
+    mask = np.zeros(n_rows, dtype=bool)
+    blocks = [b for b in planned.blocks if b.profile is not None]
+    for a, b in zip(blocks, blocks[1:]):
+        t_a = end_tangent(a.segments[-1], True)
+        t_b = end_tangent(b.segments[0], False)
+        bend = curvature_vector(b.segments[0], False) - curvature_vector(a.segments[-1], True)
+        if np.linalg.norm(t_b - t_a) > 1e-9 or np.linalg.norm(bend) > 1e-9:
+            i = int(round(b.start / period))
+            mask[max(i - reach, 0):i + reach + 1] = True
+    return mask
+
+
+def test_random_line_arc_chains_keep_the_axis_snap_on_curves_within_the_limit():
+    """Fourth differences of the sampled positions (a B-spline average of the snap over 4
+    periods, never above its largest value) within S + 1 % (the arc-length table's
+    interpolation and rounding), away from unblended junctions: a kink is passed at a
+    practical stop whose velocity step (up to S T^3, ``planner.junction``) shows as up
+    to 2 S in a fourth difference, a curvature jump at a few mm/s steps the acceleration
+    by up to S T^2 (measured: up to 1.05 S); the curve caps do not cover those."""
+    rng = np.random.default_rng(7)
+    curved = 0
+    for _ in range(max(CASES // 2000, 3)):
+        text, _ = random_chain(rng, 12)
+        planned = plan(gcode.parse_text(text).segments, LIMITS, "smooth")
+        p = rows_of(planned).position
+        snap = np.abs(np.diff(p, 4, axis=0)).max(axis=1) / PERIOD**4
+        keep = ~_kinked_rows(planned, len(p))[2:-2]
+        assert snap[keep].max() <= LIMITS.snap * 1.01
+        curved += sum(isinstance(s, (Arc, Blend)) for b in planned.blocks for s in b.segments)
+    assert curved > 0

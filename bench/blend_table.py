@@ -1,7 +1,7 @@
 """The README's blending table for one program: cycle time blended and with exact stop, the
 largest deviation of the sampled positions from the programmed path, and the largest
-per-axis acceleration and jerk from finite differences of the sampled positions (default
-limits, smooth profile, 1 ms).
+per-axis acceleration, jerk and snap from finite differences of the sampled positions
+(default limits, smooth profile, 1 ms).
 
     python bench/blend_table.py PROGRAM
 
@@ -53,7 +53,7 @@ def measure(blend):
     t0 = time.perf_counter()
     blocks = list(plan_blocks(allsegs, LIM, "smooth", exact_stop=not blend))
     tplan = time.perf_counter() - t0
-    dev = 0.0; amax = np.zeros(3); jmax = np.zeros(3); tail = None; rows = 0
+    dev = 0.0; amax = np.zeros(3); jmax = np.zeros(3); smax = np.zeros(3); tail = None; rows = 0
     for chunk in sample_blocks(blocks, 0.001):
         p = chunk.position
         rows += len(p)
@@ -61,7 +61,9 @@ def measure(blend):
         if len(q) >= 4:
             amax = np.maximum(amax, (np.abs(np.diff(q, 2, axis=0)) / 1e-6).max(axis=0))
             jmax = np.maximum(jmax, (np.abs(np.diff(q, 3, axis=0)) / 1e-9).max(axis=0))
-        tail = q[-3:]
+        if len(q) >= 5:
+            smax = np.maximum(smax, (np.abs(np.diff(q, 4, axis=0)) / 1e-12).max(axis=0))
+        tail = q[-4:]
         if blend:
             dd, nn = tree.query(p, k=4)
             cand = ids[nn]
@@ -76,9 +78,10 @@ def measure(blend):
                     exact[m] = np.minimum(exact[m], dist(segs[sid], p[m]))
             d = np.where(need, np.minimum(exact, d), d)
             dev = max(dev, float(d.max()))
-    return sum(b.duration for b in blocks[-1:]) + blocks[-1].start, dev, amax, jmax, tplan, rows
+    return sum(b.duration for b in blocks[-1:]) + blocks[-1].start, dev, amax, jmax, smax, tplan, rows
 
-tb, dev, ab, jb, pb, rows = measure(True)
-te, _, ae, je, pe, _ = measure(False)
+tb, dev, ab, jb, sb, pb, rows = measure(True)
+te, _, ae, je, se, pe, _ = measure(False)
 print(f"{path.split('/')[-1]}\texact {te:.1f}\tblended {tb:.1f}\tspeedup {te/tb:.2f}\tdev {dev:.5f}\t"
-      f"axis accel {ab.max():.1f} (exact {ae.max():.1f})\taxis jerk {jb.max():.0f} (exact {je.max():.0f})\trows {rows}\tplan {pb:.1f}s")
+      f"axis accel {ab.max():.1f} (exact {ae.max():.1f})\taxis jerk {jb.max():.0f} (exact {je.max():.0f})\t"
+      f"axis snap {sb.max():.3g} (exact {se.max():.3g})\trows {rows}\tplan {pb:.1f}s")

@@ -84,7 +84,7 @@ import numpy as np
 from gcode.segments import Arc, Dwell, Line
 
 from . import _ORDER, plan_profile, reach, transition
-from .caps import Caps, curve_caps, segment_caps
+from .caps import Caps, arc_length_derivatives, curve_caps, segment_caps
 from .junction import TANGENT_TOL, curvature_vector, end_tangent, junction_feed
 from .limits import Limits
 
@@ -173,40 +173,11 @@ def _shape_at(derivs, u: np.ndarray) -> tuple[np.ndarray, ...]:
             np.linalg.norm(p4, axis=-1))
 
 
-def arc_length_derivatives(d1, d2, d3, d4):
-    """Derivatives p1..p4 in arc length from the derivatives ``d1``..``d4`` (..., 3) in
-    any parameter u.
-
-    With s1 = |d1| = ds/du and sn its u-derivatives, Faa di Bruno's formula for
-    d(u) = p(s(u)) gives::
-
-        d1 = p1 s1
-        d2 = p2 s1^2 + p1 s2
-        d3 = p3 s1^3 + 3 p2 s1 s2 + p1 s3
-        d4 = p4 s1^4 + 6 p3 s1^2 s2 + p2 (4 s1 s3 + 3 s2^2) + p1 s4
-
-    solved from the top; s2 = d1.d2 / s1, s3 = (d2.d2 + d1.d3 - s2^2) / s1 and
-    s4 = (3 d2.d3 + d1.d4 - 3 s2 s3) / s1 (differentiating s1^2 = d1.d1).
-    """
-    def dot(x, y):
-        return (x * y).sum(axis=-1)[..., None]
-
-    s1 = np.sqrt(dot(d1, d1))
-    s2 = dot(d1, d2) / s1
-    s3 = (dot(d2, d2) + dot(d1, d3) - s2 * s2) / s1
-    s4 = (3.0 * dot(d2, d3) + dot(d1, d4) - 3.0 * s2 * s3) / s1
-    p1 = d1 / s1
-    p2 = (d2 - p1 * s2) / s1**2
-    p3 = (d3 - 3.0 * p2 * s1 * s2 - p1 * s3) / s1**3
-    p4 = (d4 - 6.0 * p3 * s1**2 * s2 - p2 * (4.0 * s1 * s3 + 3.0 * s2 * s2) - p1 * s4) / s1**4
-    return p1, p2, p3, p4
-
-
 def _shape(derivs) -> tuple[np.ndarray, ...]:
     """Largest curvature, largest normal part of d^3 p / ds^3 (k' N + k tau B), largest
     |d^3 p / ds^3| and largest |d^4 p / ds^4| of Bezier curves with derivative control
     points ``derivs`` (each (..., n, 3)); the arc-length derivatives come from
-    ``arc_length_derivatives``.
+    ``planner.caps.arc_length_derivatives``.
 
     Sampled on 513 points, then twice on 33 points between the neighbours of the largest
     sample (the rate of a nearly reversing corner peaks sharply); 1 % covers what falls

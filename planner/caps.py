@@ -71,7 +71,7 @@ terms get half of what m4 v^4 leaves (which caps a) and 4 k v j the rest (which 
 Each axis's snap is at most the resultant's, so the same room is applied with every
 limited axis's snap (on arcs the in-plane axes' tangential snap is rho q, as above). A
 helix has m3 = k sqrt(k^2 + tau^2) and m4 = k (k^2 + tau^2); blends compute p3 and p4 from
-their Bezier derivatives (``planner.blend.arc_length_derivatives``). On lines the per-axis
+their Bezier derivatives (``arc_length_derivatives``). On lines the per-axis
 snap is projected exactly.
 
 Not covered here: NURBS pieces (``planner.nurbs``) limit only the tangential snap, their
@@ -130,6 +130,35 @@ def _tangential(v: float, k: float, t: float, A: float, J: float) -> tuple[float
     j_room = J * J - coupling ** 2 - (k * t * v ** 3) ** 2
     j_t = (math.sqrt(j_room) if j_room > 0.0 else -1.0) - k * k * v ** 3
     return a_t, j_t
+
+
+def arc_length_derivatives(d1, d2, d3, d4):
+    """Derivatives p1..p4 in arc length from the derivatives ``d1``..``d4`` (..., 3) in
+    any parameter u.
+
+    With s1 = |d1| = ds/du and sn its u-derivatives, Faa di Bruno's formula for
+    d(u) = p(s(u)) gives::
+
+        d1 = p1 s1
+        d2 = p2 s1^2 + p1 s2
+        d3 = p3 s1^3 + 3 p2 s1 s2 + p1 s3
+        d4 = p4 s1^4 + 6 p3 s1^2 s2 + p2 (4 s1 s3 + 3 s2^2) + p1 s4
+
+    solved from the top; s2 = d1.d2 / s1, s3 = (d2.d2 + d1.d3 - s2^2) / s1 and
+    s4 = (3 d2.d3 + d1.d4 - 3 s2 s3) / s1 (differentiating s1^2 = d1.d1).
+    """
+    def dot(x, y):
+        return (x * y).sum(axis=-1)[..., None]
+
+    s1 = np.sqrt(dot(d1, d1))
+    s2 = dot(d1, d2) / s1
+    s3 = (dot(d2, d2) + dot(d1, d3) - s2 * s2) / s1
+    s4 = (3.0 * dot(d2, d3) + dot(d1, d4) - 3.0 * s2 * s3) / s1
+    p1 = d1 / s1
+    p2 = (d2 - p1 * s2) / s1**2
+    p3 = (d3 - 3.0 * p2 * s1 * s2 - p1 * s3) / s1**3
+    p4 = (d4 - 6.0 * p3 * s1**2 * s2 - p2 * (4.0 * s1 * s3 + 3.0 * s2 * s2) - p1 * s4) / s1**4
+    return p1, p2, p3, p4
 
 
 def _helix_shape(k: float, t: float) -> tuple[float, float, float]:

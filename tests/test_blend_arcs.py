@@ -339,7 +339,7 @@ def test_axis_snap_through_a_blended_corner_stays_within_the_snap_limit(angle, t
 
 
 def test_arc_length_derivatives_of_a_blend_match_finite_differences():
-    from planner.blend import arc_length_derivatives
+    from planner.caps import arc_length_derivatives
     """p3 and p4 (arc-length derivatives from the Bezier's u-derivatives) against central
     differences of p2 and p3 in s (s(u) by the trapezoid rule on 20001 points) on a blend
     next to a helix (curvature, its rate and torsion all vary)."""

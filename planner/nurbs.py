@@ -81,8 +81,7 @@ import numpy as np
 
 from gcode.nurbs import Nurbs, geometry
 
-from .caps import (SNAP_SHARE, Caps, _curve_caps, _limited_axes, _snap_room,
-                   arc_length_derivatives)
+from .caps import Caps
 from .limits import INF, Limits
 
 DEFAULT_CHORD_TOL = 0.001
@@ -352,10 +351,6 @@ def nurbs_caps(piece: NurbsPiece, limits: Limits) -> Caps:
     what is left at that feed, so the resultant stays within A and J on the whole piece.
     When ``limits`` differ from those the piece was split with, the minimum of the limit
     curve is not known exactly and only the maxima bound the feed.
-
-    Snap: the feed, acceleration and jerk are then lowered as ``planner.caps._snap_room``
-    asks for the piece's sampled maxima of |p3| and |p4| (``_snap_shape``), for the path's
-    and every limited axis's snap limit, and the tangential snap keeps ``SNAP_SHARE`` of S.
     """
     pairs, axis_feed, snap = _pairs(limits)
     K, Kp, Kt = piece.max_curvature, piece.max_curvature_rate, piece.max_curvature_torsion
@@ -369,38 +364,7 @@ def nurbs_caps(piece: NurbsPiece, limits: Limits) -> Caps:
     for A, J in pairs:
         a_t, j_t = _room(arr(vc), arr(K), arr(Kp), arr(Kt), A, J)
         accel, jerk = min(accel, float(a_t[0])), min(jerk, float(j_t[0]))
-    if not math.isfinite(snap):
-        return Caps(vc, accel, jerk, snap)
-    shape = (K,) + _snap_shape(piece)
-    rooms = []
-    for (A, J), S in zip(pairs, [limits.snap] + [a.snap for a in _limited_axes(limits)]):
-        room = (lambda v, A=A, J=J: tuple(float(x[0]) for x in
-                                          _room(arr(v), arr(K), arr(Kp), arr(Kt), A, J)))
-        rooms.append((room, SHARE * A, SHARE * J, _snap_room(shape, S, SHARE * A)))
-    caps = _curve_caps(vc, rooms, SNAP_SHARE * snap)
-    return Caps(caps.feed, min(caps.accel, accel), min(caps.jerk, jerk), caps.snap)
-
-
-# Samples per piece for the snap bounds, and the margin on their maxima.
-_SNAP_SAMPLES = 257
-_SNAP_MARGIN = 1.05
-
-
-def _snap_shape(piece: NurbsPiece) -> tuple[float, float]:
-    """Largest |p3| and |p4| (arc-length derivatives, ``planner.caps.arc_length_derivatives``
-    from the curve's u-derivatives up to the fourth) over ``_SNAP_SAMPLES`` points of the
-    piece, times ``_SNAP_MARGIN`` for what falls between them; points where dC/du = 0 are
-    left out (module docstring)."""
-    u = np.linspace(piece.u0, piece.u1, _SNAP_SAMPLES)
-    left = np.zeros(u.size, dtype=bool)
-    left[-1] = True
-    d = piece.curve.derivatives(u, 4, left=left)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        _, _, p3, p4 = arc_length_derivatives(d[1], d[2], d[3], d[4])
-        m3, m4 = np.linalg.norm(p3, axis=1), np.linalg.norm(p4, axis=1)
-    ok = np.isfinite(m3) & np.isfinite(m4)
-    return (_SNAP_MARGIN * float(m3[ok].max(initial=0.0)),
-            _SNAP_MARGIN * float(m4[ok].max(initial=0.0)))
+    return Caps(vc, accel, jerk, snap)
 
 
 # ------------------------------------------------------------------------ splitting

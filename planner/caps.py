@@ -75,7 +75,9 @@ their Bezier derivatives (``arc_length_derivatives``). On lines the per-axis
 snap is projected exactly.
 
 Not covered here: NURBS pieces (``planner.nurbs``) limit only the tangential snap, their
-normal snap (k'' v^4 and the coupling terms) is not bounded yet; junctions passed at speed
+normal snap (k'' v^4 and the coupling terms) is not bounded yet, nor the jerk step
+|jump of p3| v^3 at their C2 knots (measured on the butterfly: up to 3.4 S in the axes'
+fourth differences, 3.3 S with |p4| v^4 bounded per piece); junctions passed at speed
 (``planner.junction``) step the sampled velocity by up to S T^3, which fourth differences of
 the positions show as up to 2 S; other curves (``_other_curve_caps``) are treated as a
 helix of their largest curvature and torsion.

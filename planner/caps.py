@@ -2,10 +2,10 @@
 
 What lives here: ``segment_caps``, which turns the machine's path limits and per-axis limits
 into the limits the tangential profile of one segment may use, so that the tool's
-*resultant* acceleration and jerk (tangential and normal together) stay within the path
-limits and every axis's velocity, acceleration and jerk within its own; ``path_caps`` (the
-path limits alone) is its building block. What does not: the profile itself, or how blocks
-meet.
+*resultant* acceleration, jerk and snap (tangential and normal together) stay within the
+path limits and every axis's velocity, acceleration, jerk and snap within its own;
+``path_caps`` (the path limits alone) is its building block. What does not: the profile
+itself, or how blocks meet.
 
 Path limits (Frenet frame T, N, B of a curve with constant curvature k and torsion t, path
 feed v, tangential acceleration a and jerk j)::
@@ -46,8 +46,41 @@ Per-axis limits (V_i, A_i, J_i, S_i of axis i):
 * Other curves (NURBS): every axis's component is at most the resultant, so the resultant
   bound above is applied with each axis's limits as well.
 
-Snap: on lines the per-axis snap is projected exactly; on curves only the tangential snap
-is limited (S_t = min(S, S_i / rho)); the normal parts of the snap are not bounded.
+Snap. With p(s) the path in arc length, pn its n-th derivative (p1 = T, |p2| = k) and the
+profile's v, a, j and snap q, Faa di Bruno's formula gives::
+
+    d^4 p / dt^4 = p1 q + p2 (4 v j + 3 a^2) + 6 p3 v^2 a + p4 v^4
+
+In the Frenet frame (k' = dk/ds, tau the torsion)::
+
+    p3 = -k^2 T + k' N + k tau B
+    p4 = -3 k k' T + (k'' - k^3 - k tau^2) N + (2 k' tau + k tau') B
+
+so the snap is (q - 6 k^2 v^2 a - 3 k k' v^4) T + (4 k v j + 3 k a^2 + 6 k' v^2 a
++ (k'' - k^3 - k tau^2) v^4) N + (6 k tau v^2 a + (2 k' tau + k tau') v^4) B: at constant
+feed a circle still needs k^3 v^4, and a curvature ramp k'' v^4. With bounds k, m3 >= |p3|
+and m4 >= |p4| over the segment::
+
+    |snap| <= |q| + k (4 v |j| + 3 a^2) + 6 m3 v^2 |a| + m4 v^4
+
+``_snap_room`` keeps the tangential snap within a share (``SNAP_SHARE``, a half; blends a
+quarter) of S and the rest within what is left: the feed cap keeps m4 v^4 within
+``SNAP_FEED_SHARE`` of S (a quarter; blends a half) and leaves the tangential acceleration
+at least ``_SNAP_REST`` of what 3 k a^2 may take at rest; at that feed the acceleration
+terms get half of what m4 v^4 leaves (which caps a) and 4 k v j the rest (which caps j).
+Each axis's snap is at most the resultant's, so the same room is applied with every
+limited axis's snap (on arcs the in-plane axes' tangential snap is rho q, as above). A
+helix has m3 = k sqrt(k^2 + tau^2) and m4 = k (k^2 + tau^2); blends compute p3 and p4 from
+their Bezier derivatives (``arc_length_derivatives``). On lines the per-axis
+snap is projected exactly.
+
+Not covered here: NURBS pieces (``planner.nurbs``) limit only the tangential snap, their
+normal snap (k'' v^4 and the coupling terms) is not bounded yet, nor the jerk step
+|jump of p3| v^3 at their C2 knots (measured on the butterfly: up to 3.4 S in the axes'
+fourth differences, 3.3 S with |p4| v^4 bounded per piece); junctions passed at speed
+(``planner.junction``) step the sampled velocity by up to S T^3, which fourth differences of
+the positions show as up to 2 S; other curves (``_other_curve_caps``) are treated as a
+helix of their largest curvature and torsion.
 """
 
 from __future__ import annotations
@@ -61,6 +94,14 @@ import numpy as np
 from .limits import INF, Limits
 
 _TANGENTIAL_SHARE = 0.5
+# Shares of every snap limit on a curve (``_snap_room``): what the tangential profile keeps,
+# and at most what the snap at constant feed (|p4| v^4) may take; the rest of the normal
+# parts of the snap get what is left.
+SNAP_SHARE = 0.5
+SNAP_FEED_SHARE = 0.25
+# The feed cap keeps at least this share of the tangential acceleration the snap allows
+# at rest (or the room's own threshold, if lower).
+_SNAP_REST = 0.25
 # direction components below this (of a unit vector) do not move the axis measurably
 _NEGLIGIBLE = 1e-12
 
@@ -93,6 +134,80 @@ def _tangential(v: float, k: float, t: float, A: float, J: float) -> tuple[float
     return a_t, j_t
 
 
+def arc_length_derivatives(d1, d2, d3, d4):
+    """Derivatives p1..p4 in arc length from the derivatives ``d1``..``d4`` (..., 3) in
+    any parameter u.
+
+    With s1 = |d1| = ds/du and sn its u-derivatives, Faa di Bruno's formula for
+    d(u) = p(s(u)) gives::
+
+        d1 = p1 s1
+        d2 = p2 s1^2 + p1 s2
+        d3 = p3 s1^3 + 3 p2 s1 s2 + p1 s3
+        d4 = p4 s1^4 + 6 p3 s1^2 s2 + p2 (4 s1 s3 + 3 s2^2) + p1 s4
+
+    solved from the top; s2 = d1.d2 / s1, s3 = (d2.d2 + d1.d3 - s2^2) / s1 and
+    s4 = (3 d2.d3 + d1.d4 - 3 s2 s3) / s1 (differentiating s1^2 = d1.d1).
+    """
+    def dot(x, y):
+        return (x * y).sum(axis=-1)[..., None]
+
+    s1 = np.sqrt(dot(d1, d1))
+    s2 = dot(d1, d2) / s1
+    s3 = (dot(d2, d2) + dot(d1, d3) - s2 * s2) / s1
+    s4 = (3.0 * dot(d2, d3) + dot(d1, d4) - 3.0 * s2 * s3) / s1
+    p1 = d1 / s1
+    p2 = (d2 - p1 * s2) / s1**2
+    p3 = (d3 - 3.0 * p2 * s1 * s2 - p1 * s3) / s1**3
+    p4 = (d4 - 6.0 * p3 * s1**2 * s2 - p2 * (4.0 * s1 * s3 + 3.0 * s2 * s2) - p1 * s4) / s1**4
+    return p1, p2, p3, p4
+
+
+def _helix_shape(k: float, t: float) -> tuple[float, float, float]:
+    """(k, |p3|, |p4|) of a helix (constant k and t): p3 = -k^2 T + k t B and
+    p4 = -k (k^2 + t^2) N (pn: the n-th derivative in arc length)."""
+    return k, k * math.hypot(k, t), k * (k * k + t * t)
+
+
+def _snap_room(shape: tuple[float, float, float], S: float, need_a: float,
+               shares: tuple[float, float] = (SNAP_SHARE, SNAP_FEED_SHARE)):
+    """The normal parts of the snap under the limit ``S`` (see the module docstring).
+
+    ``shape`` is (k, m3, m4): bounds on |p2|, |p3| and |p4| (arc-length derivatives);
+    ``shares`` (tangential, feed): the share of S the tangential snap keeps, and the most
+    of S that m4 v^4 may take. Returns ``(limit(v, a) -> (a_s, j_s), ok(v) -> bool)``:
+    the tangential acceleration and jerk that keep k (4 v |j| + 3 a^2) + 6 m3 v^2 |a|
+    + m4 v^4 within R = (1 - tangential) S at feed ``v`` (the acceleration terms half of
+    what m4 v^4 leaves, the jerk term the rest, with |a| <= min(a, a_s)), and whether v
+    keeps m4 v^4 within ``feed`` S and a_s at least the smaller of ``need_a`` and
+    ``_SNAP_REST`` of a_s at rest; None where S is infinite or the segment is straight.
+    """
+    k, m3, m4 = shape
+    if not math.isfinite(S) or k <= 0.0 and m3 <= 0.0 and m4 <= 0.0:
+        return None
+    tangential, at_feed = shares
+    R = (1.0 - tangential) * S
+    rest = math.sqrt(R / (6.0 * k)) if k > 0.0 else INF
+    need = min(need_a, _SNAP_REST * rest)
+
+    def limit(v: float, a_t: float = INF) -> tuple[float, float]:
+        R1 = R - m4 * v ** 4
+        if R1 <= 0.0:
+            return -1.0, -1.0
+        b = 6.0 * m3 * v * v
+        root = b + math.sqrt(b * b + 6.0 * k * R1)
+        a_s = R1 / root if root > 0.0 else INF
+        a = max(min(a_t, a_s), 0.0)
+        used = 3.0 * k * a * a + b * a
+        j_s = (R1 - used) / (4.0 * k * v) if k * v > 0.0 else INF
+        return a_s, j_s
+
+    def ok(v: float) -> bool:
+        return m4 * v ** 4 <= at_feed * S and limit(v)[0] >= need
+
+    return limit, ok
+
+
 def path_caps(feed: float, curvature: float, torsion: float, limits: Limits) -> Caps:
     """Caps for a segment programmed at ``feed`` (mm/s) with the given curvature (1/mm).
 
@@ -100,8 +215,15 @@ def path_caps(feed: float, curvature: float, torsion: float, limits: Limits) -> 
     """
     if curvature <= 0.0:
         return Caps(feed, limits.accel, limits.jerk, limits.snap)
-    return _curve_caps(feed, [_resultant(curvature, torsion, limits.accel, limits.jerk)],
-                       limits.snap)
+    shape = _helix_shape(curvature, torsion)
+    return _curve_caps(feed, [_with_snap(_resultant(curvature, torsion, limits.accel,
+                                                    limits.jerk), shape, limits.snap)],
+                       SNAP_SHARE * limits.snap)
+
+
+def _with_snap(room, shape, S: float, shares=(SNAP_SHARE, SNAP_FEED_SHARE)):
+    """A room ``(room, need_a, need_j)`` with the snap room of ``shape`` under ``S``."""
+    return room + (_snap_room(shape, S, room[1], shares),)
 
 
 def _line_caps(feed: float, direction: np.ndarray, rapid: bool, limits: Limits) -> Caps:
@@ -146,12 +268,17 @@ def _resultant(k: float, t: float, A: float, J: float):
 
 def _curve_caps(feed: float, rooms: list, snap: float) -> Caps:
     """The highest feed <= ``feed`` at which every room keeps its thresholds, and the
-    tangential acceleration and jerk left there (the smallest over the rooms)."""
+    tangential acceleration and jerk left there (the smallest over the rooms).
+
+    A room is ``(room, need_a, need_j)`` or ``(room, need_a, need_j, snap_room)`` with
+    ``snap_room`` from ``_snap_room`` (or None)."""
 
     def admissible(v: float) -> bool:
-        for room, need_a, need_j in rooms:
+        for room, need_a, need_j, *extra in rooms:
             a_t, j_t = room(v)
             if (math.isfinite(need_a) and a_t < need_a) or (math.isfinite(need_j) and j_t < need_j):
+                return False
+            if extra and extra[0] is not None and not extra[0][1](v):
                 return False
         return True
 
@@ -168,9 +295,13 @@ def _curve_caps(feed: float, rooms: list, snap: float) -> Caps:
                 hi = mid
         vc = lo
     accel = jerk = INF
-    for room, _, _ in rooms:
+    for room, _, _, *extra in rooms:
         a_t, j_t = room(vc)
         accel, jerk = min(accel, a_t), min(jerk, j_t)
+    for room, _, _, *extra in rooms:
+        if extra and extra[0] is not None:
+            a_s, j_s = extra[0][0](vc, accel)
+            accel, jerk = min(accel, a_s), min(jerk, j_s)
     return Caps(vc, accel, jerk, snap)
 
 
@@ -181,14 +312,17 @@ def _arc_caps(feed: float, arc, limits: Limits) -> Caps:
     rho = max(arc.start_radius, arc.end_radius) * abs(w)
     h = abs(arc.rise) / L
     k, t = arc.max_curvature, arc.torsion
-    accel, jerk, snap = limits.accel, limits.jerk, limits.snap
-    rooms = [_resultant(k, t, limits.accel, limits.jerk)]
+    shape = _helix_shape(k, t)
+    accel, jerk = limits.accel, limits.jerk
+    snap = SNAP_SHARE * limits.snap
+    rooms = [_with_snap(_resultant(k, t, limits.accel, limits.jerk), shape, limits.snap)]
     for i in (p, q):
         axis = limits.axes[i]
         if rho > _NEGLIGIBLE and axis.limited:
             feed = min(feed, axis.velocity / rho)
-            snap = min(snap, axis.snap / rho)
-            rooms.append(_in_plane(k, w * w, rho, axis.acceleration, axis.jerk))
+            snap = min(snap, SNAP_SHARE * axis.snap / rho)
+            rooms.append(_with_snap(_in_plane(k, w * w, rho, axis.acceleration, axis.jerk),
+                                    shape, axis.snap))
     normal = limits.axes[n]
     if h > _NEGLIGIBLE:
         feed = min(feed, normal.velocity / h)
@@ -203,21 +337,25 @@ def _limited_axes(limits: Limits) -> tuple:
     return tuple(axis for axis in limits.axes if axis.limited)
 
 
-def _every_resultant(feed: float, limits: Limits, room) -> Caps:
+def _every_resultant(feed: float, limits: Limits, room, shape,
+                     shares=(SNAP_SHARE, SNAP_FEED_SHARE)) -> Caps:
     """``_curve_caps`` with ``room(A, J)`` for the path's and every limited axis's limits
-    (each axis's component of the acceleration and jerk is at most the resultant)."""
-    rooms = [room(limits.accel, limits.jerk)]
+    (each axis's component of the acceleration, jerk and snap is at most the resultant),
+    each with the snap room of ``shape`` (k, m3, m4) under its snap limit (``shares``
+    as in ``_snap_room``)."""
+    rooms = [_with_snap(room(limits.accel, limits.jerk), shape, limits.snap, shares)]
     snap = limits.snap
     for axis in _limited_axes(limits):
         feed = min(feed, axis.velocity)
         snap = min(snap, axis.snap)
-        rooms.append(room(axis.acceleration, axis.jerk))
-    return _curve_caps(feed, rooms, snap)
+        rooms.append(_with_snap(room(axis.acceleration, axis.jerk), shape, axis.snap, shares))
+    return _curve_caps(feed, rooms, shares[0] * snap)
 
 
 def _other_curve_caps(feed: float, segment, limits: Limits) -> Caps:
     k, t = segment.max_curvature, segment.torsion
-    return _every_resultant(feed, limits, lambda A, J: _resultant(k, t, A, J))
+    return _every_resultant(feed, limits, lambda A, J: _resultant(k, t, A, J),
+                            _helix_shape(k, t))
 
 
 def _varying(k: float, k_s: float, A: float, J: float, share_a: float, share_j: float):
@@ -255,13 +393,19 @@ def _varying(k: float, k_s: float, A: float, J: float, share_a: float, share_j: 
 
 
 def curve_caps(feed: float, k: float, k_s: float, limits: Limits, share_a: float,
-               share_j: float) -> Caps:
-    """Caps for a curve with |curvature| <= ``k`` (1/mm) and normal third derivative
-    <= ``k_s`` (1/mm^2): the highest feed <= ``feed`` at which the tangential profile keeps
-    ``share_a`` of the path's and every limited axis's acceleration and ``share_j`` of its
-    jerk (``_varying``), and what is left there."""
+               share_j: float, m3: float | None = None, m4: float = 0.0,
+               share_s: tuple[float, float] = (SNAP_SHARE, SNAP_FEED_SHARE)) -> Caps:
+    """Caps for a curve with |curvature| <= ``k`` (1/mm), normal third derivative
+    <= ``k_s`` (1/mm^2), |d^3 p / ds^3| <= ``m3`` (1/mm^2; default from k and k_s) and
+    |d^4 p / ds^4| <= ``m4`` (1/mm^3): the highest feed <= ``feed`` at which the
+    tangential profile keeps ``share_a`` of the path's and every limited axis's
+    acceleration and ``share_j`` of its jerk (``_varying``) and the normal parts of the snap
+    fit (``_snap_room`` with the shares ``share_s``), and what is left there."""
+    if m3 is None:
+        m3 = math.hypot(k * k, k_s)
     return _every_resultant(feed, limits,
-                            lambda A, J: _varying(k, k_s, A, J, share_a, share_j))
+                            lambda A, J: _varying(k, k_s, A, J, share_a, share_j),
+                            (k, m3, m4), share_s)
 
 
 def segment_caps(segment, limits: Limits) -> Caps:

@@ -41,6 +41,7 @@ default, a missing axis limit means that axis does not limit the motion)::
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 import re
@@ -92,7 +93,7 @@ class AxisLimits:
     def rapid_velocity(self) -> float:
         return self.velocity if self.rapid is None else self.rapid
 
-    @property
+    @functools.cached_property  # the fields are frozen; asked per junction and segment
     def limited(self) -> bool:
         return any(math.isfinite(v) for v in (self.velocity, self.acceleration, self.jerk,
                                                self.snap, self.rapid_velocity))
@@ -139,7 +140,7 @@ class Limits:
             raise ValueError("axes must be three AxisLimits (x, y, z)")
         object.__setattr__(self, "axes", axes)
 
-    @property
+    @functools.cached_property  # frozen, as ``AxisLimits.limited``
     def has_axis_limits(self) -> bool:
         return any(a.limited for a in self.axes)
 

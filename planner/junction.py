@@ -38,6 +38,7 @@ from .limits import Limits
 SHARE = 0.5
 # Junctions whose directions differ by less than this (radians) are tangent.
 TANGENT_TOL = 1e-9
+_TANGENT_CHORD = 2.0 * math.sin(0.5 * TANGENT_TOL)  # |t2 - t1| at TANGENT_TOL
 
 
 def end_tangent(seg: Line | Arc, at_end: bool) -> np.ndarray:
@@ -77,16 +78,23 @@ def turn_and_bend(before, after) -> tuple[np.ndarray, np.ndarray]:
     """t2 - t1 (direction change) and k2 N2 - k1 N1 (curvature-vector change, 1/mm) where
     ``before`` meets ``after``, both shape (3,); a tangent junction has a zero turn."""
     turn = end_tangent(after, False) - end_tangent(before, True)
-    if float(np.linalg.norm(turn)) <= 2.0 * math.sin(0.5 * TANGENT_TOL):
+    if _norm(turn) <= _TANGENT_CHORD:
         turn = np.zeros(3)
     bend = curvature_vector(after, False) - curvature_vector(before, True)
     return turn, bend
 
 
+def _norm(v: np.ndarray) -> float:
+    """``float(np.linalg.norm(v))`` of a vector, bit for bit (the same dot and square root)
+    without ``norm``'s dispatch."""
+    return math.sqrt(float(v.dot(v)))
+
+
 def _budgets(turn: np.ndarray, bend: np.ndarray, limits: Limits):
     """(|turn|, |bend|, A, J, S) for the path and for every axis that has limits."""
-    out = [(float(np.linalg.norm(turn)), float(np.linalg.norm(bend)), limits.accel,
-            limits.jerk, limits.snap)]
+    out = [(_norm(turn), _norm(bend), limits.accel, limits.jerk, limits.snap)]
+    if not limits.has_axis_limits:
+        return out
     for t_i, b_i, axis in zip(np.abs(turn), np.abs(bend), limits.axes):
         if axis.limited and (t_i > 0.0 or b_i > 0.0):
             out.append((float(t_i), float(b_i), axis.acceleration, axis.jerk, axis.snap))
@@ -126,17 +134,20 @@ SHARES = {"smooth": (SHARE, SHARE), "scurve": (SHARE, 0.0), "trapezoid": (0.0, m
 
 
 def junction_feed(before, after, limits: Limits, period: float,
-                  family: str = "smooth") -> float:
+                  family: str = "smooth", turned=None) -> float:
     """Highest feed (mm/s) at the junction from ``before`` into ``after``; ``inf`` if none.
 
     The kicks (``kicks``) stay within the family's share (``SHARES``) of the path's
     acceleration and jerk limits, and their components on each axis within that share of
     the axis's limits. The caller also bounds the feed by both segments' caps.
+    ``turned``: ``turn_and_bend(before, after)`` if the caller already has it.
     """
     T = period
     share_a, share_j = SHARES[family]
     feed = math.inf
-    for turn, bend, A, J, S in _budgets(*turn_and_bend(before, after), limits):
+    if turned is None:
+        turned = turn_and_bend(before, after)
+    for turn, bend, A, J, S in _budgets(*turned, limits):
         if turn == 0.0 and bend == 0.0:
             continue
         feed = min(feed, _highest_feed(bend, turn / T, share_a * A),
@@ -154,11 +165,13 @@ def _jerk_room(share: float, J: float, S: float, period: float) -> float:
 
 
 def run_kicks_fit(before, after, feed: float, limits: Limits, period: float,
-                  share: float) -> bool:
+                  share: float, turned=None) -> bool:
     """Whether ``before`` and ``after`` may share one profile at up to ``feed``: the kicks
     of their junction within ``share`` of the path's and every limited axis's limits (the
-    jerk step also within S T, ``_jerk_room``)."""
-    for turn, bend, A, J, S in _budgets(*turn_and_bend(before, after), limits):
+    jerk step also within S T, ``_jerk_room``); ``turned`` as in ``junction_feed``."""
+    if turned is None:
+        turned = turn_and_bend(before, after)
+    for turn, bend, A, J, S in _budgets(*turned, limits):
         a, j = kicks(turn, bend, feed, period)
         if a > share * A or j > _jerk_room(share, J, S, period):
             return False

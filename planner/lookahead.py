@@ -297,6 +297,8 @@ def lookahead(segments: Iterable[Line | Arc | Dwell], limits: Limits, family: st
     pending_caps: Caps | None = None
     previous: Unit | None = None  # the run before the pending one (None after a stop)
     kicked = False  # whether a junction inside the pending run has a kick
+    # turn_and_bend(previous run's last segment, pending[0]) where the merge test made it
+    entry: tuple | None = None
 
     def close_run() -> Iterator[tuple[Unit, float, float]]:
         nonlocal pending, previous, kicked
@@ -312,7 +314,7 @@ def lookahead(segments: Iterable[Line | Arc | Dwell], limits: Limits, family: st
                 not exact_stop or _inside_curve(before, unit.run.first)):
             unit.junction = min(unit.caps.feed, previous.caps.feed,
                                 junction_feed(before, unit.run.first, limits, period,
-                                              family))
+                                              family, entry))
         previous, pending, kicked = unit, [], False
         yield from queue.push(unit)
 
@@ -328,19 +330,21 @@ def lookahead(segments: Iterable[Line | Arc | Dwell], limits: Limits, family: st
         if seg.length < MIN_LENGTH:
             continue
         caps = segment_limits(seg, limits)
+        turned = None
         if pending:
             tail = pending[-1]
             if ((not exact_stop or _inside_curve(tail, seg)) and not tail.exact_stop
                     and len(pending) < MAX_RUN_SEGMENTS):
                 if caps == pending_caps:
-                    turn, bend = turn_and_bend(tail, seg)
-                    if run_kicks_fit(tail, seg, caps.feed, limits, period, MERGE_SHARE):
+                    turned = turn, bend = turn_and_bend(tail, seg)
+                    if run_kicks_fit(tail, seg, caps.feed, limits, period, MERGE_SHARE,
+                                     turned):
                         pending.append(seg)
                         pending_length += seg.length
                         kicked = kicked or bool(turn.any() or bend.any())
                         continue
                 elif isinstance(seg, Blend) or isinstance(tail, Blend):
-                    turn, bend = turn_and_bend(tail, seg)
+                    turned = turn, bend = turn_and_bend(tail, seg)
                     merged = None if (turn.any() or bend.any()) else _envelope(
                         order, pending_caps, pending_length, excess, caps, seg.length)
                     if merged is not None:
@@ -349,7 +353,7 @@ def lookahead(segments: Iterable[Line | Arc | Dwell], limits: Limits, family: st
                         pending_length += seg.length
                         continue
             yield from close_run()
-        pending, pending_caps = [seg], caps
+        pending, pending_caps, entry = [seg], caps, turned
         pending_length, excess = seg.length, 0.0
     if pending:
         yield from close_run()

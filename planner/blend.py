@@ -589,10 +589,30 @@ def _local_time(segments: list, limits: Limits, period: float, family: str) -> f
 
     total = 0.0
     for unit, v0, v1 in lookahead(segments, limits, family, period, blend=False):
-        c = unit.caps
-        total += plan_profile(family, unit.length, v0, v1, c.feed, c.accel, c.jerk,
-                              c.snap).duration
+        total += _duration(family, unit.length, v0, v1, unit.caps)
     return total
+
+
+# ``plan_profile(...).duration`` by its arguments: the two ways round a corner share the
+# runs before it, and the next corner's prefix ran in this one's (about one call in six
+# repeats). A pure function of the floats, so a repeat is the very same float.
+_DURATIONS: dict = {}
+_DURATIONS_MAX = 4096
+
+
+def _duration(family: str, length: float, v0: float, v1: float, c: Caps) -> float:
+    if math.copysign(1.0, v0) < 0.0 or math.copysign(1.0, v1) < 0.0:
+        # -0.0 == 0.0 as a key: a signed zero is planned, not looked up
+        return plan_profile(family, length, v0, v1, c.feed, c.accel, c.jerk, c.snap).duration
+    key = (family, length, v0, v1, c.feed, c.accel, c.jerk, c.snap)
+    found = _DURATIONS.get(key)
+    if found is None:
+        found = plan_profile(family, length, v0, v1, c.feed, c.accel, c.jerk,
+                             c.snap).duration
+        if len(_DURATIONS) >= _DURATIONS_MAX:
+            _DURATIONS.clear()
+        _DURATIONS[key] = found
+    return found
 
 
 def _corner(held: Line | Arc, held_cut: float, seg: Line | Arc, tol: float,

@@ -373,21 +373,26 @@ def _varying(k: float, k_s: float, A: float, J: float, share_a: float, share_j: 
     the tangential jerk left equals ``share_j`` J up to rounding).
     """
 
+    # The products of constants once (the same floats as evaluated inline).
+    AA, JJ, kk, k3, reserve = A * A, J * J, k * k, 3.0 * k, share_j * J
+    finite_J = math.isfinite(J)
+
     def room(v: float) -> tuple[float, float]:
         kv2 = k * v * v
-        a_t = math.sqrt(A * A - kv2 * kv2) if A * A > kv2 * kv2 else -1.0
-        if not math.isfinite(J):
+        a_t = math.sqrt(AA - kv2 * kv2) if AA > kv2 * kv2 else -1.0
+        if not finite_J:
             return a_t, INF
-        reserved = share_j * J + k * k * v ** 3
+        v3 = v ** 3
+        reserved = reserve + kk * v3
         if reserved >= J:
             return -1.0, -1.0
-        normal = math.sqrt(J * J - reserved * reserved) - k_s * v ** 3
+        normal = math.sqrt(JJ - reserved * reserved) - k_s * v3
         if normal < 0.0:
             return -1.0, -1.0
         if k * v > 0.0:
-            a_t = min(a_t, normal / (3.0 * k * v))
-        coupling = 3.0 * k * v * max(a_t, 0.0) + k_s * v ** 3
-        return a_t, math.sqrt(max(J * J - coupling * coupling, 0.0)) - k * k * v ** 3
+            a_t = min(a_t, normal / (k3 * v))
+        coupling = k3 * v * max(a_t, 0.0) + k_s * v3
+        return a_t, math.sqrt(max(JJ - coupling * coupling, 0.0)) - kk * v3
 
     return room, share_a * A, share_j * J * (1.0 - 1e-9)
 

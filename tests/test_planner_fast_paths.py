@@ -1,0 +1,111 @@
+"""The planner's shortcuts give the very floats of the plain code they replace.
+
+* ``junction._norm``: ``float(np.linalg.norm(v))`` of a 3-vector, bit for bit.
+* ``caps._varying``: the room with its constant products hoisted, against the inline
+  formula it replaced (kept here as the reference).
+* ``blend._duration``: ``plan_profile(...).duration``, looked up when repeated; a signed
+  zero feed is never looked up (``-0.0 == 0.0`` as a dict key).
+* ``junction_feed`` / ``run_kicks_fit`` given ``turned`` agree with computing it, with
+  and without axis limits; the cached ``limited`` / ``has_axis_limits`` follow the fields.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import random
+
+import numpy as np
+
+import gcode
+from planner import blend, caps, junction, plan_profile
+from planner.caps import Caps
+from planner.limits import AxisLimits, Limits
+
+INF = math.inf
+
+
+def test_norm_is_numpy_norm_bit_for_bit():
+    rng = np.random.default_rng(3)
+    vectors = [np.zeros(3), np.array([1e-300, 0.0, 0.0]), np.array([1e150, -1e150, 3.0])]
+    vectors += list(rng.normal(size=(2000, 3)) * 10.0 ** rng.integers(-12, 6, size=(2000, 1)))
+    for v in vectors:
+        want = float(np.linalg.norm(v))
+        assert junction._norm(v) == want
+
+
+def _plain_room(k, k_s, A, J, share_j, v):
+    kv2 = k * v * v
+    a_t = math.sqrt(A * A - kv2 * kv2) if A * A > kv2 * kv2 else -1.0
+    if not math.isfinite(J):
+        return a_t, INF
+    reserved = share_j * J + k * k * v ** 3
+    if reserved >= J:
+        return -1.0, -1.0
+    normal = math.sqrt(J * J - reserved * reserved) - k_s * v ** 3
+    if normal < 0.0:
+        return -1.0, -1.0
+    if k * v > 0.0:
+        a_t = min(a_t, normal / (3.0 * k * v))
+    coupling = 3.0 * k * v * max(a_t, 0.0) + k_s * v ** 3
+    return a_t, math.sqrt(max(J * J - coupling * coupling, 0.0)) - k * k * v ** 3
+
+
+def test_varying_room_is_the_inline_formula():
+    rnd = random.Random(5)
+    checked = 0
+    for _ in range(300):
+        k = 10.0 ** rnd.uniform(-4, 2)
+        k_s = 10.0 ** rnd.uniform(-6, 3)
+        A = 10.0 ** rnd.uniform(2, 4)
+        J = rnd.choice([INF, 10.0 ** rnd.uniform(3, 6)])
+        share_a, share_j = rnd.uniform(0.1, 0.9), rnd.uniform(0.1, 0.9)
+        room, need_a, need_j = caps._varying(k, k_s, A, J, share_a, share_j)
+        assert need_a == share_a * A and need_j == share_j * J * (1.0 - 1e-9)
+        for v in [0.0] + [10.0 ** rnd.uniform(-2, 3) for _ in range(30)]:
+            assert room(v) == _plain_room(k, k_s, A, J, share_j, v)
+            checked += 1
+    assert checked == 300 * 31
+
+
+def test_duration_lookup_is_plan_profile():
+    c = Caps(100.0, 1000.0, 30000.0, 1e6)
+    blend._DURATIONS.clear()
+    cases = [(2.5, 0.0, 0.0), (2.5, 0.0, 0.0), (0.7, 12.0, 3.0), (0.7, 12.0, 3.0), (5.0, 40.0, 0.0)]
+    for length, v0, v1 in cases:
+        want = plan_profile("smooth", length, v0, v1, c.feed, c.accel, c.jerk, c.snap).duration
+        assert blend._duration("smooth", length, v0, v1, c) == want
+    assert len(blend._DURATIONS) == 3
+    # a signed zero is planned (its result may differ in sign-sensitive paths), not stored
+    blend._duration("smooth", 3.0, -0.0, 0.0, c)
+    assert ("smooth", 3.0, 0.0, 0.0, c.feed, c.accel, c.jerk, c.snap) not in blend._DURATIONS
+    assert len(blend._DURATIONS) == 3
+
+
+def test_limited_caches_follow_the_fields():
+    free = AxisLimits()
+    slow = AxisLimits(acceleration=500.0)
+    assert not free.limited and slow.limited
+    assert dataclasses.replace(free, jerk=1e4).limited
+    limits = Limits()
+    assert not limits.has_axis_limits
+    assert dataclasses.replace(limits, axes=(free, slow, free)).has_axis_limits
+    assert dataclasses.replace(limits, axes=(free, slow, free)) == \
+        Limits(axes=(AxisLimits(), AxisLimits(acceleration=500.0), AxisLimits()))
+
+
+def test_junction_feed_with_turned_is_the_same():
+    text = "G21 G90 G1 F3000 X10 Y0\nX10 Y10\nX20 Y12 Z1\nG2 X30 Y12 I5 J0\nG1 X30 Y0\nX29 Y-0.1\n"
+    segments = gcode.parse_text(text).segments
+    axes = (AxisLimits(velocity=80.0, acceleration=400.0), AxisLimits(jerk=8000.0), AxisLimits())
+    pairs = list(zip(segments, segments[1:]))
+    assert len(pairs) >= 5
+    for limits in (Limits(), Limits(axes=axes)):
+        for a, b in pairs:
+            turned = junction.turn_and_bend(a, b)
+            for family in ("smooth", "scurve", "trapezoid"):
+                want = junction.junction_feed(a, b, limits, 1e-3, family)
+                assert junction.junction_feed(a, b, limits, 1e-3, family, turned) == want
+            for feed in (1.0, 50.0):
+                assert junction.run_kicks_fit(a, b, feed, limits, 1e-3, 0.05, turned) == \
+                    junction.run_kicks_fit(a, b, feed, limits, 1e-3, 0.05)

@@ -80,6 +80,8 @@ def turn_and_bend(before, after) -> tuple[np.ndarray, np.ndarray]:
     turn = end_tangent(after, False) - end_tangent(before, True)
     if _norm(turn) <= _TANGENT_CHORD:
         turn = np.zeros(3)
+    if isinstance(before, Line) and isinstance(after, Line):
+        return turn, np.zeros(3)  # zeros(3) - zeros(3), the curvature vectors of lines
     bend = curvature_vector(after, False) - curvature_vector(before, True)
     return turn, bend
 

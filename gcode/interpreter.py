@@ -82,7 +82,7 @@ from .expr import EvalError, LexError
 from .lexer import Assign, Word
 from .params import Parameters, integer
 from .parser import Block, CodeWord, code_of_value
-from .segments import Arc, Dwell, Line
+from .segments import XYZ_MOVES, Arc, Dwell, Line
 from .settings import DEFAULT, Settings
 
 # Modal group of each supported code (LinuxCNC's group numbers).
@@ -150,14 +150,13 @@ _SUPPORTED_G_TEXT = ("G0 G1 G2 G3 G4 G10 G17 G18 G19 G20 G21 G28 G28.1 G30 G30.1
                      "G98 G99")
 _SUPPORTED_M_TEXT = "M0 M1 M2 M3 M4 M5 M6 M7 M8 M9 M30 M61"
 
-SUPPORTED_LETTERS = frozenset("XYZIJKRFPQSTHL@^")
+SUPPORTED_LETTERS = frozenset("XYZABCIJKRFPQSTHL@^")
 _FAST_LETTERS = frozenset("XYZF")
 _UNSUPPORTED_LETTERS = {
-    "A": "rotary axis", "B": "rotary axis", "C": "rotary axis",
     "U": "axis", "V": "axis", "W": "axis",
     "D": "cutter radius offset", "E": "extruder or threading",
 }
-_LETTERS_TEXT = "X, Y, Z, I, J, K, R, F, P, Q, S, T, H, L, @ or ^"
+_LETTERS_TEXT = "X, Y, Z, A, B, C, I, J, K, R, F, P, Q, S, T, H, L, @ or ^"
 
 # Plane -> (first axis, second axis, normal axis, first centre letter, second centre
 # letter, the centre letter not allowed, plane name).
@@ -167,6 +166,8 @@ _PLANE_INFO = {
     19: (1, 2, 0, "J", "K", "I", "YZ"),
 }
 _AXES = "XYZ"
+_ROTARY = "ABC"
+_AXIS_LETTERS = "XYZABC@^"
 
 MM_PER_INCH = 25.4
 # rs274ngc interp_internal.hh, in program units.
@@ -205,6 +206,11 @@ def _add(a, b) -> tuple[float, float, float]:
     return (a[0] + b[0], a[1] + b[1], a[2] + b[2])
 
 
+def _rotary_part(v) -> tuple[float, float, float]:
+    """The A, B, C part of a Settings vector (x, y, z[, a, b, c]); zeros if absent."""
+    return tuple(float(c) for c in v[3:6]) if len(v) >= 6 else _ZERO
+
+
 class Interpreter:
     """Modal state and the segments emitted so far; feed it blocks with ``execute``."""
 
@@ -215,8 +221,9 @@ class Interpreter:
         self.fast = fast  # False runs every block through the general path
         self._fast_on = fast  # and not while G93 is in force
         start = getattr(settings, "start", _ZERO)
-        self.position = _frozen(start)  # mm, machine, shared with the last segment
-        self.xyz = tuple(float(v) for v in start)  # the same, as Python floats
+        self.position = _frozen(start[:3])  # mm, machine, shared with the last segment
+        self.xyz = tuple(float(v) for v in start[:3])  # the same, as Python floats
+        self.abc = _rotary_part(start)  # A, B, C, degrees, machine
         self.inch = False
         self.unit = 1.0  # mm per program unit
         self.inch_used = False
@@ -225,6 +232,7 @@ class Interpreter:
         self.arc_absolute = False
         self.motion: int | None = None  # 0-3, a cycle 73/81-89, or None (startup, G80)
         self.feed = 0.0  # mm/s; 0 is "no feed rate set", as in rs274
+        self.angular_feed = 0.0  # deg/s: the same F for pure-rotary moves (never scaled)
         self.inverse_time = False
         self.exact_stop = False
         self.blend_tol: float | None = None
@@ -246,18 +254,24 @@ class Interpreter:
         initial: dict[int, float] = {}
         for k in range(1, 10):
             origin = settings.work_offsets.get(k, _ZERO)
-            for axis in range(3):
+            for axis in range(len(origin)):
                 initial[5221 + 20 * (k - 1) + axis] = float(origin[axis])
-        for axis in range(3):
+        for axis in range(len(settings.g28_position)):
             initial[5161 + axis] = settings.g28_position[axis]
+        for axis in range(len(settings.g30_position)):
             initial[5181 + axis] = settings.g30_position[axis]
+        for axis in range(len(settings.g92_offset)):
             initial[5211 + axis] = settings.g92_offset[axis]
         initial[5210] = 1.0 if any(settings.g92_offset) else 0.0
         initial[5220] = float(settings.coordinate_system)
         self.params = Parameters(self, initial)
         self.g5x_index = settings.coordinate_system
         self.g5x = self._stored_origin(self.g5x_index)
-        self.g92 = settings.g92_offset
+        self.g92 = tuple(settings.g92_offset[:3])
+        self.g5x_abc = self._stored_origin(self.g5x_index, 3)
+        self.g92_abc = _rotary_part(settings.g92_offset)
+        self.offset_abc = _ZERO
+        self._rotary_hold = None  # (2, 3) array of abc, abc: what a non-rotary move keeps
         self.tool_offset = _ZERO
         self.tool_offset_on = False
         self.offset = _ZERO
@@ -286,14 +300,20 @@ class Interpreter:
             self._warn(block, col, code, message)
 
     # -- offsets -----------------------------------------------------------------------
-    def _stored_origin(self, k: int) -> tuple[float, float, float]:
+    def _stored_origin(self, k: int, first: int = 0) -> tuple[float, float, float]:
+        """Origin of coordinate system ``k`` (1..9): X, Y, Z (``first`` 0) or A, B, C (3)."""
         numbered = self.params.numbered
-        base = 5221 + 20 * (k - 1)
+        base = 5221 + 20 * (k - 1) + first
         return (numbered.get(base, 0.0), numbered.get(base + 1, 0.0),
                 numbered.get(base + 2, 0.0))
 
     def _update_offset(self) -> None:
         self.offset = _add(_add(self.g5x, self.g92), self.tool_offset)
+        self.offset_abc = _add(self.g5x_abc, self.g92_abc)
+
+    def program_rotary(self) -> tuple[float, float, float]:
+        """A, B, C in program coordinates (degrees; #5423-#5425, #<_a>)."""
+        return tuple(v - o for v, o in zip(self.abc, self.offset_abc))
 
     def program_position(self) -> tuple[float, float, float]:
         """The current point in program coordinates and units (#5420-#5422, #<_x>)."""
@@ -320,6 +340,8 @@ class Interpreter:
             return entry.diameter / self.unit if entry is not None else 0.0
         if 5420 <= n <= 5422:
             return self.program_position()[n - 5420]
+        if 5423 <= n <= 5425:
+            return self.program_rotary()[n - 5423]
         return 0.0
 
     # -- one block ---------------------------------------------------------------------
@@ -403,6 +425,7 @@ class Interpreter:
                 return False
             feed = f.value * unit / 60.0
             self.feed_word = f.value
+            self.angular_feed = f.value / 60.0
         else:
             feed = self.feed
         if motion == 1 and feed == 0.0:
@@ -479,7 +502,8 @@ class Interpreter:
         mode0 = groups.get(("G", 0))
         path_cw = groups.get(("G", 13))
         polar = "@" in words or "^" in words
-        axis = "X" in words or "Y" in words or "Z" in words or polar
+        axis = "X" in words or "Y" in words or "Z" in words or polar or \
+            "A" in words or "B" in words or "C" in words
         ijk = "I" in words or "J" in words or "K" in words
         tlo_cw = groups.get(("G", 8))
         covets = (mode0 is not None and mode0.code in _AXIS_USERS) or (
@@ -497,7 +521,7 @@ class Interpreter:
             motion = motion_cw.code[0]
             if motion == 80:
                 if axis and not covets:
-                    w = _first(words, "XYZ@^")
+                    w = _first(words, _AXIS_LETTERS)
                     raise self._error(block, w.col, "E303", f"axis word '{w.letter}{w.text}' "
                                       "cannot be used with G80: expected G0, G1, G2 or G3")
                 motion = None
@@ -509,7 +533,7 @@ class Interpreter:
             motion = None
         elif axis:
             if self.motion is None:
-                w = _first(words, "XYZ@^")
+                w = _first(words, _AXIS_LETTERS)
                 raise self._error(block, w.col, "E302", f"axis word '{w.letter}{w.text}' with "
                                   "no motion mode active: expected G0, G1, G2 or G3 first "
                                   "(cannot use axis values without a g code that uses them)")
@@ -528,7 +552,7 @@ class Interpreter:
             inverse = feed_cw.code == (93,)
             if inverse != self.inverse_time:
                 self.inverse_time = inverse
-                self.feed = 0.0  # rs274ngc convert_feed_mode
+                self.feed = self.angular_feed = 0.0  # rs274ngc convert_feed_mode
                 self._fast_on = self.fast and not inverse
         f = words.get("F")
         if f is not None:
@@ -538,6 +562,7 @@ class Interpreter:
             self.feed_word = f.value
             if not self.inverse_time:
                 self.feed = f.value * self.unit / 60.0
+                self.angular_feed = f.value / 60.0
             units_cw = groups.get(("G", 6))
             if units_cw is not None and (units_cw.code == (20,)) != self.inch \
                     and not self.inverse_time:
@@ -583,6 +608,7 @@ class Interpreter:
             base = 5161 if mode0.code == (28, 1) else 5181
             for axis in range(3):
                 self.params.numbered[base + axis] = self.xyz[axis]
+                self.params.numbered[base + 3 + axis] = self.abc[axis]
         elif mode0 is not None and mode0.code in ((92, 1), (92, 2), (92, 3)):
             self._g92_family(mode0.code)
 
@@ -591,6 +617,12 @@ class Interpreter:
             self.cycle_il = None
         elif motion is not None:
             if cycle:
+                rotary = [words[a] for a in _ROTARY if a in words]
+                if rotary:
+                    w = min(rotary, key=lambda w: w.col)
+                    raise self._error(block, w.col, "E314", f"cannot put '{w.letter}{w.text}' "
+                                      f"in canned cycle 'G{motion}': the rotary axes A, B, C "
+                                      "do not move in a canned cycle")
                 from . import cycles  # noqa: PLC0415 - the interpreter's own part
                 cycles.run(self, block, motion, motion_cw)
                 self.motion = motion
@@ -704,6 +736,7 @@ class Interpreter:
             self.g5x_index = _SYSTEMS[cw.code]
             self.params.numbered[5220] = float(self.g5x_index)
             self.g5x = self._stored_origin(self.g5x_index)
+            self.g5x_abc = self._stored_origin(self.g5x_index, 3)
             self._update_offset()
         if path_cw is not None:
             if path_cw.code == (64,):
@@ -776,57 +809,71 @@ class Interpreter:
         words = block.words
         code = cw.code
         given = [a for a in range(3) if _AXES[a] in words]
+        turned = [a for a in range(3) if _ROTARY[a] in words]
         unit = self.unit
         if code == (10,):
             self._g10(block, cw)
         elif code == (28,) or code == (30,):
             base = 5161 if code == (28,) else 5181
             numbered = self.params.numbered
-            if given or "@" in words or "^" in words:
+            if given or turned or "@" in words or "^" in words:
                 middle = self._end_point(block, words)
-                self._rapid(block, middle)
+                middle_abc = self._end_rotary(words)
+                self._rapid(block, middle, middle_abc)
                 target = list(middle)
                 for a in given:
                     target[a] = numbered.get(base + a, 0.0)
+                target_abc = list(middle_abc)
+                for a in turned:
+                    target_abc[a] = numbered.get(base + 3 + a, 0.0)
             else:
                 self._rapid(block, self.xyz)
                 target = [numbered.get(base + a, 0.0) for a in range(3)]
-            self._rapid(block, tuple(target))
-        elif not given:
+                target_abc = [numbered.get(base + 3 + a, 0.0) for a in range(3)]
+            self._rapid(block, tuple(target), tuple(target_abc))
+        elif not given and not turned:
             raise self._error(block, cw.col, "E318", f"all axes missing with '{cw.text}': "
-                              "expected at least one of X, Y, Z")
+                              "expected at least one of X, Y, Z, A, B, C")
         elif code == (52,):
             g92 = list(self.g92)
             for a in given:
                 g92[a] = words[_AXES[a]].value * unit
-            self.g92 = tuple(g92)
+            g92_abc = list(self.g92_abc)
+            for a in turned:
+                g92_abc[a] = words[_ROTARY[a]].value
+            self.g92, self.g92_abc = tuple(g92), tuple(g92_abc)
             self._update_offset()
         else:  # G92: make the current point have the given coordinates
             g92 = list(self.g92)
             for a in given:
                 g92[a] = (self.xyz[a] - self.g5x[a] - self.tool_offset[a]
                           - words[_AXES[a]].value * unit)
-            self._set_g92(tuple(g92), store=True)
+            g92_abc = list(self.g92_abc)
+            for a in turned:
+                g92_abc[a] = self.abc[a] - self.g5x_abc[a] - words[_ROTARY[a]].value
+            self._set_g92(tuple(g92), tuple(g92_abc), store=True)
 
-    def _set_g92(self, g92, store: bool) -> None:
-        self.g92 = g92
+    def _set_g92(self, g92, g92_abc, store: bool) -> None:
+        self.g92, self.g92_abc = g92, g92_abc
         if store:
             numbered = self.params.numbered
             for a in range(3):
                 numbered[5211 + a] = g92[a]
+                numbered[5214 + a] = g92_abc[a]
             numbered[5210] = 1.0
         self._update_offset()
 
     def _g92_family(self, code: Code) -> None:
         numbered = self.params.numbered
         if code == (92, 1):
-            self._set_g92(_ZERO, store=True)
+            self._set_g92(_ZERO, _ZERO, store=True)
             numbered[5210] = 0.0
         elif code == (92, 2):
-            self._set_g92(_ZERO, store=False)
+            self._set_g92(_ZERO, _ZERO, store=False)
             numbered[5210] = 0.0
         else:  # G92.3: restore the stored offset
-            self._set_g92(tuple(numbered.get(5211 + a, 0.0) for a in range(3)), store=False)
+            self._set_g92(tuple(numbered.get(5211 + a, 0.0) for a in range(3)),
+                          tuple(numbered.get(5214 + a, 0.0) for a in range(3)), store=False)
             numbered[5210] = 1.0
 
     def _g10(self, block: Block, cw: CodeWord) -> None:
@@ -860,11 +907,19 @@ class Interpreter:
                     origin[a] = value
                 else:
                     origin[a] = self.xyz[a] - self.g92[a] - self.tool_offset[a] - value
+            origin_abc = list(self._stored_origin(k, 3))
+            for a in range(3):
+                if _ROTARY[a] in words:
+                    value = words[_ROTARY[a]].value
+                    origin_abc[a] = value if kind == 2 else \
+                        self.abc[a] - self.g92_abc[a] - value
             numbered = self.params.numbered
             for a in range(3):
                 numbered[5221 + 20 * (k - 1) + a] = origin[a]
+                numbered[5224 + 20 * (k - 1) + a] = origin_abc[a]
             if k == self.g5x_index:
                 self.g5x = tuple(origin)
+                self.g5x_abc = tuple(origin_abc)
                 self._update_offset()
         elif kind == 1:
             if self.tool_table is None:
@@ -925,6 +980,30 @@ class Interpreter:
                 z += wz.value * unit
         return x, y, z
 
+    def _end_rotary(self, words: dict[str, Word],
+                    machine: bool = False) -> tuple[float, float, float]:
+        """Where the A, B, C words of a block go, machine degrees (never scaled by G20)."""
+        if "A" not in words and "B" not in words and "C" not in words:
+            return self.abc
+        out = list(self.abc)
+        for a, letter in enumerate(_ROTARY):
+            w = words.get(letter)
+            if w is None:
+                continue
+            if machine:
+                out[a] = w.value
+            elif self.absolute:
+                out[a] = w.value + self.offset_abc[a]
+            else:
+                out[a] += w.value
+        return (out[0], out[1], out[2])
+
+    def _rotary(self, abc) -> np.ndarray | None:
+        """The ``rotary`` of a segment from ``self.abc`` to ``abc`` (None if they stay)."""
+        if abc == self.abc:
+            return None
+        return _frozen_rotary(self.abc, abc)
+
     def _polar(self, block: Block, words: dict[str, Word]) -> tuple[float, float]:
         """The machine X, Y of polar words ``@`` (radius) and ``^`` (angle, degrees).
 
@@ -959,9 +1038,17 @@ class Interpreter:
         return (radius * math.cos(angle) * unit + self.offset[0],
                 radius * math.sin(angle) * unit + self.offset[1])
 
-    def _check_reach(self, block: Block, xyz, col: int) -> None:
+    def _check_reach(self, block: Block, xyz, col: int, abc=_ZERO) -> None:
         """Raise if a point is out of any machine's reach (or not a number)."""
         x, y, z = xyz
+        a, b, c = abc
+        if not a * a + b * b + c * c <= _REACH2:
+            far = max(range(3), key=lambda i: abs(abc[i]) if abc[i] == abc[i] else math.inf)
+            word = block.words.get(_ROTARY[far])
+            raise self._error(block, word.col if word is not None else col, "E323",
+                              "coordinate out of range: "
+                              f"(A{a:.6g}, B{b:.6g}, C{c:.6g}) degrees, expected at most "
+                              f"{MAX_COORDINATE:g} degrees")
         if not x * x + y * y + z * z <= _REACH2:
             # Point at the word of the largest coordinate.
             far = max(range(3), key=lambda a: abs(xyz[a]) if xyz[a] == xyz[a] else math.inf)
@@ -971,13 +1058,15 @@ class Interpreter:
                               f"({x:.6g}, {y:.6g}, {z:.6g}) mm, expected at most "
                               f"{MAX_COORDINATE:g} mm from the machine origin")
 
-    def _rapid(self, block: Block, xyz) -> None:
-        self._check_reach(block, xyz, _first_col(block))
+    def _rapid(self, block: Block, xyz, abc=None) -> None:
+        abc = self.abc if abc is None else abc
+        self._check_reach(block, xyz, _first_col(block), abc)
         end = _frozen(xyz)
         self.segments.append(Line(self.position, end, None, block.line, True,
-                                  self.exact_stop, self.blend_tol))
+                                  self.exact_stop, self.blend_tol, self._rotary(abc)))
         self.position = end
         self.xyz = tuple(xyz)
+        self.abc = abc
 
     def _inverse_feed(self, block: Block, length: float, name: str, col: int) -> float:
         f = block.words.get("F")
@@ -994,24 +1083,32 @@ class Interpreter:
             raise self._error(block, col, "E305", "cannot do g1 with zero feed rate: "
                               "expected an F word on this line or before it")
         xyz = self._end_point(block, block.words, g53)
+        abc = self._end_rotary(block.words, g53)
         x, y, z = xyz
-        if not x * x + y * y + z * z <= _REACH2:
-            self._check_reach(block, xyz, _first_col(block))
+        a, b, c = abc
+        if not x * x + y * y + z * z <= _REACH2 or not a * a + b * b + c * c <= _REACH2:
+            self._check_reach(block, xyz, _first_col(block), abc)
         end = _frozen(xyz)
+        rotary = self._rotary(abc)
         if motion == 0:
             seg = Line(self.position, end, None, block.line, True, self.exact_stop,
-                       self.blend_tol)
+                       self.blend_tol, rotary)
         else:
             feed = self.feed
+            # LinuxCNC: F is a speed along X, Y, Z when they move, else an angular speed.
+            pure_rotary = rotary is not None and math.dist(self.xyz, xyz) < XYZ_MOVES
+            if pure_rotary:
+                feed = self.angular_feed
             if self.inverse_time:
-                length = math.dist(self.xyz, xyz)
+                length = math.dist(self.abc, abc) if pure_rotary else math.dist(self.xyz, xyz)
                 col = motion_cw.col if motion_cw is not None else _first_col(block)
                 feed = self._inverse_feed(block, length, "G1", col)
             seg = Line(self.position, end, feed, block.line, False, self.exact_stop,
-                       self.blend_tol)
+                       self.blend_tol, rotary)
         self.segments.append(seg)
         self.position = end
         self.xyz = xyz
+        self.abc = abc
     def _arc(self, block: Block, motion: int, motion_cw: CodeWord | None) -> None:
         words = block.words
         name = f"G{motion}"
@@ -1052,7 +1149,8 @@ class Interpreter:
                                   f"in {plane_name} plane: an R-form arc needs an end point")
 
         end = self._end_point(block, words)
-        self._check_reach(block, end, col)
+        abc = self._end_rotary(words)
+        self._check_reach(block, end, col, abc)
         s1, s2 = start[p], start[q]
         off1, off2 = self.offset[p], self.offset[q]  # program = (machine - offset) / unit
         e1, e2 = end[p], end[q]
@@ -1105,9 +1203,11 @@ class Interpreter:
             length = math.hypot(r_mean * sweep, end[n] - start[n])
             feed = self._inverse_feed(block, length, name, col)
         self.segments.append(Arc(self.position, end_arr, _frozen(centre), self.plane, sweep,
-                                 feed, block.line, self.exact_stop, self.blend_tol))
+                                 feed, block.line, self.exact_stop, self.blend_tol,
+                                 self._rotary(abc)))
         self.position = end_arr
         self.xyz = end
+        self.abc = abc
 
     def _r_centre(self, block: Block, col: int, name: str, motion: int, r: Word,
                   s1: float, s2: float, e1: float, e2: float,
@@ -1149,6 +1249,13 @@ _from_buffer = np.frombuffer
 def _frozen(values) -> np.ndarray:
     """A read-only float array of shape (3,) (segments share their end points)."""
     return np.frombuffer(_pack3(*values), dtype=float)
+
+
+def _frozen_rotary(start, end) -> np.ndarray:
+    """A read-only (2, 3) array: A, B, C at the start and at the end of a segment."""
+    out = np.array((start, end), dtype=float)
+    out.flags.writeable = False
+    return out
 
 
 def _first(words: dict[str, Word], letters: str) -> Word:

@@ -17,8 +17,10 @@ blanks removed (the lexer does that).
 System parameters kept here (machine units, mm): ``#5161``-``#5163`` G28 position,
 ``#5181``-``#5183`` G30 position, ``#5210`` G92 on, ``#5211``-``#5213`` G92 offset,
 ``#5220`` coordinate system (1-9), ``#5221``+20k to ``#5223``+20k the G54..G59.3 origins
-(k = 0..8) and ``#5230``+20k their rotation. Read only and computed from the interpreter:
-``#5400`` tool, ``#5401``-``#5403`` tool offset, ``#5420``-``#5422`` position (program
+(k = 0..8) and ``#5230``+20k their rotation; the A, B, C parts (degrees) follow each X,
+Y, Z triple (``#5164``-``#5166``, ``#5184``-``#5186``, ``#5214``-``#5216``, ``#5224``+20k
+to ``#5226``+20k). Read only and computed from the interpreter: ``#5400`` tool,
+``#5401``-``#5403`` tool offset, ``#5420``-``#5425`` position X Y Z A B C (program
 coordinates and units), and the predefined ``#<_...>`` names (``_x``, ``_metric``,
 ``_coord_system``, ``_value``, ... see ``PREDEFINED``).
 """
@@ -60,6 +62,10 @@ def _position(axis: int):
     return lambda i: i.program_position()[axis]
 
 
+def _rotary(axis: int):
+    return lambda i: i.program_rotary()[axis]
+
+
 #: Predefined read-only named parameters (LinuxCNC 2.9), computed from the interpreter.
 PREDEFINED = {
     "_vmajor": lambda i: 2.9, "_vminor": lambda i: 0.0,
@@ -89,11 +95,11 @@ PREDEFINED = {
     "_adaptive_feed": lambda i: 0.0, "_feed_hold": lambda i: 0.0,
     "_feed": lambda i: i.feed_word, "_rpm": lambda i: i.speed,
     "_x": _position(0), "_y": _position(1), "_z": _position(2),
-    "_a": lambda i: 0.0, "_b": lambda i: 0.0, "_c": lambda i: 0.0,
+    "_a": _rotary(0), "_b": _rotary(1), "_c": _rotary(2),
     "_u": lambda i: 0.0, "_v": lambda i: 0.0, "_w": lambda i: 0.0,
     "_abs_x": lambda i: i.xyz[0] / i.unit, "_abs_y": lambda i: i.xyz[1] / i.unit,
     "_abs_z": lambda i: i.xyz[2] / i.unit,
-    "_abs_a": lambda i: 0.0, "_abs_b": lambda i: 0.0, "_abs_c": lambda i: 0.0,
+    "_abs_a": lambda i: i.abc[0], "_abs_b": lambda i: i.abc[1], "_abs_c": lambda i: i.abc[2],
     "_current_tool": lambda i: float(i.tool), "_current_pocket": lambda i: float(i.tool),
     "_selected_tool": lambda i: float(i.selected_tool),
     "_selected_pocket": lambda i: float(i.selected_tool),

@@ -7,6 +7,13 @@ and evaluate position, unit tangent and curvature at arrays of arc length ``s``
 
 What lives here: ``Line`` (G0 / G1), ``Arc`` (G2 / G3, circles, helices and the slight
 spirals LinuxCNC accepts within its radius tolerance) and ``Dwell`` (G4).
+
+Rotary axes A, B, C (degrees): a ``Line`` or ``Arc`` that turns them carries ``rotary``,
+shape (2, 3): their positions at the start and at the end, linear in the path parameter
+``s``. The path parameter is the XYZ arc length (mm) when X, Y or Z move (by at least
+``XYZ_MOVES`` mm), else the rotary distance sqrt(da^2 + db^2 + dc^2) in degrees (a
+pure-rotary move), as LinuxCNC measures moves. A segment whose ``rotary`` is None leaves
+the rotary axes where they are.
 What does not: any knowledge of G-code words or modal state (that is ``interpreter``),
 and any notion of time or limits (that is ``planner``).
 """
@@ -23,15 +30,52 @@ import numpy as np
 # G18 is the ZX plane so that a counter-clockwise G3 seen from +Y runs from Z towards X,
 # as in RS274NGC.
 PLANES = {17: (0, 1, 2), 18: (2, 0, 1), 19: (1, 2, 0)}
+#: A line whose X, Y, Z move less than this (mm) is measured by its rotary axes.
+XYZ_MOVES = 1e-9
+_NO_TURN = np.zeros(3)
+_NO_TURN.flags.writeable = False
+
+
+class _Rotary:
+    """The rotary part shared by ``Line`` and ``Arc`` (``rotary`` and ``length``)."""
+
+    __slots__ = ()
+
+    @property
+    def rotary_rate(self) -> np.ndarray:
+        """d(angle)/ds of A, B, C, shape (3,): degrees per unit of path parameter."""
+        rotary = self.rotary
+        if rotary is None or self.length == 0.0:
+            return _NO_TURN
+        return (rotary[1] - rotary[0]) / self.length
+
+    @property
+    def pure_rotary(self) -> bool:
+        """True if only the rotary axes move (the path parameter is in degrees)."""
+        return False
+
+    def rotary_point(self, s: np.ndarray) -> np.ndarray:
+        """Positions of A, B, C, shape (n, 3) degrees, at path parameters ``s`` (n,);
+        ``s = length`` gives ``rotary[1]`` exactly. Only for segments with ``rotary``."""
+        s = np.asarray(s, dtype=float)
+        start, end = self.rotary
+        L = self.length
+        u = (s / L)[..., None] if L > 0 else np.zeros(s.shape + (1,))
+        out = start * (1.0 - u) + end * u
+        at_end = s >= L
+        if np.any(at_end):
+            out[at_end] = end
+        return out
 
 
 @dataclass(frozen=True)
-class Line:
+class Line(_Rotary):
     """A straight move from ``start`` to ``end`` (both shape (3,), mm).
 
     ``feed`` is the programmed path feed in mm/s (``None`` for a rapid, which runs at
-    the machine's rapid rate). ``exact_stop`` is True in G61 mode. ``blend_tol`` is the
-    G64 P tolerance in mm (``None`` for bare G64). ``line`` is the 1-based source line.
+    the machine's rapid rate); deg/s for a pure-rotary move. ``exact_stop`` is True in
+    G61 mode. ``blend_tol`` is the G64 P tolerance in mm (``None`` for bare G64).
+    ``line`` is the 1-based source line. ``rotary``: see the module docstring.
     """
 
     start: np.ndarray
@@ -42,10 +86,19 @@ class Line:
     exact_stop: bool = False
     blend_tol: float | None = None
     kind: str = field(default="line", init=False)
+    rotary: np.ndarray | None = None
 
     @cached_property
     def length(self) -> float:
-        return float(np.linalg.norm(self.end - self.start))
+        xyz = float(np.linalg.norm(self.end - self.start))
+        if self.rotary is not None and xyz < XYZ_MOVES:
+            return float(np.linalg.norm(self.rotary[1] - self.rotary[0]))
+        return xyz
+
+    @property
+    def pure_rotary(self) -> bool:
+        return self.rotary is not None and \
+            float(np.linalg.norm(self.end - self.start)) < XYZ_MOVES
 
     @property
     def max_curvature(self) -> float:
@@ -61,6 +114,8 @@ class Line:
         L = self.length
         if L == 0.0:
             return np.broadcast_to(self.start, s.shape + (3,)).copy()
+        if self.pure_rotary:
+            return np.broadcast_to(self.end, s.shape + (3,)).copy()
         u = (s / L)[..., None]
         # Interpolate from both ends so that s = L gives ``end`` bit-exactly.
         return self.start * (1.0 - u) + self.end * u
@@ -69,7 +124,7 @@ class Line:
         """Unit tangents, shape (n, 3); zero for a zero-length move."""
         s = np.asarray(s, dtype=float)
         L = self.length
-        d = (self.end - self.start) / L if L > 0 else np.zeros(3)
+        d = (self.end - self.start) / L if L > 0 and not self.pure_rotary else np.zeros(3)
         return np.broadcast_to(d, s.shape + (3,)).copy()
 
     def curvature(self, s: np.ndarray) -> np.ndarray:
@@ -77,7 +132,7 @@ class Line:
 
 
 @dataclass(frozen=True)
-class Arc:
+class Arc(_Rotary):
     """A circular arc, helix or slight spiral about ``center``.
 
     ``plane`` is 17, 18 or 19; ``center`` (shape (3,)) holds the centre's two in-plane
@@ -85,7 +140,8 @@ class Arc:
     angle in radians from start to end, positive counter-clockwise in the plane (G3),
     and includes the full turns of a multi-turn arc. The radius varies linearly with
     angle from the start radius to the end radius (LinuxCNC's spiral), and the normal
-    coordinate linearly from start to end (helix).
+    coordinate linearly from start to end (helix). ``rotary``: see the module docstring
+    (its path parameter is always the arc length).
     """
 
     start: np.ndarray
@@ -98,6 +154,7 @@ class Arc:
     exact_stop: bool = False
     blend_tol: float | None = None
     kind: str = field(default="arc", init=False)
+    rotary: np.ndarray | None = None
 
     @property
     def axes(self) -> tuple[int, int, int]:

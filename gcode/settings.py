@@ -5,7 +5,9 @@ machine with an empty parameter file), ``ToolEntry`` and ``read_tool_table`` (Li
 tool table format). What does not: reading a machine file (the CLI fills ``Settings``
 from it), or using the values (``interpreter``).
 
-Every length is in mm, in machine coordinates, whatever units the program uses.
+Every length is in mm, in machine coordinates, whatever units the program uses. Each
+position or offset is (x, y, z), or (x, y, z, a, b, c) with the rotary axes in degrees
+(missing a, b, c are 0).
 
 =========================  ==========================================================
 ``work_offsets``           ``{1: (x, y, z), ...}``: the origins of G54 (1) ... G59.3 (9)
@@ -37,8 +39,12 @@ _ZERO: Vec = (0.0, 0.0, 0.0)
 
 
 def _vec(v) -> Vec:
-    x, y, z = (float(c) for c in v)
-    return (x, y, z)
+    """(x, y, z) or (x, y, z, a, b, c) as floats (a, b, c in degrees)."""
+    values = tuple(float(c) for c in v)
+    if len(values) not in (3, 6):
+        raise ValueError(f"expected 3 values (x, y, z) or 6 (x, y, z, a, b, c), got "
+                         f"{len(values)}")
+    return values
 
 
 @dataclass(frozen=True)

@@ -67,7 +67,12 @@ IN_SCOPE = [
     "CauldronDevelopmentLLC_CAMotics/examples/vcarve/vcarve.ngc",
     "SafetyDav3_cnc-sprayer/tests/fusion-inch.nc",
     "fragmuffin_pygcode/tests/test-files/linuxcnc/Mach3 write.tap",
+    # rotary axes A, B, C (G93 inverse time with A in daisy.ngc)
+    "LinuxCNC_linuxcnc/nc_files/daisy.ngc",
+    TP + "diagnostic/abc_tangent.ngc",
+    "LinuxCNC_linuxcnc/tests/interp/unit-conversion/test.ngc",
 ]
+ROTARY = set(IN_SCOPE[-3:])
 
 # rs274 rejects these only because they end without M2/M30 or '%'; jounce runs them
 # (warning W103) and their moves agree with what rs274 made before it stopped.
@@ -79,21 +84,17 @@ NO_PROGRAM_END = [
 # Programs that use something unsupported, or that rs274 also rejects: (file, code,
 # text the first error must contain, line, col). rs274's verdict is in MANIFEST.tsv.
 OUT_OF_SCOPE = [
-    # rs274 accepts these; they need rotary axes, splines or cutter compensation.
-    ("LinuxCNC_linuxcnc/nc_files/daisy.ngc", "E202", "'A0' (rotary axis", 25, 11),
+    # rs274 accepts these; they need splines, cutter compensation or G10 rotation.
     ("LinuxCNC_linuxcnc/nc_files/systems.ngc", "E201", "'G5.1' (quadratic spline)", 15, 1),
     ("LinuxCNC_linuxcnc/nc_files/nurbs/G5/nurbs-xy.ngc", "E201", "'G5.2' (NURBS)", 11, 1),
-    (TP + "diagnostic/abc_tangent.ngc", "E202", "'A0' (rotary axis", 4, 10),
     ("LinuxCNC_linuxcnc/tests/interp/inverse-time-with-comp/inverse.ngc", "E201",
      "cutter radius compensation (G42.1) is not supported", 4, 1),
-    ("LinuxCNC_linuxcnc/tests/interp/unit-conversion/test.ngc", "E202", "'A0' (rotary axis",
-     9, 20),
     ("LinuxCNC_linuxcnc/tests/interp/cam-nisley/cam.ngc", "E201",
      "cutter radius compensation (G42) is not supported", 74, 1),
     ("LinuxCNC_linuxcnc/tests/interp/rotation/g53/g53.ngc", "E203",
      "coordinate system rotation 'R45'", 2, 20),
     # rs274 rejects these too (its reason in the comment where it differs).
-    ("LinuxCNC_linuxcnc/nc_files/cone.ngc", "E202", "'B0' (rotary axis", 6, 4),  # W axis
+    ("LinuxCNC_linuxcnc/nc_files/cone.ngc", "E202", "'W100' (axis words", 34, 8),  # W axis
     ("LinuxCNC_linuxcnc/nc_files/nurbs/G5/butterfly-zx.ngc", "E201", "'G5.2' (NURBS)", 12, 1),
     ("LinuxCNC_linuxcnc/nc_files/nurbs/G6/Curva_Stella #1=1.ngc", "E201", "'G6.2' (NURBS)",
      12, 1),
@@ -156,23 +157,34 @@ _AXES = {17: (0, 1, 2), 18: (2, 0, 1), 19: (1, 2, 0)}
 def read_canon(path: Path) -> list[tuple]:
     """The motion events of an rs274 canon file, converted to mm, mm/s and machine axes.
 
-    Events: ("rapid", end), ("feed", end, feed), ("arc", plane, end, centre1, centre2,
-    rotation, feed), ("dwell", seconds), ("mode", exact_stop, blend_tol); ``end`` shape
-    (3,) mm; ``centre1, centre2`` the in-plane centre (mm); ``feed`` mm/s. rs274 prints
-    program coordinates; the offsets it announces (SET_G5X_OFFSET, SET_G92_OFFSET,
-    USE_TOOL_LENGTH_OFFSET) are added to give machine coordinates, as the front end's
-    segments are. Each event also carries the unit of its printed numbers (mm per unit).
+    Events: ("rapid", end, abc), ("feed", end, abc, feed), ("arc", plane, end, centre1,
+    centre2, rotation, feed, abc), ("dwell", seconds), ("mode", exact_stop, blend_tol);
+    ``end`` shape (3,) mm; ``abc`` shape (3,) degrees (rs274 prints A, B, C after X, Y, Z,
+    never scaled by G20); ``centre1, centre2`` the in-plane centre (mm); ``feed`` mm/s, or
+    deg/s for a move of the rotary axes alone (rs274's rate is then degrees per minute).
+    rs274 prints program coordinates; the offsets it announces (SET_G5X_OFFSET,
+    SET_G92_OFFSET, USE_TOOL_LENGTH_OFFSET) are added to give machine coordinates, as the
+    front end's segments are. Each event also carries the unit of its printed numbers (mm
+    per unit).
     """
     unit = 1.0
     plane = 17
-    feed = 0.0
-    g5x = np.zeros(3)
-    g92 = np.zeros(3)
+    rate, rate_unit = 0.0, 1.0  # the printed feed rate and the unit it was set in
+    g5x = np.zeros(6)
+    g92 = np.zeros(6)
     tool = np.zeros(3)
+    here = np.zeros(6)  # machine x, y, z, a, b, c
     events = []
 
     def xyz(args):
         return np.array([float(a) for a in args[:3]])
+
+    def axes6(args):
+        values = [float(a) for a in args[:6]]
+        return np.array(values + [0.0] * (6 - len(values)))
+
+    def scale6():  # printed to mm and degrees
+        return np.array([unit] * 3 + [1.0] * 3)
 
     with gzip.open(path, "rt") as handle:
         for text in handle:
@@ -180,34 +192,46 @@ def read_canon(path: Path) -> list[tuple]:
             if not m:
                 continue
             name, args = m[1], [a.strip() for a in m[2].split(",")] if m[2] else []
-            offset = (g5x + g92 + tool) * unit
+            offset6 = (g5x + g92) * scale6()
+            offset6[:3] += tool * unit
+            offset = offset6[:3]
+            feed = rate * rate_unit / 60.0
             if name == "USE_LENGTH_UNITS":
                 new = 25.4 if args[0] == "CANON_UNITS_INCHES" else 1.0
                 # The offsets are printed in the units in force: keep them in mm.
-                g5x, g92, tool = g5x * unit / new, g92 * unit / new, tool * unit / new
+                g5x[:3], g92[:3], tool = g5x[:3] * unit / new, g92[:3] * unit / new, \
+                    tool * unit / new
                 unit = new
             elif name == "SET_G5X_OFFSET":
-                g5x = xyz(args[1:])
+                g5x = axes6(args[1:])
             elif name == "SET_G92_OFFSET":
-                g92 = xyz(args)
+                g92 = axes6(args)
             elif name == "USE_TOOL_LENGTH_OFFSET":
                 tool = np.array([float(v) for v in args[0].split()])
             elif name == "SELECT_PLANE":
                 plane = _PLANES[args[0]]
             elif name == "SET_FEED_RATE":
-                feed = float(args[0]) * unit / 60.0
-            elif name == "STRAIGHT_TRAVERSE":
-                events.append(("rapid", xyz(args) * unit + offset, unit))
-            elif name == "STRAIGHT_FEED":
-                events.append(("feed", xyz(args) * unit + offset, feed, unit))
+                rate, rate_unit = float(args[0]), unit
+            elif name in ("STRAIGHT_TRAVERSE", "STRAIGHT_FEED"):
+                end6 = axes6(args) * scale6() + offset6
+                if name == "STRAIGHT_TRAVERSE":
+                    events.append(("rapid", end6[:3], end6[3:], unit))
+                else:
+                    if np.max(np.abs(end6[:3] - here[:3])) < 1e-9 and \
+                            np.any(end6[3:] != here[3:]):
+                        feed = rate / 60.0  # the rotary axes alone: degrees per minute
+                    events.append(("feed", end6[:3], end6[3:], feed, unit))
+                here = end6
             elif name == "ARC_FEED":
                 p, q, n = _AXES[plane]
                 e1, e2, c1, c2 = (float(a) * unit for a in args[:4])
                 rotation, normal = int(args[4]), float(args[5]) * unit
                 end = np.zeros(3)
                 end[p], end[q], end[n] = e1 + offset[p], e2 + offset[q], normal + offset[n]
+                abc = np.array([float(a) for a in args[6:9]]) + offset6[3:]
                 events.append(("arc", plane, end, c1 + offset[p], c2 + offset[q], rotation,
-                               feed, unit))
+                               feed, abc, unit))
+                here = np.concatenate([end, abc])
             elif name == "DWELL":
                 events.append(("dwell", float(args[0])))
             elif name in ("PROGRAM_STOP", "OPTIONAL_PROGRAM_STOP"):
@@ -238,6 +262,16 @@ def compare_with_canon(program: gcode.Program, events: list[tuple]) -> list[str]
 
     mode = (False, None, 1.0)  # rs274 starts in G64 without tolerance
     k = 0
+    abc = np.zeros(3)  # where the rotary axes are
+
+    def rotary_differs(seg, want) -> bool:
+        nonlocal abc
+        if getattr(seg, "rotary", None) is not None:
+            if np.max(np.abs(seg.rotary[0] - abc)) > 1e-9:
+                return True
+            abc = seg.rotary[1]
+        return np.max(np.abs(abc - want)) > 0.5e-4 * (1 + 1e-6) + 1e-9
+
     for ev in events:
         kind = ev[0]
         if kind == "mode":
@@ -253,15 +287,17 @@ def compare_with_canon(program: gcode.Program, events: list[tuple]) -> list[str]
                 problems.append(f"{where}: expected dwell {ev[1]}, got {seg}")
             continue
         if kind in ("rapid", "feed"):
-            end, unit = ev[1], ev[-1]
+            end, want_abc, unit = ev[1], ev[2], ev[-1]
             ok = isinstance(seg, Line) and seg.rapid == (kind == "rapid")
             if not ok or np.max(np.abs(seg.end - end)) > res(unit):
                 problems.append(f"{where}: expected {kind} to {end}, got {seg}")
                 continue
-            if kind == "feed" and not math.isclose(seg.feed, ev[2], rel_tol=1e-4, abs_tol=1e-6):
-                problems.append(f"{where}: feed {seg.feed} mm/s, rs274 {ev[2]} mm/s")
+            if rotary_differs(seg, want_abc):
+                problems.append(f"{where}: rotary axes at {abc}, rs274 {want_abc}")
+            if kind == "feed" and not math.isclose(seg.feed, ev[3], rel_tol=1e-4, abs_tol=1e-6):
+                problems.append(f"{where}: feed {seg.feed} mm/s, rs274 {ev[3]} mm/s")
         else:
-            _, plane, end, c1, c2, rotation, feed, unit = ev
+            _, plane, end, c1, c2, rotation, feed, want_abc, unit = ev
             if not isinstance(seg, Arc) or seg.plane != plane:
                 problems.append(f"{where}: expected arc in G{plane}, got {seg}")
                 continue
@@ -273,6 +309,8 @@ def compare_with_canon(program: gcode.Program, events: list[tuple]) -> list[str]
                 problems.append(f"{where}: rotation {_turns(seg.sweep)}, rs274 {rotation}")
             if not math.isclose(seg.feed, feed, rel_tol=1e-4, abs_tol=1e-6):
                 problems.append(f"{where}: feed {seg.feed} mm/s, rs274 {feed} mm/s")
+            if rotary_differs(seg, want_abc):
+                problems.append(f"{where}: rotary axes at {abc}, rs274 {want_abc}")
         exact, tol, unit = mode
         if seg.exact_stop != exact or (tol is None) != (seg.blend_tol is None) or (
                 tol is not None and abs(seg.blend_tol - tol) > res(unit)):
@@ -327,7 +365,7 @@ def test_every_program_rs274_accepts_is_in_scope_or_names_an_unsupported_constru
                 if row["kind"] == "program" and row["rs274_2.9.0pre1_result"] == "ok"}
     unsupported = {c[0] for c in OUT_OF_SCOPE if c[1] in ("E201", "E202", "E203")}
     assert accepted == set(IN_SCOPE) | (accepted & unsupported)
-    assert len(IN_SCOPE) == 19 and len(accepted - set(IN_SCOPE)) == 8
+    assert len(IN_SCOPE) == 22 and len(accepted - set(IN_SCOPE)) == 5
 
 
 @needs_corpus
@@ -453,8 +491,10 @@ def _without_tool_words(path: Path, out: Path) -> Path:
 
 @needs_linuxcnc
 def test_in_scope_corpus_programs_agree_with_linuxcncs_gcode_module_to_a_micrometre(tmp_path):
-    # The module's embedded interpreter ignores M98 (rs274 runs it; see the canon test).
-    names = [n for n in IN_SCOPE + NO_PROGRAM_END if "m98m99" not in n]
+    # The module's embedded interpreter ignores M98 (rs274 runs it; see the canon test),
+    # and the axis mask this harness gives it is X, Y, Z: rotary programs are compared
+    # with rs274 only.
+    names = [n for n in IN_SCOPE + NO_PROGRAM_END if "m98m99" not in n and n not in ROTARY]
     copies = [_without_tool_words(CORPUS / n, tmp_path / f"{i}{Path(n).suffix}")
               for i, n in enumerate(names)]
     run = subprocess.run([SYSTEM_PYTHON, str(LINUXCNC_MOVES), *map(str, copies)],

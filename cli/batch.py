@@ -83,6 +83,8 @@ def run_job(job: Job, progress: Callable[[int, int], None] | None = None) -> Out
     ``progress(line, lines)`` (the source line being sampled, of the file's lines) is
     called once per sampled chunk.
     """
+    import numpy as np
+
     import gcode
     from planner.samples import Samples
     from planner.trajectory import Summary, plan_blocks, sample_blocks
@@ -92,6 +94,7 @@ def run_job(job: Job, progress: Callable[[int, int], None] | None = None) -> Out
     try:
         try:
             reader = gcode.open_program(job.program)
+            rotary = gcode.rotary_axes(job.program)  # their columns go in the header
         except OSError as error:
             raise Failure(f"cannot read {job.program}: {error.strerror or error}", EXIT_IO) from error
         # The program streams: read, planned and sampled a piece at a time, so memory does
@@ -104,7 +107,8 @@ def run_job(job: Job, progress: Callable[[int, int], None] | None = None) -> Out
         total_lines = _count_lines(job.program) if progress is not None else 0
 
         def chunks():
-            for chunk in sample_blocks(blocks, machine.period, summary=summary):
+            for chunk in sample_blocks(blocks, machine.period, summary=summary,
+                                       rotary=np.zeros(3) if rotary else None):
                 if keep is not None:
                     keep.append(chunk)
                 if progress is not None:
@@ -117,21 +121,22 @@ def run_job(job: Job, progress: Callable[[int, int], None] | None = None) -> Out
                     target.parent.mkdir(parents=True, exist_ok=True)
             with contextlib.ExitStack() as stack:
                 if job.output is None:
-                    outcome.rows = write_csv(sys.stdout.buffer, chunks())
+                    outcome.rows = write_csv(sys.stdout.buffer, chunks(), rotary)
                     sys.stdout.buffer.flush()
                 else:
                     tmp = stack.enter_context(atomic_output(job.output))
                     if job.fmt == "parquet":
-                        outcome.rows = write_parquet(tmp, chunks())
+                        outcome.rows = write_parquet(tmp, chunks(), rotary)
                     else:
                         with open(tmp, "wb") as stream:
-                            outcome.rows = write_csv(stream, chunks())
+                            outcome.rows = write_csv(stream, chunks(), rotary)
                     outcome.outputs.append(str(job.output))
                 if job.rrd is not None:
                     from .rerun_log import write_recording
 
                     tmp_rrd = stack.enter_context(atomic_output(job.rrd))
                     write_recording(tmp_rrd, Samples.concat(keep), name=job.program.name,
+                                    rotary=rotary,
                                     limits={"feed": machine.limits.feed, "accel": machine.limits.accel,
                                             "jerk": machine.limits.jerk, "snap": machine.limits.snap})
                     outcome.outputs.append(str(job.rrd))

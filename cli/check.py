@@ -9,13 +9,15 @@ What is checked (``h`` the sampling period, the median time step of the first ch
 
 * the time grid: every step equals ``h`` (within the time column's rounding); time
   increases;
-* per axis x, y, z: velocity, acceleration and jerk from forward differences of the
+* per axis x, y, z (and a, b, c, the rotary axes in degrees, when the file has those
+  columns): velocity, acceleration and jerk from forward differences of the
   positions, Delta^n p / h^n, against the machine file's axis limits; the path
   (resultant) speed, acceleration and jerk likewise against the path limits (speed
   against the larger of the feed limit and the rapid rate);
 * when the file has them, the tangential columns: 0 <= feed <= limit, |accel|, |jerk|,
   |snap| within their limits, their steps between rows within limit * h (continuity), and
-  the feed against the speed the positions show.
+  the feed against the speed the positions show (during a pure-rotary move, where X, Y, Z
+  stand still, the feed is the angular speed of a, b, c together, as jounce plans it).
 
 A forward difference Delta^n p / h^n is an average of the n-th derivative over n
 periods (with a non-negative B-spline weight), so it never exceeds the derivative's
@@ -42,7 +44,7 @@ from pathlib import Path
 import click
 import numpy as np
 
-from planner.limits import LINEAR_AXES, Machine
+from planner.limits import LINEAR_AXES, ROTARY_AXES, Machine
 
 from .errors import EXIT_IO, EXIT_PROGRAM, Failure
 from .options import machine_options, pop_machine_options
@@ -158,6 +160,8 @@ class SetpointCheck:
         self._carry: dict[str, np.ndarray] | None = None
         self._base = 0
         self._pos_scale = 0.0
+        self._rot_scale = 0.0
+        self.rotary = [a for a in ROTARY_AXES if a in columns]
 
     # -- helpers
 
@@ -209,6 +213,9 @@ class SetpointCheck:
         self.rows += n_new
         self._pos_scale = max(self._pos_scale, float(np.nanmax(np.abs(
             np.column_stack([data[a] for a in LINEAR_AXES])))) if len(data["t"]) else 0.0)
+        if self.rotary and len(data["t"]):
+            self._rot_scale = max(self._rot_scale, float(np.nanmax(np.abs(
+                np.column_stack([data[a] for a in self.rotary])))))
         if self.period is None:
             steps = np.diff(data["t"][:10_001])
             if len(steps) == 0:
@@ -255,6 +262,15 @@ class SetpointCheck:
                              allowance, data)
             self._update(f"path {names[order]}", units[order], np.linalg.norm(diff, axis=1),
                          path_limits[order] if limited else None, allowance * math.sqrt(3), data)
+            for axis in self.rotary:
+                values = np.diff(data[axis], n=order) / h ** order
+                q = self.quantum.get(axis, 0.0)
+                allowance = (2 ** (order - 1) * q + 2 ** order * (
+                    4 * _EPS * self._rot_scale + timing)) / h ** order
+                limit = getattr(lim.rotary[ROTARY_AXES.index(axis)], names[order]) \
+                    if limited else None
+                self._update(f"{axis} {names[order]}", units[order].replace("mm", "deg"),
+                             np.abs(values), limit, allowance, data)
 
         column_limits = {"feed": max(lim.feed, lim.rapid), "accel": lim.accel, "jerk": lim.jerk,
                          "snap": lim.snap}
@@ -278,6 +294,11 @@ class SetpointCheck:
                          self.quantum.get("feed", 0.0) / 2, data)
             if len(position) > 1:
                 speed = np.linalg.norm(np.diff(position, axis=0), axis=1) / h
+                if self.rotary:
+                    # X, Y, Z still: a pure-rotary move, whose feed is angular
+                    turning = np.column_stack([data[a] for a in self.rotary])
+                    angular = np.linalg.norm(np.diff(turning, axis=0), axis=1) / h
+                    speed = np.where(speed == 0.0, angular, speed)
                 mean_feed = 0.5 * (data["feed"][1:] + data["feed"][:-1])
                 # the trapezoid rule on the feed is exact where the acceleration is constant
                 # and off by at most A h / 4 where it steps
@@ -303,7 +324,7 @@ def check_file(path: Path, machine: Machine, rtol: float = 1e-6) -> SetpointChec
     if missing:
         raise Failure(f"{path}: no column{'s' if len(missing) > 1 else ''} {', '.join(missing)} "
                       f"(a setpoint file needs at least t, x, y, z; it has {', '.join(names)})", EXIT_IO)
-    wanted = [c for c in REQUIRED + TANGENTIAL + ("line",) if c in names]
+    wanted = [c for c in REQUIRED + ROTARY_AXES + TANGENTIAL + ("line",) if c in names]
     check = SetpointCheck(machine, names, quantum, rtol)
     try:
         for batch in batches:

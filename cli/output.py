@@ -6,7 +6,8 @@ writing finished, so that a failure or an interrupt never leaves a half-written 
 (``partial_files`` finds what an interrupted writer in another process left).
 What does not: planning or sampling.
 
-Both formats have the same columns (``COLUMNS``). CSV rounds them (``*_DECIMALS``);
+Both formats have the same columns (``COLUMNS``, with ``a``, ``b``, ``c`` after ``z`` for
+the rotary axes a program uses: ``columns``). CSV rounds them (``*_DECIMALS``);
 Parquet keeps the float64 values as computed, zstd-compressed, one row group per chunk
 so that memory stays bounded.
 """
@@ -32,6 +33,20 @@ DERIVATIVE_DECIMALS = 6
 
 
 FORMATS = ("csv", "parquet")
+ROTARY_COLUMNS = ("a", "b", "c")
+
+
+def columns(rotary: str = "") -> tuple[str, ...]:
+    """The column names of a setpoint file whose program uses the rotary axes ``rotary``
+    (a string of ``a``, ``b``, ``c``): their positions (degrees) follow ``z``."""
+    return COLUMNS[:4] + tuple(c for c in ROTARY_COLUMNS if c in rotary) + COLUMNS[4:]
+
+
+def _rotary_columns(chunk: Samples, rotary: str, convert) -> dict:
+    if not rotary:
+        return {}
+    values = chunk.rotary if chunk.rotary is not None else np.zeros((len(chunk), 3))
+    return {c: convert(values[:, i]) for i, c in enumerate(ROTARY_COLUMNS) if c in rotary}
 
 
 def format_of(path: str | Path, default: str = "csv") -> str:
@@ -73,7 +88,7 @@ def atomic_output(path: Path) -> Iterator[Path]:
         raise
 
 
-def _table(chunk: Samples):
+def _table(chunk: Samples, rotary: str = ""):
     import pyarrow as pa
 
     def rounded(values: np.ndarray, decimals: int):
@@ -87,6 +102,7 @@ def _table(chunk: Samples):
         "x": rounded(chunk.position[:, 0], POSITION_DECIMALS),
         "y": rounded(chunk.position[:, 1], POSITION_DECIMALS),
         "z": rounded(chunk.position[:, 2], POSITION_DECIMALS),
+        **_rotary_columns(chunk, rotary, lambda v: rounded(v, POSITION_DECIMALS)),
         "feed": rounded(chunk.feed, DERIVATIVE_DECIMALS),
         "accel": rounded(chunk.accel, DERIVATIVE_DECIMALS),
         "jerk": rounded(chunk.jerk, DERIVATIVE_DECIMALS),
@@ -95,20 +111,21 @@ def _table(chunk: Samples):
     })
 
 
-def write_csv(stream: BinaryIO, chunks: Iterable[Samples]) -> int:
-    """Write a header and every chunk's rows to ``stream``; return the row count."""
+def write_csv(stream: BinaryIO, chunks: Iterable[Samples], rotary: str = "") -> int:
+    """Write a header and every chunk's rows to ``stream``; return the row count.
+    ``rotary``: the rotary axes whose columns to write (see ``columns``)."""
     import pyarrow.csv as pacsv
 
-    stream.write((",".join(COLUMNS) + "\n").encode())
+    stream.write((",".join(columns(rotary)) + "\n").encode())
     options = pacsv.WriteOptions(include_header=False, quoting_header="none")
     rows = 0
     for chunk in chunks:
-        pacsv.write_csv(_table(chunk), stream, options)
+        pacsv.write_csv(_table(chunk, rotary), stream, options)
         rows += len(chunk)
     return rows
 
 
-def _raw_table(chunk: Samples):
+def _raw_table(chunk: Samples, rotary: str = ""):
     import pyarrow as pa
 
     return pa.table({
@@ -116,6 +133,7 @@ def _raw_table(chunk: Samples):
         "x": pa.array(chunk.position[:, 0], type=pa.float64()),
         "y": pa.array(chunk.position[:, 1], type=pa.float64()),
         "z": pa.array(chunk.position[:, 2], type=pa.float64()),
+        **_rotary_columns(chunk, rotary, lambda v: pa.array(v, type=pa.float64())),
         "feed": pa.array(chunk.feed, type=pa.float64()),
         "accel": pa.array(chunk.accel, type=pa.float64()),
         "jerk": pa.array(chunk.jerk, type=pa.float64()),
@@ -124,15 +142,16 @@ def _raw_table(chunk: Samples):
     })
 
 
-def write_parquet(path: str | Path, chunks: Iterable[Samples]) -> int:
-    """Write every chunk to the Parquet file ``path`` (one row group each); the row count."""
+def write_parquet(path: str | Path, chunks: Iterable[Samples], rotary: str = "") -> int:
+    """Write every chunk to the Parquet file ``path`` (one row group each); the row count.
+    ``rotary``: the rotary axes whose columns to write (see ``columns``)."""
     import pyarrow.parquet as pq
 
     writer = None
     rows = 0
     try:
         for chunk in chunks:
-            table = _raw_table(chunk)
+            table = _raw_table(chunk, rotary)
             if writer is None:
                 writer = pq.ParquetWriter(str(path), table.schema, compression="zstd")
             writer.write_table(table)

@@ -22,6 +22,8 @@ path               archetype      content
 ``/motion/jerk``   Scalars        on ``time``; path-tangential jerk, mm/s^3
 ``/motion/snap``   Scalars        on ``time``; path-tangential snap, mm/s^4
 ``/axes``          Scalars        on ``time``; three lines named ``x``, ``y``, ``z``: axis positions, mm
+``/rotary``        Scalars        on ``time``, only for a program with rotary axes: one line per axis
+                                  it uses (``a``, ``b``, ``c``), degrees
 ``/limits/<q>``    Scalars        only for the limits given, q in feed/accel/jerk/snap: the limit
                                   (and its negative, except for feed) logged at the first and last
                                   time stamp, so the plot draws it as a horizontal line
@@ -89,6 +91,8 @@ _QUANTITIES = (
     ("snap", "/motion/snap", "Snap (mm/s⁴)", (150, 230, 120)),
 )
 _AXIS_COLOURS = [(230, 70, 70), (70, 200, 70), (80, 130, 255)]  # x red, y green, z blue
+_ROTARY_COLOURS = [(240, 160, 40), (200, 90, 220), (60, 210, 210)]
+_ROTARY_NAMES = ["orange", "violet", "cyan"]
 #: Series colour of each profile family in comparisons.
 FAMILY_COLOURS = {"smooth": (255, 150, 30), "scurve": (70, 160, 255), "trapezoid": (120, 220, 110)}
 _LIMIT_COLOUR = (160, 160, 160)
@@ -277,6 +281,7 @@ def write_recording(
     name: str = "jounce",
     limits: dict | None = None,
     max_rate_hz: float | None = None,
+    rotary: str = "",
 ) -> None:
     """Write ``samples`` to the .rrd file ``path`` (entity paths in the module docstring).
 
@@ -289,6 +294,8 @@ def write_recording(
         any subset; ``None`` or ``inf`` values are unlimited and draw nothing. Drawn as
         horizontal lines in the matching plot.
     max_rate_hz : optional highest rate of the time-stamped entities, Hz; see module docstring.
+    rotary : the rotary axes to plot (a string of ``a``, ``b``, ``c``; ``samples.rotary`` holds
+        their positions in degrees)
 
     Raises
     ------
@@ -322,6 +329,14 @@ def write_recording(
             title += f", limit {limit:.4g}" if key == "feed" else f", limit ±{limit:.4g}"
             contents.append(f"/limits/{key}")
         plots.append((title, contents, _value_range([values, np.array(limit_lines.get(key, [0.0]))])))
+    rotary_index = [i for i, c in enumerate("abc") if c in rotary]
+    if rotary_index and samples.rotary is not None:
+        angles = np.asarray(samples.rotary, dtype=np.float64)[:, rotary_index]
+        series.append(("/rotary", angles[rows]))
+        names = ", ".join(f"{'abc'[i]} {_ROTARY_NAMES[i]}" for i in rotary_index)
+        plots.append((f"Rotary axes (degrees): {names}", ["/rotary"], _value_range([angles])))
+    else:
+        rotary_index = []
     series.append(("/axes", position[rows]))
     plots.append(("Axis position (mm): x red, y green, z blue", ["/axes"], _value_range([position])))
 
@@ -344,6 +359,10 @@ def write_recording(
         for key, entity, _, colour in _QUANTITIES:
             rec.log(entity, rr.SeriesLines(names=key, colors=[colour]), static=True)
         rec.log("/axes", rr.SeriesLines(names=["x", "y", "z"], colors=_AXIS_COLOURS), static=True)
+        if rotary_index:
+            rec.log("/rotary", rr.SeriesLines(names=["abc"[i] for i in rotary_index],
+                                              colors=[_ROTARY_COLOURS[i] for i in rotary_index]),
+                    static=True)
 
         # exact integer nanoseconds: float seconds would be truncated, not rounded
         nanos = np.round(t[rows] * 1e9).astype(np.int64).view("timedelta64[ns]")

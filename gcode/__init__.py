@@ -8,6 +8,7 @@ Public API::
     read_text(text, filename="<string>", settings=None) -> ProgramReader
     Settings     (work offsets, G92, G28/G30 positions, tool table, ...: ``settings``)
     ToolEntry, read_tool_table(path, units="mm")
+    rotary_axes(path) -> "", "a", "ac", ...: the rotary axes a program names
     Program      (filename, segments, warnings, lines, inch, end_line)
     ProgramReader (.segments() generator; then warnings, lines, inch, end_line)
     GCodeError   (.diagnostics: list[Diagnostic], at least one error)
@@ -36,6 +37,7 @@ from __future__ import annotations
 
 import os
 
+from .axes import rotary_axes
 from .diagnostics import CODES, Diagnostic, GCodeError
 from .interpreter import Interpreter
 from .parser import Parser, split_lines  # noqa: F401 - used by tests and tools
@@ -46,7 +48,7 @@ from .source import FileLines, TextLines
 
 __all__ = ["CODES", "Diagnostic", "GCodeError", "Program", "ProgramReader", "Settings",
            "ToolEntry", "open_program", "parse_file", "parse_text", "read_text",
-           "read_tool_table"]
+           "read_tool_table", "rotary_axes"]
 
 
 def _run(lines, filename: str, settings: Settings | None) -> Run:

@@ -335,7 +335,7 @@ def blend_corners(segments: Iterable[Line | Arc | Dwell], limits: Limits, period
     """Stream ``segments`` with every blendable corner replaced by a ``Blend``.
 
     A corner is blended when both sides are lines of the same kind (two feed moves or two
-    rapids), the incoming one is in G64 mode (not G61) and not ``exact_stop``, the turn is
+    rapids) that turn no rotary axis, the incoming one is in G64 mode (not G61) and not ``exact_stop``, the turn is
     large enough that passing it unblended would limit the feed below both lines' feeds
     (``junction.junction_feed``) yet not a reversal, and the blend loses less time than
     stopping would (``_worth_blending``): a sharp corner with a tight tolerance gives a
@@ -351,7 +351,8 @@ def blend_corners(segments: Iterable[Line | Arc | Dwell], limits: Limits, period
             continue
         d = 0.0
         if (not exact_stop and isinstance(held, Line) and isinstance(seg, Line)
-                and not held.exact_stop and held.rapid == seg.rapid):
+                and not held.exact_stop and held.rapid == seg.rapid
+                and held.rotary is None and seg.rotary is None):  # rotary: exact corner
             t_in, t_out = _direction(held), _direction(seg)
             feed_in = limits.rapid if held.rapid else min(held.feed, limits.feed)
             feed_out = limits.rapid if seg.rapid else min(seg.feed, limits.feed)

@@ -46,6 +46,9 @@ Per-axis limits (V_i, A_i, J_i, S_i of axis i):
 * Other curves (NURBS): every axis's component is at most the resultant, so the resultant
   bound above is applied with each axis's limits as well.
 
+Rotary axes A, B, C move linearly in the path parameter of every segment that turns them,
+so their limits project exactly, as for a line (``planner.rotary``).
+
 Snap: on lines the per-axis snap is projected exactly; on curves only the tangential snap
 is limited (S_t = min(S, S_i / rho)); the normal parts of the snap are not bounded.
 """
@@ -58,6 +61,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .limits import INF, Limits
+from .rotary import rotary_caps
 
 _TANGENTIAL_SHARE = 0.5
 # direction components below this (of a unit vector) do not move the axis measurably
@@ -211,8 +215,16 @@ def _other_curve_caps(feed: float, segment, limits: Limits) -> Caps:
 
 def segment_caps(segment, limits: Limits) -> Caps:
     """Caps for one segment: its programmed feed (or the rapid rate for G0) clamped to the
-    machine's highest feed, then capped by its curvature and by the axis limits projected on
-    its direction (see the module docstring)."""
+    machine's highest feed, then capped by its curvature, by the axis limits projected on
+    its direction (see the module docstring) and by the limits of the rotary axes it turns
+    (``planner.rotary``)."""
+    caps = _xyz_caps(segment, limits)
+    if getattr(segment, "rotary", None) is not None:
+        caps = rotary_caps(caps, segment, limits)
+    return caps
+
+
+def _xyz_caps(segment, limits: Limits) -> Caps:
     rapid = getattr(segment, "rapid", False)
     feed = limits.rapid if rapid else min(segment.feed, limits.feed)
     if not limits.has_axis_limits:
@@ -220,7 +232,8 @@ def segment_caps(segment, limits: Limits) -> Caps:
     kind = getattr(segment, "kind", None)
     if kind == "line":
         length = segment.length
-        direction = (segment.end - segment.start) / length if length > 0 else np.zeros(3)
+        direction = (segment.end - segment.start) / length if length > 0 and \
+            not segment.pure_rotary else np.zeros(3)
         return _line_caps(feed, direction, rapid, limits)
     if kind == "arc":
         return _arc_caps(feed, segment, limits)

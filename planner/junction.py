@@ -15,7 +15,8 @@ The tool follows the programmed path exactly, so at a junction its velocity vect
   jerk of that over T.
 
 The junction feed keeps both together within ``SHARE`` of the path's acceleration and
-jerk limits, and their components on each axis within ``SHARE`` of that axis's limits.
+jerk limits, and their components on each axis within ``SHARE`` of that axis's limits;
+a step of a rotary axis's rate counts the same way (``planner.rotary.rotary_budgets``).
 
 Collinear lines and truly tangent junctions get no limit beyond the two segments' own
 caps. A corner of more than a few degrees comes out as a practical stop: 0.01 mm/s at
@@ -32,6 +33,7 @@ import numpy as np
 from gcode.segments import Arc, Line
 
 from .limits import Limits
+from .rotary import rotary_budgets
 
 SHARE = 0.5
 # Junctions whose directions differ by less than this (radians) are tangent.
@@ -42,6 +44,8 @@ def end_tangent(seg: Line | Arc, at_end: bool) -> np.ndarray:
     """Unit tangent at the start or end of ``seg``; curves other than lines and arcs say
     it themselves (``end_tangent(at_end)``)."""
     if isinstance(seg, Line):
+        if seg.pure_rotary:  # X, Y, Z stand still; planner.rotary has its direction
+            return np.zeros(3)
         return (seg.end - seg.start) / seg.length
     if not isinstance(seg, Arc) and hasattr(seg, "end_tangent"):
         return seg.end_tangent(at_end)
@@ -134,7 +138,8 @@ def junction_feed(before, after, limits: Limits, period: float,
     T = period
     share_a, share_j = SHARES[family]
     feed = math.inf
-    for turn, bend, A, J in _budgets(*turn_and_bend(before, after), limits):
+    for turn, bend, A, J in _budgets(*turn_and_bend(before, after), limits) + \
+            rotary_budgets(before, after, limits):
         if turn == 0.0 and bend == 0.0:
             continue
         feed = min(feed, _highest_feed(bend, turn / T, share_a * A),
@@ -146,7 +151,8 @@ def run_kicks_fit(before, after, feed: float, limits: Limits, period: float,
                   share: float) -> bool:
     """Whether ``before`` and ``after`` may share one profile at up to ``feed``: the kicks
     of their junction within ``share`` of the path's and every limited axis's limits."""
-    for turn, bend, A, J in _budgets(*turn_and_bend(before, after), limits):
+    for turn, bend, A, J in _budgets(*turn_and_bend(before, after), limits) + \
+            rotary_budgets(before, after, limits):
         a, j = kicks(turn, bend, feed, period)
         if a > share * A or j > share * J:
             return False

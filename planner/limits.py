@@ -1,7 +1,7 @@
 """Machine limits: along the path, per axis, and the machine file that holds them.
 
 What lives here: the ``Limits`` record the planner consumes (path feed, acceleration, jerk
-and snap limits, rapid rate, and per-axis limits of X, Y and Z), the ``Machine`` record
+and snap limits, rapid rate, and per-axis limits of X, Y, Z and A, B, C), the ``Machine`` record
 (limits plus default profile, sampling period and tolerances), the embedded defaults used
 when no machine file or option is given, and ``load_machine`` / ``parse_machine``, which
 read a TOML machine file and report problems as ``MachineFileError`` with file, line and
@@ -31,7 +31,7 @@ default, a missing axis limit means that axis does not limit the motion)::
     blend = 0.01                # mm, default corner deviation (G64 without P)
     chord = 0.001               # mm, chord error when curves are approximated
 
-    [axis.x]                    # also y, z (mm) and a, b, c (degrees)
+    [axis.x]                    # also y, z (mm) and a, b, c (degrees, deg/s ...)
     max_velocity = 250          # mm/s
     max_acceleration = 2000     # mm/s^2
     max_jerk = 40000            # mm/s^3
@@ -118,6 +118,9 @@ class Limits:
     axes : (AxisLimits, AxisLimits, AxisLimits)
         Limits of the X, Y and Z axes; ``caps`` projects them on every block's direction.
         The default is unlimited axes: only the path limits apply.
+    rotary : (AxisLimits, AxisLimits, AxisLimits)
+        Limits of the rotary axes A, B and C (deg/s, deg/s^2, deg/s^3, deg/s^4), applied
+        to the blocks that turn them (``planner.rotary``); unlimited by default.
     """
 
     feed: float = 10000.0 / 60.0
@@ -126,6 +129,7 @@ class Limits:
     snap: float = 1.0e6
     rapid: float = 15000.0 / 60.0
     axes: tuple[AxisLimits, AxisLimits, AxisLimits] = (UNLIMITED_AXIS,) * 3
+    rotary: tuple[AxisLimits, AxisLimits, AxisLimits] = (UNLIMITED_AXIS,) * 3
 
     PATH_FIELDS = ("feed", "accel", "jerk", "snap", "rapid")
 
@@ -138,10 +142,18 @@ class Limits:
         if len(axes) != 3 or not all(isinstance(a, AxisLimits) for a in axes):
             raise ValueError("axes must be three AxisLimits (x, y, z)")
         object.__setattr__(self, "axes", axes)
+        rotary = tuple(self.rotary)
+        if len(rotary) != 3 or not all(isinstance(a, AxisLimits) for a in rotary):
+            raise ValueError("rotary must be three AxisLimits (a, b, c)")
+        object.__setattr__(self, "rotary", rotary)
 
     @property
     def has_axis_limits(self) -> bool:
         return any(a.limited for a in self.axes)
+
+    @property
+    def has_rotary_limits(self) -> bool:
+        return any(a.limited for a in self.rotary)
 
     def with_overrides(self, **values) -> "Limits":
         """A copy with the given limits replaced (``None`` keeps the current value)."""
@@ -169,8 +181,8 @@ class Machine:
     """Everything a machine file says: limits, default profile and period, tolerances.
 
     ``source`` is the file it came from (``None`` for the embedded defaults); ``rotary``
-    holds the limits of the A, B and C axes that the file gave (the planner moves X, Y
-    and Z only, so they are stored, not used).
+    holds the limits of the A, B and C axes that the file gave (also in
+    ``limits.rotary``, where the planner reads them).
     """
 
     limits: Limits = DEFAULT_LIMITS
@@ -415,7 +427,8 @@ def parse_machine(text: str, filename: str = "<machine>") -> Machine:
         axes[axis_name] = AxisLimits(**values)
 
     limits = DEFAULT_LIMITS.with_overrides(
-        **path_values, axes=tuple(axes.get(a, UNLIMITED_AXIS) for a in LINEAR_AXES))
+        **path_values, axes=tuple(axes.get(a, UNLIMITED_AXIS) for a in LINEAR_AXES),
+        rotary=tuple(axes.get(a, UNLIMITED_AXIS) for a in ROTARY_AXES))
     return Machine(
         limits=limits,
         profile=profile,

@@ -24,6 +24,10 @@ class Samples:
         from the profile.
     line : (n,) int
         Source line of the block being executed at each sample.
+    rotary : (n, 3) float or None
+        Positions of the rotary axes A, B, C in degrees, when they were asked for
+        (``trajectory.sample_blocks(..., rotary=...)``). During a pure-rotary move the
+        tangential values are per second along the rotary distance (deg/s, ...).
     """
 
     t: np.ndarray
@@ -33,6 +37,7 @@ class Samples:
     jerk: np.ndarray
     snap: np.ndarray
     line: np.ndarray
+    rotary: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.t)
@@ -42,5 +47,10 @@ class Samples:
         """One record holding the rows of ``parts`` in order."""
         if len(parts) == 1:
             return parts[0]
+        rotary = None
+        if any(p.rotary is not None for p in parts):
+            rotary = np.concatenate([p.rotary if p.rotary is not None else
+                                     np.full((len(p), 3), np.nan) for p in parts])
         return cls(*(np.concatenate([getattr(p, name) for p in parts])
-                     for name in ("t", "position", "feed", "accel", "jerk", "snap", "line")))
+                     for name in ("t", "position", "feed", "accel", "jerk", "snap", "line")),
+                   rotary)

@@ -26,6 +26,7 @@ from .caps import Caps
 from .limits import DEFAULT_CHORD_TOL, DEFAULT_PERIOD, Limits
 from .lookahead import lookahead
 from .path import Run
+from .rotary import run_rotary, run_rotary_end
 from .samples import Samples
 
 @dataclass
@@ -137,25 +138,30 @@ def _grid_index(t: float, period: float) -> int:
     return k
 
 
-def sample(plan: Plan, period: float, chunk_rows: int = 262_144) -> Iterator[Samples]:
+def sample(plan: Plan, period: float, chunk_rows: int = 262_144,
+           rotary: np.ndarray | None = None) -> Iterator[Samples]:
     """Setpoints of a kept ``plan``; see ``sample_blocks``."""
-    return sample_blocks(plan.blocks, period, chunk_rows)
+    return sample_blocks(plan.blocks, period, chunk_rows, rotary=rotary)
 
 
 def sample_blocks(blocks: Iterable[Block], period: float, chunk_rows: int = 262_144,
-                  summary: Summary | None = None) -> Iterator[Samples]:
+                  summary: Summary | None = None,
+                  rotary: np.ndarray | None = None) -> Iterator[Samples]:
     """Setpoints of ``blocks`` at ``t = k * period``, k = 0, 1, ..., in chunks of about
     ``chunk_rows`` rows, consuming the blocks lazily (memory stays bounded).
 
     Each block owns the grid points in [start, start + duration). One last row at the
     first grid point at or after the end of the program holds the final position
     exactly, at rest. ``summary``, if given, is filled in as the blocks pass.
+    ``rotary``, if given, is where the rotary axes A, B, C start (degrees, (3,)): every
+    chunk then carries their positions too (``planner.rotary``).
     """
     if not period > 0.0:
         raise ValueError("period must be positive")
     summary = Summary() if summary is None else summary
     pending: list[Samples] = []
     rows = 0
+    hold = None if rotary is None else np.asarray(rotary, dtype=float)
     for block in blocks:
         summary.add(block)
         k0 = _grid_index(block.start, period)
@@ -163,27 +169,46 @@ def sample_blocks(blocks: Iterable[Block], period: float, chunk_rows: int = 262_
         for lo in range(k0, k1, chunk_rows):
             hi = min(k1, lo + chunk_rows)
             pending.append(_sample_block(block, np.arange(lo, hi), period))
+            if hold is not None:
+                pending[-1].rotary = _rotary_of(block, np.arange(lo, hi), period, hold)
             rows += hi - lo
             if rows >= chunk_rows:
                 yield Samples.concat(pending)
                 pending, rows = [], 0
+        if hold is not None and block.path is not None:
+            hold = run_rotary_end(block.path, hold)
     k_end = _grid_index(summary.duration, period)
     pending.append(_at_rest(np.array([k_end]), period, summary.final_position,
                             summary.last_line))
+    if hold is not None:
+        pending[-1].rotary = hold[None, :].copy()
     yield Samples.concat(pending)
+
+
+def _rotary_of(block: Block, k: np.ndarray, period: float, hold: np.ndarray) -> np.ndarray:
+    """Positions of the rotary axes, (n, 3) degrees, at grid points ``k`` of ``block``;
+    ``hold`` is where they are when the block starts."""
+    if block.profile is None or block.path is None:
+        return np.broadcast_to(hold, (len(k), 3)).copy()
+    s = np.clip(block.profile.evaluate(_block_time(block, k, period))[0], 0.0,
+                block.path.length)
+    return run_rotary(block.path, s, hold)
+
+
+def _block_time(block: Block, k: np.ndarray, period: float) -> np.ndarray:
+    # Time into the block from small integer offsets: t - start would carry the rounding
+    # of t (about 1e-16 t) into every sample, noise the axes' jerk would show late in a
+    # long program.
+    k0 = int(k[0])
+    offset = k0 * period - block.start
+    return np.clip((k - k0) * period + offset, 0.0, block.duration)
 
 
 def _sample_block(block: Block, k: np.ndarray, period: float) -> Samples:
     t = k * period
     if block.profile is None:
         return _at_rest(k, period, block.segment.position, block.line)
-    # Time into the block from small integer offsets: t - start would carry the rounding
-    # of t (about 1e-16 t) into every sample, noise the axes' jerk would show late in a
-    # long program.
-    k0 = int(k[0])
-    offset = k0 * period - block.start
-    tau = np.clip((k - k0) * period + offset, 0.0, block.duration)
-    s, v, a, j, snap = block.profile.evaluate(tau)
+    s, v, a, j, snap = block.profile.evaluate(_block_time(block, k, period))
     s = np.clip(s, 0.0, block.path.length)
     return Samples(t, block.path.point(s), v, a, j, snap, block.path.lines(s))
 

@@ -50,10 +50,11 @@ def test_missing_path_keys_keep_their_defaults_and_missing_axis_keys_are_unlimit
     assert machine.limits.axes[0] == AxisLimits()
 
 
-def test_rotary_axes_are_stored_but_not_given_to_the_planner():
+def test_rotary_axis_limits_reach_the_planner_apart_from_the_linear_ones():
     machine = parse_machine("[axis.a]\nmax_velocity = 3600\n")
     assert machine.rotary == {"a": AxisLimits(velocity=3600)}
-    assert not machine.limits.has_axis_limits
+    assert machine.limits.rotary == (AxisLimits(velocity=3600), AxisLimits(), AxisLimits())
+    assert not machine.limits.has_axis_limits and machine.limits.has_rotary_limits
 
 
 def test_a_toml_syntax_error_reports_tomllibs_line_and_column():

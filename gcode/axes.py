@@ -1,0 +1,74 @@
+"""Which rotary axes a program names, read ahead of running it.
+
+What lives here: ``rotary_axes``, the letters ``a``, ``b``, ``c`` of the rotary axis words
+a part program contains (in its own lines and in the subroutine files it calls), so that
+a streaming writer can put their columns in its header before the first move is planned.
+What does not: what the words mean (``interpreter``).
+
+A line is parsed only if it holds one of the letters A, B, C at all (most CAM lines do
+not), so a scan costs a small part of reading the program. A word counts wherever it
+is, even in a branch that never runs: its column is then constant.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+
+from .parser import Block, LineParser
+from .source import FileLines, Lines, TextLines
+
+_CANDIDATE = re.compile(r"[abcABC]")
+_CALL = re.compile(r"^\s*o\s*<([^>]*)>\s*call", re.IGNORECASE)
+_ROTARY = "ABC"
+
+
+def _letters(lines: Lines, filename: str, found: set[str], calls: set[str]) -> None:
+    parser = LineParser(filename)
+    for number, text in enumerate(lines, 1):
+        if not _CANDIDATE.search(text):
+            continue
+        call = _CALL.match(text)
+        if call:
+            calls.add(call[1].replace(" ", "").lower())
+        block = parser.parse(text, number)
+        if not isinstance(block, Block):
+            continue
+        found.update(c for c in _ROTARY if c in block.words)
+        for item in block.dynamic or ():
+            letter = getattr(item, "letter", None)
+            if letter in _ROTARY:
+                found.add(letter)
+
+
+def rotary_axes(path: str | os.PathLike | None = None, text: str | None = None,
+                search_path: tuple[str, ...] = ()) -> str:
+    """The rotary axes (``"a"``, ``"b"``, ``"c"``, in that order) whose words appear in
+    the program at ``path`` (or in ``text``), or in the subroutine files ``<name>.ngc``
+    it calls from ``search_path`` (and its own directory). Raises ``OSError``."""
+    found: set[str] = set()
+    calls: set[str] = set()
+    if text is not None:
+        _letters(TextLines(text), "<string>", found, calls)
+        folders = list(search_path)
+    else:
+        lines = FileLines(path)
+        try:
+            _letters(lines, os.fspath(path), found, calls)
+        finally:
+            lines.close()
+        folders = list(search_path) + [os.path.dirname(os.fspath(path)) or "."]
+    done: set[str] = set()
+    while calls - done:
+        name = min(calls - done)
+        done.add(name)
+        for folder in folders:
+            candidate = os.path.join(folder, name + ".ngc")
+            if os.path.isfile(candidate):
+                lines = FileLines(candidate)
+                try:
+                    _letters(lines, candidate, found, calls)
+                finally:
+                    lines.close()
+                break
+    return "".join(c.lower() for c in _ROTARY if c in found)

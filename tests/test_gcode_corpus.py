@@ -26,6 +26,7 @@ import json
 import math
 import os
 import re
+import shutil
 import subprocess
 from pathlib import Path
 
@@ -186,7 +187,8 @@ def read_canon(path: Path) -> list[tuple]:
     def scale6():  # printed to mm and degrees
         return np.array([unit] * 3 + [1.0] * 3)
 
-    with gzip.open(path, "rt") as handle:
+    opener = gzip.open if path.suffix == ".gz" else open
+    with opener(path, "rt") as handle:
         for text in handle:
             m = _CALL.match(text)
             if not m:
@@ -400,6 +402,33 @@ def test_out_of_scope_corpus_program_fails_cleanly_naming_the_construct(name, co
     first = _first_error(name)
     assert (first.code, first.line, first.col) == (code, line, col), first
     assert text in first.message
+
+
+FIVE_AXIS = "LinuxCNC_linuxcnc/configs/sim/axis/vismach/5axis/table-rotary-tilting/demos/"
+_TCP_SWITCH = re.compile(r"^\s*M\s*42[89]\b.*$", re.IGNORECASE | re.MULTILINE)
+
+
+@needs_corpus
+@pytest.mark.skipif(shutil.which("rs274") is None, reason="rs274 (LinuxCNC) not installed")
+@pytest.mark.parametrize("name", ["boat-xyzac.ngc", "impeller-7bl-xyzac.ngc"])
+def test_five_axis_cam_without_its_kinematics_switch_agrees_with_rs274(name, tmp_path):
+    # M428/M429 switch LinuxCNC's tool-centre-point kinematics, user M codes that rs274 and
+    # jounce both reject (OUT_OF_SCOPE). Blanked (line numbers kept), the rest is 5-axis
+    # CAM output in G93 with A and C: the same moves as rs274's, rotary axes included.
+    text = (CORPUS / FIVE_AXIS / name).read_bytes().decode("latin-1")
+    stripped = tmp_path / name
+    stripped.write_text(_TCP_SWITCH.sub("", text), encoding="latin-1")
+    canon = tmp_path / (name + ".canon")
+    with open(canon, "w") as out:
+        subprocess.run(["rs274", "-g", str(stripped)], stdout=out, stderr=subprocess.DEVNULL,
+                       check=True, cwd=tmp_path, timeout=300)
+    program = gcode.parse_file(stripped)
+    events = read_canon(canon)
+    assert sum(1 for e in events if e[0] != "mode") > 1800
+    assert compare_with_canon(program, events) == []
+    turning = [s for s in program.segments if getattr(s, "rotary", None) is not None]
+    assert len(turning) > 500
+    assert any(s.kind == "line" and s.feed is not None for s in turning)
 
 
 def _normal(text: str) -> str:

@@ -386,8 +386,7 @@ def test_unsupported_code_is_an_error_naming_it_at_its_column(word, what):
 
 
 @pytest.mark.parametrize("word,what", [
-    ("A90", "rotary axis"), ("B1", "rotary axis"), ("C1", "rotary axis"), ("U1", "axis"),
-    ("V1", "axis"), ("W1", "axis"), ("D1", "cutter radius offset"), ("E1", "extruder"),
+    ("U1", "axis"), ("V1", "axis"), ("W1", "axis"), ("D1", "cutter radius offset"), ("E1", "extruder"),
 ])
 def test_unsupported_word_letter_is_an_error_naming_it(word, what):
     d = error(f"G0 X1 {word}\n")
@@ -425,8 +424,8 @@ def test_cutter_radius_compensation_is_a_clear_error(text, col):
 
 
 def test_of_several_unsupported_things_the_leftmost_is_reported():
-    assert error("G0 A1 G5.1\n").col == 4
-    assert error("G0 G5.1 A1\n").col == 4
+    assert error("G0 U1 G5.1\n").col == 4
+    assert error("G0 G5.1 U1\n").col == 4
 
 
 @pytest.mark.parametrize("line,col,first,second", [

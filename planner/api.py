@@ -78,9 +78,12 @@ def setpoints(planned: Plan, period: float = DEFAULT_PERIOD) -> Samples:
     """All setpoints of ``planned`` on the grid ``t = k * period`` in one ``Samples``.
 
     For long programs iterate ``planner.trajectory.sample(planned, period)`` instead: it
-    yields chunks in bounded memory.
+    yields chunks in bounded memory. If the program turns a rotary axis, ``rotary`` holds
+    A, B, C (degrees, (n, 3)).
     """
-    return Samples.concat(list(_sample(planned, period)))
+    turns = any(getattr(s, "rotary", None) is not None for b in planned.blocks
+                for s in b.segments)
+    return Samples.concat(list(_sample(planned, period, rotary=np.zeros(3) if turns else None)))
 
 
 def segment_type(segment) -> str:
@@ -136,7 +139,9 @@ def segment_records(segments: Iterable) -> list[dict]:
     ``center`` (arcs: [x, y, z], the normal coordinate that of the start), ``length`` (mm),
     ``feed`` (mm/s; None for rapids, which run at the machine's rapid rate, and dwells);
     arcs add ``plane`` (17, 18, 19), ``sweep`` (rad, signed, + counter-clockwise) and
-    ``radius`` (mm); dwells ``seconds``."""
+    ``radius`` (mm); dwells ``seconds``; a move that turns rotary axes ``rotary`` ([[a, b, c]
+    at the start, [a, b, c] at the end], degrees; its ``length`` and ``feed`` are in
+    degrees and deg/s when X, Y, Z stand still)."""
     records = []
     for seg in segments:
         kind = segment_type(seg)
@@ -156,6 +161,8 @@ def segment_records(segments: Iterable) -> list[dict]:
             record["feed"] = None if kind == "rapid" or feed is None else float(feed)
             if kind == "arc":
                 record.update(plane=int(seg.plane), sweep=float(seg.sweep), radius=float(seg.radius))
+            if getattr(seg, "rotary", None) is not None:
+                record["rotary"] = [_xyz(seg.rotary[0]), _xyz(seg.rotary[1])]
         records.append(record)
     return records
 
@@ -184,7 +191,7 @@ def summary(program: Program, machine: Machine | None = None) -> dict:
         counts[kind] = counts.get(kind, 0) + 1
         if kind == "dwell":
             dwell += seg.seconds
-        else:
+        elif not getattr(seg, "pure_rotary", False):  # that length is in degrees
             lengths["rapid" if kind == "rapid" else "feed"] += float(seg.length)
     plans = {family: plan(segments, m, family) for family in FAMILIES}
     chosen = plans[m.profile]

@@ -134,8 +134,16 @@ def _batches(path: Path):
     else:
         import pyarrow.csv as pacsv
 
+        import pyarrow as pa
+
+        # Every column is read as float64 (line as int64): a type inferred from the first
+        # block fails on a column that holds whole numbers only there (an axis at rest).
+        with open(path, "rb") as handle:
+            header = handle.readline().decode("utf-8", "replace").strip().split(",")
+        types = {name: pa.int64() if name == "line" else pa.float64() for name in header}
         # 1 MB blocks: the reader keeps dozens of blocks in flight (450 MB RSS at 8 MB)
-        reader = pacsv.open_csv(path, read_options=pacsv.ReadOptions(block_size=1 << 20))
+        reader = pacsv.open_csv(path, read_options=pacsv.ReadOptions(block_size=1 << 20),
+                                convert_options=pacsv.ConvertOptions(column_types=types))
         names = reader.schema.names
         quantum = _quantum_of_csv(path, names)
         batches = reader

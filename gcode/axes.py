@@ -37,7 +37,7 @@ def _letters(lines: Lines, filename: str, found: set[str], calls: set[str]) -> N
         found.update(c for c in _ROTARY if c in block.words)
         for item in block.dynamic or ():
             letter = getattr(item, "letter", None)
-            if letter in _ROTARY:
+            if letter is not None and letter in _ROTARY:
                 found.add(letter)
 
 

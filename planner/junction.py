@@ -16,7 +16,7 @@ The tool follows the programmed path exactly, so at a junction its velocity vect
 
 The junction feed keeps both together within ``SHARE`` of the path's acceleration and
 jerk limits, and their components on each axis within ``SHARE`` of that axis's limits;
-a step of a rotary axis's rate counts the same way (``planner.rotary.rotary_budgets``).
+where a limited rotary axis's rate steps, the junction stops (``planner.rotary``).
 
 Collinear lines and truly tangent junctions get no limit beyond the two segments' own
 caps. A corner of more than a few degrees comes out as a practical stop: 0.01 mm/s at
@@ -139,7 +139,7 @@ def junction_feed(before, after, limits: Limits, period: float,
     share_a, share_j = SHARES[family]
     feed = math.inf
     for turn, bend, A, J in _budgets(*turn_and_bend(before, after), limits) + \
-            rotary_budgets(before, after, limits):
+            rotary_budgets(before, after, limits, kick_room=False):
         if turn == 0.0 and bend == 0.0:
             continue
         feed = min(feed, _highest_feed(bend, turn / T, share_a * A),

@@ -23,9 +23,19 @@ path limits apply to that angular distance, number for number (deg/s, deg/s^2, .
 Junctions. Where two segments meet, axis i's rate steps from r_i(before) to r_i(after):
 at the junction feed v its velocity steps by v |dr_i| within one interpolation period,
 exactly like a linear axis at a corner (``junction.kicks`` with turn |dr_i| and no
-bend), so the same budget (a share of A_i and J_i) bounds the junction feed. Between
-pure-rotary moves the path itself turns in A, B, C space: the change of their unit
-directions counts against the path limits like a change of direction of X, Y, Z.
+bend). That kick adds to the axis's jerk from the profiles on either side, r_i j(t),
+and j(t) may be at its cap J_i / |r_i| within a period of the junction (a smooth
+profile brings its jerk to zero at the snap limit, in J / S, often less than a period):
+the sampled jerk of 5-axis CAM showed 6900 deg/s^3 against a 5000 limit with half the
+limit given to the kick. So the kick budget of a limited rotary axis is zero: where its
+rate steps the junction stops (``rotary_budgets(..., kick_room=False)``), which costs
+little: the half-limit budget allowed 0.0004 mm/s there, and boat-xyzac.ngc takes
+613.2 s instead of 610.7 s. Inside a run,
+``lookahead`` merges segments only where the kicks stay within a few per cent and the
+run's caps give that share up, so there the limits keep their room
+(``kick_room=True``). Between pure-rotary moves the path itself turns in A, B, C space:
+the change of their unit directions counts against the path limits like a change of
+direction of X, Y, Z.
 """
 
 from __future__ import annotations
@@ -37,6 +47,8 @@ import numpy as np
 from .limits import Limits
 
 _NEGLIGIBLE = 1e-12
+# A step of a rotary rate below this share of the rate is rounding (tangent moves).
+_SAME_RATE = 1e-9
 _ZERO3 = np.zeros(3)
 
 
@@ -63,11 +75,14 @@ def rotary_caps(caps, segment, limits: Limits):
     return replace(caps, feed=feed, accel=accel, jerk=jerk, snap=snap)
 
 
-def rotary_budgets(before, after, limits: Limits) -> list[tuple[float, float, float, float]]:
+def rotary_budgets(before, after, limits: Limits,
+                   kick_room: bool = True) -> list[tuple[float, float, float, float]]:
     """Extra ``(turn, bend, A, J)`` budgets of the junction ``before`` -> ``after``.
 
     One for the path where a pure-rotary move is involved (the change of the A, B, C unit
-    direction, against the path limits), one per limited rotary axis whose rate changes.
+    direction, against the path limits), one per limited rotary axis whose rate changes:
+    with its acceleration and jerk limits, or with none (A = J = 0: stop) unless
+    ``kick_room`` (see the module docstring).
     """
     r1, r2 = _rate(before), _rate(after)
     if r1 is _ZERO3 and r2 is _ZERO3:
@@ -78,9 +93,11 @@ def rotary_budgets(before, after, limits: Limits) -> list[tuple[float, float, fl
     turn = float(np.linalg.norm(d2 - d1))
     if turn > 0.0:
         out.append((turn, 0.0, limits.accel, limits.jerk))
+    scale = _SAME_RATE * max(float(np.abs(r1).max()), float(np.abs(r2).max()))
     for jump, axis in zip(np.abs(r2 - r1), limits.rotary):
-        if axis.limited and jump > 0.0:
-            out.append((float(jump), 0.0, axis.acceleration, axis.jerk))
+        if axis.limited and jump > scale:
+            out.append((float(jump), 0.0, axis.acceleration, axis.jerk) if kick_room
+                       else (float(jump), 0.0, 0.0, 0.0))
     return out
 
 

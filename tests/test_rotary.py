@@ -185,14 +185,35 @@ def test_a_pure_rotary_rapid_uses_the_rotary_rapid_velocity_and_the_path_limits(
     assert caps.accel == pytest.approx(min(500 / 0.8, 300 / 0.6, LIMITS.accel), rel=1e-15)
 
 
-def test_a_junction_where_a_rotary_rate_jumps_slows_to_the_axis_kick_budget():
+def test_a_junction_where_a_limited_rotary_rate_steps_stops():
     first, second = gcode.parse_text("G1 X10 A90 F600\nG1 X20 A90\nM2\n").segments
-    # A's rate steps by 9 deg/mm; its velocity by 9 v within one period T: the jerk kick
-    # 9 v / T^2 <= J_a / 2, the acceleration kick 9 v / T <= A_a / 2.
-    v = junction_feed(first, second, LIMITS, PERIOD)
-    assert v == pytest.approx(min(0.5 * 10000 * PERIOD ** 2, 0.5 * 500 * PERIOD) / 9, rel=1e-12)
-    # Without rotary limits the collinear XYZ junction does not limit the feed at all.
+    # A's rate steps by 9 deg/mm: its velocity would step by 9 v within one period, on
+    # top of a profile jerk that may be at A's limit there (planner.rotary): stop.
+    assert junction_feed(first, second, LIMITS, PERIOD) == 0.0
+    # Without rotary limits the collinear XYZ junction does not limit the feed at all,
+    # nor does a rate that stays the same (tangent X, A moves).
     assert junction_feed(first, second, Limits(), PERIOD) == math.inf
+    third, fourth = gcode.parse_text("G1 X1 A100 F600\nG1 X2 A200 F1200\nM2\n").segments
+    assert junction_feed(third, fourth, LIMITS, PERIOD) == math.inf
+
+
+def test_corpus_five_axis_cam_keeps_every_rotary_axis_within_its_jerk_limit():
+    # boat-xyzac.ngc's lines 1175-1183 (G93, A and C): at 1180 -> 1181 C's rate steps from
+    # -31.7 to -37.6 deg/mm; with half the jerk limit given to that kick the sampled C jerk
+    # was 6900 deg/s^3.
+    text = ("G21 G90 G0 X35.578 Y7.643 Z-5.332 A-18.762 C234.62\nG93\n"
+            "G1 X35.441 Y7.912 Z-5.349 A-18.876 C232.118 F314.369\n"
+            "X35.315 Y8.13 Z-5.363 A-18.985 C229.523 F312.7383\n"
+            "X35.093 Y8.442 Z-5.38 A-19.179 C224.079 F154.7611\n"
+            "X34.914 Y8.626 Z-5.387 A-19.33 C218.477 F156.3022\n"
+            "X34.758 Y8.749 Z-5.39 A-19.436 C212.174 F142.696\n"
+            "X34.631 Y8.823 Z-5.396 A-19.473 C206.645 F164.8108\n"
+            "X34.528 Y8.87 A-19.464 C202.386 F214.7329\nM2\n")
+    rotary = (AxisLimits(90, 500, 10000, 1e6), AxisLimits(), AxisLimits(45, 300, 5000))
+    samples, _ = _samples(text, Limits(rotary=rotary))
+    jerk = np.abs(np.diff(samples.rotary, n=3, axis=0)).max(axis=0) / PERIOD ** 3
+    assert jerk[2] <= 5000 * (1 + 1e-9) + _noise(samples.rotary, 3)
+    assert jerk[0] <= 10000 * (1 + 1e-9) + _noise(samples.rotary, 3)
 
 
 def test_between_pure_rotary_moves_a_turn_in_abc_counts_against_the_path_limits():

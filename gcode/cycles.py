@@ -164,7 +164,7 @@ def run(it: Interpreter, block: Block, motion: int, cw: CodeWord | None) -> None
     def move(rapid: bool, a: float, b: float, c: float, exact: bool = True) -> None:
         xyz = machine(a, b, c)
         it._check_reach(block, xyz, col)
-        end = _frozen(xyz)
+        end = _frozen(it._machine(xyz))
         if exact:
             seg = Line(it.position, end, None if rapid else feed, line, rapid, True, None)
         else:

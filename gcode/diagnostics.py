@@ -35,7 +35,8 @@ CODES: dict[str, str] = {
     # Deliberately unsupported constructs.
     "E201": "unsupported G or M code",
     "E202": "unsupported word letter (rotary and UVW axes, D, E ...)",
-    "E203": "unsupported form of a supported code (G10 L2 R rotation, G10 L10, ...)",
+    "E203": "unsupported form of a supported code (G10 L10, an arc outside G17 in a rotated "
+            "coordinate system, ...)",
     # Semantic errors in a block.
     "E301": "two codes from the same modal group on one line",
     "E302": "axis words with no motion mode active",

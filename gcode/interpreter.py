@@ -266,6 +266,10 @@ class Interpreter:
         initial[5220] = float(settings.coordinate_system)
         self.params = Parameters(self, initial)
         self.g5x_index = settings.coordinate_system
+        # G10 L2 R: the rotation of the coordinate system in force about Z (see _machine)
+        self.rotation = 0.0  # degrees
+        self._cos, self._sin = 1.0, 0.0
+        self._pivot = (0.0, 0.0)
         self.g5x = self._stored_origin(self.g5x_index)
         self.g92 = tuple(settings.g92_offset[:3])
         self.g5x_abc = self._stored_origin(self.g5x_index, 3)
@@ -310,6 +314,38 @@ class Interpreter:
     def _update_offset(self) -> None:
         self.offset = _add(_add(self.g5x, self.g92), self.tool_offset)
         self.offset_abc = _add(self.g5x_abc, self.g92_abc)
+        rotation = self.params.numbered.get(5230 + 20 * (self.g5x_index - 1), 0.0)
+        pivot = (self.g5x[0] + self.tool_offset[0], self.g5x[1] + self.tool_offset[1])
+        if rotation != self.rotation or (rotation and pivot != self._pivot):
+            # The machine stays where it is: its frame coordinates change.
+            here = tuple(float(v) for v in self.position)
+            self.rotation = rotation
+            self._cos, self._sin = _cos_sin(rotation)
+            self._pivot = pivot
+            self.xyz = self._frame(here)
+            self._fast_on = self.fast and not self.inverse_time and not rotation
+
+    # -- coordinate system rotation ----------------------------------------------------
+    # The interpreter works in frame coordinates f = program * unit + offset; the machine
+    # is at f turned by ``rotation`` about the pivot (the G54..G59.3 origin plus the tool
+    # offset), as LinuxCNC's canon does: machine = R (program + G92) + origin + tool.
+    def _machine(self, f) -> tuple[float, float, float]:
+        """Machine coordinates (mm) of frame coordinates ``f``."""
+        if not self.rotation:
+            return (f[0], f[1], f[2])
+        px, py = self._pivot
+        dx, dy = f[0] - px, f[1] - py
+        return (px + self._cos * dx - self._sin * dy, py + self._sin * dx + self._cos * dy,
+                f[2])
+
+    def _frame(self, m) -> tuple[float, float, float]:
+        """Frame coordinates of machine coordinates ``m`` (the inverse of ``_machine``)."""
+        if not self.rotation:
+            return (m[0], m[1], m[2])
+        px, py = self._pivot
+        dx, dy = m[0] - px, m[1] - py
+        return (px + self._cos * dx + self._sin * dy, py - self._sin * dx + self._cos * dy,
+                m[2])
 
     def program_rotary(self) -> tuple[float, float, float]:
         """A, B, C in program coordinates (degrees; #5423-#5425, #<_a>)."""
@@ -553,7 +589,7 @@ class Interpreter:
             if inverse != self.inverse_time:
                 self.inverse_time = inverse
                 self.feed = self.angular_feed = 0.0  # rs274ngc convert_feed_mode
-                self._fast_on = self.fast and not inverse
+                self._fast_on = self.fast and not inverse and not self.rotation
         f = words.get("F")
         if f is not None:
             if f.value < 0:
@@ -606,8 +642,9 @@ class Interpreter:
             self._axis_offsets(block, mode0)
         elif mode0 is not None and mode0.code in ((28, 1), (30, 1)):
             base = 5161 if mode0.code == (28, 1) else 5181
+            here = self._machine(self.xyz)
             for axis in range(3):
-                self.params.numbered[base + axis] = self.xyz[axis]
+                self.params.numbered[base + axis] = here[axis]
                 self.params.numbered[base + 3 + axis] = self.abc[axis]
         elif mode0 is not None and mode0.code in ((92, 1), (92, 2), (92, 3)):
             self._g92_family(mode0.code)
@@ -820,9 +857,12 @@ class Interpreter:
                 middle = self._end_point(block, words)
                 middle_abc = self._end_rotary(words)
                 self._rapid(block, middle, middle_abc)
+                # rs274: each given axis goes where the stored position is in program
+                # coordinates (the same as in machine coordinates unless rotated)
+                stored = self._frame([numbered.get(base + a, 0.0) for a in range(3)])
                 target = list(middle)
                 for a in given:
-                    target[a] = numbered.get(base + a, 0.0)
+                    target[a] = stored[a]
                 target_abc = list(middle_abc)
                 for a in turned:
                     target_abc[a] = numbered.get(base + 3 + a, 0.0)
@@ -830,6 +870,8 @@ class Interpreter:
                 self._rapid(block, self.xyz)
                 target = [numbered.get(base + a, 0.0) for a in range(3)]
                 target_abc = [numbered.get(base + 3 + a, 0.0) for a in range(3)]
+                self._rapid(block, self._frame(target), tuple(target_abc), at=target)
+                return
             self._rapid(block, tuple(target), tuple(target_abc))
         elif not given and not turned:
             raise self._error(block, cw.col, "E318", f"all axes missing with '{cw.text}': "
@@ -896,24 +938,23 @@ class Interpreter:
                                   "of range: expected 0 (the current one) or 1 (G54) to 9 "
                                   "(G59.3)")
             r = words.get("R")
-            if r is not None and r.value != 0.0:
-                raise self._error(block, r.col, "E203", f"coordinate system rotation "
-                                  f"'R{r.text}' with G10 L{kind} is not supported")
             k = number or self.g5x_index
             origin = list(self._stored_origin(k))
-            for a in given:
-                value = words[_AXES[a]].value * unit
-                if kind == 2:
-                    origin[a] = value
-                else:
-                    origin[a] = self.xyz[a] - self.g92[a] - self.tool_offset[a] - value
+            numbered = self.params.numbered
+            if r is not None:
+                numbered[5230 + 20 * (k - 1)] = r.value  # degrees about Z
+            if kind == 2:
+                for a in given:
+                    origin[a] = words[_AXES[a]].value * unit
+            elif given:
+                origin = self._origin_for(k, origin, {a: words[_AXES[a]].value * unit
+                                                      for a in given})
             origin_abc = list(self._stored_origin(k, 3))
             for a in range(3):
                 if _ROTARY[a] in words:
                     value = words[_ROTARY[a]].value
                     origin_abc[a] = value if kind == 2 else \
                         self.abc[a] - self.g92_abc[a] - value
-            numbered = self.params.numbered
             for a in range(3):
                 numbered[5221 + 20 * (k - 1) + a] = origin[a]
                 numbered[5224 + 20 * (k - 1) + a] = origin_abc[a]
@@ -936,6 +977,20 @@ class Interpreter:
         else:
             raise self._error(block, length.col, "E203", f"'G10 L{kind}' is not supported: "
                               "expected L1, L2 or L20")
+
+    def _origin_for(self, k: int, origin: list, values: dict[int, float]) -> list:
+        """G10 L20: the origin of system ``k`` that puts the machine at ``values`` (mm, by
+        axis) in it: machine = R_k (program + G92) + origin + tool (see ``_machine``)."""
+        here = [float(v) for v in self.position]
+        cos_k, sin_k = _cos_sin(self.params.numbered.get(5230 + 20 * (k - 1), 0.0))
+        rel = [here[a] - origin[a] - self.tool_offset[a] for a in range(3)]
+        program = [cos_k * rel[0] + sin_k * rel[1] - self.g92[0],
+                   -sin_k * rel[0] + cos_k * rel[1] - self.g92[1], rel[2] - self.g92[2]]
+        for a, value in values.items():
+            program[a] = value
+        fx, fy = program[0] + self.g92[0], program[1] + self.g92[1]
+        turned = (cos_k * fx - sin_k * fy, sin_k * fx + cos_k * fy, program[2] + self.g92[2])
+        return [here[a] - self.tool_offset[a] - turned[a] for a in range(3)]
 
     def _unsupported_code(self, cw: CodeWord) -> str:
         table = _UNSUPPORTED_G if cw.letter == "G" else _UNSUPPORTED_M
@@ -1058,10 +1113,11 @@ class Interpreter:
                               f"({x:.6g}, {y:.6g}, {z:.6g}) mm, expected at most "
                               f"{MAX_COORDINATE:g} mm from the machine origin")
 
-    def _rapid(self, block: Block, xyz, abc=None) -> None:
+    def _rapid(self, block: Block, xyz, abc=None, at=None) -> None:
+        """A rapid to frame point ``xyz`` (machine point ``at`` if given: exact)."""
         abc = self.abc if abc is None else abc
         self._check_reach(block, xyz, _first_col(block), abc)
-        end = _frozen(xyz)
+        end = _frozen(self._machine(xyz) if at is None else at)
         self.segments.append(Line(self.position, end, None, block.line, True,
                                   self.exact_stop, self.blend_tol, self._rotary(abc)))
         self.position = end
@@ -1084,11 +1140,18 @@ class Interpreter:
                               "expected an F word on this line or before it")
         xyz = self._end_point(block, block.words, g53)
         abc = self._end_rotary(block.words, g53)
+        at = None  # the machine point, when it is not _machine(xyz)
+        if g53 and self.rotation:
+            at = [float(v) for v in self.position]  # G53: machine coordinates, not rotated
+            for a, letter in enumerate(_AXES):
+                if letter in block.words:
+                    at[a] = xyz[a]
+            xyz = self._frame(at)
         x, y, z = xyz
         a, b, c = abc
         if not x * x + y * y + z * z <= _REACH2 or not a * a + b * b + c * c <= _REACH2:
             self._check_reach(block, xyz, _first_col(block), abc)
-        end = _frozen(xyz)
+        end = _frozen(self._machine(xyz) if at is None else at)
         rotary = self._rotary(abc)
         if motion == 0:
             seg = Line(self.position, end, None, block.line, True, self.exact_stop,
@@ -1128,6 +1191,11 @@ class Interpreter:
             raise self._error(block, col, "E305", f"cannot make arc with zero feed rate "
                               f"('{name}'): expected an F word on this line or before it")
         p, q, n, first, second, other, plane_name = _PLANE_INFO[self.plane]
+        if self.rotation and self.plane != 17:
+            raise self._error(block, col, "E203", f"arc in the {plane_name} plane "
+                              f"(G{self.plane}) in a coordinate system rotated by "
+                              f"{self.rotation:g} degrees (G10 L2 R) is not supported: "
+                              "expected G17")
         unit = self.unit
         start = self.xyz
         if r is None:
@@ -1196,12 +1264,13 @@ class Interpreter:
             sweep -= (turns - 1) * _TWO_PI
         centre = [0.0, 0.0, 0.0]
         centre[p], centre[q], centre[n] = c1, c2, start[n]
-        end_arr = _frozen(end)
+        end_arr = _frozen(self._machine(end))
         feed = self.feed
         if self.inverse_time:
             r_mean = 0.5 * (math.hypot(s1 - c1, s2 - c2) + math.hypot(e1 - c1, e2 - c2))
             length = math.hypot(r_mean * sweep, end[n] - start[n])
             feed = self._inverse_feed(block, length, name, col)
+        centre = self._machine(centre)  # a turn about Z keeps XY arcs, sweep and all
         self.segments.append(Arc(self.position, end_arr, _frozen(centre), self.plane, sweep,
                                  feed, block.line, self.exact_stop, self.blend_tol,
                                  self._rotary(abc)))
@@ -1249,6 +1318,15 @@ _from_buffer = np.frombuffer
 def _frozen(values) -> np.ndarray:
     """A read-only float array of shape (3,) (segments share their end points)."""
     return np.frombuffer(_pack3(*values), dtype=float)
+
+
+def _cos_sin(degrees: float) -> tuple[float, float]:
+    """cos and sin of an angle in degrees, exact at multiples of 90 (as rs274's tables)."""
+    quarter, rest = divmod(degrees, 90.0)
+    if rest == 0.0:
+        return ((1.0, 0.0), (0.0, 1.0), (-1.0, 0.0), (0.0, -1.0))[int(quarter) % 4]
+    angle = math.radians(degrees)
+    return math.cos(angle), math.sin(angle)
 
 
 def _frozen_rotary(start, end) -> np.ndarray:

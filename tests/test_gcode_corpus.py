@@ -72,8 +72,10 @@ IN_SCOPE = [
     "LinuxCNC_linuxcnc/nc_files/daisy.ngc",
     TP + "diagnostic/abc_tangent.ngc",
     "LinuxCNC_linuxcnc/tests/interp/unit-conversion/test.ngc",
+    # G10 L2 R: a coordinate system rotated about Z, and G53 moves that ignore it
+    "LinuxCNC_linuxcnc/tests/interp/rotation/g53/g53.ngc",
 ]
-ROTARY = set(IN_SCOPE[-3:])
+ROTARY = set(IN_SCOPE[-4:])
 
 # rs274 rejects these only because they end without M2/M30 or '%'; jounce runs them
 # (warning W103) and their moves agree with what rs274 made before it stopped.
@@ -85,15 +87,13 @@ NO_PROGRAM_END = [
 # Programs that use something unsupported, or that rs274 also rejects: (file, code,
 # text the first error must contain, line, col). rs274's verdict is in MANIFEST.tsv.
 OUT_OF_SCOPE = [
-    # rs274 accepts these; they need splines, cutter compensation or G10 rotation.
+    # rs274 accepts these; they need splines or cutter compensation.
     ("LinuxCNC_linuxcnc/nc_files/systems.ngc", "E201", "'G5.1' (quadratic spline)", 15, 1),
     ("LinuxCNC_linuxcnc/nc_files/nurbs/G5/nurbs-xy.ngc", "E201", "'G5.2' (NURBS)", 11, 1),
     ("LinuxCNC_linuxcnc/tests/interp/inverse-time-with-comp/inverse.ngc", "E201",
      "cutter radius compensation (G42.1) is not supported", 4, 1),
     ("LinuxCNC_linuxcnc/tests/interp/cam-nisley/cam.ngc", "E201",
      "cutter radius compensation (G42) is not supported", 74, 1),
-    ("LinuxCNC_linuxcnc/tests/interp/rotation/g53/g53.ngc", "E203",
-     "coordinate system rotation 'R45'", 2, 20),
     # rs274 rejects these too (its reason in the comment where it differs).
     ("LinuxCNC_linuxcnc/nc_files/cone.ngc", "E202", "'W100' (axis words", 34, 8),  # W axis
     ("LinuxCNC_linuxcnc/nc_files/nurbs/G5/butterfly-zx.ngc", "E201", "'G5.2' (NURBS)", 12, 1),
@@ -164,9 +164,10 @@ def read_canon(path: Path) -> list[tuple]:
     never scaled by G20); ``centre1, centre2`` the in-plane centre (mm); ``feed`` mm/s, or
     deg/s for a move of the rotary axes alone (rs274's rate is then degrees per minute).
     rs274 prints program coordinates; the offsets it announces (SET_G5X_OFFSET,
-    SET_G92_OFFSET, USE_TOOL_LENGTH_OFFSET) are added to give machine coordinates, as the
-    front end's segments are. Each event also carries the unit of its printed numbers (mm
-    per unit).
+    SET_G92_OFFSET, USE_TOOL_LENGTH_OFFSET) and the rotation (SET_XY_ROTATION, degrees
+    about Z) give machine coordinates, as the front end's segments are, the way LinuxCNC's
+    canon does: machine = R (program + G92) + origin + tool. Each event also carries the
+    unit of its printed numbers (mm per unit).
     """
     unit = 1.0
     plane = 17
@@ -175,7 +176,15 @@ def read_canon(path: Path) -> list[tuple]:
     g92 = np.zeros(6)
     tool = np.zeros(3)
     here = np.zeros(6)  # machine x, y, z, a, b, c
+    turn = np.eye(2)  # SET_XY_ROTATION
     events = []
+
+    def to_machine(program6):  # printed x y z a b c -> machine mm and degrees
+        frame = (program6 + g92) * scale6()
+        out = frame + g5x * scale6()
+        out[:2] = turn @ frame[:2] + g5x[:2] * unit
+        out[:3] += tool * unit
+        return out
 
     def xyz(args):
         return np.array([float(a) for a in args[:3]])
@@ -194,9 +203,6 @@ def read_canon(path: Path) -> list[tuple]:
             if not m:
                 continue
             name, args = m[1], [a.strip() for a in m[2].split(",")] if m[2] else []
-            offset6 = (g5x + g92) * scale6()
-            offset6[:3] += tool * unit
-            offset = offset6[:3]
             feed = rate * rate_unit / 60.0
             if name == "USE_LENGTH_UNITS":
                 new = 25.4 if args[0] == "CANON_UNITS_INCHES" else 1.0
@@ -210,12 +216,16 @@ def read_canon(path: Path) -> list[tuple]:
                 g92 = axes6(args)
             elif name == "USE_TOOL_LENGTH_OFFSET":
                 tool = np.array([float(v) for v in args[0].split()])
+            elif name == "SET_XY_ROTATION":
+                angle = math.radians(float(args[0]))
+                turn = np.array([[math.cos(angle), -math.sin(angle)],
+                                 [math.sin(angle), math.cos(angle)]])
             elif name == "SELECT_PLANE":
                 plane = _PLANES[args[0]]
             elif name == "SET_FEED_RATE":
                 rate, rate_unit = float(args[0]), unit
             elif name in ("STRAIGHT_TRAVERSE", "STRAIGHT_FEED"):
-                end6 = axes6(args) * scale6() + offset6
+                end6 = to_machine(axes6(args))
                 if name == "STRAIGHT_TRAVERSE":
                     events.append(("rapid", end6[:3], end6[3:], unit))
                 else:
@@ -226,14 +236,16 @@ def read_canon(path: Path) -> list[tuple]:
                 here = end6
             elif name == "ARC_FEED":
                 p, q, n = _AXES[plane]
-                e1, e2, c1, c2 = (float(a) * unit for a in args[:4])
-                rotation, normal = int(args[4]), float(args[5]) * unit
-                end = np.zeros(3)
-                end[p], end[q], end[n] = e1 + offset[p], e2 + offset[q], normal + offset[n]
-                abc = np.array([float(a) for a in args[6:9]]) + offset6[3:]
-                events.append(("arc", plane, end, c1 + offset[p], c2 + offset[q], rotation,
-                               feed, abc, unit))
-                here = np.concatenate([end, abc])
+                e1, e2, c1, c2 = (float(a) for a in args[:4])
+                rotation, normal = int(args[4]), float(args[5])
+                end6, centre6 = np.zeros(6), np.zeros(6)
+                end6[p], end6[q], end6[n] = e1, e2, normal
+                end6[3:] = [float(a) for a in args[6:9]]
+                centre6[p], centre6[q] = c1, c2
+                end6, centre6 = to_machine(end6), to_machine(centre6)
+                events.append(("arc", plane, end6[:3], centre6[p], centre6[q], rotation,
+                               feed, end6[3:], unit))
+                here = end6
             elif name == "DWELL":
                 events.append(("dwell", float(args[0])))
             elif name in ("PROGRAM_STOP", "OPTIONAL_PROGRAM_STOP"):
@@ -367,7 +379,7 @@ def test_every_program_rs274_accepts_is_in_scope_or_names_an_unsupported_constru
                 if row["kind"] == "program" and row["rs274_2.9.0pre1_result"] == "ok"}
     unsupported = {c[0] for c in OUT_OF_SCOPE if c[1] in ("E201", "E202", "E203")}
     assert accepted == set(IN_SCOPE) | (accepted & unsupported)
-    assert len(IN_SCOPE) == 22 and len(accepted - set(IN_SCOPE)) == 5
+    assert len(IN_SCOPE) == 23 and len(accepted - set(IN_SCOPE)) == 4
 
 
 @needs_corpus

@@ -21,7 +21,6 @@ from click.testing import CliRunner
 
 import gcode
 from cli.main import EXIT_PROGRAM, jounce
-from gcode.segments import Line
 from planner.blend import Blend
 from planner.caps import segment_caps
 from planner.junction import junction_feed

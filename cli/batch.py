@@ -77,14 +77,20 @@ def _count_lines(path: Path) -> int:
     return max(lines, 1)
 
 
+def _rotary_start(machine: Machine):
+    """Where the rotary axes are when a program starts (degrees, (3,))."""
+    import numpy as np
+
+    start = machine.settings.start
+    return np.array(start[3:6] if len(start) == 6 else (0.0, 0.0, 0.0), dtype=float)
+
+
 def run_job(job: Job, progress: Callable[[int, int], None] | None = None) -> Outcome:
     """Plan ``job.program`` and write its outputs; failures come back in the ``Outcome``.
 
     ``progress(line, lines)`` (the source line being sampled, of the file's lines) is
     called once per sampled chunk.
     """
-    import numpy as np
-
     import gcode
     from planner.samples import Samples
     from planner.trajectory import Summary, plan_blocks, sample_blocks
@@ -93,7 +99,7 @@ def run_job(job: Job, progress: Callable[[int, int], None] | None = None) -> Out
     machine = job.machine
     try:
         try:
-            reader = gcode.open_program(job.program)
+            reader = gcode.open_program(job.program, machine.settings)
             rotary = gcode.rotary_axes(job.program)  # their columns go in the header
         except OSError as error:
             raise Failure(f"cannot read {job.program}: {error.strerror or error}", EXIT_IO) from error
@@ -108,7 +114,7 @@ def run_job(job: Job, progress: Callable[[int, int], None] | None = None) -> Out
 
         def chunks():
             for chunk in sample_blocks(blocks, machine.period, summary=summary,
-                                       rotary=np.zeros(3) if rotary else None):
+                                       rotary=_rotary_start(machine) if rotary else None):
                 if keep is not None:
                     keep.append(chunk)
                 if progress is not None:

@@ -73,7 +73,7 @@ def info_command(ctx, programs, as_json, **options):
     results, worst = [], EXIT_OK
     for program in programs:
         try:
-            parsed = load_program(program, echo_warnings=not as_json)
+            parsed = load_program(program, echo_warnings=not as_json, settings=machine.settings)
             info = api.summary(parsed, machine)
         except Failure as failure:
             if len(programs) == 1:
@@ -121,7 +121,8 @@ def render_segments(records: list[dict]) -> str:
 @click.option("--json", "as_json", is_flag=True,
               help="Print a JSON list of objects: line, type, start, end, center (arcs), "
               "length (mm), feed (mm/s; null for rapids and dwells).")
-def segments_command(program, as_json):
+@machine_options
+def segments_command(program, as_json, **options):
     """The path segments the interpreter made of PROGRAM: for debugging a program and for
     comparing with other interpreters.
 
@@ -131,7 +132,9 @@ def segments_command(program, as_json):
     """
     from planner import api
 
-    records = api.segment_records(load_program(program, echo_warnings=not as_json).segments)
+    machine = pop_machine_options(options)  # its [setup]: offsets, tool table, ...
+    records = api.segment_records(load_program(program, echo_warnings=not as_json,
+                                               settings=machine.settings).segments)
     if as_json:
         click.echo(json.dumps(records, indent=2))
     else:

@@ -59,7 +59,7 @@ def render_toml(machine: Machine) -> str:
         out += ["# no [axis.*] tables: the axes are limited only through the path limits", ""]
     for name, values in axes.items():
         unit = "mm" if name in LINEAR_AXES else "deg"
-        note = "" if name in LINEAR_AXES else "  # stored; the planner moves X, Y and Z only"
+        note = ""
         out.append(f"[axis.{name}]{note}")
         for key, value in values.items():
             if value is None:
@@ -68,6 +68,12 @@ def render_toml(machine: Machine) -> str:
                 out.append(f"# {key} = {_number(value)}  (as max_velocity)")
             else:
                 out.append(f"{key} = {_number(value)}  # {unit}{_AXIS_UNITS[key]}")
+        out.append("")
+    setup = data.get("setup") or {}
+    if setup:
+        out.append("[setup]  # what programs are read against")
+        for key, value in setup.items():
+            out.append(f"{key} = {json.dumps(value)}")
         out.append("")
     return "\n".join(out)
 

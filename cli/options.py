@@ -141,12 +141,13 @@ def pop_machine_options(kwargs: dict) -> Machine:
     return machine_from_options(**values)
 
 
-def load_program(path: Path, *, echo_warnings: bool = True):
-    """Parse ``path``, turning failures into ``Failure`` and printing its warnings."""
+def load_program(path: Path, *, echo_warnings: bool = True, settings=None):
+    """Parse ``path`` (against ``settings``, a ``gcode.Settings``: the machine file's
+    ``[setup]``), turning failures into ``Failure`` and printing its warnings."""
     import gcode  # here, so that check and machine start without the interpreter
 
     try:
-        program = gcode.parse_file(path)
+        program = gcode.parse_file(path, settings)
     except gcode.GCodeError as error:
         raise Failure("", EXIT_PROGRAM, error.diagnostics) from error
     except IsADirectoryError as error:

@@ -60,12 +60,16 @@ def build_recording(program: Path, machine: Machine, families: list[str], target
 
     from .rerun_log import write_comparison, write_recording
 
-    parsed = load_program(program)
+    import gcode
+
+    parsed = load_program(program, settings=machine.settings)
+    rotary = gcode.rotary_axes(program)
     lim = machine.limits
     limits = {"feed": lim.feed, "accel": lim.accel, "jerk": lim.jerk, "snap": lim.snap}
     if not families:
         samples = api.setpoints(api.plan(parsed, machine), machine.period)
-        write_recording(target, samples, name=program.name, limits=limits, max_rate_hz=max_rate_hz)
+        write_recording(target, samples, name=program.name, limits=limits, max_rate_hz=max_rate_hz,
+                        rotary=rotary)
         return
     runs = {f: api.setpoints(api.plan(parsed, machine, f), machine.period) for f in families}
     write_comparison(target, runs, name=program.name, limits=limits, max_rate_hz=max_rate_hz)

@@ -2,8 +2,9 @@
 
 What lives here: ``Settings`` (a frozen record with defaults that match a LinuxCNC
 machine with an empty parameter file), ``ToolEntry`` and ``read_tool_table`` (LinuxCNC's
-tool table format). What does not: reading a machine file (the CLI fills ``Settings``
-from it), or using the values (``interpreter``).
+tool table format), and ``settings_from_setup``, which turns the ``[setup]`` table of a
+machine file into ``Settings``. What does not: reading the machine file itself
+(``planner.limits``), or using the values (``interpreter``).
 
 Every length is in mm, in machine coordinates, whatever units the program uses. Each
 position or offset is (x, y, z), or (x, y, z, a, b, c) with the rotary axes in degrees
@@ -127,3 +128,81 @@ def read_tool_table(path: str | os.PathLike, units: str = "mm") -> dict[int, Too
                 pocket=int(words["P"]) if "P" in words else None,
                 comment=comment.strip())
     return table
+
+
+# -- the [setup] table of a machine file -----------------------------------------------------
+#: Keys of a machine file's ``[setup]`` table (``settings_from_setup``).
+WORK_OFFSET_KEYS = ("g54", "g55", "g56", "g57", "g58", "g59", "g59_1", "g59_2", "g59_3")
+SETUP_KEYS = ("coordinate_system",) + WORK_OFFSET_KEYS + (
+    "g92", "g28", "g30", "start", "tool_table", "tool_table_units", "tool",
+    "max_loop_iterations")
+_SYSTEM_NAMES = {f"G{key[1:].replace('_', '.').upper()}": k
+                 for k, key in enumerate(WORK_OFFSET_KEYS, 1)}
+
+
+class SetupError(ValueError):
+    """A bad value in a ``[setup]`` table: ``key``, the machine file ``code`` and ``message``."""
+
+    def __init__(self, key: str, code: str, message: str):
+        super().__init__(message)
+        self.key, self.code, self.message = key, code, message
+
+
+def _setup_vector(key: str, value) -> Vec:
+    if not isinstance(value, list) or len(value) not in (3, 6) or not all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
+        raise SetupError(key, "E603", f"'setup.{key}' must be an array of 3 numbers (x, y, z "
+                         "mm) or 6 (x, y, z mm, a, b, c degrees)")
+    if not all(abs(float(v)) < 1e9 for v in value):
+        raise SetupError(key, "E604", f"'setup.{key}' must hold finite numbers within 1e9")
+    return _vec(value)
+
+
+def settings_from_setup(table: dict, base: str | os.PathLike = ".") -> Settings:
+    """``Settings`` from a machine file's ``[setup]`` table (see the README's machine file).
+
+    Positions and offsets are arrays in mm (and degrees for a, b, c), machine
+    coordinates; ``tool_table`` is a LinuxCNC tool table, relative to ``base`` (the
+    machine file's folder), in ``tool_table_units`` ("mm", the default, or "inch").
+    Raises ``SetupError``.
+    """
+    values: dict = {}
+    offsets = {k: _setup_vector(key, table[key])
+               for k, key in enumerate(WORK_OFFSET_KEYS, 1) if key in table}
+    if offsets:
+        values["work_offsets"] = offsets
+    for key, name in (("g92", "g92_offset"), ("g28", "g28_position"),
+                      ("g30", "g30_position"), ("start", "start")):
+        if key in table:
+            values[name] = _setup_vector(key, table[key])
+    if "coordinate_system" in table:
+        system = table["coordinate_system"]
+        number = _SYSTEM_NAMES.get(system.upper()) if isinstance(system, str) else None
+        if number is None:
+            raise SetupError("coordinate_system", "E603", "'setup.coordinate_system' must be "
+                             f"one of {', '.join(_SYSTEM_NAMES)}, got {system!r}")
+        values["coordinate_system"] = number
+    for key in ("tool", "max_loop_iterations"):
+        if key in table:
+            value = table[key]
+            if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+                raise SetupError(key, "E603", f"'setup.{key}' must be a whole number >= 0, "
+                                 f"got {value!r}")
+            values[key] = value
+    units = table.get("tool_table_units", "mm")
+    if units not in ("mm", "inch"):
+        raise SetupError("tool_table_units", "E603", "'setup.tool_table_units' must be "
+                         f"\"mm\" or \"inch\", got {units!r}")
+    if "tool_table" in table:
+        name = table["tool_table"]
+        if not isinstance(name, str):
+            raise SetupError("tool_table", "E603", "'setup.tool_table' must be a file name")
+        path = os.path.join(os.fspath(base), name)
+        try:
+            values["tool_table"] = read_tool_table(path, units)
+        except OSError as error:
+            raise SetupError("tool_table", "E606", f"cannot read the tool table {path}: "
+                             f"{error.strerror or error}") from None
+        except ValueError as error:
+            raise SetupError("tool_table", "E606", str(error)) from None
+    return Settings(**values)

@@ -39,9 +39,10 @@ __all__ = ["read", "read_text", "machine", "plan", "setpoints", "summary", "segm
            "bounding_box", "segment_type"]
 
 
-def read(path: str | os.PathLike) -> Program:
-    """The part program at ``path`` as segments in mm; raises ``gcode.GCodeError``."""
-    return gcode.parse_file(path)
+def read(path: str | os.PathLike, machine: Machine | None = None) -> Program:
+    """The part program at ``path`` as segments in mm, read against ``machine``'s
+    settings (its ``[setup]``: offsets, tool table ...); raises ``gcode.GCodeError``."""
+    return gcode.parse_file(path, machine.settings if machine is not None else None)
 
 
 def read_text(text: str, filename: str = "<string>") -> Program:

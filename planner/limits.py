@@ -31,6 +31,14 @@ default, a missing axis limit means that axis does not limit the motion)::
     blend = 0.01                # mm, default corner deviation (G64 without P)
     chord = 0.001               # mm, chord error when curves are approximated
 
+    [setup]                     # what programs are read against (gcode.Settings)
+    coordinate_system = "G54"   # in force at the start
+    g54 = [0, 0, 0]             # work offsets g54 .. g59_3, g92, g28, g30, start: mm,
+                                # machine coordinates; [x, y, z] or [x, y, z, a, b, c]
+    tool_table = "tools.tbl"    # LinuxCNC format, beside the machine file
+    tool_table_units = "mm"     # or "inch"
+    tool = 0                    # in the spindle at the start
+
     [axis.x]                    # also y, z (mm) and a, b, c (degrees, deg/s ...)
     max_velocity = 250          # mm/s
     max_acceleration = 2000     # mm/s^2
@@ -47,6 +55,9 @@ import re
 import tomllib
 from dataclasses import dataclass, field, fields, replace
 
+from gcode.settings import DEFAULT as DEFAULT_SETTINGS
+from gcode.settings import SETUP_KEYS, Settings, SetupError, settings_from_setup
+
 FAMILIES = ("smooth", "scurve", "trapezoid")
 LINEAR_AXES = ("x", "y", "z")
 ROTARY_AXES = ("a", "b", "c")
@@ -59,6 +70,7 @@ MACHINE_CODES: dict[str, str] = {
     "E603": "machine file value of the wrong type (a number, a string or a table expected)",
     "E604": "machine file limit that is not a finite number greater than 0",
     "E605": "unknown profile family in the machine file",
+    "E606": "machine file [setup] tool table that cannot be read",
 }
 
 
@@ -182,7 +194,9 @@ class Machine:
 
     ``source`` is the file it came from (``None`` for the embedded defaults); ``rotary``
     holds the limits of the A, B and C axes that the file gave (also in
-    ``limits.rotary``, where the planner reads them).
+    ``limits.rotary``, where the planner reads them). ``settings`` is what programs are
+    read against (``gcode.Settings``, from the ``[setup]`` table, whose values as written
+    are in ``setup``).
     """
 
     limits: Limits = DEFAULT_LIMITS
@@ -193,6 +207,8 @@ class Machine:
     name: str = ""
     source: str | None = None
     exact_stop: bool = False
+    settings: Settings = DEFAULT_SETTINGS
+    setup: dict = field(default_factory=dict)
 
     def with_overrides(self, *, profile: str | None = None, period: float | None = None,
                        blend_tol: float | None = None, chord_tol: float | None = None,
@@ -235,6 +251,7 @@ class Machine:
                      "max_jerk": lim.jerk, "max_snap": lim.snap, "rapid_velocity": lim.rapid},
             "tolerance": {"blend": self.tolerances.blend, "chord": self.tolerances.chord},
             "axis": axes,
+            "setup": dict(self.setup),
         }
 
 
@@ -264,7 +281,7 @@ _AXIS_KEYS = {"max_velocity": "velocity", "max_acceleration": "acceleration",
               "max_jerk": "jerk", "max_snap": "snap", "rapid_velocity": "rapid"}
 _MACHINE_KEYS = ("name", "profile", "period")
 _TOLERANCE_KEYS = ("blend", "chord")
-_TABLES = ("machine", "path", "tolerance", "axis")
+_TABLES = ("machine", "path", "tolerance", "axis", "setup")
 
 
 class _Locator:
@@ -426,6 +443,12 @@ def parse_machine(text: str, filename: str = "<machine>") -> Machine:
                                        lambda c, m, key=key, where=where: fail(c, m, where, key))
         axes[axis_name] = AxisLimits(**values)
 
+    setup_table = table("setup", SETUP_KEYS)
+    try:
+        settings = settings_from_setup(setup_table, os.path.dirname(filename) or ".")
+    except SetupError as error:
+        fail(error.code, error.message, ("setup",), error.key)
+
     limits = DEFAULT_LIMITS.with_overrides(
         **path_values, axes=tuple(axes.get(a, UNLIMITED_AXIS) for a in LINEAR_AXES),
         rotary=tuple(axes.get(a, UNLIMITED_AXIS) for a in ROTARY_AXES))
@@ -437,6 +460,8 @@ def parse_machine(text: str, filename: str = "<machine>") -> Machine:
         rotary={a: axes[a] for a in ROTARY_AXES if a in axes},
         name=name,
         source=filename,
+        settings=settings,
+        setup=dict(setup_table),
     )
 
 

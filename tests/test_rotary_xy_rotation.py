@@ -97,3 +97,48 @@ def test_rotated_systems_agree_with_rs274(tmp_path):
     events = read_canon(canon)
     assert sum(1 for e in events if e[0] != "mode") == 20
     assert compare_with_canon(gcode.parse_file(path), events) == []
+
+
+# -- the machine file's [setup] reaches the interpreter (tests/test_rotary*: offsets of all
+# six axes come from there) ------------------------------------------------------------------
+def test_the_machine_files_setup_gives_offsets_positions_and_the_tool_table(tmp_path):
+    from click.testing import CliRunner
+
+    from cli.main import jounce
+    from planner.limits import load_machine
+
+    (tmp_path / "tools.tbl").write_text("T1 P1 Z10 D6 ;ten\n")
+    machine_file = tmp_path / "m.toml"
+    machine_file.write_text('[setup]\ncoordinate_system = "G55"\n'
+                            "g55 = [100, 50, -20, 90, 0, 0]\ng28 = [0, 0, 50]\n"
+                            'tool_table = "tools.tbl"\ntool = 1\n')
+    settings = load_machine(machine_file).settings
+    assert settings.coordinate_system == 2 and settings.tool == 1
+    assert settings.work_offsets[2] == (100.0, 50.0, -20.0, 90.0, 0.0, 0.0)
+    assert settings.tool_table[1].offset == (0.0, 0.0, 10.0)
+    program = tmp_path / "p.ngc"
+    program.write_text("G43\nG0 X1 Y2 Z3 A0\nG28\nM2\n")
+    result = CliRunner().invoke(jounce, ["segments", str(program), "--json", "--machine",
+                                         str(machine_file)], catch_exceptions=False)
+    first, _, home = __import__("json").loads(result.stdout)
+    # program (1, 2, 3) + G55 (100, 50, -20) + tool 1's Z 10; A 0 + 90
+    assert first["end"] == [101.0, 52.0, -7.0] and first["rotary"][1] == [90.0, 0.0, 0.0]
+    assert home["end"] == [0.0, 0.0, 50.0] and home["rotary"][1] == [0.0, 0.0, 0.0]
+
+
+@pytest.mark.parametrize("text,code,message", [
+    ('tool_table = "missing.tbl"', "E606", "cannot read the tool table"),
+    ("g54 = [1, 2]", "E603", "'setup.g54' must be an array of 3 numbers"),
+    ('coordinate_system = "G60"', "E603", "one of G54, G55"),
+    ("offsets = 1", "E602", "unknown key 'offsets' in [setup]"),
+])
+def test_a_bad_setup_value_is_a_machine_file_error_at_its_key(tmp_path, text, code, message):
+    from planner.limits import MachineFileError, load_machine
+
+    path = tmp_path / "m.toml"
+    path.write_text(f"[setup]\n{text}\n")
+    with pytest.raises(MachineFileError) as caught:
+        load_machine(path)
+    error = caught.value
+    assert (error.code, error.line, error.col) == (code, 2, 1)
+    assert message in error.message

@@ -100,7 +100,9 @@ def run_job(job: Job, progress: Callable[[int, int], None] | None = None) -> Out
     try:
         try:
             reader = gcode.open_program(job.program, machine.settings)
-            rotary = gcode.rotary_axes(job.program)  # their columns go in the header
+            # their columns go in the header, before the program runs
+            rotary = gcode.rotary_axes(job.program,
+                                       search_path=machine.settings.subroutine_path)
         except OSError as error:
             raise Failure(f"cannot read {job.program}: {error.strerror or error}", EXIT_IO) from error
         # The program streams: read, planned and sampled a piece at a time, so memory does

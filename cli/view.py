@@ -63,7 +63,7 @@ def build_recording(program: Path, machine: Machine, families: list[str], target
     import gcode
 
     parsed = load_program(program, settings=machine.settings)
-    rotary = gcode.rotary_axes(program)
+    rotary = gcode.rotary_axes(program, search_path=machine.settings.subroutine_path)
     lim = machine.limits
     limits = {"feed": lim.feed, "accel": lim.accel, "jerk": lim.jerk, "snap": lim.snap}
     if not families:

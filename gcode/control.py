@@ -26,6 +26,11 @@ Semantics (LinuxCNC 2.9, each checked with rs274):
   label line ``O<n>`` (found from the call onwards) up to ``M99``, k times; they share the
   caller's parameters. A bare ``O<n>`` line reached in sequence is a program number and
   is ignored (W106).
+* A call of a subroutine the file does not define (searched to its end) reads it from
+  ``<name>.ngc`` in ``Settings.subroutine_path`` or the program's own folder, as LinuxCNC
+  does with its SUBROUTINE_PATH; the file holds ``o<name> sub`` ... ``o<name> endsub``.
+  Its lines keep their own numbers (in the setpoints' ``line`` column too) and its
+  diagnostics name that file.
 * A loop that never ends would hang: after ``Settings.max_loop_iterations`` jumps back
   (over the whole program) reading stops with an error (E505). LinuxCNC has no such
   limit.
@@ -33,15 +38,19 @@ Semantics (LinuxCNC 2.9, each checked with rs274):
 
 from __future__ import annotations
 
+import dataclasses
+import os
 from dataclasses import dataclass
 
 from . import diagnostics as D
 from .expr import EvalError, Expr
 from .interpreter import SemanticError
 from .lexer import OWord
-from .parser import END, ERROR, Control, Subprogram
+from .parser import END, ERROR, Block, Control, Subprogram
 
 EOF = "eof"
+#: Keys of one subroutine file's lines are this far apart (below the program's lines).
+EXTERNAL_LINES = 1 << 40
 MAX_CALL_DEPTH = 9  # rs274ngc: "Too many subroutine levels" for the tenth
 MAX_ARGS = 30
 
@@ -89,11 +98,19 @@ class Flow:
         self.open: list[_Open] = []
         self.iterations = 0
         self.max_iterations = max_iterations
+        # Subroutine files (see _external): their paths in load order, and the file of
+        # each item read from one.
+        self.external: list[str] = []
+        self.files: dict[int, str] = {}
+        # Folders searched for <name>.ngc: Settings.subroutine_path, then the program's own.
+        own = (os.path.dirname(os.path.abspath(self.filename)),) \
+            if os.path.isfile(self.filename) else ()
+        self.search_path = tuple(self.interp.settings.subroutine_path) + own
 
     # -- helpers -------------------------------------------------------------------
     def _error(self, item: Control, col: int, code: str, message: str) -> SemanticError:
-        return SemanticError(D.make(self.filename, item.line, col, code, message,
-                                    item.source))
+        return SemanticError(D.make(self.files.get(id(item), self.filename), item.line, col,
+                                    code, message, item.source))
 
     def _name(self, item: Control, oword: OWord | None = None) -> str:
         oword = oword or item.oword
@@ -149,11 +166,11 @@ class Flow:
                               "loop iterations: a loop that never ends? (raise "
                               "Settings.max_loop_iterations if it is meant)")
 
-    def _keep(self, item: Control) -> None:
-        """Keep the lines from ``item`` on: a loop will come back to them."""
+    def _keep(self, item: Control, at: int) -> None:
+        """Keep the lines from ``item`` (at ``at``) on: a loop will come back to them."""
         source = self.source
         source.keeping += 1
-        source.kept[item.line] = item
+        source.kept[at] = item
 
     def _close(self, entry: _Open, upto: int) -> None:
         """Close ``entry``; execution goes on at line ``upto``."""
@@ -280,18 +297,19 @@ class Flow:
 
     def _sub(self, item: Control, name: str, pc: int) -> int:
         known = self.subs.get(name)
-        if known is not None and known != item.line:
+        if known is not None and known != pc - 1:
             raise self._error(item, item.oword.col, "E506", f"subroutine '{self._label(item)}' "
                               f"defined twice: first at line {known}")
-        end = self._define(item, name)
+        end = self._define(item, name, pc - 1)
         return end + 1
 
-    def _define(self, item: Control, name: str) -> int:
-        """Record the subroutine whose ``sub`` line is ``item``; returns its endsub line."""
+    def _define(self, item: Control, name: str, at: int) -> int:
+        """Record the subroutine whose ``sub`` line is ``item``, at ``at``; returns its
+        endsub line."""
         source = self.source
-        source.perm[item.line] = item
-        source.kept.pop(item.line, None)
-        n = item.line + 1
+        source.perm[at] = item
+        source.kept.pop(at, None)
+        n = at + 1
         while True:
             found = source.get(n)
             if found is EOF or found is END:
@@ -308,7 +326,7 @@ class Flow:
                                       f"definition: '{found.oword.label} sub' inside "
                                       f"'{self._label(item)} sub' (line {item.line})")
                 if found.keyword == "endsub" and self._name(found) == name:
-                    self.subs[name] = item.line
+                    self.subs[name] = at
                     return n
             n += 1
 
@@ -338,18 +356,79 @@ class Flow:
             while True:
                 found = source.get(n)
                 if found is EOF or found is END:
-                    raise self._error(item, item.oword.col, "E503", f"subroutine "
-                                      f"'{self._label(item)}' is not defined (searched to the "
-                                      "end of the file)")
+                    return self._external(item, name)
                 if found is ERROR:
                     raise Halt(found)
                 if (found.__class__ is Control and found.keyword == "sub"
                         and self._name(found) == name):
-                    self._define(found, name)
+                    self._define(found, name, n)
                     return n
                 n += 1
         finally:
             source.release(pc)
+
+    def _external(self, item: Control, name: str) -> int:
+        """A subroutine in its own file ``<name>.ngc`` (LinuxCNC's SUBROUTINE_PATH).
+
+        The file's lines are parsed once and kept at keys below every line of the
+        program (``EXTERNAL_LINES`` apart per file), where the flow finds them like any
+        line it comes back to; items keep their own line numbers, and diagnostics name
+        their file.
+        """
+        path = self._subroutine_file(name)
+        if path is None:
+            folders = ", ".join(self.search_path) or "none"
+            raise self._error(item, item.oword.col, "E503", f"subroutine "
+                              f"'{self._label(item)}' is not defined (searched to the end of "
+                              f"the file, and for {name}.ngc in: {folders})")
+        from .parser import LineParser  # noqa: PLC0415 - the parser's own line reader
+        from .source import FileLines  # noqa: PLC0415
+
+        parser = LineParser(path)
+        base = -EXTERNAL_LINES * (len(self.external) + 1)
+        self.external.append(path)
+        source = self.source
+        lines = FileLines(path)
+        first = None
+        try:
+            for number, text in enumerate(lines, 1):
+                if number >= EXTERNAL_LINES:
+                    break
+                parsed = parser.parse(text, number)
+                if parsed is END:
+                    break
+                if parsed.__class__ is Control or parsed.__class__ is Subprogram or \
+                        parsed.__class__ is Block:
+                    self.files[id(parsed)] = path
+                    if first is None and parsed.__class__ is Control and \
+                            parsed.keyword == "sub" and self._name(parsed) == name:
+                        first = base + number
+                source.perm[base + number] = None if parsed is ERROR else parsed
+        finally:
+            lines.close()
+        errors = [d for d in parser.diagnostics if d.is_error]
+        if errors:
+            raise SemanticError(errors[0])
+        if first is None:
+            raise self._error(item, item.oword.col, "E503", f"subroutine "
+                              f"'{self._label(item)}': {path} has no '{self._label(item)} "
+                              "sub' line")
+        self._define(source.perm[first], name, first)
+        return first
+
+    def _subroutine_file(self, name: str) -> str | None:
+        for folder in self.search_path:
+            candidate = os.path.join(folder, name + ".ngc")
+            if os.path.isfile(candidate):
+                return candidate
+        return None
+
+    def locate(self, diagnostic, key: int):
+        """``diagnostic`` of the item at ``key`` with the file it came from."""
+        if key >= 0:
+            return diagnostic
+        path = self.external[(-key - 1) // EXTERNAL_LINES]
+        return dataclasses.replace(diagnostic, file=path)
 
     def _return(self, item: Control, name: str, pc: int) -> int:
         if not self.calls or self.calls[-1].start:
@@ -369,7 +448,7 @@ class Flow:
     _endsub = _return
 
     def _if(self, item: Control, name: str, pc: int) -> int:
-        entry = _Open("if", name, item.line)
+        entry = _Open("if", name, pc - 1)
         self.open.append(entry)
         if self._value(item, item.oword.args[0]) != 0.0:
             return pc
@@ -409,11 +488,11 @@ class Flow:
             self._close(self.open.pop(), pc)
             return pc
         again = top is not None and top.name == name and top.kind == "while" \
-            and top.line == item.line
+            and top.line == pc - 1
         if self._value(item, item.oword.args[0]) != 0.0:
             if not again:
-                self.open.append(_Open("while", name, item.line))
-                self._keep(item)
+                self.open.append(_Open("while", name, pc - 1))
+                self._keep(item, pc - 1)
             return pc
         n, _ = self._find(pc, name, ("endwhile",), item, "endwhile")
         if again:
@@ -426,8 +505,8 @@ class Flow:
         return top.line
 
     def _do(self, item: Control, name: str, pc: int) -> int:
-        self.open.append(_Open("do", name, item.line))
-        self._keep(item)
+        self.open.append(_Open("do", name, pc - 1))
+        self._keep(item, pc - 1)
         return pc
 
     def _repeat(self, item: Control, name: str, pc: int) -> int:
@@ -435,8 +514,8 @@ class Flow:
         if count <= 0:
             n, _ = self._find(pc, name, ("endrepeat",), item, "endrepeat")
             return n + 1
-        self.open.append(_Open("repeat", name, item.line, count))
-        self._keep(item)
+        self.open.append(_Open("repeat", name, pc - 1, count))
+        self._keep(item, pc - 1)
         return pc
 
     def _endrepeat(self, item: Control, name: str, pc: int) -> int:

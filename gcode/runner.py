@@ -236,7 +236,7 @@ class Run:
                     try:
                         execute(item)
                     except SemanticError as failure:
-                        error = failure.diagnostic
+                        error = flow.locate(failure.diagnostic, pc - 1)  # maybe a sub file
                         break
                     if interp.end_line is not None:
                         break
@@ -251,10 +251,11 @@ class Run:
             if item.__class__ is Control or item.__class__ is Subprogram:
                 if source.keeping:
                     source.kept.setdefault(pc - 1, item)
+                key = pc - 1
                 try:
                     pc = flow.step(item, pc)
                 except SemanticError as failure:
-                    error = failure.diagnostic
+                    error = flow.locate(failure.diagnostic, key)
                     break
                 except Halt as halt:
                     item = halt.item

@@ -25,6 +25,8 @@ position or offset is (x, y, z), or (x, y, z, a, b, c) with the rotary axes in d
 ``tool``                   the tool in the spindle at the start (``M6`` changes it).
 ``max_loop_iterations``    how many times loops may jump back, over the whole program,
                            before reading stops with E505 (a loop that never ends).
+``subroutine_path``        folders searched for ``<name>.ngc`` when a program calls a
+                           subroutine it does not define (then the program's own folder).
 =========================  ==========================================================
 """
 
@@ -72,6 +74,7 @@ class Settings:
     tool_table: MappingProxyType | None = None
     tool: int = 0
     max_loop_iterations: int = 1_000_000
+    subroutine_path: tuple[str, ...] = ()
 
     def __post_init__(self):
         # Accept plain dicts, but keep the record immutable.
@@ -87,6 +90,8 @@ class Settings:
                              "to 9 (G59.3)")
         if any(not 1 <= k <= 9 for k in self.work_offsets):
             raise ValueError("work_offsets keys: expected 1 (G54) to 9 (G59.3)")
+        object.__setattr__(self, "subroutine_path",
+                           tuple(os.fspath(p) for p in self.subroutine_path))
         if self.max_loop_iterations < 0:
             raise ValueError("max_loop_iterations must be >= 0")
 
@@ -135,7 +140,7 @@ def read_tool_table(path: str | os.PathLike, units: str = "mm") -> dict[int, Too
 WORK_OFFSET_KEYS = ("g54", "g55", "g56", "g57", "g58", "g59", "g59_1", "g59_2", "g59_3")
 SETUP_KEYS = ("coordinate_system",) + WORK_OFFSET_KEYS + (
     "g92", "g28", "g30", "start", "tool_table", "tool_table_units", "tool",
-    "max_loop_iterations")
+    "max_loop_iterations", "subroutine_path")
 _SYSTEM_NAMES = {f"G{key[1:].replace('_', '.').upper()}": k
                  for k, key in enumerate(WORK_OFFSET_KEYS, 1)}
 
@@ -205,4 +210,12 @@ def settings_from_setup(table: dict, base: str | os.PathLike = ".") -> Settings:
                              f"{error.strerror or error}") from None
         except ValueError as error:
             raise SetupError("tool_table", "E606", str(error)) from None
+    if "subroutine_path" in table:
+        folders = table["subroutine_path"]
+        if isinstance(folders, str):
+            folders = [folders]
+        if not isinstance(folders, list) or not all(isinstance(f, str) for f in folders):
+            raise SetupError("subroutine_path", "E603", "'setup.subroutine_path' must be a "
+                             "folder name or an array of them")
+        values["subroutine_path"] = tuple(os.path.join(os.fspath(base), f) for f in folders)
     return Settings(**values)

@@ -34,7 +34,7 @@ from __future__ import annotations
 
 import os
 import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from types import MappingProxyType
 
 Vec = tuple[float, float, float]
@@ -94,6 +94,18 @@ class Settings:
                            tuple(os.fspath(p) for p in self.subroutine_path))
         if self.max_loop_iterations < 0:
             raise ValueError("max_loop_iterations must be >= 0")
+
+    def __reduce__(self):
+        # A mapping proxy does not pickle (worker processes get Settings with their job).
+        values = {f.name: getattr(self, f.name) for f in fields(self)}
+        values["work_offsets"] = dict(self.work_offsets)
+        if self.tool_table is not None:
+            values["tool_table"] = dict(self.tool_table)
+        return (_settings, (values,))
+
+
+def _settings(values: dict) -> Settings:
+    return Settings(**values)
 
 
 DEFAULT = Settings()

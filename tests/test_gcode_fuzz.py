@@ -84,6 +84,9 @@ def check(text: str, kind: str = "") -> str:
                 continue
             assert np.all(np.isfinite(seg.start)) and np.all(np.isfinite(seg.end)), seg
             assert math.isfinite(seg.length), seg
+            rotary = getattr(seg, "rotary", None)
+            if rotary is not None:
+                assert rotary.shape == (2, 3) and np.all(np.isfinite(rotary)), seg
             if position is not None:
                 assert np.array_equal(seg.start, position), seg
             if isinstance(seg, Arc):
@@ -143,14 +146,15 @@ _VALUE = st.recursive(
         _param(inner),
     ),
     max_leaves=12)
-_LETTERS = st.sampled_from(list("GGGMXYZXYZIJKRFPQSTHLNDA@^"))
+_LETTERS = st.sampled_from(list("GGGMXYZXYZIJKRFPQSTHLNDABC@^"))
 _CODES = st.sampled_from(["G0", "G1", "G2", "G3", "G4", "G10 L2 P1", "G10 L20 P0", "G17",
                           "G18", "G19", "G20", "G21", "G28", "G28.1", "G30", "G43", "G43.1",
                           "G49", "G52", "G53", "G54", "G59.3", "G61", "G64", "G73", "G80",
                           "G81", "G82", "G83", "G85", "G86", "G87", "G89", "G90", "G91",
                           "G90.1", "G92", "G92.1", "G92.2", "G92.3", "G93", "G94", "G98",
                           "G99", "M0", "M2", "M3", "M5", "M6", "M61", "M98", "M99", "G41",
-                          "G5.1", "G[1]", "M[#1]"])
+                          "G5.1", "G[1]", "M[#1]", "G10 L2 P0 R30", "G10 L2 P2 R-45",
+                          "G55"])
 _WORD = st.one_of(
     st.tuples(_LETTERS, _VALUE).map(lambda t: t[0] + t[1]),
     _CODES,

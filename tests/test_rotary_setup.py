@@ -141,3 +141,16 @@ def test_a_bad_setup_value_is_a_machine_file_error_at_its_key(tmp_path, text, co
     error = caught.value
     assert (error.code, error.line, error.col) == (code, 2, 1)
     assert message in error.message
+
+
+def test_the_rotary_axes_start_where_the_setup_puts_them(tmp_path):
+    machine = tmp_path / "m.toml"
+    machine.write_text("[setup]\nstart = [0, 0, 0, 10, 0, 0]\n")
+    program = tmp_path / "p.ngc"
+    program.write_text("G1 X10 F600\nG1 A20\nM2\n")
+    out = tmp_path / "p.csv"
+    result = CliRunner().invoke(jounce, ["plan", str(program), "-o", str(out), "--machine",
+                                         str(machine), "-q"], catch_exceptions=False)
+    assert result.exit_code == 0, result.output
+    rows = [line.split(",") for line in out.read_text().splitlines()]
+    assert rows[0][4] == "a" and rows[1][4] == "10" and rows[-1][4] == "20"

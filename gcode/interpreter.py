@@ -995,6 +995,10 @@ class Interpreter:
     def _unsupported_code(self, cw: CodeWord) -> str:
         table = _UNSUPPORTED_G if cw.letter == "G" else _UNSUPPORTED_M
         what = table.get(cw.code)
+        if cw.letter == "M" and cw.code[0] > 199:
+            # as rs274 says; a LinuxCNC configuration may remap such codes (M428/M429
+            # switch the tool-centre-point kinematics of its 5-axis demos)
+            what = "M code greater than 199: a remap of a LinuxCNC configuration"
         what = f" ({what})" if what else ""
         if cw.letter == "G" and cw.code[0] in (41, 42):
             return (f"cutter radius compensation ({cw.text}) is not supported: program the "

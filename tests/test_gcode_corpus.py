@@ -100,9 +100,9 @@ OUT_OF_SCOPE = [
     ("LinuxCNC_linuxcnc/nc_files/nurbs/G6/Curva_Stella #1=1.ngc", "E201", "'G6.2' (NURBS)",
      12, 1),
     ("LinuxCNC_linuxcnc/configs/sim/axis/vismach/5axis/table-rotary-tilting/demos/"
-     "boat-xyzac.ngc", "E201", "'M428'", 2, 1),
+     "boat-xyzac.ngc", "E201", "'M428' (M code greater than 199", 2, 1),
     ("LinuxCNC_linuxcnc/configs/sim/axis/vismach/5axis/table-rotary-tilting/demos/"
-     "impeller-7bl-xyzac.ngc", "E201", "'M428'", 4, 1),
+     "impeller-7bl-xyzac.ngc", "E201", "'M428' (M code greater than 199", 4, 1),
     (TP + "wz-tests/130207L.ngc", "E201", "'M111' (user-defined M code)", 2, 1),
     # G64 R is a planner dial of a newer fork; rs274 2.9 rejects it the same way.
     ("LinuxCNC_linuxcnc/tests/interp/g64-r-planner/test.ngc", "E304",

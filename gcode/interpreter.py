@@ -24,8 +24,13 @@ Supported, with LinuxCNC's meaning (``SUPPORTED`` below is the table the README 
 * M0 M1 (a zero-second ``Dwell`` where the program pauses), M2 M30 (end), M3 M4 M5 (the
   spindle: G86 and G87 need it turning), M6 M61 (tool change), M7 M8 M9, and S, T, N
   words: they move nothing.
-* Words X Y Z, polar ``@`` (radius) ``^`` (angle, degrees) in the XY plane, I J K R F P
-  Q H L; values may be expressions and parameters (``expr``, ``params``).
+* Words X Y Z, rotary A B C (degrees, never scaled by G20; offsets, G92, G10, G28/G30
+  and G53 apply to them; F is degrees per minute for a move of them alone, and G93
+  measures such a move in degrees), polar ``@`` (radius) ``^`` (angle, degrees) in the XY
+  plane, I J K R F P Q H L; values may be expressions and parameters (``expr``,
+  ``params``).
+* G10 L2/L20 R: the coordinate system rotated about Z (``_machine``), as LinuxCNC's canon
+  does it; G53 moves ignore it; arcs in it must be in G17.
 
 Coordinates: segments are in machine coordinates. A programmed point p (program units)
 is at machine p * unit + offset, where offset = G54..G59.3 origin + G92/G52 offset +
@@ -275,7 +280,6 @@ class Interpreter:
         self.g5x_abc = self._stored_origin(self.g5x_index, 3)
         self.g92_abc = _rotary_part(settings.g92_offset)
         self.offset_abc = _ZERO
-        self._rotary_hold = None  # (2, 3) array of abc, abc: what a non-rotary move keeps
         self.tool_offset = _ZERO
         self.tool_offset_on = False
         self.offset = _ZERO

@@ -358,3 +358,55 @@ def test_rotary_axes_scan_reads_words_not_comments_and_follows_subroutine_files(
     main = tmp_path / "main.ngc"
     main.write_text("o<turn> call [5]\nM2\n")
     assert gcode.rotary_axes(main) == "a"
+
+
+# -- seeded random programs -------------------------------------------------------------------
+RANDOM_PROGRAMS = int(__import__("os").environ.get("JOUNCE_ROTARY_CASES", "24"))
+
+
+def _random_program(rng: np.random.Generator) -> str:
+    lines = ["G21 G90 G17 " + rng.choice(["G64", "G64 P0.05", "G61"])]
+    x = y = 0.0
+    for _ in range(int(rng.integers(3, 9))):
+        kind = rng.choice(["mixed", "rotary", "xyz", "arc", "rapid"])
+        words = []
+        if kind in ("mixed", "xyz", "rapid"):
+            x, y = (float(v) for v in rng.uniform(-20, 20, 2).round(3))
+            words += [f"X{x}", f"Y{y}"]
+        if kind in ("mixed", "rotary", "rapid", "arc"):
+            for letter in rng.choice(["A", "B", "C", "AB", "AC", "ABC"]):
+                words.append(f"{letter}{rng.uniform(-360, 360):.3f}")
+        if kind == "arc":
+            r = float(rng.uniform(1, 5))
+            lines.append(f"G2 X{x + 2 * r:.6f} Y{y} I{r:.6f} J0 {' '.join(words)} "
+                         f"F{rng.uniform(100, 3000):.0f}")
+            x += round(2 * r, 6)
+            continue
+        code = "G0" if kind == "rapid" else "G1"
+        feed = "" if kind == "rapid" else f" F{rng.uniform(100, 20000):.0f}"
+        lines.append(f"{code} {' '.join(words)}{feed}")
+    return "\n".join(lines) + "\nM2\n"
+
+
+@pytest.mark.parametrize("seed", range(RANDOM_PROGRAMS))
+def test_random_rotary_programs_keep_every_axis_within_its_limits_and_end_exactly(seed):
+    rng = np.random.default_rng(seed)
+    text = _random_program(rng)
+    rotary = tuple(AxisLimits(*rng.uniform([20, 100, 2000, 1e5], [200, 2000, 40000, 2e6]))
+                   for _ in range(3))
+    limits = Limits(rotary=rotary)
+    family = rng.choice(["smooth", "scurve", "trapezoid"])
+    samples, program = _samples(text, limits, family)
+    top = 2 if family == "trapezoid" else 3
+    names = ("velocity", "acceleration", "jerk")
+    for i, axis in enumerate(rotary):
+        angles = samples.rotary[:, i]
+        for order in range(1, top + 1):
+            largest = float(np.abs(np.diff(angles, n=order)).max()) / PERIOD ** order
+            limit = getattr(axis, names[order - 1])
+            assert largest <= limit * (1 + 1e-9) + _noise(angles, order), \
+                (text, family, "abc"[i], names[order - 1], largest, limit)
+    turning = [s for s in program.segments if getattr(s, "rotary", None) is not None]
+    end = turning[-1].rotary[1].tolist() if turning else [0.0, 0.0, 0.0]
+    assert samples.rotary[-1].tolist() == end, text
+    assert samples.position[-1].tolist() == program.segments[-1].end.tolist(), text

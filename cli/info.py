@@ -96,16 +96,23 @@ def info_command(ctx, programs, as_json, **options):
 
 
 def render_segments(records: list[dict]) -> str:
-    """Segment records as a fixed-width table (mm, mm/s)."""
+    """Segment records as a fixed-width table (mm, mm/s; with a column of where the
+    rotary axes end, degrees, when a segment turns them)."""
     header = ("line", "type", "start x y z", "end x y z", "center x y z", "length", "feed")
+    turning = any("rotary" in r for r in records)
+    if turning:
+        header += ("end a b c",)
     rows = []
     for r in records:
         center = _xyz(r["center"]) if "center" in r else ""
         feed = "" if r["feed"] is None else f"{r['feed']:.4f}"
         if r["type"] == "dwell":
             feed = f"{r['seconds']:g} s"
-        rows.append((str(r["line"]), r["type"], _xyz(r["start"]) if r["start"] else "",
-                     _xyz(r["end"]) if r["end"] else "", center, f"{r['length']:.4f}", feed))
+        row = (str(r["line"]), r["type"], _xyz(r["start"]) if r["start"] else "",
+               _xyz(r["end"]) if r["end"] else "", center, f"{r['length']:.4f}", feed)
+        if turning:
+            row += (_xyz(r["rotary"][1]) if "rotary" in r else "",)
+        rows.append(row)
     widths = [max(len(row[i]) for row in rows + [header]) for i in range(len(header))]
     right = {0, 5, 6}
 
@@ -120,7 +127,8 @@ def render_segments(records: list[dict]) -> str:
 @click.argument("program", type=click.Path(exists=True, dir_okay=False, path_type=Path))
 @click.option("--json", "as_json", is_flag=True,
               help="Print a JSON list of objects: line, type, start, end, center (arcs), "
-              "length (mm), feed (mm/s; null for rapids and dwells).")
+              "length (mm), feed (mm/s; null for rapids and dwells), rotary (degrees, for "
+              "moves that turn A, B, C).")
 @machine_options
 def segments_command(program, as_json, **options):
     """The path segments the interpreter made of PROGRAM: for debugging a program and for

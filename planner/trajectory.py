@@ -185,32 +185,30 @@ def sample_blocks(blocks: Iterable[Block], period: float, chunk_rows: int = 262_
     yield Samples.concat(pending)
 
 
-def _rotary_of(block: Block, k: np.ndarray, period: float, hold: np.ndarray) -> np.ndarray:
-    """Positions of the rotary axes, (n, 3) degrees, at grid points ``k`` of ``block``;
-    ``hold`` is where they are when the block starts."""
-    if block.profile is None or block.path is None:
-        return np.broadcast_to(hold, (len(k), 3)).copy()
-    s = np.clip(block.profile.evaluate(_block_time(block, k, period))[0], 0.0,
-                block.path.length)
-    return run_rotary(block.path, s, hold)
-
-
-def _block_time(block: Block, k: np.ndarray, period: float) -> np.ndarray:
+def _sample_block(block: Block, k: np.ndarray, period: float) -> Samples:
+    t = k * period
+    if block.profile is None:
+        return _at_rest(k, period, block.segment.position, block.line)
     # Time into the block from small integer offsets: t - start would carry the rounding
     # of t (about 1e-16 t) into every sample, noise the axes' jerk would show late in a
     # long program.
     k0 = int(k[0])
     offset = k0 * period - block.start
-    return np.clip((k - k0) * period + offset, 0.0, block.duration)
-
-
-def _sample_block(block: Block, k: np.ndarray, period: float) -> Samples:
-    t = k * period
-    if block.profile is None:
-        return _at_rest(k, period, block.segment.position, block.line)
-    s, v, a, j, snap = block.profile.evaluate(_block_time(block, k, period))
+    tau = np.clip((k - k0) * period + offset, 0.0, block.duration)
+    s, v, a, j, snap = block.profile.evaluate(tau)
     s = np.clip(s, 0.0, block.path.length)
     return Samples(t, block.path.point(s), v, a, j, snap, block.path.lines(s))
+
+
+def _rotary_of(block: Block, k: np.ndarray, period: float, hold: np.ndarray) -> np.ndarray:
+    """Positions of the rotary axes, (n, 3) degrees, at grid points ``k`` of ``block``
+    (the same times as ``_sample_block``); ``hold`` is where they are when it starts."""
+    if block.profile is None or block.path is None:
+        return np.broadcast_to(hold, (len(k), 3)).copy()
+    k0 = int(k[0])
+    tau = np.clip((k - k0) * period + (k0 * period - block.start), 0.0, block.duration)
+    s = np.clip(block.profile.evaluate(tau)[0], 0.0, block.path.length)
+    return run_rotary(block.path, s, hold)
 
 
 def _at_rest(k: np.ndarray, period: float, position: np.ndarray, line: int) -> Samples:

@@ -26,9 +26,11 @@ Semantics (LinuxCNC 2.9, each checked with rs274):
   label line ``O<n>`` (found from the call onwards) up to ``M99``, k times; they share the
   caller's parameters. A bare ``O<n>`` line reached in sequence is a program number and
   is ignored (W106).
-* A call of a subroutine the file does not define (searched to its end) reads it from
-  ``<name>.ngc`` in ``Settings.subroutine_path`` or the program's own folder, as LinuxCNC
-  does with its SUBROUTINE_PATH; the file holds ``o<name> sub`` ... ``o<name> endsub``.
+* A call of a subroutine not yet defined reads it from ``<name>.ngc`` in
+  ``Settings.subroutine_path`` or the program's own folder when there is one (before a
+  definition further on in the program, as rs274 does), as LinuxCNC does with its
+  SUBROUTINE_PATH (rs274 without an INI file looks in its working directory instead of
+  the program's folder); the file holds ``o<name> sub`` ... ``o<name> endsub``.
   Its lines keep their own numbers (in the setpoints' ``line`` column too) and its
   diagnostics name that file.
 * A loop that never ends would hang: after ``Settings.max_loop_iterations`` jumps back
@@ -342,7 +344,11 @@ class Flow:
                               "does not end?)")
         start = self.subs.get(name)
         if start is None:
-            start = self._search(item, name, pc)
+            # rs274: a subroutine file on the search path comes before a definition
+            # further on in the program
+            path = self._subroutine_file(name)
+            start = self._external(item, name, path) if path is not None else \
+                self._search(item, name, pc)
         self.calls.append(_Call(name, pc, len(self.open)))
         self.interp.params.call(values)
         return start + 1
@@ -356,7 +362,10 @@ class Flow:
             while True:
                 found = source.get(n)
                 if found is EOF or found is END:
-                    return self._external(item, name)
+                    folders = ", ".join(self.search_path) or "none"
+                    raise self._error(item, item.oword.col, "E503", f"subroutine "
+                                      f"'{self._label(item)}' is not defined (searched to the "
+                                      f"end of the file, and for {name}.ngc in: {folders})")
                 if found is ERROR:
                     raise Halt(found)
                 if (found.__class__ is Control and found.keyword == "sub"
@@ -367,20 +376,14 @@ class Flow:
         finally:
             source.release(pc)
 
-    def _external(self, item: Control, name: str) -> int:
-        """A subroutine in its own file ``<name>.ngc`` (LinuxCNC's SUBROUTINE_PATH).
+    def _external(self, item: Control, name: str, path: str) -> int:
+        """A subroutine in its own file ``path`` (``<name>.ngc`` on the search path).
 
         The file's lines are parsed once and kept at keys below every line of the
         program (``EXTERNAL_LINES`` apart per file), where the flow finds them like any
         line it comes back to; items keep their own line numbers, and diagnostics name
         their file.
         """
-        path = self._subroutine_file(name)
-        if path is None:
-            folders = ", ".join(self.search_path) or "none"
-            raise self._error(item, item.oword.col, "E503", f"subroutine "
-                              f"'{self._label(item)}' is not defined (searched to the end of "
-                              f"the file, and for {name}.ngc in: {folders})")
         from .parser import LineParser  # noqa: PLC0415 - the parser's own line reader
         from .source import FileLines  # noqa: PLC0415
 

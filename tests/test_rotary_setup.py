@@ -154,3 +154,11 @@ def test_the_rotary_axes_start_where_the_setup_puts_them(tmp_path):
     assert result.exit_code == 0, result.output
     rows = [line.split(",") for line in out.read_text().splitlines()]
     assert rows[0][4] == "a" and rows[1][4] == "10" and rows[-1][4] == "20"
+
+
+def test_a_subroutine_file_comes_before_a_definition_later_in_the_program(tmp_path):
+    # rs274 runs sq.ngc's X111, not the program's own o<sq> further on
+    (tmp_path / "sq.ngc").write_text("o<sq> sub\nG0 X111\no<sq> endsub\nM2\n")
+    main = tmp_path / "main.ngc"
+    main.write_text("G0 X1\no<sq> call\nG0 X2\nM2\no<sq> sub\nG0 X222\no<sq> endsub\n")
+    assert [s.end[0] for s in gcode.parse_file(main).segments] == [1.0, 111.0, 2.0]

@@ -140,9 +140,10 @@ def segment_records(segments: Iterable) -> list[dict]:
     ``center`` (arcs: [x, y, z], the normal coordinate that of the start), ``length`` (mm),
     ``feed`` (mm/s; None for rapids, which run at the machine's rapid rate, and dwells);
     arcs add ``plane`` (17, 18, 19), ``sweep`` (rad, signed, + counter-clockwise) and
-    ``radius`` (mm); dwells ``seconds``; a move that turns rotary axes ``rotary`` ([[a, b, c]
-    at the start, [a, b, c] at the end], degrees; its ``length`` and ``feed`` are in
-    degrees and deg/s when X, Y, Z stand still)."""
+    ``radius`` (mm); dwells ``seconds``; NURBS curves ``degree``, ``control_points``
+    ([[x, y, z], ...] mm), ``weights`` and ``knots``; a move that turns rotary axes
+    ``rotary`` ([[a, b, c] at the start, [a, b, c] at the end], degrees; its ``length`` and
+    ``feed`` are in degrees and deg/s when X, Y, Z stand still)."""
     records = []
     for seg in segments:
         kind = segment_type(seg)
@@ -164,6 +165,12 @@ def segment_records(segments: Iterable) -> list[dict]:
                 record.update(plane=int(seg.plane), sweep=float(seg.sweep), radius=float(seg.radius))
             if getattr(seg, "rotary", None) is not None:
                 record["rotary"] = [_xyz(seg.rotary[0]), _xyz(seg.rotary[1])]
+            curve = getattr(seg, "curve", None) if kind == "nurbs" else None
+            if curve is not None:
+                record.update(degree=int(curve.degree),
+                              control_points=[_xyz(p) for p in curve.control_points],
+                              weights=[float(w) for w in curve.weights],
+                              knots=[float(k) for k in curve.knots])
         records.append(record)
     return records
 

@@ -98,3 +98,16 @@ def test_rotated_systems_agree_with_rs274(tmp_path):
     assert sum(1 for e in events if e[0] != "mode") == 20
     assert compare_with_canon(gcode.parse_file(path), events) == []
 
+
+
+@pytest.mark.parametrize("text,line,col,message", [
+    ("G10 L2 P1 R30\nG0 X0 Y0\nG5.2 X0 Y0 P1 L3 F600\nX10 Y10 P1\nX20 Y0 P1\nG5.3\n", 3, 1,
+     "'G5.2' in a coordinate system rotated by 30 degrees"),
+    ("G0 X0 Y0\nG5.2 X0 Y0 P1 L3 A10 F600\nX10 Y10 P1\nX20 Y0 P1\nG5.3\n", 2, 18,
+     "rotary axis word 'A10' with 'G5.2' is not supported"),
+])
+def test_splines_and_nurbs_refuse_rotated_systems_and_rotary_words(text, line, col, message):
+    with pytest.raises(gcode.GCodeError) as caught:
+        gcode.parse_text(text + "M2\n")
+    d = caught.value.diagnostics[0]
+    assert (d.code, d.line, d.col) == ("E203", line, col) and message in d.message

@@ -162,3 +162,20 @@ def test_a_subroutine_file_comes_before_a_definition_later_in_the_program(tmp_pa
     main = tmp_path / "main.ngc"
     main.write_text("G0 X1\no<sq> call\nG0 X2\nM2\no<sq> sub\nG0 X222\no<sq> endsub\n")
     assert [s.end[0] for s in gcode.parse_file(main).segments] == [1.0, 111.0, 2.0]
+
+
+def test_jounce_machine_prints_the_setup_as_a_machine_file_that_reads_back(tmp_path):
+    from cli.machine import render_toml
+    from planner.limits import parse_machine
+
+    path = tmp_path / "m.toml"
+    path.write_text('[setup]\ncoordinate_system = "G59.3"\ng59_3 = [1, 2, 3, 4, 5, 6]\n'
+                    'g30 = [0, 0, 25]\nsubroutine_path = ["subs"]\n[axis.a]\n'
+                    "max_velocity = 90\n")
+    machine = load_machine(path)
+    again = parse_machine(render_toml(machine), str(path))
+    assert again.settings == machine.settings
+    assert again.settings.coordinate_system == 9
+    assert again.settings.work_offsets[9] == (1.0, 2.0, 3.0, 4.0, 5.0, 6.0)
+    assert again.settings.subroutine_path == (str(tmp_path / "subs"),)
+    assert again.limits.rotary == machine.limits.rotary

@@ -76,8 +76,8 @@ def rotary_caps(caps, segment, limits: Limits):
 
 
 def rotary_budgets(before, after, limits: Limits,
-                   kick_room: bool = True) -> list[tuple[float, float, float, float]]:
-    """Extra ``(turn, bend, A, J)`` budgets of the junction ``before`` -> ``after``.
+                   kick_room: bool = True) -> list[tuple[float, float, float, float, float]]:
+    """Extra ``(turn, bend, A, J, S)`` budgets of the junction ``before`` -> ``after``.
 
     One for the path where a pure-rotary move is involved (the change of the A, B, C unit
     direction, against the path limits), one per limited rotary axis whose rate changes:
@@ -92,12 +92,12 @@ def rotary_budgets(before, after, limits: Limits,
     d2 = r2 if getattr(after, "pure_rotary", False) else _ZERO3
     turn = float(np.linalg.norm(d2 - d1))
     if turn > 0.0:
-        out.append((turn, 0.0, limits.accel, limits.jerk))
+        out.append((turn, 0.0, limits.accel, limits.jerk, limits.snap))
     scale = _SAME_RATE * max(float(np.abs(r1).max()), float(np.abs(r2).max()))
     for jump, axis in zip(np.abs(r2 - r1), limits.rotary):
         if axis.limited and jump > scale:
-            out.append((float(jump), 0.0, axis.acceleration, axis.jerk) if kick_room
-                       else (float(jump), 0.0, 0.0, 0.0))
+            out.append((float(jump), 0.0, axis.acceleration, axis.jerk, axis.snap)
+                       if kick_room else (float(jump), 0.0, 0.0, 0.0, axis.snap))
     return out
 
 

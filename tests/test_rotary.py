@@ -219,8 +219,12 @@ def test_between_pure_rotary_moves_a_turn_in_abc_counts_against_the_path_limits(
     first, second = gcode.parse_text("G1 A90 F600\nG1 B90\nM2\n").segments
     turn = math.sqrt(2.0)
     v = junction_feed(first, second, Limits(), PERIOD)
-    assert v == pytest.approx(min(0.5 * Limits().jerk * PERIOD ** 2,
-                                  0.5 * Limits().accel * PERIOD) / turn, rel=1e-12)
+    # the velocity kick v turn / T within half the acceleration limit, the jerk kick
+    # v turn / T^2 within half the jerk limit and within S T (``junction``)
+    lim = Limits()
+    jerk_room = min(0.5 * lim.jerk, lim.snap * PERIOD)
+    assert v == pytest.approx(min(jerk_room * PERIOD ** 2, 0.5 * lim.accel * PERIOD) / turn,
+                              rel=1e-12)
 
 
 def test_corners_are_not_blended_where_a_rotary_axis_turns():

@@ -26,11 +26,12 @@ exactly like a linear axis at a corner (``junction.kicks`` with turn |dr_i| and 
 bend). That kick adds to the axis's jerk from the profiles on either side, r_i j(t),
 and j(t) may be at its cap J_i / |r_i| within a period of the junction (a smooth
 profile brings its jerk to zero at the snap limit, in J / S, often less than a period):
-the sampled jerk of 5-axis CAM showed 6900 deg/s^3 against a 5000 limit with half the
-limit given to the kick. So the kick budget of a limited rotary axis is zero: where its
-rate steps the junction stops (``rotary_budgets(..., kick_room=False)``), which costs
-little: the half-limit budget allowed 0.0004 mm/s there, and boat-xyzac.ngc takes
-613.2 s instead of 610.7 s. Inside a run,
+the sampled jerk of 5-axis CAM (boat-xyzac.ngc, C limited to 5000 deg/s^3) showed
+6772 deg/s^3 with half the limit given to the kick. So the kick budget of a limited
+rotary axis is zero: where its rate steps the junction stops
+(``rotary_budgets(..., kick_room=False)``), which costs little: the half-limit budget
+allowed 0.0004 mm/s there, and boat-xyzac.ngc takes 612.9 s instead of 612.2 s. Inside
+a run,
 ``lookahead`` merges segments only where the kicks stay within a few per cent and the
 run's caps give that share up, so there the limits keep their room
 (``kick_room=True``). Between pure-rotary moves the path itself turns in A, B, C space:

@@ -199,7 +199,7 @@ def test_a_junction_where_a_limited_rotary_rate_steps_stops():
 def test_corpus_five_axis_cam_keeps_every_rotary_axis_within_its_jerk_limit():
     # boat-xyzac.ngc's lines 1175-1183 (G93, A and C): at 1180 -> 1181 C's rate steps from
     # -31.7 to -37.6 deg/mm; with half the jerk limit given to that kick the sampled C jerk
-    # was 6900 deg/s^3.
+    # was 6900 deg/s^3 (planner.rotary).
     text = ("G21 G90 G0 X35.578 Y7.643 Z-5.332 A-18.762 C234.62\nG93\n"
             "G1 X35.441 Y7.912 Z-5.349 A-18.876 C232.118 F314.369\n"
             "X35.315 Y8.13 Z-5.363 A-18.985 C229.523 F312.7383\n"

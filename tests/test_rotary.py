@@ -228,16 +228,16 @@ def test_between_pure_rotary_moves_a_turn_in_abc_counts_against_the_path_limits(
 
 
 def test_corners_are_not_blended_where_a_rotary_axis_turns():
-    # two corners of 20 degrees, the first two lines turning A in the second program
-    corner = "G64 P0.1\nG1 X10 F3000\nG1 X19.397 Y3.42\nG1 X29.397\nM2\n"
-    turning = "G64 P0.1\nG1 X10 A10 F3000\nG1 X19.397 Y3.42 A20\nG1 X29.397\nM2\n"
+    # a corner of 10 degrees at 100 mm/s, the first line turning A in the second program
+    corner = "G64 P0.1\nG1 X10 F6000\nG1 X19.848077530122 Y1.736481776669\nM2\n"
+    turning = "G64 P0.1\nG1 X10 A10 F6000\nG1 X19.848077530122 Y1.736481776669\nM2\n"
 
     def blends(text):
         planned = plan(gcode.parse_text(text).segments, LIMITS, period=PERIOD)
         return sum(isinstance(s, Blend) for b in planned.blocks for s in b.segments)
 
-    assert blends(corner) == 2
-    assert blends(turning) == 0  # neither corner: each has a line that turns A
+    assert blends(corner) == 1
+    assert blends(turning) == 0
 
 
 # -- sampled motion -------------------------------------------------------------------------

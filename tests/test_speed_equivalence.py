@@ -1,0 +1,367 @@
+"""The fast paths give the same numbers as the plain ones they replace.
+
+* Parsing: ``parser._CAM_LINE`` / ``_cam_block`` read the common CAM line straight from
+  one regular expression. For every such line of the corpus (and of random CAM-like
+  lines) the block must equal the one the general path makes, and every corpus program
+  must give the same segments, warnings and errors with the fast path switched off.
+
+* Sampling: ``sample_blocks`` evaluates the blocks of a chunk together
+  (``trajectory._sample_pieces``). Its rows must be bit-identical to sampling each block on
+  its own through ``Profile.evaluate`` and the path's ``point`` / ``lines``, the per-block
+  sampler it replaced, kept here as the reference.
+
+The programs: the samples/ directory and real corpus programs (skipped where the corpus is
+absent), each family, with corner blends, arcs, dwells, rapids and runs of several lines.
+"""
+
+from __future__ import annotations
+
+import io
+import os
+import random
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import gcode
+from planner import api
+from planner.limits import Limits
+from planner.samples import Samples
+from planner.trajectory import _at_rest, _grid_index, plan_blocks, sample_blocks
+
+SAMPLES = Path(__file__).resolve().parent.parent / "samples"
+CORPUS = Path(os.environ.get("JOUNCE_CORPUS", "/work/shared/corpus"))
+TP = "LinuxCNC_linuxcnc/tests/trajectory-planner/circular-arcs/nc_files/"
+CORPUS_PROGRAMS = [
+    "CauldronDevelopmentLLC_CAMotics/examples/tiger/tiger.nc",
+    "LinuxCNC_linuxcnc/nc_files/3D_Chips.ngc",
+    TP + "performance/circle_small_segments_ncd.ngc",
+    TP + "performance/trochoidal.ngc",
+    TP + "quick-tests/tangent_helix.ngc",
+]
+MAX_SEGMENTS = 1500
+PERIOD = 0.001
+
+
+def _reference_block(block, k: np.ndarray, period: float) -> Samples:
+    """One block's rows ``k``, evaluated on their own (the sampler before chunk stacking)."""
+    t = k * period
+    if block.profile is None:
+        return _at_rest(k, period, block.segment.position, block.line)
+    k0 = int(k[0])
+    offset = k0 * period - block.start
+    tau = np.clip((k - k0) * period + offset, 0.0, block.duration)
+    s, v, a, j, snap = block.profile.evaluate(tau)
+    s = np.clip(s, 0.0, block.path.length)
+    return Samples(t, block.path.point(s), v, a, j, snap, block.path.lines(s))
+
+
+def _reference(blocks, period: float, chunk_rows: int) -> Samples:
+    """Every block's rows, block by block, in pieces of at most ``chunk_rows`` rows (each
+    piece counts its time from its own first row, as the sampler does)."""
+    parts = []
+    for block in blocks:
+        k0 = _grid_index(block.start, period)
+        k1 = _grid_index(block.start + block.duration, period)
+        for lo in range(k0, k1, chunk_rows):
+            parts.append(_reference_block(block, np.arange(lo, min(k1, lo + chunk_rows)),
+                                          period))
+    return Samples.concat(parts)
+
+
+def _columns(samples: Samples) -> np.ndarray:
+    return np.column_stack([samples.t, samples.position, samples.feed, samples.accel,
+                            samples.jerk, samples.snap, samples.line.astype(float)])
+
+
+def _programs():
+    programs = sorted(SAMPLES.glob("*.ngc"))
+    programs += [CORPUS / p for p in CORPUS_PROGRAMS if (CORPUS / p).is_file()]
+    return programs
+
+
+def _segments(path: Path) -> list:
+    segments = []
+    for seg in gcode.open_program(path).segments():
+        segments.append(seg)
+        if len(segments) >= MAX_SEGMENTS:
+            break
+    return segments
+
+
+@pytest.mark.parametrize("family", ["smooth", "scurve", "trapezoid"])
+@pytest.mark.parametrize("path", _programs(), ids=lambda p: p.name)
+def test_stacked_sampler_rows_are_bit_identical_to_per_block_sampling(path, family):
+    machine = api.machine()
+    blocks = list(plan_blocks(_segments(path), machine.limits, family,
+                              **machine.planning()))
+    assert blocks
+    chunks = list(sample_blocks(blocks, PERIOD, chunk_rows=3000))
+    got = Samples.concat(chunks)
+    want = _reference(blocks, PERIOD, 3000)
+    # the stacked sampler adds one final row at rest after the last block
+    assert len(got) == len(want) + 1
+    assert np.array_equal(_columns(got)[:-1], _columns(want))
+    last = blocks[-1]
+    end = last.segment.position if last.profile is None else last.path.end
+    assert np.array_equal(got.position[-1], end)
+    assert got.feed[-1] == 0.0 and got.t[-1] >= last.start + last.duration - 1e-9 * PERIOD
+    # chunks of about chunk_rows rows (a block's rows are split at chunk_rows)
+    assert all(len(c) <= 2 * 3000 for c in chunks)
+
+
+def test_stacked_sampler_mixes_dwells_rapids_and_multi_line_runs_exactly():
+    text = "\n".join([
+        "G21 G90 G64 P0.01 F600",
+        "G0 X10 Y0 Z1",
+        "G1 Z0",
+        # collinear lines: one run of several segments
+        "G1 X11", "G1 X12", "G1 X13.5",
+        "G4 P0.05",
+        "G1 X14 Y1",
+        "G2 X16 Y1 I1 J0",
+        "G1 X20 Y5", "G1 X20 Y9", "G1 X15 Y12",
+        "G4 P0.0101",
+        "G0 Z5",
+        "M2",
+    ])
+    segments = gcode.parse_text(text).segments
+    limits = Limits(feed=100.0, accel=1000.0, jerk=30000.0, snap=1.0e6, rapid=200.0)
+    blocks = list(plan_blocks(segments, limits, "smooth"))
+    assert any(b.profile is None for b in blocks)
+    assert any(b.path is not None and len(b.path.segments) > 1 for b in blocks)
+    for rows in (1, 7, 50, 100_000):
+        got = Samples.concat(list(sample_blocks(blocks, PERIOD, chunk_rows=rows)))
+        want = _reference(blocks, PERIOD, rows)
+        assert np.array_equal(_columns(got)[:-1], _columns(want))
+
+
+# -- writing on a second thread ----------------------------------------------------------
+
+def _chunks(count: int, rows: int = 1000):
+    for i in range(count):
+        k = np.arange(i * rows, (i + 1) * rows)
+        x = np.sin(k * 1e-3) * 10.0
+        yield Samples(k * 1e-3, np.column_stack([x, -x, x / 3.0]), x, 2 * x, 3 * x, 4 * x, k)
+
+
+def test_csv_written_behind_is_byte_identical_to_writing_each_chunk_in_turn():
+    import pyarrow.csv as pacsv
+
+    from cli.output import COLUMNS, _table, write_csv
+
+    out = io.BytesIO()
+    assert write_csv(out, _chunks(7)) == 7000
+    want = io.BytesIO()
+    want.write((",".join(COLUMNS) + "\n").encode())
+    options = pacsv.WriteOptions(include_header=False, quoting_header="none")
+    for chunk in _chunks(7):
+        pacsv.write_csv(_table(chunk), want, options)
+    assert out.getvalue() == want.getvalue()
+    assert out.getvalue().count(b"\n") == 7001
+
+
+class _FailingStream(io.BytesIO):
+    """A file that fills up after ``after`` writes."""
+
+    def __init__(self, after: int):
+        super().__init__()
+        self.left = after
+
+    def write(self, data) -> int:
+        self.left -= 1
+        if self.left < 0:
+            raise OSError(28, "No space left on device")
+        return super().write(data)
+
+
+def test_a_failing_stream_raises_its_error_and_stops_taking_chunks():
+    from cli.output import write_csv
+
+    taken = []
+
+    def counted():
+        for chunk in _chunks(1000, rows=10):
+            taken.append(chunk)
+            yield chunk
+
+    with pytest.raises(OSError, match="No space left"):
+        write_csv(_FailingStream(after=1), counted())
+    assert len(taken) < 1000
+
+
+def test_an_error_while_making_chunks_is_raised_after_the_chunks_before_it_are_written(tmp_path):
+    import pyarrow.parquet as pq
+
+    from cli.output import write_parquet
+
+    def broken():
+        yield from _chunks(3)
+        raise RuntimeError("planner failed at line 12")
+
+    target = tmp_path / "out.parquet"
+    with pytest.raises(RuntimeError, match="line 12"):
+        write_parquet(target, broken())
+    table = pq.read_table(target)  # the writer was closed: a readable file of 3 chunks
+    assert table.num_rows == 3000
+    assert table.column("line").to_pylist()[-1] == 2999
+
+
+def test_count_at_most_is_searchsorted_right_of_each_rows_own_table():
+    from planner.trajectory import _count_at_most
+
+    rng = np.random.default_rng(3)
+    for size in (1, 2, 3, 15, 16, 17, 129):
+        tables = np.sort(rng.integers(0, 6, size=(40, size)).astype(float), axis=1)
+        which = rng.integers(0, 40, size=500)
+        x = rng.integers(-1, 8, size=500) + rng.choice([0.0, 0.5], size=500)
+        got = _count_at_most(tables.ravel(), which * size, size, x)
+        want = [np.searchsorted(tables[w], v, side="right") for w, v in zip(which, x)]
+        assert got.tolist() == want
+
+
+# -- parsing: the CAM line fast path -----------------------------------------------------
+
+def _corpus_files() -> list[Path]:
+    manifest = CORPUS / "MANIFEST.tsv"
+    if not manifest.exists():
+        return []
+    rows = [line.split("\t") for line in manifest.read_text().splitlines()[1:]]
+    return [CORPUS / r[0] for r in rows if len(r) > 8 and (CORPUS / r[0]).is_file()]
+
+
+def _general_block(text: str, n: int):
+    """The block of ``text`` through the general path (the lexer's split or the scanner)."""
+    from gcode import parser as P
+    from gcode.lexer import lex_full, split_simple
+
+    simple = split_simple(text)
+    if simple is not None:
+        block = P.LineParser._simple_block(simple, n, text)
+        if block is not P._SLOW:
+            return block
+    return P.LineParser._block(lex_full(text, n), n, text)
+
+
+def _same_block(a, b) -> bool:
+    return (a.__class__ is b.__class__ and a.line == b.line and a.source == b.source
+            and list(a.codes) == list(b.codes) and a.words == b.words
+            and all(x.value.__class__ is y.value.__class__ for x, y in
+                    zip(a.words.values(), b.words.values()))
+            and a.block_delete == b.block_delete and a.number == b.number
+            and a.dynamic == b.dynamic)
+
+
+def _lines_of_corpus():
+    for path in _corpus_files():
+        for n, text in enumerate(path.read_text(errors="replace").splitlines(), 1):
+            yield path, n, text
+
+
+def test_every_corpus_line_the_cam_path_takes_gives_the_general_paths_block():
+    from gcode import parser as P
+
+    taken = 0
+    for path, n, text in _lines_of_corpus():
+        match = P._CAM_LINE(text)
+        if match is None or match.lastindex is None:
+            continue
+        taken += 1
+        assert _same_block(P._cam_block(match, n, text), _general_block(text, n)), \
+            f"{path}:{n}: {text!r}"
+    if _corpus_files():
+        assert taken > 100_000  # tiger.nc alone has ~60 000 such lines
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_random_cam_like_lines_give_the_general_paths_block_or_take_the_general_path(seed):
+    from gcode import parser as P
+
+    rng = random.Random(seed)
+    numbers = ["1", "-2.5", ".5", "+3.", "7.25", "0", "-0.0000", "12345.6789", "9" * 320]
+    odd = ["G2", "G10", "G1.", "g1", "A1", "x1", "-", ".", "1e5", "(c)", ";x", "N10", "%",
+           "#1", "[1]", "00", "1", "X", "G", "\t", "  "]
+    taken = 0
+    for _ in range(3000):
+        parts = []
+        if rng.random() < 0.7:
+            parts.append(rng.choice(["G0", "G1", "G00", "G01"]))
+        for letter in "XYZF":
+            if rng.random() < 0.6:
+                parts.append(letter + rng.choice(numbers))
+        if rng.random() < 0.3:
+            parts.insert(rng.randrange(len(parts) + 1), rng.choice(odd))
+        if rng.random() < 0.1:
+            rng.shuffle(parts)
+        text = "".join(rng.choice(["", " ", " ", "\t", "  "]) + p for p in parts)
+        match = P._CAM_LINE(text)
+        if match is None or match.lastindex is None:
+            continue
+        taken += 1
+        try:
+            want = _general_block(text, 3)
+        except Exception as error:  # the general path refuses it: so must the fast path
+            with pytest.raises(type(error)):
+                P._cam_block(match, 3, text)
+            continue
+        assert _same_block(P._cam_block(match, 3, text), want), repr(text)
+    assert taken > 200
+
+
+def _outcome(path: Path):
+    try:
+        program = gcode.parse_file(path)
+    except gcode.GCodeError as error:
+        return "error", [str(d) for d in error.diagnostics]
+    return ([(s.__class__.__name__, repr(s)) for s in program.segments],
+            [str(w) for w in program.warnings])
+
+
+def test_every_corpus_program_gives_the_same_segments_and_diagnostics_without_the_cam_path(
+        monkeypatch):
+    from gcode import parser as P
+
+    files = [p for p in _corpus_files() if p.stat().st_size < 1_000_000]
+    if not files:
+        pytest.skip("corpus not found")
+    fast = {p: _outcome(p) for p in files}
+    monkeypatch.setattr(P, "_CAM_LINE", lambda text: None)
+    for p in files:
+        assert _outcome(p) == fast[p], p
+
+
+@pytest.mark.parametrize("text", [
+    "G1 X1 Y2 Z3 F600\nG1 X" + "9" * 320 + "\nM2",
+    "G1 X1 F600\nG1 Y2 X3\nG1 X1 X2\nM2",
+    "G0 X1\nG1 X2\nG01 Y3 F0\nM2",
+    "G1 X1 F600\nG1 X99999999999\nM2",
+    "%\nG1 X1 F600\n G1 Y2 \n%\nG1 X5",
+    "G1 X1 F600\nX2 Y3\nG0 Z1.\nG1 Z-.5\nM2",
+])
+def test_programs_give_the_same_result_and_diagnostics_without_the_cam_path(text, monkeypatch):
+    from gcode import parser as P
+
+    def outcome():
+        try:
+            program = gcode.parse_text(text, "t.ngc")
+        except gcode.GCodeError as error:
+            return "error", [str(d) for d in error.diagnostics]
+        return [repr(s) for s in program.segments], [str(w) for w in program.warnings]
+
+    fast = outcome()
+    monkeypatch.setattr(P, "_CAM_LINE", lambda text: None)
+    assert outcome() == fast
+
+
+def test_a_line_of_long_malformed_numbers_is_refused_in_linear_time():
+    import time
+
+    digits = "9" * 3000
+    text = f"G1 X{digits} Y{digits} Z{digits} F{digits}.5.\nM2"
+    started = time.perf_counter()
+    with pytest.raises(gcode.GCodeError) as caught:
+        gcode.parse_text(text, "long.ngc")
+    # before the numbers were matched possessively, 200-digit numbers took 30 s
+    assert time.perf_counter() - started < 2.0
+    assert [d.line for d in caught.value.diagnostics] == [1]

@@ -163,7 +163,11 @@ def test_console_script_runs_as_a_real_process_and_an_interrupt_leaves_no_file(t
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     import time
 
-    time.sleep(1.0)
+    # Interrupt once the output is being written (start-up takes seconds on a loaded machine).
+    deadline = time.monotonic() + 30
+    while time.monotonic() < deadline and proc.poll() is None and not any(
+            p.name.endswith(".part") for p in tmp_path.iterdir()):
+        time.sleep(0.02)
     proc.send_signal(2)  # SIGINT, as Ctrl-C
     _, err = proc.communicate(timeout=60)
     if proc.returncode == 0:

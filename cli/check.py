@@ -9,10 +9,11 @@ What is checked (``h`` the sampling period, the median time step of the first ch
 
 * the time grid: every step equals ``h`` (within the time column's rounding); time
   increases;
-* per axis x, y, z: velocity, acceleration, jerk and snap from forward differences of the
+* per axis x, y, z (and a, b, c, the rotary axes in degrees, when the file has those
+  columns): velocity, acceleration, jerk and snap from forward differences of the
   positions, Delta^n p / h^n (n = 1..4), against the machine file's axis limits; the path
-  (resultant) speed, acceleration, jerk and snap likewise against the path limits (speed
-  against the larger of the feed limit and the rapid rate). The snap rows need positions
+  (resultant of x, y, z) speed, acceleration, jerk and snap likewise against the path
+  limits (speed against the larger of the feed limit and the rapid rate). The snap rows need positions
   to many decimals: a fourth difference of values rounded to q may be off by 8 q, which
   is 8e-10 / h^4 = 800 mm/s^4 at jounce's 10 decimals and 1 kHz, but 8e6 mm/s^4 (more
   than a typical snap limit) for positions written to 6 decimals. The path snap row is
@@ -21,7 +22,8 @@ What is checked (``h`` the sampling period, the median time step of the first ch
   normal snap on NURBS pieces is not bounded yet (``planner.caps``);
 * when the file has them, the tangential columns: 0 <= feed <= limit, |accel|, |jerk|,
   |snap| within their limits, their steps between rows within limit * h (continuity), and
-  the feed against the speed the positions show.
+  the feed against the speed the positions show (during a pure-rotary move, where X, Y, Z
+  stand still, the feed is the angular speed of a, b, c together, as jounce plans it).
 
 A forward difference Delta^n p / h^n is an average of the n-th derivative over n
 periods (with a non-negative B-spline weight), so it never exceeds the derivative's
@@ -48,7 +50,7 @@ from pathlib import Path
 import click
 import numpy as np
 
-from planner.limits import LINEAR_AXES, Machine
+from planner.limits import LINEAR_AXES, ROTARY_AXES, Machine
 
 from .errors import EXIT_IO, EXIT_PROGRAM, Failure
 from .options import machine_options, pop_machine_options
@@ -138,8 +140,16 @@ def _batches(path: Path):
     else:
         import pyarrow.csv as pacsv
 
+        import pyarrow as pa
+
+        # Every column is read as float64 (line as int64): a type inferred from the first
+        # block fails on a column that holds whole numbers only there (an axis at rest).
+        with open(path, "rb") as handle:
+            header = handle.readline().decode("utf-8", "replace").strip().split(",")
+        types = {name: pa.int64() if name == "line" else pa.float64() for name in header}
         # 1 MB blocks: the reader keeps dozens of blocks in flight (450 MB RSS at 8 MB)
-        reader = pacsv.open_csv(path, read_options=pacsv.ReadOptions(block_size=1 << 20))
+        reader = pacsv.open_csv(path, read_options=pacsv.ReadOptions(block_size=1 << 20),
+                                convert_options=pacsv.ConvertOptions(column_types=types))
         names = reader.schema.names
         quantum = _quantum_of_csv(path, names)
         batches = reader
@@ -164,6 +174,8 @@ class SetpointCheck:
         self._carry: dict[str, np.ndarray] | None = None
         self._base = 0
         self._pos_scale = 0.0
+        self._rot_scale = 0.0
+        self.rotary = [a for a in ROTARY_AXES if a in columns]
 
     # -- helpers
 
@@ -215,6 +227,9 @@ class SetpointCheck:
         self.rows += n_new
         self._pos_scale = max(self._pos_scale, float(np.nanmax(np.abs(
             np.column_stack([data[a] for a in LINEAR_AXES])))) if len(data["t"]) else 0.0)
+        if self.rotary and len(data["t"]):
+            self._rot_scale = max(self._rot_scale, float(np.nanmax(np.abs(
+                np.column_stack([data[a] for a in self.rotary])))))
         if self.period is None:
             steps = np.diff(data["t"][:10_001])
             if len(steps) == 0:
@@ -264,6 +279,15 @@ class SetpointCheck:
             self._update(f"path {names[order]}", units[order], np.linalg.norm(diff, axis=1),
                          path_limits[order] if path_limited else None, allowance * math.sqrt(3),
                          data)
+            for axis in self.rotary:
+                values = np.diff(data[axis], n=order) / h ** order
+                q = self.quantum.get(axis, 0.0)
+                allowance = (2 ** (order - 1) * q + 2 ** order * (
+                    4 * _EPS * self._rot_scale + timing)) / h ** order
+                limit = getattr(lim.rotary[ROTARY_AXES.index(axis)], names[order]) \
+                    if limited else None
+                self._update(f"{axis} {names[order]}", units[order].replace("mm", "deg"),
+                             np.abs(values), limit, allowance, data)
 
         column_limits = {"feed": max(lim.feed, lim.rapid), "accel": lim.accel, "jerk": lim.jerk,
                          "snap": lim.snap}
@@ -287,6 +311,11 @@ class SetpointCheck:
                          self.quantum.get("feed", 0.0) / 2, data)
             if len(position) > 1:
                 speed = np.linalg.norm(np.diff(position, axis=0), axis=1) / h
+                if self.rotary:
+                    # X, Y, Z still: a pure-rotary move, whose feed is angular
+                    turning = np.column_stack([data[a] for a in self.rotary])
+                    angular = np.linalg.norm(np.diff(turning, axis=0), axis=1) / h
+                    speed = np.where(speed == 0.0, angular, speed)
                 mean_feed = 0.5 * (data["feed"][1:] + data["feed"][:-1])
                 # the trapezoid rule on the feed is exact where the acceleration is constant
                 # and off by at most A h / 4 where it steps
@@ -312,7 +341,7 @@ def check_file(path: Path, machine: Machine, rtol: float = 1e-6) -> SetpointChec
     if missing:
         raise Failure(f"{path}: no column{'s' if len(missing) > 1 else ''} {', '.join(missing)} "
                       f"(a setpoint file needs at least t, x, y, z; it has {', '.join(names)})", EXIT_IO)
-    wanted = [c for c in REQUIRED + TANGENTIAL + ("line",) if c in names]
+    wanted = [c for c in REQUIRED + ROTARY_AXES + TANGENTIAL + ("line",) if c in names]
     check = SetpointCheck(machine, names, quantum, rtol)
     try:
         for batch in batches:

@@ -26,8 +26,13 @@ Supported, with LinuxCNC's meaning (``SUPPORTED`` below is the table the README 
 * M0 M1 (a zero-second ``Dwell`` where the program pauses), M2 M30 (end), M3 M4 M5 (the
   spindle: G86 and G87 need it turning), M6 M61 (tool change), M7 M8 M9, and S, T, N
   words: they move nothing.
-* Words X Y Z, polar ``@`` (radius) ``^`` (angle, degrees) in the XY plane, I J K R F P
-  Q H L; values may be expressions and parameters (``expr``, ``params``).
+* Words X Y Z, rotary A B C (degrees, never scaled by G20; offsets, G92, G10, G28/G30
+  and G53 apply to them; F is degrees per minute for a move of them alone, and G93
+  measures such a move in degrees), polar ``@`` (radius) ``^`` (angle, degrees) in the XY
+  plane, I J K R F P Q H L; values may be expressions and parameters (``expr``,
+  ``params``).
+* G10 L2/L20 R: the coordinate system rotated about Z (``_machine``), as LinuxCNC's canon
+  does it; G53 moves ignore it; arcs in it must be in G17.
 
 Coordinates: segments are in machine coordinates. A programmed point p (program units)
 is at machine p * unit + offset, where offset = G54..G59.3 origin + G92/G52 offset +
@@ -85,7 +90,7 @@ from .lexer import Assign, Word
 from .params import Parameters, integer
 from .parser import Block, CodeWord, code_of_value
 from . import nurbs_blocks
-from .segments import Arc, Dwell, Line
+from .segments import XYZ_MOVES, Arc, Dwell, Line
 from .settings import DEFAULT, Settings
 
 # Modal group of each supported code (LinuxCNC's group numbers).
@@ -153,14 +158,13 @@ _SUPPORTED_G_TEXT = ("G0 G1 G2 G3 G4 G5 G5.1 G5.2 G5.3 G6.2 G10 G17 G18 G19 G20 
                      "G98 G99")
 _SUPPORTED_M_TEXT = "M0 M1 M2 M3 M4 M5 M6 M7 M8 M9 M30 M61"
 
-SUPPORTED_LETTERS = frozenset("XYZIJKRFPQSTHL@^")
+SUPPORTED_LETTERS = frozenset("XYZABCIJKRFPQSTHL@^")
 _FAST_LETTERS = frozenset("XYZF")
 _UNSUPPORTED_LETTERS = {
-    "A": "rotary axis", "B": "rotary axis", "C": "rotary axis",
     "U": "axis", "V": "axis", "W": "axis",
     "D": "cutter radius offset", "E": "extruder or threading",
 }
-_LETTERS_TEXT = "X, Y, Z, I, J, K, R, F, P, Q, S, T, H, L, @ or ^"
+_LETTERS_TEXT = "X, Y, Z, A, B, C, I, J, K, R, F, P, Q, S, T, H, L, @ or ^"
 
 # Plane -> (first axis, second axis, normal axis, first centre letter, second centre
 # letter, the centre letter not allowed, plane name).
@@ -170,6 +174,8 @@ _PLANE_INFO = {
     19: (1, 2, 0, "J", "K", "I", "YZ"),
 }
 _AXES = "XYZ"
+_ROTARY = "ABC"
+_AXIS_LETTERS = "XYZABC@^"
 
 MM_PER_INCH = 25.4
 # rs274ngc interp_internal.hh, in program units.
@@ -208,6 +214,11 @@ def _add(a, b) -> tuple[float, float, float]:
     return (a[0] + b[0], a[1] + b[1], a[2] + b[2])
 
 
+def _rotary_part(v) -> tuple[float, float, float]:
+    """The A, B, C part of a Settings vector (x, y, z[, a, b, c]); zeros if absent."""
+    return tuple(float(c) for c in v[3:6]) if len(v) >= 6 else _ZERO
+
+
 class Interpreter:
     """Modal state and the segments emitted so far; feed it blocks with ``execute``."""
 
@@ -218,8 +229,9 @@ class Interpreter:
         self.fast = fast  # False runs every block through the general path
         self._fast_on = fast  # and not while G93 is in force
         start = getattr(settings, "start", _ZERO)
-        self.position = _frozen(start)  # mm, machine, shared with the last segment
-        self.xyz = tuple(float(v) for v in start)  # the same, as Python floats
+        self.position = _frozen(start[:3])  # mm, machine, shared with the last segment
+        self.xyz = tuple(float(v) for v in start[:3])  # the same, as Python floats
+        self.abc = _rotary_part(start)  # A, B, C, degrees, machine
         self.inch = False
         self.unit = 1.0  # mm per program unit
         self.inch_used = False
@@ -228,6 +240,7 @@ class Interpreter:
         self.arc_absolute = False
         self.motion: int | None = None  # 0-3, a cycle 73/81-89, or None (startup, G80)
         self.feed = 0.0  # mm/s; 0 is "no feed rate set", as in rs274
+        self.angular_feed = 0.0  # deg/s: the same F for pure-rotary moves (never scaled)
         self.inverse_time = False
         self.exact_stop = False
         self.blend_tol: float | None = None
@@ -249,18 +262,27 @@ class Interpreter:
         initial: dict[int, float] = {}
         for k in range(1, 10):
             origin = settings.work_offsets.get(k, _ZERO)
-            for axis in range(3):
+            for axis in range(len(origin)):
                 initial[5221 + 20 * (k - 1) + axis] = float(origin[axis])
-        for axis in range(3):
+        for axis in range(len(settings.g28_position)):
             initial[5161 + axis] = settings.g28_position[axis]
+        for axis in range(len(settings.g30_position)):
             initial[5181 + axis] = settings.g30_position[axis]
+        for axis in range(len(settings.g92_offset)):
             initial[5211 + axis] = settings.g92_offset[axis]
         initial[5210] = 1.0 if any(settings.g92_offset) else 0.0
         initial[5220] = float(settings.coordinate_system)
         self.params = Parameters(self, initial)
         self.g5x_index = settings.coordinate_system
+        # G10 L2 R: the rotation of the coordinate system in force about Z (see _machine)
+        self.rotation = 0.0  # degrees
+        self._cos, self._sin = 1.0, 0.0
+        self._pivot = (0.0, 0.0)
         self.g5x = self._stored_origin(self.g5x_index)
-        self.g92 = settings.g92_offset
+        self.g92 = tuple(settings.g92_offset[:3])
+        self.g5x_abc = self._stored_origin(self.g5x_index, 3)
+        self.g92_abc = _rotary_part(settings.g92_offset)
+        self.offset_abc = _ZERO
         self.tool_offset = _ZERO
         self.tool_offset_on = False
         self.offset = _ZERO
@@ -297,14 +319,52 @@ class Interpreter:
             self._warn(block, col, code, message)
 
     # -- offsets -----------------------------------------------------------------------
-    def _stored_origin(self, k: int) -> tuple[float, float, float]:
+    def _stored_origin(self, k: int, first: int = 0) -> tuple[float, float, float]:
+        """Origin of coordinate system ``k`` (1..9): X, Y, Z (``first`` 0) or A, B, C (3)."""
         numbered = self.params.numbered
-        base = 5221 + 20 * (k - 1)
+        base = 5221 + 20 * (k - 1) + first
         return (numbered.get(base, 0.0), numbered.get(base + 1, 0.0),
                 numbered.get(base + 2, 0.0))
 
     def _update_offset(self) -> None:
         self.offset = _add(_add(self.g5x, self.g92), self.tool_offset)
+        self.offset_abc = _add(self.g5x_abc, self.g92_abc)
+        rotation = self.params.numbered.get(5230 + 20 * (self.g5x_index - 1), 0.0)
+        pivot = (self.g5x[0] + self.tool_offset[0], self.g5x[1] + self.tool_offset[1])
+        if rotation != self.rotation or (rotation and pivot != self._pivot):
+            # The machine stays where it is: its frame coordinates change.
+            here = tuple(float(v) for v in self.position)
+            self.rotation = rotation
+            self._cos, self._sin = _cos_sin(rotation)
+            self._pivot = pivot
+            self.xyz = self._frame(here)
+            self._fast_on = self.fast and not self.inverse_time and not rotation
+
+    # -- coordinate system rotation ----------------------------------------------------
+    # The interpreter works in frame coordinates f = program * unit + offset; the machine
+    # is at f turned by ``rotation`` about the pivot (the G54..G59.3 origin plus the tool
+    # offset), as LinuxCNC's canon does: machine = R (program + G92) + origin + tool.
+    def _machine(self, f) -> tuple[float, float, float]:
+        """Machine coordinates (mm) of frame coordinates ``f``."""
+        if not self.rotation:
+            return (f[0], f[1], f[2])
+        px, py = self._pivot
+        dx, dy = f[0] - px, f[1] - py
+        return (px + self._cos * dx - self._sin * dy, py + self._sin * dx + self._cos * dy,
+                f[2])
+
+    def _frame(self, m) -> tuple[float, float, float]:
+        """Frame coordinates of machine coordinates ``m`` (the inverse of ``_machine``)."""
+        if not self.rotation:
+            return (m[0], m[1], m[2])
+        px, py = self._pivot
+        dx, dy = m[0] - px, m[1] - py
+        return (px + self._cos * dx + self._sin * dy, py - self._sin * dx + self._cos * dy,
+                m[2])
+
+    def program_rotary(self) -> tuple[float, float, float]:
+        """A, B, C in program coordinates (degrees; #5423-#5425, #<_a>)."""
+        return tuple(v - o for v, o in zip(self.abc, self.offset_abc))
 
     def program_position(self) -> tuple[float, float, float]:
         """The current point in program coordinates and units (#5420-#5422, #<_x>)."""
@@ -331,6 +391,8 @@ class Interpreter:
             return entry.diameter / self.unit if entry is not None else 0.0
         if 5420 <= n <= 5422:
             return self.program_position()[n - 5420]
+        if 5423 <= n <= 5425:
+            return self.program_rotary()[n - 5423]
         return 0.0
 
     # -- one block ---------------------------------------------------------------------
@@ -421,6 +483,7 @@ class Interpreter:
                 return False
             feed = f.value * unit / 60.0
             self.feed_word = f.value
+            self.angular_feed = f.value / 60.0
         else:
             feed = self.feed
         if motion == 1 and feed == 0.0:
@@ -497,7 +560,8 @@ class Interpreter:
         mode0 = groups.get(("G", 0))
         path_cw = groups.get(("G", 13))
         polar = "@" in words or "^" in words
-        axis = "X" in words or "Y" in words or "Z" in words or polar
+        axis = "X" in words or "Y" in words or "Z" in words or polar or \
+            "A" in words or "B" in words or "C" in words
         ijk = "I" in words or "J" in words or "K" in words
         tlo_cw = groups.get(("G", 8))
         covets = (mode0 is not None and mode0.code in _AXIS_USERS) or (
@@ -515,7 +579,7 @@ class Interpreter:
             motion = motion_cw.code[0]
             if motion == 80:
                 if axis and not covets:
-                    w = _first(words, "XYZ@^")
+                    w = _first(words, _AXIS_LETTERS)
                     raise self._error(block, w.col, "E303", f"axis word '{w.letter}{w.text}' "
                                       "cannot be used with G80: expected G0, G1, G2 or G3")
                 motion = None
@@ -527,7 +591,7 @@ class Interpreter:
             motion = None
         elif axis:
             if self.motion is None:
-                w = _first(words, "XYZ@^")
+                w = _first(words, _AXIS_LETTERS)
                 raise self._error(block, w.col, "E302", f"axis word '{w.letter}{w.text}' with "
                                   "no motion mode active: expected G0, G1, G2 or G3 first "
                                   "(cannot use axis values without a g code that uses them)")
@@ -555,8 +619,8 @@ class Interpreter:
             inverse = feed_cw.code == (93,)
             if inverse != self.inverse_time:
                 self.inverse_time = inverse
-                self.feed = 0.0  # rs274ngc convert_feed_mode
-                self._fast_on = self.fast and not inverse
+                self.feed = self.angular_feed = 0.0  # rs274ngc convert_feed_mode
+                self._fast_on = self.fast and not inverse and not self.rotation
         f = words.get("F")
         if f is not None:
             if f.value < 0:
@@ -565,6 +629,7 @@ class Interpreter:
             self.feed_word = f.value
             if not self.inverse_time:
                 self.feed = f.value * self.unit / 60.0
+                self.angular_feed = f.value / 60.0
             units_cw = groups.get(("G", 6))
             if units_cw is not None and (units_cw.code == (20,)) != self.inch \
                     and not self.inverse_time:
@@ -608,12 +673,15 @@ class Interpreter:
             self._axis_offsets(block, mode0)
         elif mode0 is not None and mode0.code in ((28, 1), (30, 1)):
             base = 5161 if mode0.code == (28, 1) else 5181
+            here = self._machine(self.xyz)
             for axis in range(3):
-                self.params.numbered[base + axis] = self.xyz[axis]
+                self.params.numbered[base + axis] = here[axis]
+                self.params.numbered[base + 3 + axis] = self.abc[axis]
         elif mode0 is not None and mode0.code in ((92, 1), (92, 2), (92, 3)):
             self._g92_family(mode0.code)
 
         if spline is not None:
+            self._spline_frame(block, spline)
             self.cycle_il = None
             nurbs_blocks.start(self, block, spline)
         elif motion_cw is not None and motion is None:
@@ -621,6 +689,12 @@ class Interpreter:
             self.cycle_il = None
         elif motion is not None:
             if cycle:
+                rotary = [words[a] for a in _ROTARY if a in words]
+                if rotary:
+                    w = min(rotary, key=lambda w: w.col)
+                    raise self._error(block, w.col, "E314", f"cannot put '{w.letter}{w.text}' "
+                                      f"in canned cycle 'G{motion}': the rotary axes A, B, C "
+                                      "do not move in a canned cycle")
                 from . import cycles  # noqa: PLC0415 - the interpreter's own part
                 cycles.run(self, block, motion, motion_cw)
                 self.motion = motion
@@ -649,6 +723,19 @@ class Interpreter:
                 self.segments.append(Dwell(self.position, 0.0, block.line))
             else:
                 self.end_line = block.line
+
+    def _spline_frame(self, block: Block, spline: CodeWord) -> None:
+        """Splines and NURBS move X, Y, Z only, in a coordinate system that is not rotated."""
+        turn = [block.words[a] for a in _ROTARY if a in block.words]
+        if turn:
+            w = min(turn, key=lambda w: w.col)
+            raise self._error(block, w.col, "E203", f"rotary axis word '{w.letter}{w.text}' "
+                              f"with '{spline.text}' is not supported: a spline or NURBS "
+                              "curve moves X, Y, Z only")
+        if self.rotation:
+            raise self._error(block, spline.col, "E203", f"'{spline.text}' in a coordinate "
+                              f"system rotated by {self.rotation:g} degrees (G10 L2 R) is "
+                              "not supported")
 
     def _whole(self, block: Block, word: Word, what: str) -> int:
         try:
@@ -734,6 +821,7 @@ class Interpreter:
             self.g5x_index = _SYSTEMS[cw.code]
             self.params.numbered[5220] = float(self.g5x_index)
             self.g5x = self._stored_origin(self.g5x_index)
+            self.g5x_abc = self._stored_origin(self.g5x_index, 3)
             self._update_offset()
         if path_cw is not None:
             if path_cw.code == (64,):
@@ -806,57 +894,76 @@ class Interpreter:
         words = block.words
         code = cw.code
         given = [a for a in range(3) if _AXES[a] in words]
+        turned = [a for a in range(3) if _ROTARY[a] in words]
         unit = self.unit
         if code == (10,):
             self._g10(block, cw)
         elif code == (28,) or code == (30,):
             base = 5161 if code == (28,) else 5181
             numbered = self.params.numbered
-            if given or "@" in words or "^" in words:
+            if given or turned or "@" in words or "^" in words:
                 middle = self._end_point(block, words)
-                self._rapid(block, middle)
+                middle_abc = self._end_rotary(words)
+                self._rapid(block, middle, middle_abc)
+                # rs274: each given axis goes where the stored position is in program
+                # coordinates (the same as in machine coordinates unless rotated)
+                stored = self._frame([numbered.get(base + a, 0.0) for a in range(3)])
                 target = list(middle)
                 for a in given:
-                    target[a] = numbered.get(base + a, 0.0)
+                    target[a] = stored[a]
+                target_abc = list(middle_abc)
+                for a in turned:
+                    target_abc[a] = numbered.get(base + 3 + a, 0.0)
             else:
                 self._rapid(block, self.xyz)
                 target = [numbered.get(base + a, 0.0) for a in range(3)]
-            self._rapid(block, tuple(target))
-        elif not given:
+                target_abc = [numbered.get(base + 3 + a, 0.0) for a in range(3)]
+                self._rapid(block, self._frame(target), tuple(target_abc), at=target)
+                return
+            self._rapid(block, tuple(target), tuple(target_abc))
+        elif not given and not turned:
             raise self._error(block, cw.col, "E318", f"all axes missing with '{cw.text}': "
-                              "expected at least one of X, Y, Z")
+                              "expected at least one of X, Y, Z, A, B, C")
         elif code == (52,):
             g92 = list(self.g92)
             for a in given:
                 g92[a] = words[_AXES[a]].value * unit
-            self.g92 = tuple(g92)
+            g92_abc = list(self.g92_abc)
+            for a in turned:
+                g92_abc[a] = words[_ROTARY[a]].value
+            self.g92, self.g92_abc = tuple(g92), tuple(g92_abc)
             self._update_offset()
         else:  # G92: make the current point have the given coordinates
             g92 = list(self.g92)
             for a in given:
                 g92[a] = (self.xyz[a] - self.g5x[a] - self.tool_offset[a]
                           - words[_AXES[a]].value * unit)
-            self._set_g92(tuple(g92), store=True)
+            g92_abc = list(self.g92_abc)
+            for a in turned:
+                g92_abc[a] = self.abc[a] - self.g5x_abc[a] - words[_ROTARY[a]].value
+            self._set_g92(tuple(g92), tuple(g92_abc), store=True)
 
-    def _set_g92(self, g92, store: bool) -> None:
-        self.g92 = g92
+    def _set_g92(self, g92, g92_abc, store: bool) -> None:
+        self.g92, self.g92_abc = g92, g92_abc
         if store:
             numbered = self.params.numbered
             for a in range(3):
                 numbered[5211 + a] = g92[a]
+                numbered[5214 + a] = g92_abc[a]
             numbered[5210] = 1.0
         self._update_offset()
 
     def _g92_family(self, code: Code) -> None:
         numbered = self.params.numbered
         if code == (92, 1):
-            self._set_g92(_ZERO, store=True)
+            self._set_g92(_ZERO, _ZERO, store=True)
             numbered[5210] = 0.0
         elif code == (92, 2):
-            self._set_g92(_ZERO, store=False)
+            self._set_g92(_ZERO, _ZERO, store=False)
             numbered[5210] = 0.0
         else:  # G92.3: restore the stored offset
-            self._set_g92(tuple(numbered.get(5211 + a, 0.0) for a in range(3)), store=False)
+            self._set_g92(tuple(numbered.get(5211 + a, 0.0) for a in range(3)),
+                          tuple(numbered.get(5214 + a, 0.0) for a in range(3)), store=False)
             numbered[5210] = 1.0
 
     def _g10(self, block: Block, cw: CodeWord) -> None:
@@ -879,22 +986,29 @@ class Interpreter:
                                   "of range: expected 0 (the current one) or 1 (G54) to 9 "
                                   "(G59.3)")
             r = words.get("R")
-            if r is not None and r.value != 0.0:
-                raise self._error(block, r.col, "E203", f"coordinate system rotation "
-                                  f"'R{r.text}' with G10 L{kind} is not supported")
             k = number or self.g5x_index
             origin = list(self._stored_origin(k))
-            for a in given:
-                value = words[_AXES[a]].value * unit
-                if kind == 2:
-                    origin[a] = value
-                else:
-                    origin[a] = self.xyz[a] - self.g92[a] - self.tool_offset[a] - value
             numbered = self.params.numbered
+            if r is not None:
+                numbered[5230 + 20 * (k - 1)] = r.value  # degrees about Z
+            if kind == 2:
+                for a in given:
+                    origin[a] = words[_AXES[a]].value * unit
+            elif given:
+                origin = self._origin_for(k, origin, {a: words[_AXES[a]].value * unit
+                                                      for a in given})
+            origin_abc = list(self._stored_origin(k, 3))
+            for a in range(3):
+                if _ROTARY[a] in words:
+                    value = words[_ROTARY[a]].value
+                    origin_abc[a] = value if kind == 2 else \
+                        self.abc[a] - self.g92_abc[a] - value
             for a in range(3):
                 numbered[5221 + 20 * (k - 1) + a] = origin[a]
+                numbered[5224 + 20 * (k - 1) + a] = origin_abc[a]
             if k == self.g5x_index:
                 self.g5x = tuple(origin)
+                self.g5x_abc = tuple(origin_abc)
                 self._update_offset()
         elif kind == 1:
             if self.tool_table is None:
@@ -912,9 +1026,27 @@ class Interpreter:
             raise self._error(block, length.col, "E203", f"'G10 L{kind}' is not supported: "
                               "expected L1, L2 or L20")
 
+    def _origin_for(self, k: int, origin: list, values: dict[int, float]) -> list:
+        """G10 L20: the origin of system ``k`` that puts the machine at ``values`` (mm, by
+        axis) in it: machine = R_k (program + G92) + origin + tool (see ``_machine``)."""
+        here = [float(v) for v in self.position]
+        cos_k, sin_k = _cos_sin(self.params.numbered.get(5230 + 20 * (k - 1), 0.0))
+        rel = [here[a] - origin[a] - self.tool_offset[a] for a in range(3)]
+        program = [cos_k * rel[0] + sin_k * rel[1] - self.g92[0],
+                   -sin_k * rel[0] + cos_k * rel[1] - self.g92[1], rel[2] - self.g92[2]]
+        for a, value in values.items():
+            program[a] = value
+        fx, fy = program[0] + self.g92[0], program[1] + self.g92[1]
+        turned = (cos_k * fx - sin_k * fy, sin_k * fx + cos_k * fy, program[2] + self.g92[2])
+        return [here[a] - self.tool_offset[a] - turned[a] for a in range(3)]
+
     def _unsupported_code(self, cw: CodeWord) -> str:
         table = _UNSUPPORTED_G if cw.letter == "G" else _UNSUPPORTED_M
         what = table.get(cw.code)
+        if cw.letter == "M" and cw.code[0] > 199:
+            # as rs274 says; a LinuxCNC configuration may remap such codes (M428/M429
+            # switch the tool-centre-point kinematics of its 5-axis demos)
+            what = "M code greater than 199: a remap of a LinuxCNC configuration"
         what = f" ({what})" if what else ""
         if cw.letter == "G" and cw.code[0] in (41, 42):
             return (f"cutter radius compensation ({cw.text}) is not supported: program the "
@@ -955,6 +1087,30 @@ class Interpreter:
                 z += wz.value * unit
         return x, y, z
 
+    def _end_rotary(self, words: dict[str, Word],
+                    machine: bool = False) -> tuple[float, float, float]:
+        """Where the A, B, C words of a block go, machine degrees (never scaled by G20)."""
+        if "A" not in words and "B" not in words and "C" not in words:
+            return self.abc
+        out = list(self.abc)
+        for a, letter in enumerate(_ROTARY):
+            w = words.get(letter)
+            if w is None:
+                continue
+            if machine:
+                out[a] = w.value
+            elif self.absolute:
+                out[a] = w.value + self.offset_abc[a]
+            else:
+                out[a] += w.value
+        return (out[0], out[1], out[2])
+
+    def _rotary(self, abc) -> np.ndarray | None:
+        """The ``rotary`` of a segment from ``self.abc`` to ``abc`` (None if they stay)."""
+        if abc == self.abc:
+            return None
+        return _frozen_rotary(self.abc, abc)
+
     def _polar(self, block: Block, words: dict[str, Word]) -> tuple[float, float]:
         """The machine X, Y of polar words ``@`` (radius) and ``^`` (angle, degrees).
 
@@ -989,9 +1145,17 @@ class Interpreter:
         return (radius * math.cos(angle) * unit + self.offset[0],
                 radius * math.sin(angle) * unit + self.offset[1])
 
-    def _check_reach(self, block: Block, xyz, col: int) -> None:
+    def _check_reach(self, block: Block, xyz, col: int, abc=_ZERO) -> None:
         """Raise if a point is out of any machine's reach (or not a number)."""
         x, y, z = xyz
+        a, b, c = abc
+        if not a * a + b * b + c * c <= _REACH2:
+            far = max(range(3), key=lambda i: abs(abc[i]) if abc[i] == abc[i] else math.inf)
+            word = block.words.get(_ROTARY[far])
+            raise self._error(block, word.col if word is not None else col, "E323",
+                              "coordinate out of range: "
+                              f"(A{a:.6g}, B{b:.6g}, C{c:.6g}) degrees, expected at most "
+                              f"{MAX_COORDINATE:g} degrees")
         if not x * x + y * y + z * z <= _REACH2:
             # Point at the word of the largest coordinate.
             far = max(range(3), key=lambda a: abs(xyz[a]) if xyz[a] == xyz[a] else math.inf)
@@ -1001,13 +1165,16 @@ class Interpreter:
                               f"({x:.6g}, {y:.6g}, {z:.6g}) mm, expected at most "
                               f"{MAX_COORDINATE:g} mm from the machine origin")
 
-    def _rapid(self, block: Block, xyz) -> None:
-        self._check_reach(block, xyz, _first_col(block))
-        end = _frozen(xyz)
+    def _rapid(self, block: Block, xyz, abc=None, at=None) -> None:
+        """A rapid to frame point ``xyz`` (machine point ``at`` if given: exact)."""
+        abc = self.abc if abc is None else abc
+        self._check_reach(block, xyz, _first_col(block), abc)
+        end = _frozen(self._machine(xyz) if at is None else at)
         self.segments.append(Line(self.position, end, None, block.line, True,
-                                  self.exact_stop, self.blend_tol))
+                                  self.exact_stop, self.blend_tol, self._rotary(abc)))
         self.position = end
         self.xyz = tuple(xyz)
+        self.abc = abc
 
     def _inverse_feed(self, block: Block, length: float, name: str, col: int) -> float:
         f = block.words.get("F")
@@ -1024,24 +1191,40 @@ class Interpreter:
             raise self._error(block, col, "E305", "cannot do g1 with zero feed rate: "
                               "expected an F word on this line or before it")
         xyz = self._end_point(block, block.words, g53)
+        abc = self._end_rotary(block.words, g53)
+        at = None  # the machine point, when it is not _machine(xyz)
+        if g53 and self.rotation:
+            at = [float(v) for v in self.position]  # G53: machine coordinates, not rotated
+            for a, letter in enumerate(_AXES):
+                if letter in block.words:
+                    at[a] = xyz[a]
+            xyz = self._frame(at)
         x, y, z = xyz
-        if not x * x + y * y + z * z <= _REACH2:
-            self._check_reach(block, xyz, _first_col(block))
-        end = _frozen(xyz)
+        a, b, c = abc
+        if not x * x + y * y + z * z <= _REACH2 or not a * a + b * b + c * c <= _REACH2:
+            self._check_reach(block, xyz, _first_col(block), abc)
+        end = _frozen(self._machine(xyz) if at is None else at)
+        rotary = self._rotary(abc)
         if motion == 0:
             seg = Line(self.position, end, None, block.line, True, self.exact_stop,
-                       self.blend_tol)
+                       self.blend_tol, rotary)
         else:
             feed = self.feed
+            # LinuxCNC: F is a speed along X, Y, Z when they move, else an angular speed.
+            pure_rotary = rotary is not None and math.dist(self.xyz, xyz) < XYZ_MOVES
+            if pure_rotary:
+                feed = self.angular_feed
             if self.inverse_time:
-                length = math.dist(self.xyz, xyz)
+                length = math.dist(self.abc, abc) if pure_rotary else math.dist(self.xyz, xyz)
                 col = motion_cw.col if motion_cw is not None else _first_col(block)
                 feed = self._inverse_feed(block, length, "G1", col)
             seg = Line(self.position, end, feed, block.line, False, self.exact_stop,
-                       self.blend_tol)
+                       self.blend_tol, rotary)
         self.segments.append(seg)
         self.position = end
         self.xyz = xyz
+        self.abc = abc
+
     def _emit_curve(self, seg) -> None:
         """Append a ``Nurbs`` segment (``nurbs_blocks``) and move to its end."""
         self.segments.append(seg)
@@ -1067,6 +1250,11 @@ class Interpreter:
             raise self._error(block, col, "E305", f"cannot make arc with zero feed rate "
                               f"('{name}'): expected an F word on this line or before it")
         p, q, n, first, second, other, plane_name = _PLANE_INFO[self.plane]
+        if self.rotation and self.plane != 17:
+            raise self._error(block, col, "E203", f"arc in the {plane_name} plane "
+                              f"(G{self.plane}) in a coordinate system rotated by "
+                              f"{self.rotation:g} degrees (G10 L2 R) is not supported: "
+                              "expected G17")
         unit = self.unit
         start = self.xyz
         if r is None:
@@ -1088,7 +1276,8 @@ class Interpreter:
                                   f"in {plane_name} plane: an R-form arc needs an end point")
 
         end = self._end_point(block, words)
-        self._check_reach(block, end, col)
+        abc = self._end_rotary(words)
+        self._check_reach(block, end, col, abc)
         s1, s2 = start[p], start[q]
         off1, off2 = self.offset[p], self.offset[q]  # program = (machine - offset) / unit
         e1, e2 = end[p], end[q]
@@ -1134,16 +1323,19 @@ class Interpreter:
             sweep -= (turns - 1) * _TWO_PI
         centre = [0.0, 0.0, 0.0]
         centre[p], centre[q], centre[n] = c1, c2, start[n]
-        end_arr = _frozen(end)
+        end_arr = _frozen(self._machine(end))
         feed = self.feed
         if self.inverse_time:
             r_mean = 0.5 * (math.hypot(s1 - c1, s2 - c2) + math.hypot(e1 - c1, e2 - c2))
             length = math.hypot(r_mean * sweep, end[n] - start[n])
             feed = self._inverse_feed(block, length, name, col)
+        centre = self._machine(centre)  # a turn about Z keeps XY arcs, sweep and all
         self.segments.append(Arc(self.position, end_arr, _frozen(centre), self.plane, sweep,
-                                 feed, block.line, self.exact_stop, self.blend_tol))
+                                 feed, block.line, self.exact_stop, self.blend_tol,
+                                 self._rotary(abc)))
         self.position = end_arr
         self.xyz = end
+        self.abc = abc
 
     def _r_centre(self, block: Block, col: int, name: str, motion: int, r: Word,
                   s1: float, s2: float, e1: float, e2: float,
@@ -1185,6 +1377,22 @@ _from_buffer = np.frombuffer
 def _frozen(values) -> np.ndarray:
     """A read-only float array of shape (3,) (segments share their end points)."""
     return np.frombuffer(_pack3(*values), dtype=float)
+
+
+def _cos_sin(degrees: float) -> tuple[float, float]:
+    """cos and sin of an angle in degrees, exact at multiples of 90 (as rs274's tables)."""
+    quarter, rest = divmod(degrees, 90.0)
+    if rest == 0.0:
+        return ((1.0, 0.0), (0.0, 1.0), (-1.0, 0.0), (0.0, -1.0))[int(quarter) % 4]
+    angle = math.radians(degrees)
+    return math.cos(angle), math.sin(angle)
+
+
+def _frozen_rotary(start, end) -> np.ndarray:
+    """A read-only (2, 3) array: A, B, C at the start and at the end of a segment."""
+    out = np.array((start, end), dtype=float)
+    out.flags.writeable = False
+    return out
 
 
 def _first(words: dict[str, Word], letters: str) -> Word:

@@ -39,9 +39,10 @@ __all__ = ["read", "read_text", "machine", "plan", "setpoints", "summary", "segm
            "bounding_box", "segment_type"]
 
 
-def read(path: str | os.PathLike) -> Program:
-    """The part program at ``path`` as segments in mm; raises ``gcode.GCodeError``."""
-    return gcode.parse_file(path)
+def read(path: str | os.PathLike, machine: Machine | None = None) -> Program:
+    """The part program at ``path`` as segments in mm, read against ``machine``'s
+    settings (its ``[setup]``: offsets, tool table ...); raises ``gcode.GCodeError``."""
+    return gcode.parse_file(path, machine.settings if machine is not None else None)
 
 
 def read_text(text: str, filename: str = "<string>") -> Program:
@@ -78,9 +79,12 @@ def setpoints(planned: Plan, period: float = DEFAULT_PERIOD) -> Samples:
     """All setpoints of ``planned`` on the grid ``t = k * period`` in one ``Samples``.
 
     For long programs iterate ``planner.trajectory.sample(planned, period)`` instead: it
-    yields chunks in bounded memory.
+    yields chunks in bounded memory. If the program turns a rotary axis, ``rotary`` holds
+    A, B, C (degrees, (n, 3)).
     """
-    return Samples.concat(list(_sample(planned, period)))
+    turns = any(getattr(s, "rotary", None) is not None for b in planned.blocks
+                for s in b.segments)
+    return Samples.concat(list(_sample(planned, period, rotary=np.zeros(3) if turns else None)))
 
 
 def segment_type(segment) -> str:
@@ -137,7 +141,9 @@ def segment_records(segments: Iterable) -> list[dict]:
     ``feed`` (mm/s; None for rapids, which run at the machine's rapid rate, and dwells);
     arcs add ``plane`` (17, 18, 19), ``sweep`` (rad, signed, + counter-clockwise) and
     ``radius`` (mm); dwells ``seconds``; NURBS curves ``degree``, ``control_points``
-    ([[x, y, z], ...] mm), ``weights`` and ``knots``."""
+    ([[x, y, z], ...] mm), ``weights`` and ``knots``; a move that turns rotary axes
+    ``rotary`` ([[a, b, c] at the start, [a, b, c] at the end], degrees; its ``length`` and
+    ``feed`` are in degrees and deg/s when X, Y, Z stand still)."""
     records = []
     for seg in segments:
         kind = segment_type(seg)
@@ -157,6 +163,8 @@ def segment_records(segments: Iterable) -> list[dict]:
             record["feed"] = None if kind == "rapid" or feed is None else float(feed)
             if kind == "arc":
                 record.update(plane=int(seg.plane), sweep=float(seg.sweep), radius=float(seg.radius))
+            if getattr(seg, "rotary", None) is not None:
+                record["rotary"] = [_xyz(seg.rotary[0]), _xyz(seg.rotary[1])]
             curve = getattr(seg, "curve", None) if kind == "nurbs" else None
             if curve is not None:
                 record.update(degree=int(curve.degree),
@@ -191,7 +199,7 @@ def summary(program: Program, machine: Machine | None = None) -> dict:
         counts[kind] = counts.get(kind, 0) + 1
         if kind == "dwell":
             dwell += seg.seconds
-        else:
+        elif not getattr(seg, "pure_rotary", False):  # that length is in degrees
             lengths["rapid" if kind == "rapid" else "feed"] += float(seg.length)
     plans = {family: plan(segments, m, family) for family in FAMILIES}
     chosen = plans[m.profile]

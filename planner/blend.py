@@ -687,7 +687,7 @@ def _corner(held: Line | Arc, held_cut: float, seg: Line | Arc, tol: float,
 # ------------------------------------------------------------------------ CAM noise
 
 def _mergeable(seg) -> bool:
-    return isinstance(seg, Line) and not seg.exact_stop
+    return isinstance(seg, Line) and not seg.exact_stop and seg.rotary is None
 
 
 def _merged(segments: Iterable, default_tol: float) -> Iterator[tuple[object, float]]:
@@ -762,7 +762,7 @@ def blend_corners(segments: Iterable[Line | Arc | Dwell], limits: Limits, period
     ``Blend``.
 
     A corner is blended when both sides are lines or arcs of the same kind (feed moves or
-    two rapids), the incoming one is in G64 mode (not G61) and not ``exact_stop``, the
+    two rapids) that turn no rotary axis, the incoming one is in G64 mode (not G61) and not ``exact_stop``, the
     junction would limit the feed below both blocks' feeds (``junction.junction_feed``:
     a kink, or a tangent curvature jump) yet is not a reversal, and the blend loses less
     time than the unblended junction (``_worth_blending``): a sharp corner with a tight
@@ -783,7 +783,8 @@ def blend_corners(segments: Iterable[Line | Arc | Dwell], limits: Limits, period
         made = None
         if (isinstance(held, (Line, Arc)) and isinstance(seg, (Line, Arc))
                 and not held.exact_stop
-                and _rapid(held) == _rapid(seg)):
+                and _rapid(held) == _rapid(seg)
+                and held.rotary is None and seg.rotary is None):  # rotary: exact corner
             tol = (held.blend_tol or default_tol) - max(held_dev, dev)
             if tol > 0.0:
                 made = _corner(held, held_cut, seg, tol, limits, period, family, prefix)

@@ -46,6 +46,9 @@ Per-axis limits (V_i, A_i, J_i, S_i of axis i):
 * Other curves (NURBS): every axis's component is at most the resultant, so the resultant
   bound above is applied with each axis's limits as well.
 
+Rotary axes A, B, C move linearly in the path parameter of every segment that turns them,
+so their limits (snap included) project exactly, as for a line (``planner.rotary``).
+
 Snap. With p(s) the path in arc length, pn its n-th derivative (p1 = T, |p2| = k) and the
 profile's v, a, j and snap q, Faa di Bruno's formula gives::
 
@@ -92,6 +95,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .limits import INF, Limits
+from .rotary import rotary_caps
 
 _TANGENTIAL_SHARE = 0.5
 # Shares of every snap limit on a curve (``_snap_room``): what the tangential profile keeps,
@@ -415,8 +419,16 @@ def curve_caps(feed: float, k: float, k_s: float, limits: Limits, share_a: float
 
 def segment_caps(segment, limits: Limits) -> Caps:
     """Caps for one segment: its programmed feed (or the rapid rate for G0) clamped to the
-    machine's highest feed, then capped by its curvature and by the axis limits projected on
-    its direction (see the module docstring)."""
+    machine's highest feed, then capped by its curvature, by the axis limits projected on
+    its direction (see the module docstring) and by the limits of the rotary axes it turns
+    (``planner.rotary``)."""
+    caps = _xyz_caps(segment, limits)
+    if getattr(segment, "rotary", None) is not None:
+        caps = rotary_caps(caps, segment, limits)
+    return caps
+
+
+def _xyz_caps(segment, limits: Limits) -> Caps:
     rapid = getattr(segment, "rapid", False)
     feed = limits.rapid if rapid else min(segment.feed, limits.feed)
     if not limits.has_axis_limits:
@@ -424,7 +436,8 @@ def segment_caps(segment, limits: Limits) -> Caps:
     kind = getattr(segment, "kind", None)
     if kind == "line":
         length = segment.length
-        direction = (segment.end - segment.start) / length if length > 0 else np.zeros(3)
+        direction = (segment.end - segment.start) / length if length > 0 and \
+            not segment.pure_rotary else np.zeros(3)
         return _line_caps(feed, direction, rapid, limits)
     if kind == "arc":
         return _arc_caps(feed, segment, limits)

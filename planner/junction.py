@@ -17,7 +17,8 @@ The tool follows the programmed path exactly, so at a junction its velocity vect
 The junction feed keeps both together within ``SHARE`` of the path's acceleration and
 jerk limits, and their components on each axis within ``SHARE`` of that axis's limits;
 the jerk step also within S T, what a snap-limited profile changes its jerk by in one
-period, so that the sampled jerk shows no jump beyond the profile's own.
+period, so that the sampled jerk shows no jump beyond the profile's own. Where a limited
+rotary axis's rate steps, the junction stops (``planner.rotary``).
 
 Collinear lines and truly tangent junctions get no limit beyond the two segments' own
 caps. A corner of more than a few degrees comes out as a practical stop: 0.0007 mm/s at
@@ -34,6 +35,7 @@ import numpy as np
 from gcode.segments import Arc, Line
 
 from .limits import Limits
+from .rotary import rotary_budgets
 
 SHARE = 0.5
 # Junctions whose directions differ by less than this (radians) are tangent.
@@ -45,6 +47,8 @@ def end_tangent(seg: Line | Arc, at_end: bool) -> np.ndarray:
     """Unit tangent at the start or end of ``seg``; curves other than lines and arcs say
     it themselves (``end_tangent(at_end)``)."""
     if isinstance(seg, Line):
+        if seg.pure_rotary:  # X, Y, Z stand still; planner.rotary has its direction
+            return np.zeros(3)
         return (seg.end - seg.start) / seg.length
     if not isinstance(seg, Arc) and hasattr(seg, "end_tangent"):
         return seg.end_tangent(at_end)
@@ -149,7 +153,8 @@ def junction_feed(before, after, limits: Limits, period: float,
     feed = math.inf
     if turned is None:
         turned = turn_and_bend(before, after)
-    for turn, bend, A, J, S in _budgets(*turned, limits):
+    for turn, bend, A, J, S in _budgets(*turned, limits) + \
+            rotary_budgets(before, after, limits, kick_room=False):
         if turn == 0.0 and bend == 0.0:
             continue
         feed = min(feed, _highest_feed(bend, turn / T, share_a * A),
@@ -173,7 +178,8 @@ def run_kicks_fit(before, after, feed: float, limits: Limits, period: float,
     jerk step also within S T, ``_jerk_room``); ``turned`` as in ``junction_feed``."""
     if turned is None:
         turned = turn_and_bend(before, after)
-    for turn, bend, A, J, S in _budgets(*turned, limits):
+    for turn, bend, A, J, S in _budgets(*turned, limits) + \
+            rotary_budgets(before, after, limits):
         a, j = kicks(turn, bend, feed, period)
         if a > share * A or j > _jerk_room(share, J, S, period):
             return False

@@ -1,7 +1,7 @@
 """Machine limits: along the path, per axis, and the machine file that holds them.
 
 What lives here: the ``Limits`` record the planner consumes (path feed, acceleration, jerk
-and snap limits, rapid rate, and per-axis limits of X, Y and Z), the ``Machine`` record
+and snap limits, rapid rate, and per-axis limits of X, Y, Z and A, B, C), the ``Machine`` record
 (limits plus default profile, sampling period and tolerances), the embedded defaults used
 when no machine file or option is given, and ``load_machine`` / ``parse_machine``, which
 read a TOML machine file and report problems as ``MachineFileError`` with file, line and
@@ -31,7 +31,15 @@ default, a missing axis limit means that axis does not limit the motion)::
     blend = 0.01                # mm, default corner deviation (G64 without P)
     chord = 0.001               # mm, chord error when curves are approximated
 
-    [axis.x]                    # also y, z (mm) and a, b, c (degrees)
+    [setup]                     # what programs are read against (gcode.Settings)
+    coordinate_system = "G54"   # in force at the start
+    g54 = [0, 0, 0]             # work offsets g54 .. g59_3, g92, g28, g30, start: mm,
+                                # machine coordinates; [x, y, z] or [x, y, z, a, b, c]
+    tool_table = "tools.tbl"    # LinuxCNC format, beside the machine file
+    tool_table_units = "mm"     # or "inch"
+    tool = 0                    # in the spindle at the start
+
+    [axis.x]                    # also y, z (mm) and a, b, c (degrees, deg/s ...)
     max_velocity = 250          # mm/s
     max_acceleration = 2000     # mm/s^2
     max_jerk = 40000            # mm/s^3
@@ -48,6 +56,9 @@ import re
 import tomllib
 from dataclasses import dataclass, field, fields, replace
 
+from gcode.settings import DEFAULT as DEFAULT_SETTINGS
+from gcode.settings import SETUP_KEYS, Settings, SetupError, settings_from_setup
+
 FAMILIES = ("smooth", "scurve", "trapezoid")
 LINEAR_AXES = ("x", "y", "z")
 ROTARY_AXES = ("a", "b", "c")
@@ -60,6 +71,7 @@ MACHINE_CODES: dict[str, str] = {
     "E603": "machine file value of the wrong type (a number, a string or a table expected)",
     "E604": "machine file limit that is not a finite number greater than 0",
     "E605": "unknown profile family in the machine file",
+    "E606": "machine file [setup] tool table that cannot be read",
 }
 
 
@@ -119,6 +131,9 @@ class Limits:
     axes : (AxisLimits, AxisLimits, AxisLimits)
         Limits of the X, Y and Z axes; ``caps`` projects them on every block's direction.
         The default is unlimited axes: only the path limits apply.
+    rotary : (AxisLimits, AxisLimits, AxisLimits)
+        Limits of the rotary axes A, B and C (deg/s, deg/s^2, deg/s^3, deg/s^4), applied
+        to the blocks that turn them (``planner.rotary``); unlimited by default.
     """
 
     feed: float = 10000.0 / 60.0
@@ -127,6 +142,7 @@ class Limits:
     snap: float = 1.0e6
     rapid: float = 15000.0 / 60.0
     axes: tuple[AxisLimits, AxisLimits, AxisLimits] = (UNLIMITED_AXIS,) * 3
+    rotary: tuple[AxisLimits, AxisLimits, AxisLimits] = (UNLIMITED_AXIS,) * 3
 
     PATH_FIELDS = ("feed", "accel", "jerk", "snap", "rapid")
 
@@ -139,10 +155,18 @@ class Limits:
         if len(axes) != 3 or not all(isinstance(a, AxisLimits) for a in axes):
             raise ValueError("axes must be three AxisLimits (x, y, z)")
         object.__setattr__(self, "axes", axes)
+        rotary = tuple(self.rotary)
+        if len(rotary) != 3 or not all(isinstance(a, AxisLimits) for a in rotary):
+            raise ValueError("rotary must be three AxisLimits (a, b, c)")
+        object.__setattr__(self, "rotary", rotary)
 
     @functools.cached_property  # frozen, as ``AxisLimits.limited``
     def has_axis_limits(self) -> bool:
         return any(a.limited for a in self.axes)
+
+    @property
+    def has_rotary_limits(self) -> bool:
+        return any(a.limited for a in self.rotary)
 
     def with_overrides(self, **values) -> "Limits":
         """A copy with the given limits replaced (``None`` keeps the current value)."""
@@ -170,8 +194,10 @@ class Machine:
     """Everything a machine file says: limits, default profile and period, tolerances.
 
     ``source`` is the file it came from (``None`` for the embedded defaults); ``rotary``
-    holds the limits of the A, B and C axes that the file gave (the planner moves X, Y
-    and Z only, so they are stored, not used).
+    holds the limits of the A, B and C axes that the file gave (also in
+    ``limits.rotary``, where the planner reads them). ``settings`` is what programs are
+    read against (``gcode.Settings``, from the ``[setup]`` table, whose values as written
+    are in ``setup``).
     """
 
     limits: Limits = DEFAULT_LIMITS
@@ -182,6 +208,8 @@ class Machine:
     name: str = ""
     source: str | None = None
     exact_stop: bool = False
+    settings: Settings = DEFAULT_SETTINGS
+    setup: dict = field(default_factory=dict)
 
     def with_overrides(self, *, profile: str | None = None, period: float | None = None,
                        blend_tol: float | None = None, chord_tol: float | None = None,
@@ -224,6 +252,7 @@ class Machine:
                      "max_jerk": lim.jerk, "max_snap": lim.snap, "rapid_velocity": lim.rapid},
             "tolerance": {"blend": self.tolerances.blend, "chord": self.tolerances.chord},
             "axis": axes,
+            "setup": dict(self.setup),
         }
 
 
@@ -253,7 +282,7 @@ _AXIS_KEYS = {"max_velocity": "velocity", "max_acceleration": "acceleration",
               "max_jerk": "jerk", "max_snap": "snap", "rapid_velocity": "rapid"}
 _MACHINE_KEYS = ("name", "profile", "period")
 _TOLERANCE_KEYS = ("blend", "chord")
-_TABLES = ("machine", "path", "tolerance", "axis")
+_TABLES = ("machine", "path", "tolerance", "axis", "setup")
 
 
 class _Locator:
@@ -415,8 +444,15 @@ def parse_machine(text: str, filename: str = "<machine>") -> Machine:
                                        lambda c, m, key=key, where=where: fail(c, m, where, key))
         axes[axis_name] = AxisLimits(**values)
 
+    setup_table = table("setup", SETUP_KEYS)
+    try:
+        settings = settings_from_setup(setup_table, os.path.dirname(filename) or ".")
+    except SetupError as error:
+        fail(error.code, error.message, ("setup",), error.key)
+
     limits = DEFAULT_LIMITS.with_overrides(
-        **path_values, axes=tuple(axes.get(a, UNLIMITED_AXIS) for a in LINEAR_AXES))
+        **path_values, axes=tuple(axes.get(a, UNLIMITED_AXIS) for a in LINEAR_AXES),
+        rotary=tuple(axes.get(a, UNLIMITED_AXIS) for a in ROTARY_AXES))
     return Machine(
         limits=limits,
         profile=profile,
@@ -425,6 +461,8 @@ def parse_machine(text: str, filename: str = "<machine>") -> Machine:
         rotary={a: axes[a] for a in ROTARY_AXES if a in axes},
         name=name,
         source=filename,
+        settings=settings,
+        setup=dict(setup_table),
     )
 
 

@@ -26,6 +26,7 @@ from .caps import Caps
 from .limits import DEFAULT_CHORD_TOL, DEFAULT_PERIOD, Limits
 from .lookahead import lookahead
 from .path import Run
+from .rotary import run_rotary, run_rotary_end
 from .samples import Samples
 
 @dataclass
@@ -142,13 +143,15 @@ def _grid_index(t: float, period: float) -> int:
 _BATCH_ROWS = 32_768
 
 
-def sample(plan: Plan, period: float, chunk_rows: int = 262_144) -> Iterator[Samples]:
+def sample(plan: Plan, period: float, chunk_rows: int = 262_144,
+           rotary: np.ndarray | None = None) -> Iterator[Samples]:
     """Setpoints of a kept ``plan``; see ``sample_blocks``."""
-    return sample_blocks(plan.blocks, period, chunk_rows)
+    return sample_blocks(plan.blocks, period, chunk_rows, rotary=rotary)
 
 
 def sample_blocks(blocks: Iterable[Block], period: float, chunk_rows: int = 262_144,
-                  summary: Summary | None = None) -> Iterator[Samples]:
+                  summary: Summary | None = None,
+                  rotary: np.ndarray | None = None) -> Iterator[Samples]:
     """Setpoints of ``blocks`` at ``t = k * period``, k = 0, 1, ..., in chunks of about
     ``chunk_rows`` rows, consuming the blocks lazily (memory stays bounded).
 
@@ -157,13 +160,24 @@ def sample_blocks(blocks: Iterable[Block], period: float, chunk_rows: int = 262_
     exactly, at rest. ``summary``, if given, is filled in as the blocks pass.
 
     The blocks of a chunk are evaluated together (``_sample_pieces``): CAM blocks hold a
-    few dozen rows each, so per-block numpy calls would set the rate.
+    few dozen rows each, so per-block numpy calls would set the rate. ``rotary``, if
+    given, is where the rotary axes A, B, C start (degrees, (3,)): every chunk then
+    carries their positions too (``planner.rotary``).
     """
     if not period > 0.0:
         raise ValueError("period must be positive")
     summary = Summary() if summary is None else summary
     pending: list[tuple[Block, int, int]] = []
     rows = 0
+    hold = None if rotary is None else np.asarray(rotary, dtype=float)
+    turns: list[np.ndarray] = []  # the rotary positions of the pending pieces
+
+    def chunk() -> Samples:
+        out = _sample_pieces(pending, period)
+        if hold is not None:
+            out.rotary = np.concatenate(turns)
+        return out
+
     for block in blocks:
         summary.add(block)
         k0 = _grid_index(block.start, period)
@@ -171,13 +185,30 @@ def sample_blocks(blocks: Iterable[Block], period: float, chunk_rows: int = 262_
         for lo in range(k0, k1, chunk_rows):
             hi = min(k1, lo + chunk_rows)
             pending.append((block, lo, hi))
+            if hold is not None:
+                turns.append(_rotary_of(block, np.arange(lo, hi), period, hold))
             rows += hi - lo
             if rows >= chunk_rows:
-                yield _sample_pieces(pending, period)
-                pending, rows = [], 0
+                yield chunk()
+                pending, rows, turns = [], 0, []
+        if hold is not None and block.path is not None:
+            hold = run_rotary_end(block.path, hold)
     k_end = _grid_index(summary.duration, period)
     end = _at_rest(np.array([k_end]), period, summary.final_position, summary.last_line)
-    yield Samples.concat([_sample_pieces(pending, period), end]) if pending else end
+    if hold is not None:
+        end.rotary = hold[None, :].copy()
+    yield Samples.concat([chunk(), end]) if pending else end
+
+
+def _rotary_of(block: Block, k: np.ndarray, period: float, hold: np.ndarray) -> np.ndarray:
+    """Positions of the rotary axes, (n, 3) degrees, at grid points ``k`` of ``block``
+    (the same times as the sampler's); ``hold`` is where they are when it starts."""
+    if block.profile is None or block.path is None:
+        return np.broadcast_to(hold, (len(k), 3)).copy()
+    k0 = int(k[0])
+    tau = np.clip((k - k0) * period + (k0 * period - block.start), 0.0, block.duration)
+    s = np.clip(block.profile.evaluate(tau)[0], 0.0, block.path.length)
+    return run_rotary(block.path, s, hold)
 
 
 def _sample_pieces(pieces: list[tuple[Block, int, int]], period: float) -> Samples:

@@ -245,6 +245,28 @@ def _scaled_shape(turn: float, d: float) -> tuple[float, tuple[float, ...]]:
     return length * d, (kappa / d, rate / d**2, m3 / d**2, m4 / d**3)
 
 
+def hermite_inverse(s: np.ndarray, k: np.ndarray, s0: np.ndarray, s1: np.ndarray,
+                    d0: np.ndarray, d1: np.ndarray, table: int) -> np.ndarray:
+    """u at arc length ``s`` in interval ``k`` of a ``table``-interval arc-length table.
+
+    ``s0, s1`` are the table's s at the interval's edges and ``d0, d1`` its ds/du there;
+    s(u) is their cubic Hermite interpolant, inverted by four clipped Newton steps. Shared
+    by ``Blend.parameter`` and the sampler's batched blends, so both give the same floats.
+    """
+    h = 1.0 / table
+    m0, m1 = d0 * h, d1 * h
+    # s(x) = s0 + m0 x + c2 x^2 + c3 x^3 for x in [0, 1] across the interval
+    c2 = 3.0 * (s1 - s0) - 2.0 * m0 - m1
+    c3 = 2.0 * (s0 - s1) + m0 + m1
+    width = s1 - s0
+    x = np.divide(s - s0, width, out=np.zeros_like(s), where=width > 0)
+    for _ in range(4):
+        f = s0 + x * (m0 + x * (c2 + x * c3)) - s
+        slope = m0 + x * (2.0 * c2 + 3.0 * x * c3)
+        x = np.clip(x - np.divide(f, slope, out=np.zeros_like(f), where=slope > 0), 0.0, 1.0)
+    return (k + x) * h
+
+
 class Blend:
     """The transition curve of one corner (see the module docstring).
 
@@ -306,19 +328,7 @@ class Blend:
         s_grid, ds_du = self._arc_table()
         s = np.clip(np.asarray(s, dtype=float), 0.0, self.length)
         k = np.clip(np.searchsorted(s_grid, s, side="right") - 1, 0, _TABLE - 1)
-        h = 1.0 / _TABLE
-        s0, s1 = s_grid[k], s_grid[k + 1]
-        m0, m1 = ds_du[k] * h, ds_du[k + 1] * h
-        # s(x) = s0 + m0 x + c2 x^2 + c3 x^3 for x in [0, 1] across the interval
-        c2 = 3.0 * (s1 - s0) - 2.0 * m0 - m1
-        c3 = 2.0 * (s0 - s1) + m0 + m1
-        width = s1 - s0
-        x = np.divide(s - s0, width, out=np.zeros_like(s), where=width > 0)
-        for _ in range(4):
-            f = s0 + x * (m0 + x * (c2 + x * c3)) - s
-            slope = m0 + x * (2.0 * c2 + 3.0 * x * c3)
-            x = np.clip(x - np.divide(f, slope, out=np.zeros_like(f), where=slope > 0), 0.0, 1.0)
-        return (k + x) * h
+        return hermite_inverse(s, k, s_grid[k], s_grid[k + 1], ds_du[k], ds_du[k + 1], _TABLE)
 
     # -- the segment interface -------------------------------------------------------------
     def point(self, s: np.ndarray) -> np.ndarray:

@@ -21,7 +21,7 @@ import numpy as np
 from gcode.segments import Arc, Dwell, Line
 
 from . import plan_profile
-from .blend import DEFAULT_BLEND_TOL, Blend
+from .blend import DEFAULT_BLEND_TOL, Blend, hermite_inverse
 from .caps import Caps
 from .limits import DEFAULT_CHORD_TOL, DEFAULT_PERIOD, Limits
 from .lookahead import lookahead
@@ -442,18 +442,7 @@ def _blend_points(blends: list[Blend], which: np.ndarray, s: np.ndarray,
     base = which * width_of_table
     k = np.clip(_count_at_most(g, base, width_of_table, sq) - 1, 0, table - 1)
     flat = base + k
-    h = 1.0 / table
-    s0, s1 = g[flat], g[flat + 1]
-    m0, m1 = dg[flat] * h, dg[flat + 1] * h
-    c2 = 3.0 * (s1 - s0) - 2.0 * m0 - m1
-    c3 = 2.0 * (s0 - s1) + m0 + m1
-    width = s1 - s0
-    x = np.divide(sq - s0, width, out=np.zeros_like(sq), where=width > 0)
-    for _ in range(4):
-        f = s0 + x * (m0 + x * (c2 + x * c3)) - sq
-        slope = m0 + x * (2.0 * c2 + 3.0 * x * c3)
-        x = np.clip(x - np.divide(f, slope, out=np.zeros_like(f), where=slope > 0), 0.0, 1.0)
-    u = ((k + x) * h)[:, None]
+    u = hermite_inverse(sq, k, g[flat], g[flat + 1], dg[flat], dg[flat + 1], table)[:, None]
     degree = len(blends[0].control) - 1
     i = np.arange(degree + 1)
     coef = np.array([math.comb(degree, c) for c in i], dtype=float)

@@ -263,19 +263,12 @@ class Flow:
         source = self.source
         source.keeping += 1
         try:
-            n = pc
-            while True:
-                found = source.get(n)
-                if found is EOF or found is END:
-                    raise self._error(item, item.code.col, "E503", f"subprogram 'O{label}' "
-                                      f"(M98 P{label}) is not in the file (searched to the "
-                                      "end)")
-                if found is ERROR:
-                    raise Halt(found)
-                if (found.__class__ is Control and found.keyword is None
-                        and self._name(found) == label):
-                    break
-                n += 1
+            n, found = self._scan(
+                pc, lambda line: (line.__class__ is Control and line.keyword is None
+                                  and self._name(line) == label),
+                lambda: self._error(item, item.code.col, "E503", f"subprogram 'O{label}' "
+                                    f"(M98 P{label}) is not in the file (searched to the "
+                                    "end)"))
             start = n
             source.perm[n] = found
             source.kept.pop(n, None)
@@ -358,23 +351,31 @@ class Flow:
         source = self.source
         source.keeping += 1
         try:
-            n = pc
-            while True:
-                found = source.get(n)
-                if found is EOF or found is END:
-                    folders = ", ".join(self.search_path) or "none"
-                    raise self._error(item, item.oword.col, "E503", f"subroutine "
-                                      f"'{self._label(item)}' is not defined (searched to the "
-                                      f"end of the file, and for {name}.ngc in: {folders})")
-                if found is ERROR:
-                    raise Halt(found)
-                if (found.__class__ is Control and found.keyword == "sub"
-                        and self._name(found) == name):
-                    self._define(found, name, n)
-                    return n
-                n += 1
+            n, found = self._scan(
+                pc, lambda line: (line.__class__ is Control and line.keyword == "sub"
+                                  and self._name(line) == name),
+                lambda: self._error(item, item.oword.col, "E503", f"subroutine "
+                                    f"'{self._label(item)}' is not defined (searched to the "
+                                    f"end of the file, and for {name}.ngc in: "
+                                    f"{', '.join(self.search_path) or 'none'})"))
+            self._define(found, name, n)
+            return n
         finally:
             source.release(pc)
+
+    def _scan(self, pc: int, matches, missing) -> tuple[int, object]:
+        """``(n, line)``: the first line from ``pc`` on that ``matches``; ``missing()``
+        makes the error raised at the end of the file. The caller keeps the lines read."""
+        n = pc
+        while True:
+            found = self.source.get(n)
+            if found is EOF or found is END:
+                raise missing()
+            if found is ERROR:
+                raise Halt(found)
+            if matches(found):
+                return n, found
+            n += 1
 
     def _external(self, item: Control, name: str, path: str) -> int:
         """A subroutine in its own file ``path`` (``<name>.ngc`` on the search path).

@@ -38,29 +38,26 @@ from .diagnostics import CODES
 TOLERANCE_EQUAL = 0.0001
 
 
-class LexError(Exception):
+class _LocatedError(Exception):
+    """An error at column ``col`` (1-based) of a line, with its diagnostic code."""
+
+    def __init__(self, col: int, code: str, message: str):
+        assert code in CODES, code
+        super().__init__(message)
+        self.col = col
+        self.code = code
+        self.message = message
+
+
+class LexError(_LocatedError):
     """Malformed text at ``col`` (1-based); the parser turns it into a ``Diagnostic``.
 
     (Defined here, and used by ``lexer``, because reading a value can fail here.)
     """
 
-    def __init__(self, col: int, code: str, message: str):
-        assert code in CODES, code
-        super().__init__(message)
-        self.col = col
-        self.code = code
-        self.message = message
 
-
-class EvalError(Exception):
+class EvalError(_LocatedError):
     """An expression could not be evaluated; ``col`` locates the operator or parameter."""
-
-    def __init__(self, col: int, code: str, message: str):
-        assert code in CODES, code
-        super().__init__(message)
-        self.col = col
-        self.code = code
-        self.message = message
 
 
 #: Limits that keep reading and evaluating within Python's recursion limit: how deep

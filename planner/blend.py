@@ -84,6 +84,7 @@ import numpy as np
 from gcode.segments import Arc, Dwell, Line
 
 from . import _ORDER, plan_profile, reach, transition
+from .arcfit import fit_arcs
 from .caps import Caps, arc_length_derivatives, curve_caps, segment_caps
 from .junction import TANGENT_TOL, curvature_vector, end_tangent, junction_feed
 from .limits import Limits
@@ -760,7 +761,7 @@ def _merged(segments: Iterable, default_tol: float) -> Iterator[tuple[object, fl
             count, first, last, deviation, collinear = 2, seg, seg, 0.0, 0
             last_dir = direction
         else:
-            yield seg, 0.0
+            yield seg, getattr(seg, "fit_deviation", 0.0)
     if count:
         yield flush()
 
@@ -786,7 +787,7 @@ def blend_corners(segments: Iterable[Line | Arc | Dwell], limits: Limits, period
     held_cut = 0.0  # how much of ``held`` a blend at its start already took
     held_dev = 0.0  # how far ``held`` lies from the programmed path (merged lines)
     prefix: tuple = ()  # the blend at the start of ``held`` and the block before it
-    for seg, dev in _merged(segments, default_tol):
+    for seg, dev in _merged(fit_arcs(segments, default_tol), default_tol):
         if held is None:
             held, held_cut, held_dev = seg, 0.0, dev
             continue

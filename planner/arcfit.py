@@ -31,7 +31,10 @@ radius goes linearly in the angle from |v_0 - c| to |v_m - c| (the slight spiral
 ``Arc`` allows) and its normal coordinate linearly in the angle from v_0's to v_m's (a
 helix, or a plane arc where they are equal). Its sweep is the sum of the vertex angle
 steps about c, which must all have one sign (the chords go one way round), each at most
-``MAX_TURN`` and together at most ``MAX_SWEEP``; the radius at most ``MAX_RADIUS``.
+``MAX_TURN`` and together at most ``MAX_SWEEP``; the radius at most ``MAX_RADIUS``, and
+the end radii may differ by at most the budget (below): the residuals are measured from
+the spiral, but the planner treats an ``Arc`` as a circle (its tangent and curvature
+neglect the radius change), so a real spiral is not taken for one.
 
 Deviation (a bound, both ways). Vertex i lies at eps_i = |v_i - H(theta_i)| from the
 arc's point H(theta_i) at its own angle (radial and normal residual). On chord i, from
@@ -136,10 +139,11 @@ def _eligible(seg) -> bool:
             and seg.rotary is None and seg.feed is not None)
 
 
-def fit_window(points: np.ndarray, plane: int) -> Fit | None:
+def fit_window(points: np.ndarray, plane: int, spiral: float) -> Fit | None:
     """The arc (module docstring) through ``points`` (m, 3) mm, m >= 3, in ``plane``
     (17, 18, 19), or None where no arc goes round them one way within the angle and
-    radius bounds. ``Fit.deviation`` is the bound d_fit."""
+    radius bounds, or its end radii differ by more than ``spiral`` mm. ``Fit.deviation``
+    is the bound d_fit."""
     p, q, n = PLANES[plane]
     mean = points.mean(axis=0)
     x, y = points[:, p] - mean[p], points[:, q] - mean[q]
@@ -182,6 +186,8 @@ def fit_window(points: np.ndarray, plane: int) -> Fit | None:
         return None
     share = np.concatenate(([0.0], np.cumsum(steps))) / sweep
     r0, r1 = float(d[0]), float(d[-1])
+    if abs(r1 - r0) > spiral:
+        return None
     radial = d - (r0 + (r1 - r0) * share)
     normal = points[:, n] - (points[0, n] * (1.0 - share) + points[-1, n] * share)
     eps = np.hypot(radial, normal)
@@ -251,8 +257,7 @@ class _Runs:
         return np.flatnonzero(np.any(np.stack([r >= 0 for r in self.stretch.values()]), 0))
 
     def _try(self, start: int, chords: int, plane: int) -> Fit | None:
-        fit = fit_window(self.points[start:start + chords + 1], plane)
-        return fit
+        return fit_window(self.points[start:start + chords + 1], plane, self.budget)
 
     def longest(self, start: int, last: int) -> tuple[int, int, Fit] | None:
         """The longest run from vertex ``start`` (ending at vertex <= ``last``) that fits
@@ -271,17 +276,17 @@ class _Runs:
 
     def _longest_in(self, start: int, top: int, plane: int) -> tuple[int, Fit] | None:
         good, bad = None, None
-        size, failures = MIN_CHORDS, 0
+        size = MIN_CHORDS
         while True:
             fit = self._try(start, size, plane)
             if fit is not None and fit.deviation <= self.budget:
                 good = (size, fit)
             else:
                 bad = size
-                failures += 1
-                # Past a fit, or clearly off: longer runs will not fit either.
-                if good is not None or failures >= 3 or \
-                        (fit is not None and fit.deviation > _HARD * self.budget):
+                # Past a fit, or clearly off: longer runs will not fit either. (A short
+                # window of noisy vertices may fit no arc going one way round while a
+                # longer one does.)
+                if good is not None or (fit is not None and fit.deviation > _HARD * self.budget):
                     break
             if size == top:
                 break

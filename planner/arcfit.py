@@ -23,48 +23,50 @@ Which lines. Consecutive lines of one run: feed moves (not rapids) in G64 (not
 are dropped, as the CAM-noise merge drops them). Under ``--exact-stop`` nothing is fitted
 (``blend_corners`` passes the program through).
 
-The fit, in one plane (axes p, q, normal n): the algebraic circle fit (Kasa: least
-squares of |x - c|^2 - r^2, linear in c and r^2 - |c|^2) of the vertices' in-plane
-coordinates, refined by one Gauss-Newton step of the geometric fit (least squares of
-|x - c| - r). The arc starts and ends exactly at the run's first and last vertex: its
-radius goes linearly in the angle from |v_0 - c| to |v_m - c| (the slight spiral
-``Arc`` allows) and its normal coordinate linearly in the angle from v_0's to v_m's (a
-helix, or a plane arc where they are equal). Its sweep is the sum of the vertex angle
-steps about c, which must all have one sign (the chords go one way round), each at most
-``MAX_TURN`` and together at most ``MAX_SWEEP``; the radius at most ``MAX_RADIUS``, and
-the end radii may differ by at most the budget (below): the residuals are measured from
-the spiral, but the planner treats an ``Arc`` as a circle (its tangent and curvature
-neglect the radius change), so a real spiral is not taken for one.
+The fit, in one plane (axes p, q, normal n). The arc starts and ends exactly at the run's
+first and last vertex a and b and is a true circle (no spiral: the planner's arc tangent
+and curvature assume a constant radius, and a spiral's radius change would show as a
+kink where two fitted arcs meet), so its centre lies on the bisector of a and b:
+c = m + t u (m the middle of a and b, u the in-plane unit normal of b - a). For every
+vertex |x_i - c|^2 = |a - c|^2 is linear in t, 2 t (x_i - m) . u = |x_i - m|^2 - |a - m|^2,
+and its least-squares solution is refined by one Gauss-Newton step of the geometric fit
+(least squares of |x_i - c| - r(t), r(t)^2 = |a - m|^2 + t^2). The normal coordinate goes
+linearly in the angle from a's to b's (a helix, or a plane arc where they are equal). The
+sweep is the sum of the vertex angle steps about c, which must all have one sign (the
+chords go one way round), each at most ``MAX_TURN`` and together at most ``MAX_SWEEP``;
+the radius at most ``MAX_RADIUS``. The centre, plane and sweep follow the interpreter's
+G2 / G3 (``gcode.segments.Arc``: centre's normal coordinate that of the start, sweep
+signed, positive counter-clockwise in the plane's (first, second) axes).
 
 Deviation (a bound, both ways). Vertex i lies at eps_i = |v_i - H(theta_i)| from the
-arc's point H(theta_i) at its own angle (radial and normal residual). On chord i, from
-v_i to v_(i+1), with angle step D = 2 h and r_max the larger end radius, every arc point
-H(theta) is within
+arc's point H(theta_i) at its own angle (radial and normal residual; 0 at the ends). On
+chord i, from v_i to v_(i+1), with angle step D = 2 h, every arc point H(theta) is within
 
-    b_i = r_max (1 - cos h) + r_max h^3 / 12 + |dr_i| + max(eps_i, eps_(i+1))
+    b_i = r (1 - cos h) + r h^3 / 12 + max(eps_i, eps_(i+1))
 
-of the chord: H(theta) is within |dr_i| (the spiral's radius change on the chord) of the
-circle of radius r_i, whose point at theta is within r_i (1 - cos h) radially and
-r_i h^3 / 12 along the chord (|sin f - f sin h / h| <= h^3 / 12 for |f| <= h) of the point
-of the perfect chord H(theta_i) -> H(theta_(i+1)) at the same share t of the angle (the
-normal coordinate is linear in t on both), and that point is within
-max(eps_i, eps_(i+1)) of the programmed chord's point at t. So the arc lies within
-d_fit = max_i b_i of the programmed polyline, and every vertex within d_fit of the arc.
+of the chord: H(theta) is within r (1 - cos h) radially and r h^3 / 12 along the chord
+(|sin f - f sin h / h| <= h^3 / 12 for |f| <= h) of the point of the perfect chord
+H(theta_i) -> H(theta_(i+1)) at the same share s of the angle (the normal coordinate is
+linear in s on both), and that point is within max(eps_i, eps_(i+1)) of the programmed
+chord's point at s. So the arc lies within d_fit = max_i b_i of the programmed polyline,
+and every vertex within d_fit of the arc.
 
 Share of the tolerance. A run is fitted when d_fit <= ``FIT_SHARE`` (half) of its
 tolerance tol (``blend_tol``, else the machine's default). The arc reports d_fit
 (``ArcFit.fit_deviation``); ``blend_corners`` blends the corners next to it within
 tol - d_fit of the fitted arc (as for a merged line, ``MERGE_SHARE``), so fit and blend
 together stay within tol of the programmed lines. Half, as for merged lines: CAM noise of
-up to about a third of the tolerance still fits, and the blends at the arc's ends keep at
-least half the tolerance.
+up to about a quarter of the tolerance still fits (the arc's ends sit on two noisy
+vertices, which can double a residual), and the blends at the arc's ends keep at least
+half the tolerance.
 
 Nearly straight runs are left alone: an arc whose own sagitta r (1 - cos(sweep / 2)) is at
 most ``STRAIGHT_SHARE`` of the tolerance is as well served by the CAM-noise merge (lines
 within that share), and one whose sagitta is at most ``SIGNIFICANCE`` (4) times its largest
 vertex residual has not resolved a curvature above the noise: a noisy straight path fits
 circles of a few mm radius within the budget here and there, and replacing its merged
-lines by those would slow it down.
+lines by those would slow it down. Except where such a run goes on round the circle of
+the arc fitted just before it (``_continues``): the short tail a run often ends with.
 
 Finding the runs. The lines are held in a window of at most ``2 MAX_CHORDS`` lines. For
 every start vertex and plane a vectorised screen fits all windows of ``MIN_CHORDS`` chords
@@ -73,7 +75,8 @@ can only go on while each of its windows lies within sqrt(5) d (the least-square
 for 5 points) of some circle, so a run is searched only within a stretch of windows that
 pass. From a start, windows of 4, 8, 16, ... chords are fitted up to the stretch's end (or
 ``MAX_CHORDS``) and the longest that fits is found by bisection between the longest
-passing and the shortest failing size. A fitted run is replaced by its arc and the search
+passing and the shortest failing size, then the next ``_BEYOND`` (8) ends are tried too
+(the arc goes through its end vertex exactly, so a noisy one can end a run early). A fitted run is replaced by its arc and the search
 goes on from its last vertex; a run too straight to fit keeps its lines and the search
 goes on after it; elsewhere the next line is passed on. The fitted arc reports the source
 line of its first programmed line.
@@ -106,6 +109,7 @@ MAX_SWEEP = math.pi
 MAX_RADIUS = 1.0e4
 _SCREEN = math.sqrt(MIN_CHORDS + 1.0)  # least-squares residual bound of the screen windows
 _HARD = 4.0  # a window this many times over the budget ends the doubling
+_BEYOND = 8  # ends tried past the longest run the bisection finds
 
 
 @dataclass(frozen=True)
@@ -139,41 +143,41 @@ def _eligible(seg) -> bool:
             and seg.rotary is None and seg.feed is not None)
 
 
-def fit_window(points: np.ndarray, plane: int, spiral: float) -> Fit | None:
+def fit_window(points: np.ndarray, plane: int) -> Fit | None:
     """The arc (module docstring) through ``points`` (m, 3) mm, m >= 3, in ``plane``
     (17, 18, 19), or None where no arc goes round them one way within the angle and
-    radius bounds, or its end radii differ by more than ``spiral`` mm. ``Fit.deviation``
-    is the bound d_fit."""
+    radius bounds. ``Fit.deviation`` is the bound d_fit."""
     p, q, n = PLANES[plane]
-    mean = points.mean(axis=0)
-    x, y = points[:, p] - mean[p], points[:, q] - mean[q]
-    # Kasa: x^2 + y^2 = a x + b y + c in centred coordinates (sums of x and y vanish).
-    z = x * x + y * y
-    sxx, sxy, syy = x @ x, x @ y, y @ y
-    sxz, syz = x @ z, y @ z
-    det = sxx * syy - sxy * sxy
-    if not det > 1e-30 * (sxx + syy) ** 2:
+    a, b = points[0], points[-1]
+    mx, my = 0.5 * (a[p] + b[p]), 0.5 * (a[q] + b[q])
+    ex, ey = b[p] - a[p], b[q] - a[q]
+    half2 = 0.25 * (ex * ex + ey * ey)  # |a - m|^2
+    if not half2 > 0.0:
         return None
-    cx = 0.5 * (sxz * syy - syz * sxy) / det
-    cy = 0.5 * (syz * sxx - sxz * sxy) / det
-    r = math.sqrt(max(float(z.mean()) + cx * cx + cy * cy, 0.0))
-    if not r < MAX_RADIUS:
+    ux, uy = -ey / (2.0 * math.sqrt(half2)), ex / (2.0 * math.sqrt(half2))
+    x, y = points[:, p] - mx, points[:, q] - my
+    # Centre c = t u on the bisector (coordinates from m): |x_i - c|^2 = |a - c|^2 is
+    # linear in t, 2 t (x_i . u) = |x_i|^2 - |a - m|^2 (a . u = 0); least squares in t.
+    g = 2.0 * (x * ux + y * uy)
+    gg = float(g @ g)
+    if not gg > 0.0:
         return None
-    # One Gauss-Newton step of the geometric fit in (cx, cy, r).
-    dx, dy = x - cx, y - cy
+    t = float(g @ (x * x + y * y - half2)) / gg
+    # One Gauss-Newton step of the geometric fit: f_i(t) = |x_i - t u| - sqrt(|a - m|^2 + t^2).
+    dx, dy = x - t * ux, y - t * uy
     d = np.hypot(dx, dy)
-    if not np.all(d > 0.0):
+    r = math.sqrt(half2 + t * t)
+    if not (np.all(d > 0.0) and r < MAX_RADIUS):
         return None
-    jac = np.column_stack([-dx / d, -dy / d, -np.ones_like(d)])
-    try:
-        step = np.linalg.solve(jac.T @ jac, -(jac.T @ (d - r)))
-    except np.linalg.LinAlgError:
-        return None
-    cx, cy, r = cx + step[0], cy + step[1], r + step[2]
-    if not 0.0 < r < MAX_RADIUS:
-        return None
-    dx, dy = x - cx, y - cy
-    d = np.hypot(dx, dy)
+    df = -(dx * ux + dy * uy) / d - t / r
+    dd = float(df @ df)
+    if dd > 0.0:
+        t -= float(df @ (d - r)) / dd
+        r = math.sqrt(half2 + t * t)
+        if not r < MAX_RADIUS:
+            return None
+        dx, dy = x - t * ux, y - t * uy
+        d = np.hypot(dx, dy)
     theta = np.arctan2(dy, dx)
     steps = np.diff(theta)
     steps = (steps + math.pi) % (2.0 * math.pi) - math.pi
@@ -185,19 +189,14 @@ def fit_window(points: np.ndarray, plane: int, spiral: float) -> Fit | None:
     if abs(sweep) > MAX_SWEEP:
         return None
     share = np.concatenate(([0.0], np.cumsum(steps))) / sweep
-    r0, r1 = float(d[0]), float(d[-1])
-    if abs(r1 - r0) > spiral:
-        return None
-    radial = d - (r0 + (r1 - r0) * share)
-    normal = points[:, n] - (points[0, n] * (1.0 - share) + points[-1, n] * share)
-    eps = np.hypot(radial, normal)
+    normal = points[:, n] - (a[n] * (1.0 - share) + b[n] * share)
+    eps = np.hypot(d - r, normal)
+    eps[0] = eps[-1] = 0.0  # the ends lie on the arc by construction
     h = 0.5 * turn
-    r_max = max(r0, r1)
-    chord = (r_max * (1.0 - np.cos(h)) + r_max * h**3 / 12.0 + abs(r1 - r0) * turn / abs(sweep)
-             + np.maximum(eps[:-1], eps[1:]))
-    center = np.array(points[0], dtype=float)
-    center[p], center[q] = mean[p] + cx, mean[q] + cy
-    return Fit(center, sweep, 0.5 * (r0 + r1), float(chord.max()), float(eps.max()))
+    chord = r * (1.0 - np.cos(h)) + r * h**3 / 12.0 + np.maximum(eps[:-1], eps[1:])
+    center = np.array(a, dtype=float)
+    center[p], center[q] = mx + t * ux, my + t * uy
+    return Fit(center, sweep, r, float(chord.max()), float(eps.max()))
 
 
 def _screen(points: np.ndarray, plane: int, limit: float) -> np.ndarray:
@@ -257,7 +256,7 @@ class _Runs:
         return np.flatnonzero(np.any(np.stack([r >= 0 for r in self.stretch.values()]), 0))
 
     def _try(self, start: int, chords: int, plane: int) -> Fit | None:
-        return fit_window(self.points[start:start + chords + 1], plane, self.budget)
+        return fit_window(self.points[start:start + chords + 1], plane)
 
     def longest(self, start: int, last: int) -> tuple[int, int, Fit] | None:
         """The longest run from vertex ``start`` (ending at vertex <= ``last``) that fits
@@ -280,13 +279,13 @@ class _Runs:
         while True:
             fit = self._try(start, size, plane)
             if fit is not None and fit.deviation <= self.budget:
-                good = (size, fit)
+                good, bad = (size, fit), None
             else:
-                bad = size
-                # Past a fit, or clearly off: longer runs will not fit either. (A short
-                # window of noisy vertices may fit no arc going one way round while a
-                # longer one does.)
-                if good is not None or (fit is not None and fit.deviation > _HARD * self.budget):
+                bad = bad or size
+                # Clearly off: longer runs will not fit either. (Short windows of noisy
+                # vertices fit loose circles, or none going one way round, while a longer
+                # one fits the true circle: soft failures go on doubling.)
+                if fit is not None and fit.deviation > _HARD * self.budget:
                     break
             if size == top:
                 break
@@ -302,6 +301,12 @@ class _Runs:
                 lo, good = mid, (mid, fit)
             else:
                 hi = mid
+        # The arc passes exactly through its last vertex, so one noisy vertex can end it
+        # early: try the next few ends as well.
+        for size in range(lo + 2, min(lo + _BEYOND, top) + 1):
+            fit = self._try(start, size, plane)
+            if fit is not None and fit.deviation <= self.budget:
+                good = (size, fit)
         return good
 
 
@@ -311,10 +316,23 @@ def _arc(lines: list[Line], fit: Fit, plane: int) -> ArcFit:
                   first.line, blend_tol=first.blend_tol, fit_deviation=fit.deviation)
 
 
-def _fitted(lines: list[Line], tol: float, final: bool) -> Iterator[Line | ArcFit]:
+def _continues(fit: Fit, plane: int, prev: tuple[Fit, int] | None) -> bool:
+    """Whether ``fit`` goes on round the circle of the arc ``prev`` (fit, plane) that ends
+    at its first vertex: same plane and sense, centre and radius within a quarter of the
+    radius (a short noisy tail fixes its centre loosely)."""
+    if prev is None or prev[1] != plane or (fit.sweep > 0.0) != (prev[0].sweep > 0.0):
+        return False
+    last = prev[0]
+    return (float(np.linalg.norm(fit.center - last.center)) + abs(fit.radius - last.radius)
+            <= 0.25 * last.radius)
+
+
+def _fitted(lines: list[Line], tol: float, final: bool,
+            state: list) -> Iterator[Line | ArcFit]:
     """Replace the fitting runs of ``lines`` (one run of eligible, connected lines) and
     yield them; with ``final`` False only as far as a full ``MAX_CHORDS`` run remains
-    ahead of every start, and the lines not yet decided stay in ``lines``."""
+    ahead of every start, and the lines not yet decided stay in ``lines``. ``state[0]``:
+    the (fit, plane) of the arc that ends at the first line's start, or None."""
     points = np.array([lines[0].start] + [seg.end for seg in lines])
     budget = FIT_SHARE * tol
     runs = _Runs(points, budget)
@@ -328,18 +346,21 @@ def _fitted(lines: list[Line], tol: float, final: bool) -> Iterator[Line | ArcFi
         if nxt > i:  # no run can start before ``nxt``
             nxt = min(nxt, stop)
             yield from lines[i:nxt]
-            i = nxt
+            i, state[0] = nxt, None
             continue
         found = runs.longest(i, count)
         if found is None:
             yield lines[i]
-            i += 1
+            i, state[0] = i + 1, None
             continue
         chords, plane, fit = found
-        if fit.sagitta <= max(STRAIGHT_SHARE * tol, SIGNIFICANCE * fit.residual):
+        if fit.sagitta <= max(STRAIGHT_SHARE * tol, SIGNIFICANCE * fit.residual) and \
+                not _continues(fit, plane, state[0]):
             yield from lines[i:i + chords]
+            state[0] = None
         else:
             yield _arc(lines[i:i + chords], fit, plane)
+            state[0] = (fit, plane)
         i += chords
     del lines[:i]
 
@@ -350,23 +371,25 @@ def fit_arcs(segments: Iterable, default_tol: float) -> Iterator:
     an ``ArcFit`` from the run's first vertex to its last (module docstring). Other
     segments, and the lines of runs that do not fit, pass through unchanged."""
     run: list[Line] = []
+    state: list = [None]
     for seg in segments:
         if _eligible(seg) and seg.length >= 1e-9:
             if run and seg.feed == run[0].feed and seg.blend_tol == run[0].blend_tol \
                     and np.array_equal(seg.start, run[-1].end):
                 run.append(seg)
                 if len(run) >= 2 * MAX_CHORDS:
-                    yield from _fitted(run, run[0].blend_tol or default_tol, False)
+                    yield from _fitted(run, run[0].blend_tol or default_tol, False, state)
                 continue
             if run:
-                yield from _fitted(run, run[0].blend_tol or default_tol, True)
+                yield from _fitted(run, run[0].blend_tol or default_tol, True, state)
             run = [seg]
             continue
         if run and _eligible(seg):  # a zero-length line inside a run
             continue
         if run:
-            yield from _fitted(run, run[0].blend_tol or default_tol, True)
+            yield from _fitted(run, run[0].blend_tol or default_tol, True, state)
             run = []
+        state[0] = None
         yield seg
     if run:
-        yield from _fitted(run, run[0].blend_tol or default_tol, True)
+        yield from _fitted(run, run[0].blend_tol or default_tol, True, state)

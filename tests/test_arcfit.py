@@ -275,7 +275,7 @@ def test_the_chord_bound_covers_the_arc_between_two_vertices():
         assert np.max(np.abs(np.sin(f) - f * np.sin(h) / h)) <= h**3 / 12.0
     theta = np.linspace(0.0, 4 * 0.25, 5)
     vertices = np.column_stack([3.0 * np.cos(theta), 3.0 * np.sin(theta), np.zeros(5)])
-    fit = fit_window(vertices, 17, BUDGET)
+    fit = fit_window(vertices, 17)
     true = 3.0 * (1.0 - math.cos(0.125))
     assert true <= fit.deviation <= true * 1.05
 

@@ -143,10 +143,14 @@ def _eligible(seg) -> bool:
             and seg.rotary is None and seg.feed is not None)
 
 
-def fit_window(points: np.ndarray, plane: int) -> Fit | None:
+def fit_window(points: np.ndarray, plane: int,
+               centre: np.ndarray | None = None) -> Fit | None:
     """The arc (module docstring) through ``points`` (m, 3) mm, m >= 3, in ``plane``
     (17, 18, 19), or None where no arc goes round them one way within the angle and
-    radius bounds. ``Fit.deviation`` is the bound d_fit."""
+    radius bounds. ``Fit.deviation`` is the bound d_fit. With ``centre`` (a point, (3,)
+    mm) the arc's centre lies on the line through the first point and ``centre``'s
+    in-plane position: it leaves the first point along the tangent of a circle about
+    ``centre`` (the arc before it)."""
     p, q, n = PLANES[plane]
     a, b = points[0], points[-1]
     mx, my = 0.5 * (a[p] + b[p]), 0.5 * (a[q] + b[q])
@@ -156,6 +160,14 @@ def fit_window(points: np.ndarray, plane: int) -> Fit | None:
         return None
     ux, uy = -ey / (2.0 * math.sqrt(half2)), ex / (2.0 * math.sqrt(half2))
     x, y = points[:, p] - mx, points[:, q] - my
+    if centre is not None:
+        # c = m + t u on the line a + s w (w = centre - a): (m - a + t u) x w = 0.
+        wx, wy = centre[p] - a[p], centre[q] - a[q]
+        cross = ux * wy - uy * wx
+        if abs(cross) <= 1e-12 * math.hypot(wx, wy):
+            return None
+        t = -((mx - a[p]) * wy - (my - a[q]) * wx) / cross
+        return _arc_fit(points, plane, mx, my, ux, uy, t, half2)
     # Centre c = t u on the bisector (coordinates from m): |x_i - c|^2 = |a - c|^2 is
     # linear in t, 2 t (x_i . u) = |x_i|^2 - |a - m|^2 (a . u = 0); least squares in t.
     g = 2.0 * (x * ux + y * uy)
@@ -173,11 +185,19 @@ def fit_window(points: np.ndarray, plane: int) -> Fit | None:
     dd = float(df @ df)
     if dd > 0.0:
         t -= float(df @ (d - r)) / dd
-        r = math.sqrt(half2 + t * t)
-        if not r < MAX_RADIUS:
-            return None
-        dx, dy = x - t * ux, y - t * uy
-        d = np.hypot(dx, dy)
+    return _arc_fit(points, plane, mx, my, ux, uy, t, half2)
+
+
+def _arc_fit(points: np.ndarray, plane: int, mx: float, my: float, ux: float, uy: float,
+             t: float, half2: float) -> Fit | None:
+    """The ``Fit`` of ``points`` about the centre m + t u (``fit_window``), or None."""
+    p, q, n = PLANES[plane]
+    a, b = points[0], points[-1]
+    r = math.sqrt(half2 + t * t)
+    if not r < MAX_RADIUS:
+        return None
+    dx, dy = points[:, p] - (mx + t * ux), points[:, q] - (my + t * uy)
+    d = np.hypot(dx, dy)
     theta = np.arctan2(dy, dx)
     steps = np.diff(theta)
     steps = (steps + math.pi) % (2.0 * math.pi) - math.pi
@@ -255,17 +275,30 @@ class _Runs:
             return np.zeros(0, dtype=int)
         return np.flatnonzero(np.any(np.stack([r >= 0 for r in self.stretch.values()]), 0))
 
-    def _try(self, start: int, chords: int, plane: int) -> Fit | None:
-        return fit_window(self.points[start:start + chords + 1], plane)
+    def _try(self, start: int, chords: int, plane: int, centre) -> Fit | None:
+        return fit_window(self.points[start:start + chords + 1], plane, centre)
 
-    def longest(self, start: int, last: int) -> tuple[int, int, Fit] | None:
+    def _top(self, start: int, last: int, plane: int) -> int:
+        reach = self.stretch.get(plane)
+        if reach is None or start >= len(reach) or reach[start] < 0:
+            return 0
+        return min(int(reach[start]), last, start + MAX_CHORDS) - start
+
+    def longest(self, start: int, last: int,
+                prev: tuple[Fit, int] | None = None) -> tuple[int, int, Fit] | None:
         """The longest run from vertex ``start`` (ending at vertex <= ``last``) that fits
-        within the budget in some plane: (chords, plane, fit), or None."""
+        within the budget in some plane: (chords, plane, fit), or None. Where the arc
+        ``prev`` (fit, plane) ends at ``start``, an arc leaving along its tangent comes
+        first (two fitted arcs of one circle then meet without a kink)."""
+        if prev is not None:
+            top = self._top(start, last, prev[1])
+            if top >= MIN_CHORDS:
+                found = self._longest_in(start, top, prev[1], prev[0].center)
+                if found is not None:
+                    return found[0], prev[1], found[1]
         best = None
-        for plane, reach in self.stretch.items():
-            if start >= len(reach) or reach[start] < 0:
-                continue
-            top = min(int(reach[start]), last, start + MAX_CHORDS) - start
+        for plane in self.stretch:
+            top = self._top(start, last, plane)
             if top < MIN_CHORDS or (best is not None and top <= best[0]):
                 continue
             found = self._longest_in(start, top, plane)
@@ -273,11 +306,12 @@ class _Runs:
                 best = (found[0], plane, found[1])
         return best
 
-    def _longest_in(self, start: int, top: int, plane: int) -> tuple[int, Fit] | None:
+    def _longest_in(self, start: int, top: int, plane: int,
+                    centre: np.ndarray | None = None) -> tuple[int, Fit] | None:
         good, bad = None, None
         size = MIN_CHORDS
         while True:
-            fit = self._try(start, size, plane)
+            fit = self._try(start, size, plane, centre)
             if fit is not None and fit.deviation <= self.budget:
                 good, bad = (size, fit), None
             else:
@@ -296,7 +330,7 @@ class _Runs:
         hi = bad if bad is not None and bad > lo else None
         while hi is not None and hi - lo > 1:
             mid = (lo + hi) // 2
-            fit = self._try(start, mid, plane)
+            fit = self._try(start, mid, plane, centre)
             if fit is not None and fit.deviation <= self.budget:
                 lo, good = mid, (mid, fit)
             else:
@@ -304,7 +338,7 @@ class _Runs:
         # The arc passes exactly through its last vertex, so one noisy vertex can end it
         # early: try the next few ends as well.
         for size in range(lo + 2, min(lo + _BEYOND, top) + 1):
-            fit = self._try(start, size, plane)
+            fit = self._try(start, size, plane, centre)
             if fit is not None and fit.deviation <= self.budget:
                 good = (size, fit)
         return good
@@ -348,7 +382,7 @@ def _fitted(lines: list[Line], tol: float, final: bool,
             yield from lines[i:nxt]
             i, state[0] = nxt, None
             continue
-        found = runs.longest(i, count)
+        found = runs.longest(i, count, state[0])
         if found is None:
             yield lines[i]
             i, state[0] = i + 1, None

@@ -75,8 +75,9 @@ can only go on while each of its windows lies within sqrt(5) d (the least-square
 for 5 points) of some circle, so a run is searched only within a stretch of windows that
 pass. From a start, windows of 4, 8, 16, ... chords are fitted up to the stretch's end (or
 ``MAX_CHORDS``) and the longest that fits is found by bisection between the longest
-passing and the shortest failing size, then the next ``_BEYOND`` (8) ends are tried too
-(the arc goes through its end vertex exactly, so a noisy one can end a run early). A fitted run is replaced by its arc and the search
+passing and the shortest failing size, then on runs of at least ``_LONG`` (32) chords the
+next ``_BEYOND`` (8) ends are tried too (the arc goes through its end vertex exactly, so a
+noisy one can end a run early). A fitted run is replaced by its arc and the search
 goes on from its last vertex; a run too straight to fit keeps its lines and the search
 goes on after it; elsewhere the next line is passed on. The fitted arc reports the source
 line of its first programmed line.
@@ -109,7 +110,11 @@ MAX_SWEEP = math.pi
 MAX_RADIUS = 1.0e4
 _SCREEN = math.sqrt(MIN_CHORDS + 1.0)  # least-squares residual bound of the screen windows
 _HARD = 4.0  # a window this many times over the budget ends the doubling
-_BEYOND = 8  # ends tried past the longest run the bisection finds
+_BEYOND = 8  # ends tried past the longest run the bisection finds ...
+_LONG = 32  # ... if it has at least this many chords
+_TABLED = (4, 8, 16, 32)  # window sizes fitted for _BLOCK starts at once (``_Runs``)
+_BLOCK = 256
+_CORNER = 1.0
 
 
 @dataclass(frozen=True)
@@ -151,72 +156,92 @@ def fit_window(points: np.ndarray, plane: int,
     mm) the arc's centre lies on the line through the first point and ``centre``'s
     in-plane position: it leaves the first point along the tangent of a circle about
     ``centre`` (the arc before it)."""
-    p, q, n = PLANES[plane]
-    a, b = points[0], points[-1]
-    mx, my = 0.5 * (a[p] + b[p]), 0.5 * (a[q] + b[q])
-    ex, ey = b[p] - a[p], b[q] - a[q]
-    half2 = 0.25 * (ex * ex + ey * ey)  # |a - m|^2
-    if not half2 > 0.0:
-        return None
-    ux, uy = -ey / (2.0 * math.sqrt(half2)), ex / (2.0 * math.sqrt(half2))
-    x, y = points[:, p] - mx, points[:, q] - my
-    if centre is not None:
-        # c = m + t u on the line a + s w (w = centre - a): (m - a + t u) x w = 0.
-        wx, wy = centre[p] - a[p], centre[q] - a[q]
-        cross = ux * wy - uy * wx
-        if abs(cross) <= 1e-12 * math.hypot(wx, wy):
+    fits = _Fits(points, np.array([0]), np.array([len(points) - 1]), plane, centre)
+    return fits.fit(0)
+
+
+class _Fits:
+    """``fit_window`` for the windows ``points[i:i + k + 1]`` of every (i, k) in
+    ``starts`` and ``sizes`` (K,) at once: each quantity is a (K, W + 1) array over the
+    longest window, masked beyond each window's end. ``deviation`` (K,) is d_fit, inf
+    where there is no arc."""
+
+    def __init__(self, points: np.ndarray, starts: np.ndarray, sizes: np.ndarray, plane: int,
+                 centre: np.ndarray | None):
+        p, q, n = PLANES[plane]
+        self.plane = plane
+        rows = np.arange(len(sizes))
+        j = np.arange(int(sizes.max()) + 1)
+        inside = j <= sizes[:, None]
+        steps_in = inside[:, 1:]
+        index = np.minimum(starts[:, None] + j, len(points) - 1)
+        px, py, pn = points[index, p], points[index, q], points[index, n]  # (K, W + 1)
+        ap, aq, an = px[:, 0], py[:, 0], pn[:, 0]
+        bp, bq, bn = px[rows, sizes], py[rows, sizes], pn[rows, sizes]
+        with np.errstate(all="ignore"):
+            mx, my = 0.5 * (ap + bp), 0.5 * (aq + bq)
+            ex, ey = bp - ap, bq - aq
+            half2 = 0.25 * (ex * ex + ey * ey)  # |a - m|^2
+            ux, uy = -ey / np.sqrt(4.0 * half2), ex / np.sqrt(4.0 * half2)
+            if centre is not None:
+                # c = m + t u on the line a + s w (w = centre - a): (m - a + t u) x w = 0.
+                wx, wy = centre[p] - ap, centre[q] - aq
+                cross = ux * wy - uy * wx
+                t = -((mx - ap) * wy - (my - aq) * wx) / cross
+                t = np.where(np.abs(cross) > 1e-12 * np.hypot(wx, wy), t, np.nan)
+            else:
+                # Centre c = m + t u on the bisector: |x_i - c|^2 = |a - c|^2 is linear in
+                # t, 2 t (x_i - m) . u = |x_i - m|^2 - |a - m|^2 ((a - m) . u = 0);
+                # least squares in t.
+                x, y = px - mx[:, None], py - my[:, None]
+                g = np.where(inside, 2.0 * (x * ux[:, None] + y * uy[:, None]), 0.0)
+                t = (g * (x * x + y * y - half2[:, None])).sum(1) / (g * g).sum(1)
+                # One Gauss-Newton step of the geometric fit:
+                # f_i(t) = |x_i - m - t u| - sqrt(|a - m|^2 + t^2).
+                dx, dy = x - (t * ux)[:, None], y - (t * uy)[:, None]
+                d = np.hypot(dx, dy)
+                r = np.sqrt(half2 + t * t)
+                df = np.where(inside, -(dx * ux[:, None] + dy * uy[:, None]) / d
+                              - (t / r)[:, None], 0.0)
+                dd = (df * df).sum(1)
+                t = t - np.where(dd > 0.0, (df * np.where(inside, d - r[:, None], 0.0)).sum(1)
+                                 / dd, 0.0)
+            r = np.sqrt(half2 + t * t)
+            cx, cy = mx + t * ux, my + t * uy
+            dx, dy = px - cx[:, None], py - cy[:, None]
+            d = np.hypot(dx, dy)
+            steps = np.diff(np.arctan2(dy, dx), axis=1)
+            steps = np.where(steps_in, (steps + math.pi) % (2.0 * math.pi) - math.pi, 0.0)
+            sign = np.where(steps[:, 0] > 0.0, 1.0, -1.0)
+            turn = steps * sign[:, None]
+            one_way = np.where(steps_in, (turn > 0.0) & (turn <= MAX_TURN), True).all(1)
+            sweep = steps.sum(1)
+            share = np.concatenate([np.zeros((len(sizes), 1)), np.cumsum(steps, 1)], 1) \
+                / sweep[:, None]
+            normal = pn - (an[:, None] * (1.0 - share) + bn[:, None] * share)
+            eps = np.where(inside, np.hypot(d - r[:, None], normal), 0.0)
+            eps[:, 0] = 0.0  # the ends lie on the arc by construction
+            eps[rows, sizes] = 0.0
+            h = 0.5 * turn
+            chord = np.where(steps_in, r[:, None] * (1.0 - np.cos(h)) + r[:, None] * h**3 / 12.0
+                             + np.maximum(eps[:, :-1], eps[:, 1:]), 0.0)
+            deviation = chord.max(1)
+            ok = (half2 > 0.0) & np.isfinite(t) & (r < MAX_RADIUS) & one_way \
+                & (np.abs(sweep) <= MAX_SWEEP) & np.isfinite(deviation)
+        self.deviation = np.where(ok, deviation, np.inf)
+        self.residual = eps.max(1)
+        self.sweep, self.radius, self.cx, self.cy = sweep, r, cx, cy
+        self.start = points[starts]
+
+    def fit(self, k: int) -> Fit | None:
+        """The ``Fit`` of window k, or None."""
+        if not np.isfinite(self.deviation[k]):
             return None
-        t = -((mx - a[p]) * wy - (my - a[q]) * wx) / cross
-        return _arc_fit(points, plane, mx, my, ux, uy, t, half2)
-    # Centre c = t u on the bisector (coordinates from m): |x_i - c|^2 = |a - c|^2 is
-    # linear in t, 2 t (x_i . u) = |x_i|^2 - |a - m|^2 (a . u = 0); least squares in t.
-    g = 2.0 * (x * ux + y * uy)
-    gg = float(g @ g)
-    if not gg > 0.0:
-        return None
-    t = float(g @ (x * x + y * y - half2)) / gg
-    # One Gauss-Newton step of the geometric fit: f_i(t) = |x_i - t u| - sqrt(|a - m|^2 + t^2).
-    dx, dy = x - t * ux, y - t * uy
-    d = np.hypot(dx, dy)
-    r = math.sqrt(half2 + t * t)
-    if not (np.all(d > 0.0) and r < MAX_RADIUS):
-        return None
-    df = -(dx * ux + dy * uy) / d - t / r
-    dd = float(df @ df)
-    if dd > 0.0:
-        t -= float(df @ (d - r)) / dd
-    return _arc_fit(points, plane, mx, my, ux, uy, t, half2)
-
-
-def _arc_fit(points: np.ndarray, plane: int, mx: float, my: float, ux: float, uy: float,
-             t: float, half2: float) -> Fit | None:
-    """The ``Fit`` of ``points`` about the centre m + t u (``fit_window``), or None."""
-    p, q, n = PLANES[plane]
-    a, b = points[0], points[-1]
-    r = math.sqrt(half2 + t * t)
-    if not r < MAX_RADIUS:
-        return None
-    dx, dy = points[:, p] - (mx + t * ux), points[:, q] - (my + t * uy)
-    d = np.hypot(dx, dy)
-    theta = np.arctan2(dy, dx)
-    steps = np.diff(theta)
-    steps = (steps + math.pi) % (2.0 * math.pi) - math.pi
-    sign = 1.0 if steps[0] > 0.0 else -1.0
-    turn = steps * sign
-    if not (np.all(turn > 0.0) and np.all(turn <= MAX_TURN)):
-        return None
-    sweep = float(steps.sum())
-    if abs(sweep) > MAX_SWEEP:
-        return None
-    share = np.concatenate(([0.0], np.cumsum(steps))) / sweep
-    normal = points[:, n] - (a[n] * (1.0 - share) + b[n] * share)
-    eps = np.hypot(d - r, normal)
-    eps[0] = eps[-1] = 0.0  # the ends lie on the arc by construction
-    h = 0.5 * turn
-    chord = r * (1.0 - np.cos(h)) + r * h**3 / 12.0 + np.maximum(eps[:-1], eps[1:])
-    center = np.array(a, dtype=float)
-    center[p], center[q] = mx + t * ux, my + t * uy
-    return Fit(center, sweep, r, float(chord.max()), float(eps.max()))
+        p, q, _ = PLANES[self.plane]
+        center = np.array(self.start[k], dtype=float)
+        center[p], center[q] = self.cx[k], self.cy[k]
+        return Fit(center, float(self.sweep[k]), float(self.radius[k]),
+                   float(self.deviation[k]), float(self.residual[k]))
 
 
 def _screen(points: np.ndarray, plane: int, limit: float) -> np.ndarray:
@@ -268,15 +293,48 @@ class _Runs:
             reach = first_fail + MIN_CHORDS - 1
             reach[~ok] = -1
             self.stretch[plane] = reach
+        self.count = count
+        self.table: dict = {}  # (plane, size, block) -> _Fits of _BLOCK starts
 
-    def candidates(self) -> np.ndarray:
-        """Start vertices at which some plane's screen passes, ascending."""
+    def candidates(self, slow: np.ndarray | None = None) -> np.ndarray:
+        """Start vertices at which some plane's screen passes, ascending; with ``slow``
+        (ascending vertex indices) only those whose stretch has one of them inside."""
         if not self.stretch:
             return np.zeros(0, dtype=int)
-        return np.flatnonzero(np.any(np.stack([r >= 0 for r in self.stretch.values()]), 0))
+        ok = np.zeros(len(next(iter(self.stretch.values()))), dtype=bool)
+        for reach in self.stretch.values():
+            if slow is None:
+                ok |= reach >= 0
+            else:
+                start = np.arange(len(reach))
+                after = np.searchsorted(slow, start, side="right")
+                first = np.append(slow, np.iinfo(np.int64).max)[after]
+                ok |= (reach >= 0) & (first < reach)
+        return np.flatnonzero(ok)
 
-    def _try(self, start: int, chords: int, plane: int, centre) -> Fit | None:
-        return fit_window(self.points[start:start + chords + 1], plane, centre)
+    def _batch(self, start: int, sizes, plane: int, centre):
+        """Deviations (K,) of the windows of ``sizes`` chords from ``start``, and a
+        function of k giving window k's ``Fit``."""
+        if centre is None and all(size in _TABLED for size in sizes):
+            tables = [self._tabled(plane, size, start) for size in sizes]
+            offset = start % _BLOCK
+            return (np.array([t.deviation[offset] for t in tables]),
+                    lambda k: tables[k].fit(offset))
+        sizes = np.asarray(sizes, dtype=int)
+        fits = _Fits(self.points, np.full(len(sizes), start), sizes, plane, centre)
+        return fits.deviation, fits.fit
+
+    def _tabled(self, plane: int, size: int, start: int) -> _Fits:
+        """The windows of ``size`` chords from the ``_BLOCK`` starts around ``start``,
+        fitted at once (the short windows of the doubling, where most searches end)."""
+        block = start // _BLOCK
+        key = (plane, size, block)
+        fits = self.table.get(key)
+        if fits is None:
+            starts = np.arange(block * _BLOCK, min((block + 1) * _BLOCK, self.count - size + 1))
+            fits = _Fits(self.points, starts, np.full(len(starts), size), plane, None)
+            self.table[key] = fits
+        return fits
 
     def _top(self, start: int, last: int, plane: int) -> int:
         reach = self.stretch.get(plane)
@@ -308,40 +366,107 @@ class _Runs:
 
     def _longest_in(self, start: int, top: int, plane: int,
                     centre: np.ndarray | None = None) -> tuple[int, Fit] | None:
-        good, bad = None, None
-        size = MIN_CHORDS
-        while True:
-            fit = self._try(start, size, plane, centre)
-            if fit is not None and fit.deviation <= self.budget:
-                good, bad = (size, fit), None
-            else:
-                bad = bad or size
-                # Clearly off: longer runs will not fit either. (Short windows of noisy
-                # vertices fit loose circles, or none going one way round, while a longer
-                # one fits the true circle: soft failures go on doubling.)
-                if fit is not None and fit.deviation > _HARD * self.budget:
-                    break
-            if size == top:
+        budget = self.budget
+        sizes = [MIN_CHORDS]
+        while sizes[-1] < top:
+            sizes.append(min(2 * sizes[-1], top))
+        good, bad, misses = None, None, 0
+        # Doubling, the short windows first (most searches end there).
+        for batch in (sizes[:4], sizes[4:]):
+            if not batch:
                 break
-            size = min(2 * size, top)
+            deviation, fit = self._batch(start, batch, plane, centre)
+            stop = False
+            for k, size in enumerate(batch):
+                dev = deviation[k]
+                if dev <= budget:
+                    good, bad, misses = (size, fit(k)), None, 0
+                    continue
+                bad, misses = bad or size, misses + 1
+                # Clearly off, or twice past a fit: longer runs will not fit either.
+                # (Short windows of noisy vertices fit loose circles, or none going one
+                # way round, while a longer one fits the true circle: other failures go
+                # on doubling.)
+                if (np.isfinite(dev) and dev > _HARD * budget) or \
+                        (good is not None and misses >= 2):
+                    stop = True
+                    break
+            if stop:
+                break
         if good is None:
             return None
-        lo = good[0]
-        hi = bad if bad is not None and bad > lo else None
+        # Between the longest fitting size and the next failing one: the longest that
+        # fits among up to 16 sizes at a time.
+        lo, hi = good[0], bad if bad is not None and bad > good[0] else None
         while hi is not None and hi - lo > 1:
-            mid = (lo + hi) // 2
-            fit = self._try(start, mid, plane, centre)
-            if fit is not None and fit.deviation <= self.budget:
-                lo, good = mid, (mid, fit)
-            else:
-                hi = mid
-        # The arc passes exactly through its last vertex, so one noisy vertex can end it
-        # early: try the next few ends as well.
-        for size in range(lo + 2, min(lo + _BEYOND, top) + 1):
-            fit = self._try(start, size, plane, centre)
-            if fit is not None and fit.deviation <= self.budget:
-                good = (size, fit)
+            between = np.unique(np.linspace(lo + 1, hi - 1, min(hi - lo - 1, 16)).astype(int))
+            deviation, fit = self._batch(start, between, plane, centre)
+            passing = np.flatnonzero(deviation <= budget)
+            if len(passing) == 0:
+                hi = int(between[0])
+                continue
+            k = int(passing[-1])
+            lo, good = int(between[k]), (int(between[k]), fit(k))
+            hi = int(between[k + 1]) if k + 1 < len(between) else hi
+        # The arc passes exactly through its last vertex, so one noisy vertex can end a
+        # long run early: try the next few ends as well.
+        if lo >= _LONG and lo + 2 <= top:
+            beyond = np.arange(lo + 2, min(lo + _BEYOND, top) + 1)
+            deviation, fit = self._batch(start, beyond, plane, centre)
+            passing = np.flatnonzero(deviation <= budget)
+            if len(passing):
+                k = int(passing[-1])
+                good = (int(beyond[k]), fit(k))
         return good
+
+
+def _corner_caps(points: np.ndarray, feed: float, tol: float, limits) -> np.ndarray:
+    """Estimated feed caps (mm/s) of the two-line blends (``planner.blend``, within
+    ``tol``) at the inner vertices of the polyline ``points`` (N + 1, 3): shape (N - 1,).
+    The blend's curvature, |p3| and |p4| come from the blend's shape table at its turn and
+    distance d; its cap is the lowest of sqrt(A / k), (0.75 J / |p3|)^(1/3) and
+    (0.5 S / |p4|)^(1/4) (the shares ``planner.blend`` leaves the normal parts), ``feed``
+    at most; 0 where no blend is made (a stop), and ``feed`` at corners of more than
+    ``_CORNER`` (1 rad), which no fitted arc has inside, and where the circle through the
+    corner and its neighbours would not be faster. An estimate: the path limits only."""
+    from .blend import _MIDDLE, _REVERSAL, MAX_SHARE, _line_shape_table
+
+    chords = np.diff(points, axis=0)
+    length = np.linalg.norm(chords, axis=1)
+    unit = chords / length[:, None]
+    diff = np.linalg.norm(unit[1:] - unit[:-1], axis=1)
+    turn = 2.0 * np.arcsin(np.minimum(0.5 * diff, 1.0))
+    angles, _, kappa, _, m3, m4 = _line_shape_table()
+    x = turn / angles[1]
+    i = np.minimum(x.astype(int), len(angles) - 2)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        d = np.minimum(tol / (_MIDDLE * diff), MAX_SHARE * np.minimum(length[:-1], length[1:]))
+        k = np.maximum(kappa[i], kappa[i + 1]) / d
+        p3 = np.maximum(m3[i], m3[i + 1]) / d**2
+        p4 = np.maximum(m4[i], m4[i + 1]) / d**3
+        cap = np.minimum.reduce([np.sqrt(limits.accel / k), np.cbrt(0.75 * limits.jerk / p3),
+                                 (0.5 * limits.snap / p4) ** 0.25, np.full(len(k), feed)])
+    cap = np.where(diff > 0.0, cap, feed)
+    cap = np.where((diff >= _REVERSAL) | ~np.isfinite(cap), 0.0, cap)
+    # A corner of more than a radian is no chord of an arc (``MAX_TURN``, even with
+    # noise), and one the circle through it and its neighbours would pass no faster
+    # (sqrt(A / k), cbrt(J / k^2)) gains nothing: neither counts as slow.
+    with np.errstate(divide="ignore", invalid="ignore"):
+        k = 2.0 * np.sin(turn) / np.linalg.norm(points[2:] - points[:-2], axis=1)
+        local = np.minimum(np.sqrt(limits.accel / k), np.cbrt(limits.jerk / (k * k)))
+    return np.where((turn > _CORNER) | (cap >= 0.9 * local), feed, cap)
+
+
+def _worth(caps: np.ndarray, arc: ArcFit, limits) -> bool:
+    """Whether the corner blends inside a run (estimated ``caps`` of its inner vertices)
+    would hold the feed below 90 % of the arc's: the lower of the programmed feed and
+    the arc's own cap (``planner.caps``). Where they would not, the arc gains nothing and
+    its blends (next to an arc they cost the planner several times a line's) cost
+    planning time."""
+    from .caps import segment_caps
+
+    goal = 0.9 * min(arc.feed, limits.feed, segment_caps(arc, limits).feed)
+    return bool(len(caps)) and float(caps.min()) < goal
 
 
 def _arc(lines: list[Line], fit: Fit, plane: int) -> ArcFit:
@@ -361,18 +486,29 @@ def _continues(fit: Fit, plane: int, prev: tuple[Fit, int] | None) -> bool:
             <= 0.25 * last.radius)
 
 
-def _fitted(lines: list[Line], tol: float, final: bool,
-            state: list) -> Iterator[Line | ArcFit]:
+def _fitted(lines: list[Line], tol: float, final: bool, state: list,
+            limits) -> Iterator[Line | ArcFit]:
     """Replace the fitting runs of ``lines`` (one run of eligible, connected lines) and
     yield them; with ``final`` False only as far as a full ``MAX_CHORDS`` run remains
     ahead of every start, and the lines not yet decided stay in ``lines``. ``state[0]``:
-    the (fit, plane) of the arc that ends at the first line's start, or None."""
+    the (fit, plane) of the arc that ends at the first line's start, or None. ``limits``:
+    see ``fit_arcs``."""
     points = np.array([lines[0].start] + [seg.end for seg in lines])
-    budget = FIT_SHARE * tol
-    runs = _Runs(points, budget)
-    starts = runs.candidates()
     count = len(lines)
     stop = count if final else count - MAX_CHORDS
+    caps = None
+    if limits is not None and count > 1:
+        feed = min(lines[0].feed, limits.feed)
+        caps = _corner_caps(points, feed, tol, limits)
+        if not np.any(caps < 0.9 * feed):  # no corner inside an arc slows the feed
+            yield from lines[:max(stop, 0)]
+            del lines[:max(stop, 0)]
+            state[0] = None
+            return
+    budget = FIT_SHARE * tol
+    runs = _Runs(points, budget)
+    # Only arcs with a slow corner inside are worth it (``_worth``).
+    starts = runs.candidates(None if caps is None else 1 + np.flatnonzero(caps < 0.9 * feed))
     i = 0
     while i < stop:
         k = int(np.searchsorted(starts, i))
@@ -388,22 +524,30 @@ def _fitted(lines: list[Line], tol: float, final: bool,
             i, state[0] = i + 1, None
             continue
         chords, plane, fit = found
-        if fit.sagitta <= max(STRAIGHT_SHARE * tol, SIGNIFICANCE * fit.residual) and \
-                not _continues(fit, plane, state[0]):
+        arc = None
+        if fit.sagitta > max(STRAIGHT_SHARE * tol, SIGNIFICANCE * fit.residual) or \
+                _continues(fit, plane, state[0]):
+            arc = _arc(lines[i:i + chords], fit, plane)
+            if caps is not None and not _worth(caps[i:i + chords - 1], arc, limits):
+                arc = None
+        if arc is None:
             yield from lines[i:i + chords]
             state[0] = None
         else:
-            yield _arc(lines[i:i + chords], fit, plane)
+            yield arc
             state[0] = (fit, plane)
         i += chords
     del lines[:i]
 
 
-def fit_arcs(segments: Iterable, default_tol: float) -> Iterator:
+def fit_arcs(segments: Iterable, default_tol: float, limits=None) -> Iterator:
     """Stream ``segments`` with every run of feed lines that lies on one circle or helix
     within ``FIT_SHARE`` of its tolerance (``blend_tol``, else ``default_tol``) replaced by
     an ``ArcFit`` from the run's first vertex to its last (module docstring). Other
-    segments, and the lines of runs that do not fit, pass through unchanged."""
+    segments, and the lines of runs that do not fit, pass through unchanged. With
+    ``limits`` (``planner.limits.Limits``) a run is fitted only where a corner blend
+    inside it would be slower than the arc (``_corner_caps``, ``_worth``), and only the
+    starts within reach of such a corner are searched."""
     run: list[Line] = []
     state: list = [None]
     for seg in segments:
@@ -412,18 +556,18 @@ def fit_arcs(segments: Iterable, default_tol: float) -> Iterator:
                     and np.array_equal(seg.start, run[-1].end):
                 run.append(seg)
                 if len(run) >= 2 * MAX_CHORDS:
-                    yield from _fitted(run, run[0].blend_tol or default_tol, False, state)
+                    yield from _fitted(run, run[0].blend_tol or default_tol, False, state, limits)
                 continue
             if run:
-                yield from _fitted(run, run[0].blend_tol or default_tol, True, state)
+                yield from _fitted(run, run[0].blend_tol or default_tol, True, state, limits)
             run = [seg]
             continue
         if run and _eligible(seg):  # a zero-length line inside a run
             continue
         if run:
-            yield from _fitted(run, run[0].blend_tol or default_tol, True, state)
+            yield from _fitted(run, run[0].blend_tol or default_tol, True, state, limits)
             run = []
         state[0] = None
         yield seg
     if run:
-        yield from _fitted(run, run[0].blend_tol or default_tol, True, state)
+        yield from _fitted(run, run[0].blend_tol or default_tol, True, state, limits)

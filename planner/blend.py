@@ -787,7 +787,7 @@ def blend_corners(segments: Iterable[Line | Arc | Dwell], limits: Limits, period
     held_cut = 0.0  # how much of ``held`` a blend at its start already took
     held_dev = 0.0  # how far ``held`` lies from the programmed path (merged lines)
     prefix: tuple = ()  # the blend at the start of ``held`` and the block before it
-    for seg, dev in _merged(fit_arcs(segments, default_tol), default_tol):
+    for seg, dev in _merged(fit_arcs(segments, default_tol, limits), default_tol):
         if held is None:
             held, held_cut, held_dev = seg, 0.0, dev
             continue

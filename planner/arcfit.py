@@ -74,13 +74,26 @@ at once (the Kasa fit in closed form, or the chord line for nearly straight wind
 can only go on while each of its windows lies within sqrt(5) d (the least-squares bound
 for 5 points) of some circle, so a run is searched only within a stretch of windows that
 pass. From a start, windows of 4, 8, 16, ... chords are fitted up to the stretch's end (or
-``MAX_CHORDS``) and the longest that fits is found by bisection between the longest
-passing and the shortest failing size, then on runs of at least ``_LONG`` (32) chords the
-next ``_BEYOND`` (8) ends are tried too (the arc goes through its end vertex exactly, so a
-noisy one can end a run early). A fitted run is replaced by its arc and the search
-goes on from its last vertex; a run too straight to fit keeps its lines and the search
-goes on after it; elsewhere the next line is passed on. The fitted arc reports the source
-line of its first programmed line.
+``MAX_CHORDS``); past a fitting size, two failing sizes or one clearly off (``_HARD``
+times the budget) end the doubling (before one, short windows of noisy vertices may fit
+no arc going one way round while longer ones do). Between the longest fitting size and
+the next failing one the longest fitting size is found 16 sizes at a time, then on runs of
+at least ``_LONG`` (32) chords the next ``_BEYOND`` (8) ends are tried too (the arc goes
+through its end vertex exactly, so a noisy one can end a run early). The windows of 4-32
+chords are fitted for ``_BLOCK`` (256) starts at once, the others for one start and all
+its candidate ends at once (``_Fits``). Where the arc before ends at the start, an arc
+leaving along its tangent is searched first (arcs of one circle then meet without a kink).
+A fitted run is replaced by its arc and the search goes on from its last vertex; a run
+too straight or not worth fitting keeps its lines and the search goes on after it;
+elsewhere the next line is passed on. The fitted arc reports the source line of its first
+programmed line.
+
+Worth it. With the machine's limits, a run is searched only near a corner whose two-line
+blend (estimated from ``planner.blend``'s shape table, ``_corner_caps``) would hold the
+feed below 90 % of the programmed one, and an arc is kept only where the blends of its
+lines, as the CAM-noise merge leaves them, would hold the feed below 90 % of the arc's own
+cap (``_worth``): elsewhere the arc gains nothing, and the blends at its ends (next to an
+arc they cost the planner several times a line's) cost planning time.
 """
 
 from __future__ import annotations

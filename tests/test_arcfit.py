@@ -383,7 +383,7 @@ def test_jounce_check_passes_on_sampled_fitted_arcs(tmp_path):
     assert result.exit_code == 0, result.output
     result = runner.invoke(jounce, ["check", str(out)], catch_exceptions=False)
     assert result.exit_code == 0, result.output
-    assert "result: ok" in result.output or "violation" not in result.output
+    assert "result: ok, every checked quantity within its limit" in result.output
 
 
 def test_blends_next_to_fitted_arcs_use_the_tolerance_the_fit_leaves():

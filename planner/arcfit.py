@@ -559,6 +559,11 @@ def _fitted(lines: list[Line], tol: float, final: bool, state: list,
     del lines[:i]
 
 
+def _joined(end: np.ndarray, start: np.ndarray) -> bool:
+    # three float compares: cheaper than np.array_equal on every line of a program
+    return end[0] == start[0] and end[1] == start[1] and end[2] == start[2]
+
+
 def fit_arcs(segments: Iterable, default_tol: float, limits=None) -> Iterator:
     """Stream ``segments`` with every run of feed lines that lies on one circle or helix
     within ``FIT_SHARE`` of its tolerance (``blend_tol``, else ``default_tol``) replaced by
@@ -572,7 +577,7 @@ def fit_arcs(segments: Iterable, default_tol: float, limits=None) -> Iterator:
     for seg in segments:
         if _eligible(seg) and seg.length >= 1e-9:
             if run and seg.feed == run[0].feed and seg.blend_tol == run[0].blend_tol \
-                    and np.array_equal(seg.start, run[-1].end):
+                    and _joined(run[-1].end, seg.start):
                 run.append(seg)
                 if len(run) >= 2 * MAX_CHORDS:
                     yield from _fitted(run, run[0].blend_tol or default_tol, False, state, limits)

@@ -3,6 +3,7 @@
 Profile API (mm, s throughout):
 
 * ``plan_profile(family, length, v0, v1, vmax, amax, jmax=None, smax=None) -> Profile``
+* ``profile_duration(...)`` (same arguments) ``-> float``: its duration alone
 * ``reach(family, length, v0, vmax, amax, jmax=None, smax=None) -> float``
 * ``stopping_distance(family, v, amax, jmax=None, smax=None) -> float``
 * ``Profile``, ``InfeasibleProfile``, ``FAMILIES``
@@ -13,7 +14,7 @@ from __future__ import annotations
 from planner import scurve, smooth, trapezoid, transition
 from planner.profile import InfeasibleProfile, Profile
 
-__all__ = ["FAMILIES", "InfeasibleProfile", "Profile", "plan_profile", "reach", "stopping_distance"]
+__all__ = ["FAMILIES", "InfeasibleProfile", "Profile", "plan_profile", "profile_duration", "reach", "stopping_distance"]
 
 FAMILIES = ("smooth", "scurve", "trapezoid")
 _ORDER = {"trapezoid": 1, "scurve": 2, "smooth": 3}
@@ -46,16 +47,29 @@ def plan_profile(family, length, v0, v1, vmax, amax, jmax=None, smax=None):
     ValueError
         For an unknown family, a missing limit, negative or non-finite values.
     """
+    module, extra = _family(family, jmax, smax)
+    return module.plan(length, v0, v1, vmax, amax, *extra)
+
+
+def profile_duration(family, length, v0, v1, vmax, amax, jmax=None, smax=None):
+    """``plan_profile(...).duration``, the very same float, without building the profile
+    (nor running its checker): for decisions that compare the times of candidate plans."""
+    module, extra = _family(family, jmax, smax)
+    return module.duration(length, v0, v1, vmax, amax, *extra)
+
+
+def _family(family, jmax, smax):
+    """The family's module and the limits above acceleration it takes."""
     if family == "smooth":
         if jmax is None or smax is None:
             raise ValueError("the smooth family needs jmax and smax")
-        return smooth.plan(length, v0, v1, vmax, amax, jmax, smax)
+        return smooth, (jmax, smax)
     if family == "scurve":
         if jmax is None:
             raise ValueError("the scurve family needs jmax")
-        return scurve.plan(length, v0, v1, vmax, amax, jmax)
+        return scurve, (jmax,)
     if family == "trapezoid":
-        return trapezoid.plan(length, v0, v1, vmax, amax)
+        return trapezoid, ()
     raise ValueError(f"unknown profile family {family!r}; expected one of {', '.join(FAMILIES)}")
 
 

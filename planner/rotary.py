@@ -85,9 +85,9 @@ def rotary_budgets(before, after, limits: Limits,
     with its acceleration and jerk limits, or with none (A = J = 0: stop) unless
     ``kick_room`` (see the module docstring).
     """
+    if getattr(before, "rotary", None) is None and getattr(after, "rotary", None) is None:
+        return []  # neither turns A, B, C: both rates are zero, neither move is pure-rotary
     r1, r2 = _rate(before), _rate(after)
-    if r1 is _ZERO3 and r2 is _ZERO3:
-        return []
     out = []
     d1 = r1 if getattr(before, "pure_rotary", False) else _ZERO3
     d2 = r2 if getattr(after, "pure_rotary", False) else _ZERO3

@@ -57,3 +57,8 @@ def plan(length, v0, v1, vmax, amax, jmax):
     """Time-optimal S-curve over ``length`` mm from feed v0 to v1 (mm/s); see ``planner.plan_profile``."""
     model = transition.feed_change(2, amax, jmax)
     return transition.plan("scurve", model, _rest_peak, _name, length, v0, v1, (vmax, amax, jmax))
+
+
+def duration(length, v0, v1, vmax, amax, jmax):
+    """``plan(...).duration`` without building the profile (``transition.duration``)."""
+    return transition.duration(transition.feed_change(2, amax, jmax), _rest_peak, length, v0, v1, (vmax, amax, jmax))

@@ -99,3 +99,8 @@ def plan(length, v0, v1, vmax, amax, jmax, smax):
     return transition.plan(
         "smooth", model, _rest_peak, _name, length, v0, v1, (vmax, amax, jmax, smax)
     )
+
+
+def duration(length, v0, v1, vmax, amax, jmax, smax):
+    """``plan(...).duration`` without building the profile (``transition.duration``)."""
+    return transition.duration(transition.feed_change(3, amax, jmax, smax), _rest_peak, length, v0, v1, (vmax, amax, jmax, smax))

@@ -412,21 +412,11 @@ def check_inputs(length, v0, v1, vmax, limits):
     return v0, v1
 
 
-def plan(family, model, rest_peak, name_case, length, v0, v1, limits):
-    """The driver all three families share: peak feed, cruise, phases, check.
+def _solve(model, rest_peak, length, v0, v1, limits):
+    """Peak feed, cruise and feed changes of a block (``plan`` without the phases).
 
-    Parameters
-    ----------
-    family : str
-        Name stored in the profile.
-    model : feed-change model from ``feed_change``.
-    rest_peak : callable(model, length) -> vp
-        The family's closed-form peak feed for rest-to-rest blocks that do not reach vmax.
-    name_case : callable(model, feed_reached, v0, v1, dv_rise, dv_fall, t_cruise) -> str
-    length, v0, v1 : float
-        Block length (mm) and boundary feeds (mm/s).
-    limits : tuple of float
-        (vmax, amax, jmax, smax) as far as the order uses them.
+    Returns ``(v0, v1, vp, dv_rise, dv_fall, t_cruise, feed_reached)`` with the boundary
+    feeds as ``check_inputs`` clamps them.
     """
     v0, v1 = check_inputs(length, v0, v1, limits[0], limits)
     vmax = limits[0]
@@ -477,16 +467,54 @@ def plan(family, model, rest_peak, name_case, length, v0, v1, limits):
         dv_rise, dv_fall = x, x + gap
     else:
         dv_rise, dv_fall = x + gap, x
+    return v0, v1, v_high + x, dv_rise, dv_fall, t_cruise, feed_reached
+
+
+def _phases(model, dv_rise, dv_fall, t_cruise):
     durations = []
     derivative = []
     model.phases(dv_rise, 1.0, durations, derivative)
     durations.append(t_cruise)
     derivative.append(0.0)
     model.phases(dv_fall, -1.0, durations, derivative)
+    return durations, derivative
+
+
+def plan(family, model, rest_peak, name_case, length, v0, v1, limits):
+    """The driver all three families share: peak feed, cruise, phases, check.
+
+    Parameters
+    ----------
+    family : str
+        Name stored in the profile.
+    model : feed-change model from ``feed_change``.
+    rest_peak : callable(model, length) -> vp
+        The family's closed-form peak feed for rest-to-rest blocks that do not reach vmax.
+    name_case : callable(model, feed_reached, v0, v1, dv_rise, dv_fall, t_cruise) -> str
+    length, v0, v1 : float
+        Block length (mm) and boundary feeds (mm/s).
+    limits : tuple of float
+        (vmax, amax, jmax, smax) as far as the order uses them.
+    """
+    v0, v1, peak, dv_rise, dv_fall, t_cruise, feed_reached = _solve(
+        model, rest_peak, length, v0, v1, limits)
+    durations, derivative = _phases(model, dv_rise, dv_fall, t_cruise)
     case = name_case(model, feed_reached, v0, v1, dv_rise, dv_fall, t_cruise)
     return build_profile(
-        family, model.order, case, length, v0, v1, v_high + x, durations, derivative, limits
+        family, model.order, case, length, v0, v1, peak, durations, derivative, limits
     )
+
+
+def duration(model, rest_peak, length, v0, v1, limits):
+    """``plan(...).duration`` without building (or checking) the profile: the same phase
+    durations, summed in the same order as ``profile.build_profile`` integrates them, so
+    the very same float. For decisions that only compare times."""
+    v0, v1, _, dv_rise, dv_fall, t_cruise, _ = _solve(model, rest_peak, length, v0, v1,
+                                                      limits)
+    total = 0.0
+    for h in _phases(model, dv_rise, dv_fall, t_cruise)[0]:
+        total += h
+    return total
 
 
 def boundary_case(model, v0, v1, dv_rise, dv_fall, t_cruise):

@@ -40,3 +40,8 @@ def plan(length, v0, v1, vmax, amax):
     """Time-optimal trapezoid over ``length`` mm from feed v0 to v1 (mm/s); see ``planner.plan_profile``."""
     model = transition.feed_change(1, amax)
     return transition.plan("trapezoid", model, _peak_accel_only, _name, length, v0, v1, (vmax, amax))
+
+
+def duration(length, v0, v1, vmax, amax):
+    """``plan(...).duration`` without building the profile (``transition.duration``)."""
+    return transition.duration(transition.feed_change(1, amax), _peak_accel_only, length, v0, v1, (vmax, amax))

@@ -125,7 +125,9 @@ class _Queue:
     def _model(self, unit: Unit):
         if unit.model is None:
             c = unit.caps
-            reach(self.family, unit.length, 0.0, c.feed, c.accel, c.jerk, c.snap)  # validates
+            # validates the caps; its value is the reach from rest (``transition.reach``
+            # with the same model, so the very float ``_back`` would compute)
+            unit.reach0 = reach(self.family, unit.length, 0.0, c.feed, c.accel, c.jerk, c.snap)
             unit.model = transition.feed_change(self.order, c.accel, c.jerk, c.snap)
         return unit.model
 
@@ -156,8 +158,7 @@ class _Queue:
     def _back(self, unit: Unit, after: float) -> float:
         if unit.on_curve:
             return min(unit.junction, self._reach(unit, max(after, self._lowest(unit))))
-        if unit.reach0 < 0.0:
-            unit.reach0 = self._reach(unit, 0.0)
+        self._model(unit)  # sets reach0
         return min(unit.junction, max(unit.reach0, self._reach(unit, after)))
 
     def _end_feed(self, unit: Unit, v_in: float, limit: float) -> float:

@@ -24,15 +24,29 @@ class Run:
     ``length`` equals ``ends[-1]``.
     """
 
-    __slots__ = ("segments", "ends", "length", "_starts", "_dirs", "_lines", "_all_lines")
+    __slots__ = ("segments", "length", "_ends", "_starts", "_dirs", "_lines", "_only_lines")
 
     def __init__(self, segments: list[Line | Arc]):
         self.segments = segments
-        self.ends = np.cumsum([seg.length for seg in segments])
-        self.length = float(self.ends[-1])
-        self._all_lines = all(isinstance(seg, Line) for seg in segments)
-        self._lines = np.array([seg.line for seg in segments], dtype=np.int64)
-        self._starts = self._dirs = None
+        # the sum in order, as ``np.cumsum`` adds (``ends`` is built on first use: the
+        # lookahead's trial runs never sample)
+        length = 0.0
+        for seg in segments:
+            length += seg.length
+        self.length = float(length)
+        self._ends = self._lines = self._only_lines = self._starts = self._dirs = None
+
+    @property
+    def ends(self) -> np.ndarray:
+        if self._ends is None:
+            self._ends = np.cumsum([seg.length for seg in self.segments])
+        return self._ends
+
+    @property
+    def _all_lines(self) -> bool:
+        if self._only_lines is None:
+            self._only_lines = all(isinstance(seg, Line) for seg in self.segments)
+        return self._only_lines
 
     @property
     def start(self) -> np.ndarray:
@@ -85,5 +99,7 @@ class Run:
     def lines(self, s: np.ndarray) -> np.ndarray:
         """Source line of the segment at each arc length ``s``."""
         if len(self.segments) == 1:
-            return np.full(np.shape(s), self._lines[0], dtype=np.int64)
+            return np.full(np.shape(s), self.segments[0].line, dtype=np.int64)
+        if self._lines is None:
+            self._lines = np.array([seg.line for seg in self.segments], dtype=np.int64)
         return self._lines[self._index(np.asarray(s, dtype=float))]

@@ -77,6 +77,7 @@ from __future__ import annotations
 import functools
 import math
 from math import comb
+from pathlib import Path
 from typing import Iterable, Iterator
 
 import numpy as np
@@ -209,11 +210,10 @@ def _line_controls(corner, t_in, t_out, d: float) -> np.ndarray:
     return corner + a[:, None] * t_in + b[:, None] * t_out
 
 
-@functools.cache
-def _line_shape_table(count: int = 1024):
+def _compute_line_shape_table(count: int = 1024) -> np.ndarray:
     """Length and the ``_shape`` bounds (largest curvature, curvature rate, |p3|, |p4|) of
     the two-line blend with d = 1, over turn angles from 0 to the reversal limit (planar,
-    so the rate is |k'|); built on first use."""
+    so the rate is |k'|): rows angle, length and the four bounds, ``count`` columns."""
     angles = np.linspace(0.0, 2.0 * math.asin(0.5 * _REVERSAL), count)
     t_in = np.array([1.0, 0.0, 0.0])
     t_out = np.stack([np.cos(angles), np.sin(angles), np.zeros(count)], axis=1)
@@ -223,7 +223,23 @@ def _line_shape_table(count: int = 1024):
     derivs = _derivative_controls(control)
     lengths = np.linalg.norm(_LEN_BASIS @ derivs[0], axis=-1) @ _LEN_WEIGHTS
     bounds = _shape([x[1:] for x in derivs])  # the straight line (0) has none
-    return (angles, lengths) + tuple(np.concatenate(([0.0], x)) for x in bounds)
+    return np.stack((angles, lengths) + tuple(np.concatenate(([0.0], x)) for x in bounds))
+
+
+# ``_compute_line_shape_table()`` as computed once and stored (half a second of numpy
+# that every run would otherwise spend); tests recompute it and compare bit for bit.
+LINE_SHAPE_FILE = Path(__file__).with_name("line_shape_table.npy")
+
+
+@functools.cache
+def _line_shape_table() -> tuple[list[float], ...]:
+    """The rows of the line-shape table as lists of floats (``LINE_SHAPE_FILE``, or
+    computed where it is missing); built on first use."""
+    try:
+        table = np.load(LINE_SHAPE_FILE, allow_pickle=False)
+    except OSError:
+        table = _compute_line_shape_table()
+    return tuple(row.tolist() for row in table)
 
 
 def line_shape(turn: float) -> tuple[float, ...]:
@@ -236,7 +252,7 @@ def line_shape(turn: float) -> tuple[float, ...]:
     i = min(int(x), len(angles) - 2)
     f = x - i
     length = lengths[i] + f * (lengths[i + 1] - lengths[i])
-    return (float(length),) + tuple(float(max(b[i], b[i + 1])) for b in bounds)
+    return (length,) + tuple(max(b[i], b[i + 1]) for b in bounds)
 
 
 def _scaled_shape(turn: float, d: float) -> tuple[float, tuple[float, ...]]:

@@ -7,6 +7,10 @@
   zero feed is never looked up (``-0.0 == 0.0`` as a dict key).
 * ``junction_feed`` / ``run_kicks_fit`` given ``turned`` agree with computing it, with
   and without axis limits; the cached ``limited`` / ``has_axis_limits`` follow the fields.
+* ``profile_duration``: ``plan_profile(...).duration`` without the profile, bit for bit.
+* ``Run.length`` (summed in order) is ``float(ends[-1])`` (``np.cumsum``).
+* the stored line-shape table is the computed one; ``rotary_budgets`` of moves that turn
+  no rotary axis is empty without looking at their rates.
 """
 
 from __future__ import annotations
@@ -16,9 +20,10 @@ import math
 import random
 
 import numpy as np
+import pytest
 
 import gcode
-from planner import blend, caps, junction, plan_profile
+from planner import blend, caps, junction, plan_profile, reach
 from planner.caps import Caps
 from planner.limits import AxisLimits, Limits
 
@@ -109,3 +114,61 @@ def test_junction_feed_with_turned_is_the_same():
             for feed in (1.0, 50.0):
                 assert junction.run_kicks_fit(a, b, feed, limits, 1e-3, 0.05, turned) == \
                     junction.run_kicks_fit(a, b, feed, limits, 1e-3, 0.05)
+
+
+def test_profile_duration_is_plan_profiles_duration_bit_for_bit():
+    from planner import profile_duration
+
+    rnd = random.Random(11)
+    checked = 0
+    for _ in range(3000):
+        family = rnd.choice(["smooth", "scurve", "trapezoid"])
+        feed = 10.0 ** rnd.uniform(0, 3)
+        A, J, S = 10.0 ** rnd.uniform(2, 4), 10.0 ** rnd.uniform(3, 6), 10.0 ** rnd.uniform(5, 8)
+        length = 10.0 ** rnd.uniform(-4, 2)
+        # boundary feeds the block can meet: rest, or at most what it reaches from the other
+        v0 = rnd.choice([0.0, rnd.uniform(0.0, feed)])
+        top = reach(family, length, v0, feed, A, J, S)
+        v1 = rnd.choice([0.0, top, rnd.uniform(0.0, top)])
+        if v1 < v0 and reach(family, length, v1, feed, A, J, S) < v0:
+            v1 = v0
+        want = plan_profile(family, length, v0, v1, feed, A, J, S).duration
+        assert profile_duration(family, length, v0, v1, feed, A, J, S) == want
+        checked += 1
+    assert checked == 3000
+    with pytest.raises(ValueError, match="needs jmax"):
+        profile_duration("smooth", 1.0, 0.0, 0.0, 10.0, 100.0)
+
+
+def test_run_length_is_the_last_of_its_ends():
+    from planner.path import Run
+
+    rng = np.random.default_rng(8)
+    for count in (1, 2, 3, 7, 40):
+        for _ in range(50):
+            points = np.cumsum(rng.normal(size=(count + 1, 3)) * 10.0 ** rng.uniform(-3, 1),
+                               axis=0)
+            run = Run([gcode.segments.Line(a, b, 10.0, 1) for a, b in zip(points, points[1:])])
+            assert run.length == float(run.ends[-1])
+            assert run.ends.tolist() == np.cumsum([s.length for s in run.segments]).tolist()
+
+
+def test_stored_line_shape_table_is_the_computed_one_bit_for_bit():
+    stored = np.load(blend.LINE_SHAPE_FILE, allow_pickle=False)
+    computed = blend._compute_line_shape_table()
+    assert stored.shape == computed.shape == (6, 1024)
+    assert np.array_equal(stored, computed)
+    assert [row for row in blend._line_shape_table()] == computed.tolist()
+
+
+def test_rotary_budgets_of_segments_without_rotary_axes_are_empty():
+    from planner.rotary import rotary_budgets
+
+    text = "G21 G90 G1 F600 X10\nX10 Y10\nG2 X20 Y10 I5 J0\nG1 X20 Y0 A30\nX30 Y0 A30\n"
+    segments = gcode.parse_text(text).segments
+    limited = Limits(rotary=(AxisLimits(acceleration=50.0),) * 3)
+    a, b, c, d, e = segments
+    for limits in (Limits(), limited):
+        assert rotary_budgets(a, b, limits) == [] and rotary_budgets(b, c, limits) == []
+    # a segment that turns A still gets its budget
+    assert rotary_budgets(c, d, limited)

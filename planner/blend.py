@@ -611,10 +611,10 @@ def _short(family: str, feed: float, len_in: float, len_out: float, limits: Limi
 
 def _local_time(segments: list, limits: Limits, period: float, family: str) -> float:
     """Time to run ``segments`` from rest to rest (lookahead and profiles, no blending)."""
-    from .lookahead import lookahead  # the lookahead blends through this module
+    from .lookahead import rest_to_rest  # the lookahead blends through this module
 
     total = 0.0
-    for unit, v0, v1 in lookahead(segments, limits, family, period, blend=False):
+    for unit, v0, v1 in rest_to_rest(segments, limits, family, period):
         total += _duration(family, unit.length, v0, v1, unit.caps)
     return total
 

@@ -133,7 +133,10 @@ class _Queue:
 
     def _reach(self, unit: Unit, v: float) -> float:
         """``planner.reach`` for the unit's caps, without re-validating them per call."""
-        return transition.reach(self._model(unit), unit.length, v, unit.caps.feed)
+        model = self._model(unit)
+        if v == 0.0:  # from rest (or -0.0, which reach treats alike): known
+            return unit.reach0
+        return transition.reach(model, unit.length, v, unit.caps.feed)
 
     def _lowest(self, unit: Unit) -> float:
         """The end feed w* in [0, cap] where ``reach(unit, w)`` is lowest (golden section:
@@ -159,6 +162,8 @@ class _Queue:
         if unit.on_curve:
             return min(unit.junction, self._reach(unit, max(after, self._lowest(unit))))
         self._model(unit)  # sets reach0
+        if unit.reach0 >= unit.junction:  # the junction bounds it whatever follows
+            return unit.junction
         return min(unit.junction, max(unit.reach0, self._reach(unit, after)))
 
     def _end_feed(self, unit: Unit, v_in: float, limit: float) -> float:
@@ -294,6 +299,28 @@ def lookahead(segments: Iterable[Line | Arc | Dwell], limits: Limits, family: st
     if blend and not exact_stop:
         segments = blend_corners(segments, limits, period, blend_tol, family)
     queue = _Queue(family)
+    for unit in _units(segments, limits, family, period, exact_stop):
+        yield from queue.push(unit)
+    yield from queue.finish()
+
+
+def rest_to_rest(segments: list, limits: Limits, family: str,
+                 period: float) -> list[tuple[Unit, float, float]]:
+    """``list(lookahead(segments, ..., blend=False))`` for a few lines, arcs and blends
+    (no NURBS, no dwells), from rest to rest: the same runs and feeds, without the
+    streaming."""
+    queue = _Queue(family)
+    out: list[tuple[Unit, float, float]] = []
+    for unit in _units(segments, limits, family, period, False):
+        out.extend(queue.push(unit))
+    out.extend(queue.finish())
+    return out
+
+
+def _units(segments: Iterable, limits: Limits, family: str, period: float,
+           exact_stop: bool) -> Iterator[Unit]:
+    """The runs (and dwells) of ``segments`` in order, each with its junction limit: the
+    grouping of ``lookahead`` (module docstring)."""
     pending: list[Line | Arc] = []
     pending_caps: Caps | None = None
     previous: Unit | None = None  # the run before the pending one (None after a stop)
@@ -301,7 +328,7 @@ def lookahead(segments: Iterable[Line | Arc | Dwell], limits: Limits, family: st
     # turn_and_bend(previous run's last segment, pending[0]) where the merge test made it
     entry: tuple | None = None
 
-    def close_run() -> Iterator[tuple[Unit, float, float]]:
+    def close_run() -> Unit:
         nonlocal pending, previous, kicked
         caps = pending_caps
         if kicked:
@@ -317,16 +344,16 @@ def lookahead(segments: Iterable[Line | Arc | Dwell], limits: Limits, family: st
                                 junction_feed(before, unit.run.first, limits, period,
                                               family, entry))
         previous, pending, kicked = unit, [], False
-        yield from queue.push(unit)
+        return unit
 
     order = _ORDER[family]
     pending_length = excess = 0.0  # the pending run's length, and see ``_envelope``
     for seg in segments:
         if isinstance(seg, Dwell):
             if pending:
-                yield from close_run()
+                yield close_run()
             previous = None
-            yield from queue.push(Unit(None, seg, None))
+            yield Unit(None, seg, None)
             continue
         if seg.length < MIN_LENGTH:
             continue
@@ -353,9 +380,8 @@ def lookahead(segments: Iterable[Line | Arc | Dwell], limits: Limits, family: st
                         pending_caps, excess = merged
                         pending_length += seg.length
                         continue
-            yield from close_run()
+            yield close_run()
         pending, pending_caps, entry = [seg], caps, turned
         pending_length, excess = seg.length, 0.0
     if pending:
-        yield from close_run()
-    yield from queue.finish()
+        yield close_run()

@@ -11,6 +11,8 @@ Profile API (mm, s throughout):
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 from planner import scurve, smooth, trapezoid, transition
 from planner.profile import InfeasibleProfile, Profile
 
@@ -73,7 +75,9 @@ def _family(family, jmax, smax):
     raise ValueError(f"unknown profile family {family!r}; expected one of {', '.join(FAMILIES)}")
 
 
+@lru_cache(maxsize=64)
 def _model(family, amax, jmax, smax):
+    """The validated feed-change model (cached: an error is raised again, never stored)."""
     order = _ORDER.get(family)
     if order is None:
         raise ValueError(f"unknown profile family {family!r}; expected one of {', '.join(FAMILIES)}")

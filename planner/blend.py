@@ -756,10 +756,11 @@ def _merged(segments: Iterable, default_tol: float) -> Iterator[tuple[object, fl
                 chord = b - a
                 inner = points[1:count]
                 L2 = float(chord @ chord)
-                u = (np.clip(((inner - a) @ chord) / L2, 0.0, 1.0) if L2 > 1e-18
-                     else 0.0 * inner[:, 0])
+                # np.clip's values (a zero's sign aside, which the squares drop)
+                u = (np.minimum(np.maximum(((inner - a) @ chord) / L2, 0.0), 1.0)
+                     if L2 > 1e-18 else 0.0 * inner[:, 0])
                 off = inner - (a + u[:, None] * chord)
-                far = math.sqrt(float(np.max(np.einsum("ij,ij->i", off, off))))
+                far = math.sqrt(float(np.einsum("ij,ij->i", off, off).max()))
                 if L2 <= 1e-18:  # a chain back to its start: keep the loop
                     far = math.inf
                 if far <= tol:

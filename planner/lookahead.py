@@ -263,6 +263,11 @@ def _envelope(order: int, run: Caps, run_length: float, excess: float, caps: Cap
     return (merged, run_length) if run_length <= room else None
 
 
+def _moves(turn, bend) -> bool:
+    """``turn.any() or bend.any()`` of two 3-vectors, without numpy's reduction."""
+    return any(turn.tolist()) or any(bend.tolist())
+
+
 def _inside_curve(before, after) -> bool:
     """Two pieces of one NURBS block: a stop at every block end is not a stop between them."""
     return (isinstance(before, NurbsPiece) and isinstance(after, NurbsPiece)
@@ -369,11 +374,11 @@ def _units(segments: Iterable, limits: Limits, family: str, period: float,
                                      turned):
                         pending.append(seg)
                         pending_length += seg.length
-                        kicked = kicked or bool(turn.any() or bend.any())
+                        kicked = kicked or _moves(turn, bend)
                         continue
                 elif isinstance(seg, Blend) or isinstance(tail, Blend):
                     turned = turn, bend = turn_and_bend(tail, seg)
-                    merged = None if (turn.any() or bend.any()) else _envelope(
+                    merged = None if _moves(turn, bend) else _envelope(
                         order, pending_caps, pending_length, excess, caps, seg.length)
                     if merged is not None:
                         pending.append(seg)

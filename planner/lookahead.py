@@ -48,6 +48,7 @@ batch, see ``_Queue``): memory does not grow with the length of the program.
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from dataclasses import dataclass
 from typing import Iterable, Iterator
@@ -119,16 +120,25 @@ class _Queue:
         self.family = family
         self.order = _ORDER[family]
         self.units: deque[Unit] = deque()
+        self.models: dict[tuple, object] = {}  # validated caps and their models
         self.unprocessed = 0
         self.head_feed = 0.0
 
     def _model(self, unit: Unit):
+        """The unit's feed-change model; sets ``reach0``, its reach from rest."""
         if unit.model is None:
             c = unit.caps
-            # validates the caps; its value is the reach from rest (``transition.reach``
-            # with the same model, so the very float ``_back`` would compute)
-            unit.reach0 = reach(self.family, unit.length, 0.0, c.feed, c.accel, c.jerk, c.snap)
-            unit.model = transition.feed_change(self.order, c.accel, c.jerk, c.snap)
+            key = (c.feed, c.accel, c.jerk, c.snap)
+            model = self.models.get(key)
+            if model is None or not 0.0 <= unit.length < math.inf:
+                # ``planner.reach`` raises for bad caps or length, once per caps
+                reach(self.family, unit.length, 0.0, c.feed, c.accel, c.jerk, c.snap)
+                model = transition.feed_change(self.order, c.accel, c.jerk, c.snap)
+                if len(self.models) >= 1024:
+                    self.models.clear()
+                self.models[key] = model
+            unit.model = model
+            unit.reach0 = transition.reach(model, unit.length, 0.0, c.feed)
         return unit.model
 
     def _reach(self, unit: Unit, v: float) -> float:
@@ -227,9 +237,31 @@ class _Queue:
 
 def segment_limits(seg, limits: Limits) -> Caps:
     """The caps of one segment: its own ``caps(limits)`` if it has one (blends, NURBS
-    pieces), else ``planner.caps.segment_caps`` (lines and arcs)."""
+    pieces), else ``planner.caps.segment_caps`` (lines and arcs).
+
+    Without per-axis limits the caps of a line that turns no rotary axis depend on its
+    feed (and whether it is a rapid) alone: those are kept per feed (``_LINE_CAPS``)."""
     own = getattr(seg, "caps", None)
-    return own(limits) if own is not None else segment_caps(seg, limits)
+    if own is not None:
+        return own(limits)
+    if seg.__class__ is Line and seg.rotary is None and not limits.has_axis_limits:
+        memo = _LINE_CAPS.get(id(limits))
+        if memo is None or memo[0] is not limits:
+            memo = _LINE_CAPS[id(limits)] = (limits, {})
+            if len(_LINE_CAPS) > 8:
+                _LINE_CAPS.clear()
+                _LINE_CAPS[id(limits)] = memo
+        key = (seg.rapid, seg.feed)
+        caps = memo[1].get(key)
+        if caps is None:
+            caps = memo[1][key] = segment_caps(seg, limits)
+        return caps
+    return segment_caps(seg, limits)
+
+
+# ``segment_caps`` of plain lines by limits and (rapid, feed); each entry holds its
+# limits, so an id reused by other limits is seen.
+_LINE_CAPS: dict[int, tuple[Limits, dict]] = {}
 
 
 def _envelope(order: int, run: Caps, run_length: float, excess: float, caps: Caps,

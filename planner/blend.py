@@ -548,6 +548,16 @@ def _trimmed(seg: Line | Arc, start_cut: float, end_cut: float) -> Line | Arc | 
     L = seg.length
     if L - start_cut - end_cut <= 1e-12 * max(L, 1.0):
         return None
+    if isinstance(seg, Line) and seg.rotary is None:
+        # Line.point's operations, per coordinate
+        a, b = seg.start.tolist(), seg.end.tolist()
+        u0, u1 = start_cut / L, (L - end_cut) / L
+        start = seg.start if start_cut <= 0.0 else \
+            np.array([x * (1.0 - u0) + y * u0 for x, y in zip(a, b)])
+        end = seg.end if end_cut <= 0.0 else \
+            np.array([x * (1.0 - u1) + y * u1 for x, y in zip(a, b)])
+        return Line(start, end, seg.feed, seg.line, rapid=seg.rapid,
+                    exact_stop=seg.exact_stop, blend_tol=seg.blend_tol)
     start, end = seg.point(np.array([start_cut, L - end_cut]))
     if start_cut <= 0.0:
         start = seg.start

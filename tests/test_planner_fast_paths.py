@@ -8,7 +8,8 @@
 * ``junction_feed`` / ``run_kicks_fit`` given ``turned`` agree with computing it, with
   and without axis limits; the cached ``limited`` / ``has_axis_limits`` follow the fields.
 * ``profile_duration``: ``plan_profile(...).duration`` without the profile, bit for bit.
-* ``Run.length`` (summed in order) is ``float(ends[-1])`` (``np.cumsum``).
+* ``Run.length`` (summed in order) is ``float(ends[-1])`` (``np.cumsum``); a trimmed
+  line's ends are ``Line.point``'s.
 * the stored line-shape table is the computed one; ``rotary_budgets`` of moves that turn
   no rotary axis is empty without looking at their rates.
 """
@@ -172,3 +173,25 @@ def test_rotary_budgets_of_segments_without_rotary_axes_are_empty():
         assert rotary_budgets(a, b, limits) == [] and rotary_budgets(b, c, limits) == []
     # a segment that turns A still gets its budget
     assert rotary_budgets(c, d, limited)
+
+
+def test_trimmed_lines_are_line_point_bit_for_bit():
+    rng = np.random.default_rng(21)
+    for _ in range(500):
+        start, end = rng.normal(size=(2, 3)) * 10.0 ** rng.uniform(-2, 2)
+        line = gcode.segments.Line(start, end, 10.0, 3, blend_tol=0.02)
+        L = line.length
+        cuts = [0.0, rng.uniform(0.0, 0.4) * L, 0.5 * L * rng.uniform(0.0, 1.0)]
+        for a in cuts:
+            for b in cuts:
+                got = blend._trimmed(line, a, b)
+                if a <= 0.0 and b <= 0.0:
+                    assert got is line
+                    continue
+                if L - a - b <= 1e-12 * max(L, 1.0):
+                    assert got is None
+                    continue
+                want = line.point(np.array([a, L - b]))
+                assert np.array_equal(got.start, line.start if a <= 0.0 else want[0])
+                assert np.array_equal(got.end, line.end if b <= 0.0 else want[1])
+                assert (got.feed, got.line, got.blend_tol) == (10.0, 3, 0.02)

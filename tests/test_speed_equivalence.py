@@ -10,6 +10,12 @@
   its own through ``Profile.evaluate`` and the path's ``point`` / ``lines``, the per-block
   sampler it replaced, kept here as the reference.
 
+* Planning: the decision, lookahead and caps shortcuts (``profile_duration`` and
+  ``lookahead.rest_to_rest`` for ``blend._local_time``, a unit's known reach from rest,
+  line caps kept per feed, trimmed lines from floats, ``rotary_budgets``' early return)
+  give the very plans of the plain code they replace, kept here: sha256 over every
+  block's profile parameters, with and without them.
+
 The programs: the samples/ directory and real corpus programs (skipped where the corpus is
 absent), each family, with corner blends, arcs, dwells, rapids and runs of several lines.
 """
@@ -135,6 +141,163 @@ def test_stacked_sampler_mixes_dwells_rapids_and_multi_line_runs_exactly():
         got = Samples.concat(list(sample_blocks(blocks, PERIOD, chunk_rows=rows)))
         want = _reference(blocks, PERIOD, rows)
         assert np.array_equal(_columns(got)[:-1], _columns(want))
+
+
+# -- planning: the plain code the planner's shortcuts replace ---------------------------
+
+def _plain_local_time(segments, limits, period, family):
+    """``blend._local_time`` as it was: the streaming lookahead and a profile per run."""
+    from planner import lookahead as L, plan_profile
+
+    total = 0.0
+    for unit, v0, v1 in L.lookahead(segments, limits, family, period, blend=False):
+        c = unit.caps
+        total += plan_profile(family, unit.length, v0, v1, c.feed, c.accel, c.jerk,
+                              c.snap).duration
+    return total
+
+
+def _plain_queue_model(self, unit):
+    from planner import reach
+    from planner import transition
+
+    if unit.model is None:
+        c = unit.caps
+        reach(self.family, unit.length, 0.0, c.feed, c.accel, c.jerk, c.snap)
+        unit.model = transition.feed_change(self.order, c.accel, c.jerk, c.snap)
+    return unit.model
+
+
+def _plain_queue_reach(self, unit, v):
+    from planner import transition
+
+    return transition.reach(_plain_queue_model(self, unit), unit.length, v, unit.caps.feed)
+
+
+def _plain_queue_back(self, unit, after):
+    if unit.on_curve:
+        return min(unit.junction, self._reach(unit, max(after, self._lowest(unit))))
+    if unit.reach0 < 0.0:
+        unit.reach0 = self._reach(unit, 0.0)
+    return min(unit.junction, max(unit.reach0, self._reach(unit, after)))
+
+
+def _plain_segment_limits(seg, limits):
+    from planner.caps import segment_caps
+
+    own = getattr(seg, "caps", None)
+    return own(limits) if own is not None else segment_caps(seg, limits)
+
+
+def _plain_trimmed(seg, start_cut, end_cut):
+    from gcode.segments import Line
+
+    if isinstance(seg, Line) and not (start_cut <= 0.0 and end_cut <= 0.0):
+        L = seg.length
+        if L - start_cut - end_cut <= 1e-12 * max(L, 1.0):
+            return None
+        start, end = seg.point(np.array([start_cut, L - end_cut]))
+        return Line(seg.start if start_cut <= 0.0 else start,
+                    seg.end if end_cut <= 0.0 else end, seg.feed, seg.line,
+                    rapid=seg.rapid, exact_stop=seg.exact_stop, blend_tol=seg.blend_tol)
+    return _PLAIN["trimmed"](seg, start_cut, end_cut)
+
+
+_PLAIN: dict = {}
+
+
+def _plan_digest(segments, limits, family, **planning) -> tuple[str, int]:
+    """sha256 over every block's profile parameters (its whole phase table), boundary
+    feeds, caps, start, duration and segment count."""
+    import hashlib
+
+    h = hashlib.sha256()
+    count = 0
+    for b in plan_blocks(segments, limits, family, **planning):
+        count += 1
+        h.update(repr((b.start, b.duration, b.v0, b.v1, len(b.segments), b.caps)).encode())
+        if b.profile is not None:
+            h.update(b.profile.case.encode())
+            h.update(b.profile.data.tobytes())
+    return h.hexdigest(), count
+
+
+PLAN_PROGRAMS = CORPUS_PROGRAMS + [
+    "LinuxCNC_linuxcnc/nc_files/daisy.ngc",
+]
+
+
+def _plan_programs():
+    programs = sorted(SAMPLES.glob("*.ngc")) + sorted(SAMPLES.glob("*.nc"))
+    programs += [CORPUS / p for p in PLAN_PROGRAMS if (CORPUS / p).is_file()]
+    return programs
+
+
+def _use_plain_planner(monkeypatch) -> None:
+    """Put the plain code back in place of every planning shortcut."""
+    from planner import blend as B
+    from planner import junction as Jn
+    from planner import lookahead as L
+    from planner import rotary as R
+
+    def plain_budgets(before, after, limits, kick_room=True):
+        # without the early return for moves that turn no rotary axis
+        r1, r2 = R._rate(before), R._rate(after)
+        out = []
+        d1 = r1 if getattr(before, "pure_rotary", False) else R._ZERO3
+        d2 = r2 if getattr(after, "pure_rotary", False) else R._ZERO3
+        turn = float(np.linalg.norm(d2 - d1))
+        if turn > 0.0:
+            out.append((turn, 0.0, limits.accel, limits.jerk, limits.snap))
+        scale = R._SAME_RATE * max(float(np.abs(r1).max()), float(np.abs(r2).max()))
+        for jump, axis in zip(np.abs(r2 - r1), limits.rotary):
+            if axis.limited and jump > scale:
+                out.append((float(jump), 0.0, axis.acceleration, axis.jerk, axis.snap)
+                           if kick_room else (float(jump), 0.0, 0.0, 0.0, axis.snap))
+        return out
+
+    _PLAIN["trimmed"] = B._trimmed
+    monkeypatch.setattr(B, "_local_time", _plain_local_time)
+    monkeypatch.setattr(B, "_trimmed", _plain_trimmed)
+    monkeypatch.setattr(L._Queue, "_model", _plain_queue_model)
+    monkeypatch.setattr(L._Queue, "_reach", _plain_queue_reach)
+    monkeypatch.setattr(L._Queue, "_back", _plain_queue_back)
+    monkeypatch.setattr(L, "segment_limits", _plain_segment_limits)
+    monkeypatch.setattr(Jn, "rotary_budgets", plain_budgets)
+    B._DURATIONS.clear()
+
+
+@pytest.mark.parametrize("family, machine_file", [
+    ("smooth", None), ("scurve", None), ("trapezoid", None), ("smooth", "mill.toml")])
+@pytest.mark.parametrize("path", _plan_programs(), ids=lambda p: p.name)
+def test_planner_shortcuts_give_the_plain_codes_plans_bit_for_bit(path, family, machine_file,
+                                                                   monkeypatch):
+    machine = api.machine(None if machine_file is None else SAMPLES / machine_file)
+    segments = _segments(path)
+    fast = _plan_digest(segments, machine.limits, family, **machine.planning())
+    assert fast[1] > 0
+
+    _use_plain_planner(monkeypatch)
+    assert _plan_digest(segments, machine.limits, family, **machine.planning()) == fast
+
+
+def test_planner_shortcuts_keep_the_plans_of_rotary_moves_bit_for_bit(monkeypatch):
+    from planner.limits import AxisLimits
+
+    text = "\n".join([
+        "G21 G90 G64 P0.02 F1200",
+        "G1 X10 Y0", "X10 Y5 A15", "X12 Y7", "X14 Y7.2", "X16 Y6.9",
+        "G2 X20 Y6.9 I2 J0", "G1 X20 Y2 C30", "A40", "X25 Y2", "X25.1 Y2.3", "X25 Y2.6",
+        "M2",
+    ])
+    segments = gcode.parse_text(text).segments
+    rotary = (AxisLimits(acceleration=500.0, jerk=5000.0),) * 3
+    cases = [(Limits(), "smooth"), (Limits(rotary=rotary), "smooth"),
+             (Limits(rotary=rotary), "scurve")]
+    fast = [_plan_digest(segments, limits, family) for limits, family in cases]
+    assert all(count > 3 for _, count in fast)
+    _use_plain_planner(monkeypatch)
+    assert [_plan_digest(segments, limits, family) for limits, family in cases] == fast
 
 
 # -- writing on a second thread ----------------------------------------------------------

@@ -542,9 +542,30 @@ def _arc_distance(a: Line | Arc, b: Line | Arc, tol: float) -> float:
 
 def _trimmed(seg: Line | Arc, start_cut: float, end_cut: float) -> Line | Arc | None:
     """``seg`` shortened by the given arc lengths at each end (None if nothing is left);
-    an arc keeps its centre, plane and radius law."""
+    an arc keeps its centre, plane and radius law.
+
+    The pieces of a corner are asked for again (to run the corner both ways, to emit
+    them, at the next corner): the last few are kept, so a repeat is the same object
+    (with its length already measured)."""
     if start_cut <= 0.0 and end_cut <= 0.0:
         return seg
+    key = (id(seg), start_cut, end_cut)
+    kept = _TRIMMED.get(key)
+    if kept is not None and kept[0] is seg:
+        return kept[1]
+    piece = _trim(seg, start_cut, end_cut)
+    if len(_TRIMMED) >= 16:
+        _TRIMMED.clear()
+    _TRIMMED[key] = (seg, piece)
+    return piece
+
+
+# ``_trimmed``'s last pieces by (id(segment), cuts); each entry holds its segment, so a
+# reused id is seen.
+_TRIMMED: dict[tuple, tuple] = {}
+
+
+def _trim(seg: Line | Arc, start_cut: float, end_cut: float) -> Line | Arc | None:
     L = seg.length
     if L - start_cut - end_cut <= 1e-12 * max(L, 1.0):
         return None

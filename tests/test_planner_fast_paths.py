@@ -185,6 +185,7 @@ def test_trimmed_lines_are_line_point_bit_for_bit():
         for a in cuts:
             for b in cuts:
                 got = blend._trimmed(line, a, b)
+                assert blend._trimmed(line, a, b) is got  # kept: the very object
                 if a <= 0.0 and b <= 0.0:
                     assert got is line
                     continue

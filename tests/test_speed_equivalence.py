@@ -256,7 +256,7 @@ def _use_plain_planner(monkeypatch) -> None:
                            if kick_room else (float(jump), 0.0, 0.0, 0.0, axis.snap))
         return out
 
-    _PLAIN["trimmed"] = B._trimmed
+    _PLAIN["trimmed"] = B._trim
     monkeypatch.setattr(B, "_local_time", _plain_local_time)
     monkeypatch.setattr(B, "_trimmed", _plain_trimmed)
     monkeypatch.setattr(L._Queue, "_model", _plain_queue_model)

@@ -192,7 +192,9 @@ def _plain_segment_limits(seg, limits):
 def _plain_trimmed(seg, start_cut, end_cut):
     from gcode.segments import Line
 
-    if isinstance(seg, Line) and not (start_cut <= 0.0 and end_cut <= 0.0):
+    if start_cut <= 0.0 and end_cut <= 0.0:
+        return seg
+    if isinstance(seg, Line):
         L = seg.length
         if L - start_cut - end_cut <= 1e-12 * max(L, 1.0):
             return None

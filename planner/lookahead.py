@@ -295,6 +295,42 @@ def _envelope(order: int, run: Caps, run_length: float, excess: float, caps: Cap
     return (merged, run_length) if run_length <= room else None
 
 
+# The junctions of a corner's pieces are met again: running the corner both ways, at
+# the next corner, in the program's own lookahead (``planner.blend`` hands on the very
+# objects). The last few by the pair's ids; each entry holds its pair (and limits), so a
+# reused id is seen.
+_PAIRS_KEPT = 256
+_TURNED: dict[tuple, tuple] = {}
+_JUNCTIONS: dict[tuple, tuple] = {}
+
+
+def _turned(before, after) -> tuple:
+    """``turn_and_bend(before, after)``, kept for repeats."""
+    key = (id(before), id(after))
+    kept = _TURNED.get(key)
+    if kept is not None and kept[0] is before and kept[1] is after:
+        return kept[2]
+    turned = turn_and_bend(before, after)
+    if len(_TURNED) >= _PAIRS_KEPT:
+        _TURNED.clear()
+    _TURNED[key] = (before, after, turned)
+    return turned
+
+
+def _junction(before, after, limits: Limits, period: float, family: str, turned) -> float:
+    """``junction_feed(before, after, ...)``, kept for repeats (``turned``, if given, is
+    ``turn_and_bend(before, after)``, which does not change the value)."""
+    key = (id(before), id(after), id(limits), period, family)
+    kept = _JUNCTIONS.get(key)
+    if kept is not None and kept[0] is before and kept[1] is after and kept[2] is limits:
+        return kept[3]
+    feed = junction_feed(before, after, limits, period, family, turned)
+    if len(_JUNCTIONS) >= _PAIRS_KEPT:
+        _JUNCTIONS.clear()
+    _JUNCTIONS[key] = (before, after, limits, feed)
+    return feed
+
+
 def _moves(turn, bend) -> bool:
     """``turn.any() or bend.any()`` of two 3-vectors, without numpy's reduction."""
     return any(turn.tolist()) or any(bend.tolist())
@@ -378,8 +414,8 @@ def _units(segments: Iterable, limits: Limits, family: str, period: float,
         if before is not None and not before.exact_stop and (
                 not exact_stop or _inside_curve(before, unit.run.first)):
             unit.junction = min(unit.caps.feed, previous.caps.feed,
-                                junction_feed(before, unit.run.first, limits, period,
-                                              family, entry))
+                                _junction(before, unit.run.first, limits, period,
+                                          family, entry))
         previous, pending, kicked = unit, [], False
         return unit
 
@@ -401,7 +437,7 @@ def _units(segments: Iterable, limits: Limits, family: str, period: float,
             if ((not exact_stop or _inside_curve(tail, seg)) and not tail.exact_stop
                     and len(pending) < MAX_RUN_SEGMENTS):
                 if caps == pending_caps:
-                    turned = turn, bend = turn_and_bend(tail, seg)
+                    turned = turn, bend = _turned(tail, seg)
                     if run_kicks_fit(tail, seg, caps.feed, limits, period, MERGE_SHARE,
                                      turned):
                         pending.append(seg)
@@ -409,7 +445,7 @@ def _units(segments: Iterable, limits: Limits, family: str, period: float,
                         kicked = kicked or _moves(turn, bend)
                         continue
                 elif isinstance(seg, Blend) or isinstance(tail, Blend):
-                    turned = turn, bend = turn_and_bend(tail, seg)
+                    turned = turn, bend = _turned(tail, seg)
                     merged = None if _moves(turn, bend) else _envelope(
                         order, pending_caps, pending_length, excess, caps, seg.length)
                     if merged is not None:

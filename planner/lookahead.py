@@ -105,6 +105,10 @@ class Unit:
             self.length = self.run.length
 
 
+# Caps that passed ``planner.reach``'s checks, with their feed-change models.
+_MODELS: dict[tuple, object] = {}
+
+
 class _Queue:
     """The runs waiting for their feeds (see the module docstring).
 
@@ -120,7 +124,6 @@ class _Queue:
         self.family = family
         self.order = _ORDER[family]
         self.units: deque[Unit] = deque()
-        self.models: dict[tuple, object] = {}  # validated caps and their models
         self.unprocessed = 0
         self.head_feed = 0.0
 
@@ -128,15 +131,15 @@ class _Queue:
         """The unit's feed-change model; sets ``reach0``, its reach from rest."""
         if unit.model is None:
             c = unit.caps
-            key = (c.feed, c.accel, c.jerk, c.snap)
-            model = self.models.get(key)
+            key = (self.order, c.feed, c.accel, c.jerk, c.snap)
+            model = _MODELS.get(key)
             if model is None or not 0.0 <= unit.length < math.inf:
                 # ``planner.reach`` raises for bad caps or length, once per caps
                 reach(self.family, unit.length, 0.0, c.feed, c.accel, c.jerk, c.snap)
                 model = transition.feed_change(self.order, c.accel, c.jerk, c.snap)
-                if len(self.models) >= 1024:
-                    self.models.clear()
-                self.models[key] = model
+                if len(_MODELS) >= 4096:
+                    _MODELS.clear()
+                _MODELS[key] = model
             unit.model = model
             unit.reach0 = transition.reach(model, unit.length, 0.0, c.feed)
         return unit.model

@@ -641,7 +641,9 @@ def _short(family: str, feed: float, len_in: float, len_out: float, limits: Limi
 
 
 def _local_time(segments: list, limits: Limits, period: float, family: str) -> float:
-    """Time to run ``segments`` from rest to rest (lookahead and profiles, no blending)."""
+    """Time to run ``segments`` from rest to rest (lookahead and profiles, no blending):
+    the sum of ``plan_profile(...).duration`` over the runs, the very float, from their
+    phase durations alone (``_duration``)."""
     from .lookahead import rest_to_rest  # the lookahead blends through this module
 
     total = 0.0

@@ -2,8 +2,9 @@
 
 What lives here: ``lookahead``, which groups segments into runs (``path.Run``), bounds
 the feed at each junction (``junction``), and streams ``(unit, v_in, v_out)`` triples
-whose boundary feeds the profile of each run can always meet. What does not: the
-profiles themselves, or sampling.
+whose boundary feeds the profile of each run can always meet, and ``rest_to_rest``, the
+same for a few segments planned from rest to rest at once (the trial runs of corner
+blending's decision). What does not: the profiles themselves, or sampling.
 
 Feasibility in this family is not monotone. A profile keeps acceleration and jerk zero at
 both ends, so the fastest change between two feeds covers (v_a + v_b) / 2 * T(|v_b - v_a|);

@@ -227,7 +227,7 @@ def _compute_line_shape_table(count: int = 1024) -> np.ndarray:
 
 
 # ``_compute_line_shape_table()`` as computed once and stored (half a second of numpy
-# that every run would otherwise spend); tests recompute it and compare bit for bit.
+# that every run would otherwise spend); tests recompute it and compare (to rounding).
 LINE_SHAPE_FILE = Path(__file__).with_name("line_shape_table.npy")
 
 

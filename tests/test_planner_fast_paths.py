@@ -154,12 +154,14 @@ def test_run_length_is_the_last_of_its_ends():
             assert run.ends.tolist() == np.cumsum([s.length for s in run.segments]).tolist()
 
 
-def test_stored_line_shape_table_is_the_computed_one_bit_for_bit():
+def test_stored_line_shape_table_is_the_computed_one():
+    # Equal to rounding: another BLAS may sum the matrix products in another order, and
+    # the table's bounds carry a 1 % margin (``blend._shape``) far above that.
     stored = np.load(blend.LINE_SHAPE_FILE, allow_pickle=False)
     computed = blend._compute_line_shape_table()
     assert stored.shape == computed.shape == (6, 1024)
-    assert np.array_equal(stored, computed)
-    assert [row for row in blend._line_shape_table()] == computed.tolist()
+    np.testing.assert_allclose(stored, computed, rtol=1e-12, atol=1e-15)
+    assert [row for row in blend._line_shape_table()] == stored.tolist()
 
 
 def test_rotary_budgets_of_segments_without_rotary_axes_are_empty():

@@ -98,6 +98,7 @@ arc they cost the planner several times a line's) cost planning time.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import Iterable, Iterator
@@ -433,6 +434,15 @@ class _Runs:
         return good
 
 
+@functools.cache
+def _shape_table() -> np.ndarray:
+    """``planner.blend``'s line-shape table as one array (rows: angle, length, curvature,
+    rate, |p3|, |p4|)."""
+    from .blend import _line_shape_table
+
+    return np.array(_line_shape_table())
+
+
 def _corner_caps(points: np.ndarray, feed: float, tol: float, limits) -> np.ndarray:
     """Estimated feed caps (mm/s) of the two-line blends (``planner.blend``, within
     ``tol``) at the inner vertices of the polyline ``points`` (N + 1, 3): shape (N - 1,).
@@ -442,14 +452,14 @@ def _corner_caps(points: np.ndarray, feed: float, tol: float, limits) -> np.ndar
     at most; 0 where no blend is made (a stop), and ``feed`` at corners of more than
     ``_CORNER`` (1 rad), which no fitted arc has inside, and where the circle through the
     corner and its neighbours would not be faster. An estimate: the path limits only."""
-    from .blend import _MIDDLE, _REVERSAL, MAX_SHARE, _line_shape_table
+    from .blend import _MIDDLE, _REVERSAL, MAX_SHARE  # blend runs this module
 
     chords = np.diff(points, axis=0)
     length = np.linalg.norm(chords, axis=1)
     unit = chords / length[:, None]
     diff = np.linalg.norm(unit[1:] - unit[:-1], axis=1)
     turn = 2.0 * np.arcsin(np.minimum(0.5 * diff, 1.0))
-    angles, _, kappa, _, m3, m4 = _line_shape_table()
+    angles, _, kappa, _, m3, m4 = _shape_table()
     x = turn / angles[1]
     i = np.minimum(x.astype(int), len(angles) - 2)
     with np.errstate(divide="ignore", invalid="ignore"):

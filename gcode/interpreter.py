@@ -79,6 +79,7 @@ from __future__ import annotations
 
 import math
 import struct
+from itertools import repeat
 
 import numpy as np
 
@@ -523,6 +524,75 @@ class Interpreter:
         self.position = end
         self.xyz = (x, y, z)
         return True
+
+    def cam_ready(self) -> bool:
+        """True if ``run_cam`` may run the next lines: the state ``_execute_fast`` reads in
+        absolute mode (G90), with no NURBS sequence open."""
+        return self._fast_on and self.absolute and self.nurbs is None
+
+    def run_cam(self, scan, k0: int, k1: int, line0: int) -> int:
+        """Run the lines ``k0`` .. ``k1 - 1`` of ``scan`` (a ``bulk.CamScan``, all of them
+        ok), the first of which is source line ``line0``; only when ``cam_ready()``.
+
+        Does what ``_execute_fast`` does with each of their blocks in turn, with numpy over
+        all of them: the modal G0/G1, F and coordinates carried forward. Returns how many
+        lines it ran: at the first one ``_execute_fast`` would refuse or report (an F
+        below zero, axis words with no G0/G1 in force, G1 with no feed, a point out of
+        reach) it stops, having run none of it, and that line takes the per-line path.
+        """
+        n = k1 - k0
+        g = scan.g[k0:k1]
+        has = scan.has[k0:k1]
+        value = scan.value[k0:k1]
+        at = np.arange(n)
+        has_g = g >= 0
+        axes = has[:, 0] | has[:, 1] | has[:, 2]
+        moves = has_g | axes
+        unit = self.unit
+        motion = _carried(g.astype(np.intp), has_g, at,
+                          -1 if self.motion is None else self.motion)
+        has_f = has[:, 3]
+        f = value[:, 3]
+        feed = _carried(f * unit / 60.0, has_f, at, self.feed)
+        stop = has_f & (f < 0.0)
+        stop |= axes & ~has_g & (motion != 0) & (motion != 1)
+        stop |= moves & (motion == 1) & (feed == 0.0)
+        point = np.empty((n, 3))
+        for a in range(3):
+            point[:, a] = _carried(value[:, a] * unit + self.offset[a], has[:, a], at,
+                                   self.xyz[a])
+        x, y, z = point.T
+        stop |= moves & ~(x * x + y * y + z * z <= _REACH2)  # as _execute_fast computes it
+        ran = int(stop.argmax()) if stop.any() else n
+        if ran == 0:
+            return 0
+        last = ran - 1
+        self.feed = float(feed[last])
+        fs = np.flatnonzero(has_f[:ran])
+        if len(fs):
+            self.feed_word = float(f[fs[-1]])
+            self.angular_feed = self.feed_word / 60.0
+        if has_g[:ran].any():
+            self.cycle_il = None
+        moved = np.flatnonzero(moves[:ran])
+        if not len(moved):
+            return ran
+        self.motion = int(motion[moved[-1]])
+        ends = point[moved]
+        ends.flags.writeable = False
+        rows = list(ends)
+        starts = [self.position]
+        starts += rows[:-1]
+        rapid = motion[moved] == 0
+        feeds = feed[moved].tolist()
+        for r in np.flatnonzero(rapid).tolist():
+            feeds[r] = None
+        self.segments.extend(map(Line, starts, rows, feeds, (moved + line0).tolist(),
+                                 rapid.tolist(), repeat(self.exact_stop),
+                                 repeat(self.blend_tol)))
+        self.position = rows[-1]
+        self.xyz = tuple(ends[-1].tolist())
+        return ran
 
     def _execute(self, block: Block) -> None:
         words = block.words
@@ -1372,6 +1442,14 @@ class Interpreter:
 
 _pack3 = struct.Struct("3d").pack
 _from_buffer = np.frombuffer
+
+
+def _carried(values: np.ndarray, given: np.ndarray, at: np.ndarray, before) -> np.ndarray:
+    """``values`` where ``given``, else the last given value before (``before`` if none):
+    a modal value carried forward over a run of lines (``at`` is ``arange(len(values))``)."""
+    source = np.where(given, at, -1)
+    np.maximum.accumulate(source, out=source)
+    return np.where(source >= 0, values[source], before)
 
 
 def _frozen(values) -> np.ndarray:

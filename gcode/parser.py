@@ -219,6 +219,11 @@ class LineParser:
         if self.errors >= MAX_ERRORS:
             self.full = True
 
+    @property
+    def started(self) -> bool:
+        """True once the first line that is not blank has been parsed."""
+        return self._started
+
     def too_many(self, line: int, text: str) -> None:
         """Report that ``line`` (whose source is ``text``) and the rest were not checked."""
         self._error(line, 1, "E109", f"too many errors ({MAX_ERRORS}): this line and the "

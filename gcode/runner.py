@@ -12,11 +12,14 @@ together as one ``GCodeError``. What does not live here: the meaning of words an
 from __future__ import annotations
 
 import gc
+from collections import deque
 from collections.abc import Iterator
+from itertools import islice
 from operator import length_hint
 
 from .diagnostics import Diagnostic, GCodeError
 from .diagnostics import make as _make
+from .bulk import CamScan
 from .interpreter import Interpreter, SemanticError, ends_program
 from .control import EOF, Flow, Halt
 from .parser import END, ERROR, Block, Control, LineParser, Subprogram
@@ -26,6 +29,15 @@ from .source import Lines
 #: a batch is a few hundred kilobytes.
 BATCH = 512
 
+
+#: Runs of plain CAM lines (``bulk``) are read together: in windows of this many lines,
+#: runs of at least ``MIN_RUN`` lines (shorter ones cost more in numpy than line by line).
+#: ``BULK`` False reads every line on its own (tests compare the two).
+BULK = True
+WINDOW = 8192
+MIN_RUN = 16
+#: While the interpreter is not ready for bulk runs, lines between two checks.
+READY_CHECK = 32
 
 _MISSING = object()
 
@@ -50,7 +62,8 @@ class Source:
         self.kept: dict[int, object] = {}
         self.perm: dict[int, object] = {}
         self.last_text = ""  # the text of the last line read
-        self._iter: Iterator[str] = iter(())  # the rest of the current chunk
+        self._list: list[str] = []  # the current chunk
+        self._iter: Iterator[str] = iter(())  # the rest of it
         self._next_text = self._iter.__next__
 
     def release(self, upto: int) -> None:
@@ -87,12 +100,25 @@ class Source:
             return it
         while (lines := self.lines.chunk()) is not None:
             if lines:
+                self._list = lines
                 self._iter = it = iter(lines)
                 self._next_text = it.__next__
                 return it
         self._iter = iter(())
         self._next_text = self._iter.__next__
         return None
+
+    def pending(self) -> tuple[list[str], int] | None:
+        """The current chunk and the index in it of line ``next`` (see ``chunk``)."""
+        it = self.chunk()
+        if it is None:
+            return None
+        lines = self._list
+        return lines, len(lines) - length_hint(it)
+
+    def skip(self, count: int) -> None:
+        """Drop ``count`` lines of the current chunk, taken directly (see ``chunk``)."""
+        deque(islice(self._iter, count), maxlen=0)
 
     def get(self, n: int):
         if n == self.next:
@@ -180,6 +206,11 @@ class Run:
         flow = self.flow
         block_class = Block
         batch = BATCH
+        parser = self.parser
+        cam_ready = interp.cam_ready
+        run_cam = interp.run_cam
+        bulk_on = BULK and interp.fast
+        scan = scan_of = None
         error: Diagnostic | None = None
         item = None
         pc = 1
@@ -187,42 +218,81 @@ class Run:
             if pc == source.next and not source.keeping:
                 # Reading straight on, nothing to come back to: take the lines from the
                 # chunk here (the plain CAM path), until a line that is not a block.
-                lines = source.chunk()
-                if lines is None:
+                # Runs of plain CAM lines go through ``bulk`` and ``Interpreter.run_cam``
+                # together; every other line, and the line that stops a run, one by one.
+                got = source.pending()
+                if got is None:
                     item = EOF
                     break
+                lines, first = got
+                i = first
+                end = len(lines)
                 n = pc
-                text = None
                 stop = False
-                for text in lines:
-                    item = parse(text, n)
-                    n += 1
-                    if item is None:
+                item = None
+                while i < end:
+                    limit = end
+                    if bulk_on and parser.started and cam_ready():
+                        if scan is None or scan_of is not lines or not (
+                                scan.first <= i < scan.first + scan.count):
+                            scan = CamScan(lines, i, min(WINDOW, end - i))
+                            scan_of = lines
+                        k = i - scan.first
+                        j = scan.run_end(k)
+                        if j - k >= MIN_RUN:
+                            ran = run_cam(scan, k, j, n)
+                            i += ran
+                            n += ran
+                            if len(segments) >= batch:
+                                source.next = n  # the consumer may look (tests do)
+                                interp.segments = []
+                                if gc_enabled:
+                                    gc.enable()
+                                yield segments
+                                gc.disable()
+                                segments = interp.segments
+                            if ran == j - k:
+                                continue
+                            limit = i + 1  # the line that stopped the run
+                        else:  # too short a run: one by one, up to the next line not ok
+                            limit = scan.first + min(j + 1, scan.count)
+                    elif bulk_on:
+                        limit = min(end, i + READY_CHECK)
+                    for i in range(i, limit):
+                        text = lines[i]
+                        item = parse(text, n)
+                        n += 1
+                        if item is None:
+                            continue
+                        if item.__class__ is not block_class:
+                            break
+                        try:
+                            execute(item)
+                        except SemanticError as failure:
+                            error = failure.diagnostic
+                            stop = True
+                            break
+                        if interp.end_line is not None:
+                            stop = True
+                            break
+                        if len(segments) >= batch:
+                            source.next = n  # the consumer may look (tests do)
+                            interp.segments = []
+                            if gc_enabled:
+                                gc.enable()
+                            yield segments
+                            gc.disable()
+                            segments = interp.segments
+                    else:
+                        i = limit
+                        item = None
                         continue
-                    if item.__class__ is not block_class:
-                        break
-                    try:
-                        execute(item)
-                    except SemanticError as failure:
-                        error = failure.diagnostic
-                        stop = True
-                        break
-                    if interp.end_line is not None:
-                        stop = True
-                        break
-                    if len(segments) >= batch:
-                        source.next = n  # the consumer may look (tests do)
-                        interp.segments = []
-                        if gc_enabled:
-                            gc.enable()
-                        yield segments
-                        gc.disable()
-                        segments = interp.segments
-                else:
-                    item = None
+                    i += 1
+                    break
+                source.skip(i - first)
                 source.next = pc = n
-                if text is not None:
-                    source.last_text = text
+                if i > first:
+                    source.last_text = lines[i - 1]
                 if stop:
                     break
                 if item is None:

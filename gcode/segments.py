@@ -68,7 +68,6 @@ class _Rotary:
         return out
 
 
-@dataclass(frozen=True)
 class Line(_Rotary):
     """A straight move from ``start`` to ``end`` (both shape (3,), mm).
 
@@ -76,24 +75,44 @@ class Line(_Rotary):
     the machine's rapid rate); deg/s for a pure-rotary move. ``exact_stop`` is True in
     G61 mode. ``blend_tol`` is the G64 P tolerance in mm (``None`` for bare G64).
     ``line`` is the 1-based source line. ``rotary``: see the module docstring.
+
+    A plain record with ``__slots__`` (a program has one per move, so making one must be
+    cheap); ``length`` is computed when first asked for. Treat it as immutable: segments
+    share their end points (one segment's ``end`` is the next one's ``start``, and the
+    end points of a run of CAM lines are rows of one read-only array).
     """
 
-    start: np.ndarray
-    end: np.ndarray
-    feed: float | None
-    line: int
-    rapid: bool = False
-    exact_stop: bool = False
-    blend_tol: float | None = None
-    kind: str = field(default="line", init=False)
-    rotary: np.ndarray | None = None
+    __slots__ = ("start", "end", "feed", "line", "rapid", "exact_stop", "blend_tol",
+                 "rotary", "_length")
+    kind = "line"
 
-    @cached_property
+    def __init__(self, start: np.ndarray, end: np.ndarray, feed: float | None, line: int,
+                 rapid: bool = False, exact_stop: bool = False,
+                 blend_tol: float | None = None, rotary: np.ndarray | None = None):
+        self.start = start
+        self.end = end
+        self.feed = feed
+        self.line = line
+        self.rapid = rapid
+        self.exact_stop = exact_stop
+        self.blend_tol = blend_tol
+        self.rotary = rotary
+        self._length = None
+
+    def __repr__(self) -> str:
+        return (f"Line(start={self.start!r}, end={self.end!r}, feed={self.feed!r}, "
+                f"line={self.line!r}, rapid={self.rapid!r}, exact_stop={self.exact_stop!r}, "
+                f"blend_tol={self.blend_tol!r}, kind={self.kind!r}, rotary={self.rotary!r})")
+
+    @property
     def length(self) -> float:
-        xyz = float(np.linalg.norm(self.end - self.start))
-        if self.rotary is not None and xyz < XYZ_MOVES:
-            return float(np.linalg.norm(self.rotary[1] - self.rotary[0]))
-        return xyz
+        length = self._length
+        if length is None:
+            length = float(np.linalg.norm(self.end - self.start))
+            if self.rotary is not None and length < XYZ_MOVES:
+                length = float(np.linalg.norm(self.rotary[1] - self.rotary[0]))
+            self._length = length
+        return length
 
     @property
     def pure_rotary(self) -> bool:

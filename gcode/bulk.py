@@ -1,53 +1,103 @@
-"""Plain CAM lines read in bulk: a window of source lines scanned with numpy at once.
+"""Plain CAM lines read in bulk: a window of source lines scanned at once.
 
 What lives here: ``CamScan``, which recognises in a window of lines the ones ``parser``'s
 CAM line fast path takes (an optional G0/G1 and X, Y, Z, F words with plain numbers, in
-that order, upper case, blanks only between words; ``parser._CAM_LINE``) and blank lines,
-and reads their numbers, all with a few numpy passes over the window's bytes instead of
-one regular expression and one ``Block`` per line. ``interpreter.Interpreter.run_cam``
-executes runs of these lines together. What does not: what the words mean (that is
-``interpreter``), any diagnostic (a line the scan does not fully accept, or one with more
-than ``MAX_DIGITS`` digits in a number, takes the per-line path, which reports its
-errors), or the lines of a file (``source``).
+that order, upper case, blanks only between words: ``parser._CAM_LINE``) and blank lines,
+and reads their numbers, with a few passes over the whole window instead of one regular
+expression and one ``Block`` per line; ``interpreter.Interpreter.run_cam`` then executes
+runs of these lines together. What does not: what the words mean (``interpreter``), any
+diagnostic (a line the scan does not fully accept takes the per-line path, which reports
+its errors), the lines of a file (``source``).
+
+How a line is recognised: its *shape* is the line with every digit written ``9`` and
+every character that no CAM line has written ``?`` (one ``bytes.translate`` for the
+window). A CAM program has few shapes, and ``Shapes`` judges each once, with
+``parser._CAM_LINE`` itself (digits are alike to it, but for the G word's, which the
+shape's ``G9`` / ``G99`` stand for; their values are checked to be 0 or 1 afterwards), and
+keeps where each word's number is and how many digits follow its dot.
 
 How a number is read, exactly as ``float(text)`` reads it: with its dot removed, the
 number is an integer ``m`` of at most ``MAX_DIGITS`` digits (numpy's text reader converts
-all of a window's integers in one call), and its value is ``m / 10**q`` for its ``q``
-digits after the dot. Both ``m`` (below 2**53) and ``10**q`` (q <= 15 < 23) are exact
-doubles, and IEEE division rounds their exact quotient, which is the number's decimal
-value, correctly: the same double as ``float``'s correctly rounded reading. The sign is
-applied last, so that ``-0.0`` stays negative zero.
+all of a window's integers in one call), and its value is ``|m| / 10**q`` for its ``q``
+digits after the dot, then its sign. Both ``|m|`` (below 2**53) and ``10**q`` (q <= 15 <
+23) are exact doubles, and IEEE division rounds their exact quotient, which is the
+number's decimal value, correctly: the same double as ``float``'s correctly rounded
+reading. The sign is applied last, so that ``-0.0`` stays negative zero.
 """
 
 from __future__ import annotations
 
-from itertools import chain, compress
+import re
+from itertools import compress
 
 import numpy as np
 
 #: Numbers with more digits than this take the per-line path (exactness: 10**15 < 2**53).
 MAX_DIGITS = 15
+#: Shapes judged per reading at most; a line of any other shape takes the per-line path.
+MAX_SHAPES = 4096
 
-# Byte classes (``bytes.translate`` to them, then numpy). Every byte but a digit is a
-# "stop": a number is a letter stop, an optional sign stop, digits, an optional dot stop
-# and digits.
-_DIGIT, _DOT, _PLUS, _MINUS, _OTHER, _BLANK, _NEWLINE = range(7)
-_LETTERS = "GXYZF"  # ranked: a CAM line has them in this order, each at most once
-_FIRST_LETTER = 7
-
-
-def _table(pairs: dict[int, int], default: int) -> bytes:
-    return bytes(pairs.get(b, default) for b in range(256))
-
-
-_CLASSES = {b: _DIGIT for b in b"0123456789"}
-_CLASSES.update({ord("."): _DOT, ord("+"): _PLUS, ord("-"): _MINUS, ord(" "): _BLANK,
-                 ord("\t"): _BLANK, ord("\n"): _NEWLINE})
-_CLASSES.update({ord(c): _FIRST_LETTER + i for i, c in enumerate(_LETTERS)})
-_CLASS_OF = _table(_CLASSES, _OTHER)
-# Number characters kept (the dots deleted), everything else a blank.
-_NUMBERS_ONLY = _table({b: b for b in b"0123456789+-"}, ord(" "))
+_RANK = {ord(c): i for i, c in enumerate("GXYZF")}  # the order of a CAM line's words
+_SHAPE_OF = bytes(ord("9") if chr(b).isdigit() and b < 128 else
+                  b if chr(b) in "GXYZF.+- \t\n" else ord("?") for b in range(256))
+# Number characters kept (the dots are deleted), everything else a blank.
+_NUMBERS_ONLY = bytes(b if chr(b) in "0123456789+-" else ord(" ") for b in range(256))
 _POW10 = np.array([float(10 ** k) for k in range(MAX_DIGITS + 1)])
+_G_WORD = re.compile(rb"G(9{1,2})(?!9)")
+_SHAPE_WORD = re.compile(rb"([GXYZF])([-+]?)(9*)(?:\.(9*))?")
+
+
+class Shapes(dict):
+    """Line shapes (bytes) -> shape number, judging each new shape once.
+
+    Shape 0 is "not a CAM line". For the others, the arrays below hold, by shape number,
+    where its words are in the flat per-word arrays (``first``, ``words``) and, per word,
+    its letter's rank (0 for G, 1..4 for X, Y, Z, F), the digits after its dot and
+    whether it is negative.
+    """
+
+    def __init__(self, cam_line):
+        super().__init__()
+        self._cam_line = cam_line
+        self._first = [0]
+        self._words = [0]
+        self._rank: list[int] = []
+        self._decimals: list[int] = []
+        self._negative: list[bool] = []
+        self._arrays = None
+
+    def __missing__(self, shape: bytes) -> int:
+        if len(self._first) >= MAX_SHAPES:
+            return 0  # not kept: a program with this many shapes is no plain CAM program
+        number = self._judge(shape)
+        self[shape] = number
+        return number
+
+    def _judge(self, shape: bytes) -> int:
+        text = _G_WORD.sub(lambda m: b"G1" if len(m.group(1)) == 1 else b"G01", shape)
+        if self._cam_line(text.decode("ascii")) is None:
+            return 0
+        words = _SHAPE_WORD.findall(shape)
+        if any(len(whole) + len(part) > MAX_DIGITS for _, _, whole, part in words):
+            return 0
+        self._first.append(len(self._rank))
+        self._words.append(len(words))
+        for letter, sign, _, part in words:
+            self._rank.append(_RANK[letter[0]])
+            self._decimals.append(len(part))
+            self._negative.append(sign == b"-")
+        self._arrays = None
+        return len(self._first) - 1
+
+    def arrays(self):
+        """(first, words, rank, decimals, negative) as numpy arrays."""
+        if self._arrays is None:
+            self._arrays = (np.array(self._first, dtype=np.intp),
+                            np.array(self._words, dtype=np.intp),
+                            np.array(self._rank, dtype=np.intp),
+                            np.array(self._decimals, dtype=np.intp),
+                            np.array(self._negative, dtype=bool))
+        return self._arrays
 
 
 class CamScan:
@@ -62,87 +112,45 @@ class CamScan:
 
     __slots__ = ("first", "count", "ok", "g", "has", "value", "_stop")
 
-    def __init__(self, lines: list[str], first: int, count: int):
+    def __init__(self, lines: list[str], first: int, count: int, shapes: Shapes):
         self.first = first
         self.count = count
         window = lines[first:first + count]
-        raw = "\n".join(chain(("",), window, ("",))).encode("utf-8", "surrogatepass")
-        cls = np.frombuffer(raw.translate(_CLASS_OF), np.uint8)
-        stops = np.flatnonzero(cls)
-        kind = cls[stops]
-        after = np.empty(len(stops), dtype=stops.dtype)  # digits after each stop
-        after[:-1] = stops[1:] - stops[:-1] - 1
-        after[-1] = 0
-        newline = np.flatnonzero(kind == _NEWLINE)  # the first stop of each line (and end)
-        line = np.repeat(np.arange(len(newline), dtype=np.intp),
-                         np.diff(newline, append=len(kind)))
-        before = np.empty_like(kind)  # the kind of the stop before
-        before[0] = _NEWLINE
-        before[1:] = kind[:-1]
-        digits_before = np.empty_like(after)
-        digits_before[0] = 0
-        digits_before[1:] = after[:-1]
-        letter = kind >= _FIRST_LETTER
-        sign = (kind == _PLUS) | (kind == _MINUS)
-        dot = kind == _DOT
-        # The grammar of a word, stop by stop: a sign right after its letter, a dot right
-        # after its letter or sign, digits after a blank or a line end never, no other
-        # character at all.
-        wrong = (kind == _OTHER) | (((kind == _BLANK) | (kind == _NEWLINE)) & (after > 0))
-        wrong |= sign & ((before < _FIRST_LETTER) | (digits_before > 0))
-        wrong |= dot & (before < _FIRST_LETTER) & (before != _PLUS) & (before != _MINUS)
-        wrong[-1] = False  # the final line end
-        bad = np.zeros(count + 1, dtype=bool)
-        bad[line[wrong]] = True
-
-        # Words: the letter stop and the (up to two) stops after it.
-        word = np.flatnonzero(letter)
-        w_line = line[word]
-        w_rank = kind[word] - _FIRST_LETTER
-        k1 = kind[word + 1]  # a letter is never the last stop
-        w_sign = (k1 == _PLUS) | (k1 == _MINUS)
-        k2 = kind[np.minimum(word + 2, len(kind) - 1)]
-        w_dot = np.where(w_sign, word + 2, word + 1)  # where its dot would be
-        has_dot = (k1 == _DOT) | (w_sign & (k2 == _DOT))
-        digits = after[word] + np.where(w_sign | has_dot, after[word + 1], 0)
-        digits += np.where(w_sign & has_dot, after[np.minimum(word + 2, len(kind) - 1)], 0)
-        q = np.where(has_dot, after[np.minimum(w_dot, len(kind) - 1)], 0)
-        same = w_line[1:] == w_line[:-1]
-        w_bad = (digits == 0) | (digits > MAX_DIGITS)
-        w_bad[1:] |= same & (w_rank[1:] <= w_rank[:-1])
-        is_g = w_rank == 0
-        # A G word is G0, G1, G00 or G01: no sign, no dot, at most two digits.
-        w_bad |= is_g & (w_sign | has_dot | (digits > 2))
-        bad[w_line[w_bad]] = True
-
-        # The numbers of the lines still ok, as integers with their dots removed.
-        ok = ~bad[:count]
-        w_ok = ok[w_line]
+        raw = "\n".join(window).encode("utf-8", "surrogatepass")
+        kinds = np.fromiter(map(shapes.__getitem__, raw.translate(_SHAPE_OF).split(b"\n")),
+                            dtype=np.intp, count=count)
+        ok = kinds != 0
         if not ok.all():
             raw = "\n".join(compress(window, ok.tolist())).encode("utf-8", "surrogatepass")
-        expected = int(np.count_nonzero(w_ok))
+            kinds = kinds[ok]
+        at_first, word_count, rank, decimals, negative = shapes.arrays()
+        count_of = word_count[kinds]
+        total = int(count_of.sum())
         m = (np.fromstring(raw.translate(_NUMBERS_ONLY, b"."), dtype=np.int64, sep=" ")
-             if expected else np.zeros(0, dtype=np.int64))
-        if len(m) != expected:  # never expected
-            ok[:] = False
-            w_ok[:] = False
-            m = np.zeros(0, dtype=np.int64)
-        w_line, w_rank, q, is_g = w_line[w_ok], w_rank[w_ok], q[w_ok], is_g[w_ok]
-        value = np.abs(m).astype(float) / _POW10[q]
-        negative = (k1 == _MINUS)[w_ok]
-        value[negative] = -value[negative]
-
+             if total else np.zeros(0, dtype=np.int64))
         g = np.full(count, -1, dtype=np.int8)
-        g[w_line[is_g]] = m[is_g]
-        bad_g = is_g & (m > 1)
-        if bad_g.any():  # G2, G10, G11, ...
-            ok[w_line[bad_g]] = False
         has = np.zeros((count, 4), dtype=bool)
         values = np.zeros((count, 4))
-        axis = ~is_g
-        column = w_rank[axis] - 1
-        has[w_line[axis], column] = True
-        values[w_line[axis], column] = value[axis]
+        if len(m) != total:  # never expected: then nothing here is read in bulk
+            ok[:] = False
+        elif total:
+            # Word i of the window: its line, and its place in its shape's words.
+            line = np.repeat(np.flatnonzero(ok), count_of)
+            ends = np.cumsum(count_of)
+            word = np.arange(total) + np.repeat(at_first[kinds] - (ends - count_of), count_of)
+            w_rank = rank[word]
+            value = np.abs(m).astype(float) / _POW10[decimals[word]]
+            minus = negative[word]
+            value[minus] = -value[minus]
+            is_g = w_rank == 0
+            g_line = line[is_g]
+            g_value = m[is_g]
+            g[g_line] = np.minimum(g_value, 1)
+            ok[g_line[g_value > 1]] = False  # G2, G10, G11, ...: the shape of G0 and G1
+            axis = ~is_g
+            a_line, column = line[axis], w_rank[axis] - 1
+            has[a_line, column] = True
+            values[a_line, column] = value[axis]
         self.ok = ok
         self.g = g
         self.has = has

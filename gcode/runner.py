@@ -19,7 +19,8 @@ from operator import length_hint
 
 from .diagnostics import Diagnostic, GCodeError
 from .diagnostics import make as _make
-from .bulk import CamScan
+from . import parser as parser_module
+from .bulk import CamScan, Shapes
 from .interpreter import Interpreter, SemanticError, ends_program
 from .control import EOF, Flow, Halt
 from .parser import END, ERROR, Block, Control, LineParser, Subprogram
@@ -211,6 +212,7 @@ class Run:
         run_cam = interp.run_cam
         bulk_on = BULK and interp.fast
         scan = scan_of = None
+        shapes = Shapes(parser_module._CAM_LINE)
         error: Diagnostic | None = None
         item = None
         pc = 1
@@ -235,7 +237,7 @@ class Run:
                     if bulk_on and parser.started and cam_ready():
                         if scan is None or scan_of is not lines or not (
                                 scan.first <= i < scan.first + scan.count):
-                            scan = CamScan(lines, i, min(WINDOW, end - i))
+                            scan = CamScan(lines, i, min(WINDOW, end - i), shapes)
                             scan_of = lines
                         k = i - scan.first
                         j = scan.run_end(k)

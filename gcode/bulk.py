@@ -28,6 +28,7 @@ reading. The sign is applied last, so that ``-0.0`` stays negative zero.
 from __future__ import annotations
 
 import re
+from bisect import bisect_left
 from itertools import compress
 
 import numpy as np
@@ -37,7 +38,7 @@ MAX_DIGITS = 15
 #: Shapes judged per reading at most; a line of any other shape takes the per-line path.
 MAX_SHAPES = 4096
 
-_RANK = {ord(c): i for i, c in enumerate("GXYZF")}  # the order of a CAM line's words
+_COLUMN = {ord(c): i for i, c in enumerate("XYZFG")}  # where a word goes in CamScan
 _SHAPE_OF = bytes(ord("9") if chr(b).isdigit() and b < 128 else
                   b if chr(b) in "GXYZF.+- \t\n" else ord("?") for b in range(256))
 # Number characters kept (the dots are deleted), everything else a blank.
@@ -50,24 +51,23 @@ _SHAPE_WORD = re.compile(rb"([GXYZF])([-+]?)(9*)(?:\.(9*))?")
 class Shapes(dict):
     """Line shapes (bytes) -> shape number, judging each new shape once.
 
-    Shape 0 is "not a CAM line". For the others, the arrays below hold, by shape number,
-    where its words are in the flat per-word arrays (``first``, ``words``) and, per word,
-    its letter's rank (0 for G, 1..4 for X, Y, Z, F), the digits after its dot and
-    whether it is negative.
+    Shape 0 is "not a CAM line". By shape number, ``arrays()`` holds how many words a
+    line of that shape has and, per word column (X, Y, Z, F, G), where its number is
+    among the line's numbers (-1: no such word), the digits after its dot and whether
+    it is negative (``arrays``).
     """
 
     def __init__(self, cam_line):
         super().__init__()
         self._cam_line = cam_line
-        self._first = [0]
         self._words = [0]
-        self._rank: list[int] = []
-        self._decimals: list[int] = []
-        self._negative: list[bool] = []
+        self._place = [(-1,) * 5]
+        self._decimals = [(0,) * 5]
+        self._negative = [(False,) * 5]
         self._arrays = None
 
     def __missing__(self, shape: bytes) -> int:
-        if len(self._first) >= MAX_SHAPES:
+        if len(self._words) >= MAX_SHAPES:
             return 0  # not kept: a program with this many shapes is no plain CAM program
         number = self._judge(shape)
         self[shape] = number
@@ -80,23 +80,27 @@ class Shapes(dict):
         words = _SHAPE_WORD.findall(shape)
         if any(len(whole) + len(part) > MAX_DIGITS for _, _, whole, part in words):
             return 0
-        self._first.append(len(self._rank))
+        place, decimals, negative = [-1] * 5, [0] * 5, [False] * 5
+        for i, (letter, sign, _, part) in enumerate(words):
+            column = _COLUMN[letter[0]]
+            place[column] = i
+            decimals[column] = len(part)
+            negative[column] = sign == b"-"
         self._words.append(len(words))
-        for letter, sign, _, part in words:
-            self._rank.append(_RANK[letter[0]])
-            self._decimals.append(len(part))
-            self._negative.append(sign == b"-")
+        self._place.append(tuple(place))
+        self._decimals.append(tuple(decimals))
+        self._negative.append(tuple(negative))
         self._arrays = None
-        return len(self._first) - 1
+        return len(self._words) - 1
 
     def arrays(self):
-        """(first, words, rank, decimals, negative) as numpy arrays."""
+        """(words, place, divisor) by shape number, as numpy arrays: ``divisor`` is
+        10**decimals, negative for a negative number (see ``CamScan``)."""
         if self._arrays is None:
-            self._arrays = (np.array(self._first, dtype=np.intp),
-                            np.array(self._words, dtype=np.intp),
-                            np.array(self._rank, dtype=np.intp),
-                            np.array(self._decimals, dtype=np.intp),
-                            np.array(self._negative, dtype=bool))
+            divisor = _POW10[np.array(self._decimals, dtype=np.intp)]
+            divisor[np.array(self._negative, dtype=bool)] *= -1.0
+            self._arrays = (np.array(self._words, dtype=np.intp),
+                            np.array(self._place, dtype=np.intp), divisor)
         return self._arrays
 
 
@@ -123,41 +127,45 @@ class CamScan:
         if not ok.all():
             raw = "\n".join(compress(window, ok.tolist())).encode("utf-8", "surrogatepass")
             kinds = kinds[ok]
-        at_first, word_count, rank, decimals, negative = shapes.arrays()
+        word_count, place, divisor = shapes.arrays()
         count_of = word_count[kinds]
-        total = int(count_of.sum())
+        ends = np.cumsum(count_of)
+        total = int(ends[-1]) if len(ends) else 0
         m = (np.fromstring(raw.translate(_NUMBERS_ONLY, b"."), dtype=np.int64, sep=" ")
              if total else np.zeros(0, dtype=np.int64))
-        g = np.full(count, -1, dtype=np.int8)
-        has = np.zeros((count, 4), dtype=bool)
-        values = np.zeros((count, 4))
         if len(m) != total:  # never expected: then nothing here is read in bulk
             ok[:] = False
-        elif total:
-            # Word i of the window: its line, and its place in its shape's words.
-            line = np.repeat(np.flatnonzero(ok), count_of)
-            ends = np.cumsum(count_of)
-            word = np.arange(total) + np.repeat(at_first[kinds] - (ends - count_of), count_of)
-            w_rank = rank[word]
-            value = np.abs(m).astype(float) / _POW10[decimals[word]]
-            minus = negative[word]
-            value[minus] = -value[minus]
-            is_g = w_rank == 0
-            g_line = line[is_g]
-            g_value = m[is_g]
-            g[g_line] = np.minimum(g_value, 1)
-            ok[g_line[g_value > 1]] = False  # G2, G10, G11, ...: the shape of G0 and G1
-            axis = ~is_g
-            a_line, column = line[axis], w_rank[axis] - 1
-            has[a_line, column] = True
-            values[a_line, column] = value[axis]
+            kinds = kinds[:0]
+            ends = count_of = ends[:0]
+        # Per line (of those ok) and word column: its number's index in ``m`` (a word a
+        # line does not have reads the zero appended).
+        where = place[kinds]
+        present = where >= 0
+        index = np.where(present, (ends - count_of)[:, None] + where, len(m))
+        numbers = np.append(m, 0)[index]
+        # |m| / -(10**q) is -(|m| / 10**q) exactly, and -0.0 for "-0".
+        value = np.abs(numbers) / divisor[kinds]
+        g_col = np.where(present[:, 4], numbers[:, 4], -1)
+        if len(kinds) == count:
+            has, values, g = present[:, :4], value[:, :4], g_col
+        else:
+            lines_ok = np.flatnonzero(ok)
+            has = np.zeros((count, 4), dtype=bool)
+            values = np.zeros((count, 4))
+            g = np.full(count, -1, dtype=np.int64)
+            has[lines_ok] = present[:, :4]
+            values[lines_ok] = value[:, :4]
+            g[lines_ok] = g_col
+        wrong_g = g > 1  # G2, G10, G11, ...: the shapes of G0 and G1
+        if wrong_g.any():
+            ok &= ~wrong_g
         self.ok = ok
         self.g = g
         self.has = has
         self.value = values
-        # The first line that is not ok at or after each line (count past the end).
-        index = np.where(ok, count, np.arange(count))
-        self._stop = np.minimum.accumulate(index[::-1])[::-1].tolist()
+        self._stop = np.flatnonzero(~ok).tolist()  # the lines not ok
 
     def run_end(self, k: int) -> int:
-        return self._stop[k] if k < self.count else self.count
+        stop = self._stop
+        i = bisect_left(stop, k)
+        return stop[i] if i < len(stop) else self.count

@@ -285,3 +285,12 @@ class Dwell:
 
 
 Segment = Line | Arc | Dwell
+
+
+def fields(segment) -> dict:
+    """A segment's fields by name, as a dataclass's ``vars`` (``Line`` has ``__slots__``,
+    and its lazily computed ``length`` is no field)."""
+    if hasattr(segment, "__dict__"):
+        return {k: v for k, v in vars(segment).items() if k != "length"}
+    return {name: getattr(segment, name) for name in type(segment).__slots__
+            if not name.startswith("_")}

@@ -17,7 +17,7 @@ from hypothesis import strategies as st
 
 import gcode
 from gcode.interpreter import Interpreter
-from gcode.segments import Arc, Dwell
+from gcode.segments import Arc, Dwell, fields
 
 EXAMPLES = int(os.environ.get("JOUNCE_GCODE_EXAMPLES", "300"))
 
@@ -124,5 +124,5 @@ def test_fast_path_agrees_with_the_general_path_on_random_programs(text):
 
     for a, b in zip(run(True), run(False), strict=True):
         assert type(a) is type(b)
-        for name, value in vars(a).items():
+        for name, value in fields(a).items():
             assert np.array_equal(value, getattr(b, name)), name

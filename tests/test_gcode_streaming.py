@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 
 import gcode
-from gcode.segments import Dwell
+from gcode.segments import Dwell, fields
 from gcode.source import FileLines, split_lines
 
 HERE = Path(__file__).resolve().parent
@@ -31,7 +31,7 @@ def _same_segments(a, b) -> None:
     assert len(a) == len(b)
     for x, y in zip(a, b):
         assert type(x) is type(y) and x.line == y.line
-        for name, value in vars(x).items():
+        for name, value in fields(x).items():
             assert np.array_equal(value, getattr(y, name)), name
 
 

@@ -19,6 +19,7 @@ from __future__ import annotations
 import io
 import os
 import random
+import struct
 from pathlib import Path
 
 import numpy as np
@@ -365,3 +366,225 @@ def test_a_line_of_long_malformed_numbers_is_refused_in_linear_time():
     # before the numbers were matched possessively, 200-digit numbers took 30 s
     assert time.perf_counter() - started < 2.0
     assert [d.line for d in caught.value.diagnostics] == [1]
+
+
+# -- parsing: runs of CAM lines read in bulk (gcode.bulk, Interpreter.run_cam) ----------
+
+def _scan_lines(lines: list[str], window: int = 1000):
+    """(line, ok, g, has, value) for each line, through ``bulk.CamScan`` windows."""
+    from gcode import parser as P
+    from gcode.bulk import CamScan, Shapes
+
+    shapes = Shapes(P._CAM_LINE)
+    for first in range(0, len(lines), window):
+        scan = CamScan(lines, first, min(window, len(lines) - first), shapes)
+        for k in range(scan.count):
+            yield (lines[first + k], bool(scan.ok[k]), int(scan.g[k]), scan.has[k].tolist(),
+                   scan.value[k].tolist())
+
+
+def _check_scanned_line(text, ok, g, has, value, n=1) -> bool:
+    """The scan's reading of ``text`` is the CAM path's block; returns ok (taken)."""
+    from gcode import parser as P
+
+    match = P._CAM_LINE(text)
+    if not ok:
+        return False
+    assert match is not None, f"the scan takes a line the CAM path does not: {text!r}"
+    if match.lastindex is None:  # a blank line: no block
+        assert g == -1 and not any(has), repr(text)
+        return True
+    block = P._cam_block(match, n, text)
+    assert g == (block.codes[0].code[0] if block.codes else -1), repr(text)
+    for column, letter in enumerate("XYZF"):
+        word = block.words.get(letter)
+        assert has[column] == (word is not None), (text, letter)
+        if word is not None:  # the same double, the sign of a zero included
+            assert struct.pack("<d", value[column]) == struct.pack("<d", word.value), \
+                (text, letter, value[column], word.value)
+    return True
+
+
+def _too_long(text: str) -> bool:
+    """True if a CAM line has a number of more than 15 digits: the one kind of CAM line
+    the scan leaves to the per-line path."""
+    from gcode import parser as P
+
+    match = P._CAM_LINE(text)
+    numbers = [match.group(i) for i in (4, 6, 8, 10) if match.group(i) is not None]
+    return any(sum(c.isdigit() for c in number) > 15 for number in numbers)
+
+
+def test_every_corpus_line_the_bulk_scan_takes_reads_as_the_cam_path_block():
+    from gcode import parser as P
+
+    taken = refused = 0
+    for path in _corpus_files():
+        lines = gcode.split_lines(path.read_bytes().decode("utf-8", "replace"))
+        for text, ok, g, has, value in _scan_lines(lines):
+            if _check_scanned_line(text, ok, g, has, value):
+                taken += 1
+            elif P._CAM_LINE(text) is not None:
+                assert _too_long(text), repr(text)
+                refused += 1
+    if _corpus_files():
+        assert taken > 100_000  # tiger.nc alone has ~60 000 such lines
+        assert refused < 100
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_random_cam_like_lines_are_scanned_as_the_cam_path_reads_them(seed):
+    from gcode import parser as P
+
+    rng = random.Random(seed)
+    numbers = ["1", "-2.5", ".5", "+3.", "7.25", "0", "-0.0000", "-0", "+0.", "12345.6789",
+               "-.000001", "999999999999999", "0.000000000000001", "9999999999999999", "00012",
+               "3.14159265358979", "-123456789.012345", "9" * 320]
+    odd = ["G2", "G10", "G1.", "g1", "A1", "x1", "-", ".", "1e5", "(c)", ";x", "N10", "%",
+           "#1", "[1]", "00", "1", "X", "G", "\t", "  ", "G001", "G01.", "G1-", "--1", "X1.2.3",
+           "é", "\x0c", "G00", "G0", "G11", "G 1", "X 1"]
+    lines = []
+    for _ in range(4000):
+        parts = []
+        if rng.random() < 0.7:
+            parts.append(rng.choice(["G0", "G1", "G00", "G01"]))
+        for letter in "XYZF":
+            if rng.random() < 0.6:
+                parts.append(letter + rng.choice(numbers))
+        if rng.random() < 0.3:
+            parts.insert(rng.randrange(len(parts) + 1), rng.choice(odd))
+        if rng.random() < 0.1:
+            rng.shuffle(parts)
+        lines.append("".join(rng.choice(["", " ", " ", "\t", "  "]) + p for p in parts))
+    taken = 0
+    for text, ok, g, has, value in _scan_lines(lines, window=97):
+        taken += _check_scanned_line(text, ok, g, has, value)
+        if P._CAM_LINE(text) is not None and not ok:
+            assert _too_long(text), repr(text)
+    assert taken > 1000
+
+
+def test_the_bulk_scan_reads_numbers_as_float_does_bit_for_bit():
+    rng = random.Random(5)
+    texts = []
+    for _ in range(20000):
+        digits = "".join(rng.choice("0123456789") for _ in range(rng.randint(1, 15)))
+        cut = rng.randint(0, len(digits))
+        number = rng.choice(["", "-", "+"]) + digits[:cut] + rng.choice([".", ""]) + digits[cut:]
+        if "." not in number:
+            number = number.replace("+", "")  # keep both forms: "+12" and "12"
+        texts.append(number)
+    lines = ["G1 X" + t for t in texts]
+    for text, (_, ok, _, has, value) in zip(texts, _scan_lines(lines)):
+        assert ok and has[0]
+        assert struct.pack("<d", value[0]) == struct.pack("<d", float(text)), text
+
+
+def _reading(text: str | None = None, path: Path | None = None):
+    """Everything a reading gives: segments (all fields), warnings, lines, inch, end, or
+    the error's diagnostics."""
+    try:
+        if path is not None:
+            reader = gcode.open_program(path)
+        else:
+            reader = gcode.read_text(text, "t.ngc")
+        segments = list(reader.segments())
+    except gcode.GCodeError as error:
+        return "error", [(str(d), d.col, d.source) for d in error.diagnostics]
+    return ([(s.__class__.__name__, repr(s)) for s in segments],
+            [str(w) for w in reader.warnings], reader.lines, reader.inch, reader.end_line)
+
+
+def test_every_corpus_program_gives_the_same_segments_and_diagnostics_without_the_bulk_path(
+        monkeypatch):
+    from gcode import parser as P
+    from gcode import runner
+
+    files = [p for p in _corpus_files() if p.stat().st_size < 2_000_000]
+    if not files:
+        pytest.skip("corpus not found")
+    bulk = {p: _reading(path=p) for p in files}
+    monkeypatch.setattr(runner, "BULK", False)
+    for p in files:
+        assert _reading(path=p) == bulk[p], p
+    monkeypatch.setattr(P, "_CAM_LINE", lambda text: None)  # and no CAM line path either
+    for p in files:
+        assert _reading(path=p) == bulk[p], p
+
+
+def test_small_windows_and_chunks_give_the_same_readings(monkeypatch):
+    from gcode import runner
+    from gcode.source import FileLines
+
+    files = [p for p in _corpus_files() if p.stat().st_size < 300_000][:25]
+    files += sorted(SAMPLES.glob("*.ngc"))
+    want = {p: _reading(path=p) for p in files}
+    monkeypatch.setattr(runner, "WINDOW", 37)
+    monkeypatch.setattr(runner, "MIN_RUN", 2)
+    monkeypatch.setattr(FileLines, "CHUNK", 301)
+    for p in files:
+        assert _reading(path=p) == want[p], p
+
+
+_RUN = "".join(f"G1 X{i * 0.25:.2f} Y{i % 7 - 3}.5 Z-{i % 3}\n" for i in range(40))
+
+
+@pytest.mark.parametrize("text", [
+    "G21 G90\nG0 X1 Y1 Z1\nG1 F600\n" + _RUN + "M2\n",
+    # a run stopped by: an F below zero, G1 with F0, axis words in a modal arc or with no
+    # motion mode yet, a point out of reach, a syntax error, M2, a closing %
+    "G1 X1 F600\n" + _RUN + "G1 X2 F-5\n" + _RUN + "M2\n",
+    "G1 X1 F600\n" + _RUN + "G1 X2 F0\n" + _RUN + "M2\n",
+    "G1 X1 F600\n" + _RUN + "G2 X3 Y0 I1\nX5 Y0 I1\n" + _RUN + "M2\n",
+    "G21\n" + _RUN + "M2\n",
+    "X1\n" + _RUN + "M2\n",
+    "G1 F600\n" + _RUN + "G1 X99999999999 Y2\n" + _RUN + "M2\n",
+    "G1 F600\n" + _RUN + "G1 X1 X2\n" + _RUN + "G1 Y$\nM2\n",
+    "G1 F600\n" + _RUN + "M2\n" + _RUN,
+    "%\nG1 F600\n" + _RUN + "%\n" + _RUN,
+    # modes changing between runs: G91, G20, G61, G64 P, offsets, G93, comments, blanks
+    "G1 F600\n" + _RUN + "G91\n" + _RUN + "G90\n" + _RUN + "M2\n",
+    "G1 F600\n" + _RUN + "G20\n" + _RUN + "G21 F300\n" + _RUN + "M2\n",
+    "G1 F600\n" + _RUN + "G61\n" + _RUN + "G64 P0.05\n" + _RUN + "G64\n" + _RUN + "M2\n",
+    "G1 F600\n" + _RUN + "G92 X0 Y0\n" + _RUN + "G10 L2 P1 X5 R30\n" + _RUN + "G92.1\n"
+    + _RUN + "M2\n",
+    "G1 F600\n" + _RUN + "G93\nG1 X1 F10\n" + _RUN + "G94 F300\n" + _RUN + "M2\n",
+    "G1 F600\n" + _RUN.replace("\n", "\n\n(cut)\n  \n", 7) + "M2\n",
+    "G0 X1\n" + _RUN.replace("G1", "G0") + "G1 F100\n" + _RUN.replace("G1 ", "") + "M2\n",
+    "G81 X1 Y1 Z-1 R1 F100\n" + _RUN + "G80\n" + _RUN + "M2\n",
+    "G1 F600\n" + _RUN + "o100 repeat [3]\n" + _RUN + "o100 endrepeat\n" + _RUN + "M2\n",
+    "G1 F600\n" + _RUN + "G1 X" + "1" * 16 + "\n" + _RUN + "M2\n",
+    "G1 F600\n" + _RUN,
+])
+def test_programs_give_the_same_reading_without_the_bulk_path(text, monkeypatch):
+    from gcode import runner
+
+    monkeypatch.setattr(runner, "MIN_RUN", 2)
+    bulk = _reading(text)
+    monkeypatch.setattr(runner, "BULK", False)
+    assert _reading(text) == bulk
+    monkeypatch.setattr(runner, "MIN_RUN", 16)
+    monkeypatch.setattr(runner, "BULK", True)
+    assert _reading(text) == bulk
+
+
+def test_a_bulk_run_shares_end_points_and_matches_the_line_by_line_segments():
+    from gcode import runner
+    from gcode.segments import fields
+
+    text = "G21 G90\nG0 X1 Y1 Z1\nG1 F600\n" + _RUN * 20 + "M2\n"
+    bulk = gcode.parse_text(text).segments
+    runner.BULK = False
+    try:
+        plain = gcode.parse_text(text).segments
+    finally:
+        runner.BULK = True
+    assert len(bulk) == len(plain) == 2 + 800
+    for a, b in zip(bulk, plain):
+        assert a.__class__ is b.__class__
+        for name, value in fields(a).items():
+            assert np.array_equal(value, getattr(b, name)), name
+        assert a.length == b.length
+    for a, b in zip(bulk, bulk[1:]):
+        assert b.start is a.end  # one array: the planner relies on them being equal
+        assert not b.end.flags.writeable

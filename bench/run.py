@@ -384,8 +384,13 @@ def bench_jounce(bench: Bench, name: str, path: Path, *, peers: bool) -> None:
             dt, n = _timed(lambda: sum(1 for _ in stream_fn(path)))
             bench.row(name, f"parse streaming ({stream_name})", "lines/s").values.append(lines / dt)
             _clear()
-        for peer, fn in peer_fns.items():
-            dt, n = _timed(lambda: fn(path))
+        for peer, fn in list(peer_fns.items()):
+            try:
+                dt, n = _timed(lambda: fn(path))
+            except Exception as error:  # a peer that cannot read this input: no row
+                bench.log(f"{name}: peer {peer} failed ({type(error).__name__}: {error})")
+                del peer_fns[peer]
+                continue
             bench.row(name, f"peer {peer} parse", "lines/s").values.append(lines / dt)
             info[f"{peer}_items"] = n
             _clear()
@@ -909,8 +914,9 @@ def main(argv: list[str] | None = None) -> int:
             if "corpus" in wanted:
                 for name, rel in CORPUS_PROGRAMS.items():
                     path = args.corpus / rel
-                    if path.is_file():
-                        bench_jounce(bench, name, path, peers=False)
+                    if path.is_file():  # the peers on tiger.nc, the largest CAM program
+                        bench_jounce(bench, name, path,
+                                     peers=not args.no_peers and name == "tiger.nc")
                     else:
                         bench.row(name, "parse", "lines/s", note="corpus file absent")
             report = table(bench)

@@ -28,7 +28,7 @@ reading. The sign is applied last, so that ``-0.0`` stays negative zero.
 from __future__ import annotations
 
 import re
-from bisect import bisect_left
+from bisect import bisect_right
 from itertools import compress
 
 import numpy as np
@@ -110,13 +110,14 @@ class CamScan:
     Per line ``k`` of the window (0-based): ``ok[k]`` is True for a CAM line the bulk path
     reads exactly, or a blank line; ``g[k]`` is 0 or 1 for a G0 / G1 word, -1 for none;
     ``has[k, a]`` and ``value[k, a]`` the presence and value of the X, Y, Z, F words
-    (a = 0..3). ``run_end(k)`` is the first line at or after ``k`` that is not ok
-    (``count`` if none).
+    (a = 0..3); ``taken`` the number of lines that are ok; ``next_run`` finds the runs
+    of at least ``min_run`` lines that are ok.
     """
 
-    __slots__ = ("first", "count", "ok", "g", "has", "value", "_stop")
+    __slots__ = ("first", "count", "ok", "g", "has", "value", "taken", "_starts", "_ends")
 
-    def __init__(self, lines: list[str], first: int, count: int, shapes: Shapes):
+    def __init__(self, lines: list[str], first: int, count: int, shapes: Shapes,
+                 min_run: int = 1):
         self.first = first
         self.count = count
         window = lines[first:first + count]
@@ -163,9 +164,19 @@ class CamScan:
         self.g = g
         self.has = has
         self.value = values
-        self._stop = np.flatnonzero(~ok).tolist()  # the lines not ok
+        stop = np.flatnonzero(~ok)  # the lines not ok
+        self.taken = count - len(stop)
+        # The runs of at least ``min_run`` lines that are ok: [start, end).
+        starts = np.concatenate(([0], stop + 1))
+        ends = np.concatenate((stop, [count]))
+        long = ends - starts >= min_run
+        self._starts = starts[long].tolist()
+        self._ends = ends[long].tolist()
 
-    def run_end(self, k: int) -> int:
-        stop = self._stop
-        i = bisect_left(stop, k)
-        return stop[i] if i < len(stop) else self.count
+    def next_run(self, k: int) -> tuple[int, int]:
+        """The next run of lines that are ok, from line ``k`` on: (start, end), start >= k,
+        ``(count, count)`` if there is none (a run ``k`` is in starts at ``k``)."""
+        i = bisect_right(self._ends, k)
+        if i == len(self._ends):
+            return self.count, self.count
+        return max(self._starts[i], k), self._ends[i]

@@ -39,6 +39,9 @@ WINDOW = 8192
 MIN_RUN = 16
 #: While the interpreter is not ready for bulk runs, lines between two checks.
 READY_CHECK = 32
+#: A window with fewer than one line in this many for bulk runs is not worth its scan:
+#: the next this-many windows' worth of lines go one by one.
+SPARSE = 8
 
 _MISSING = object()
 
@@ -212,6 +215,7 @@ class Run:
         run_cam = interp.run_cam
         bulk_on = BULK and interp.fast
         scan = scan_of = None
+        rest_until = 0  # no windows scanned before this line
         shapes = Shapes(parser_module._CAM_LINE)
         error: Diagnostic | None = None
         item = None
@@ -234,15 +238,17 @@ class Run:
                 item = None
                 while i < end:
                     limit = end
-                    if bulk_on and parser.started and cam_ready():
+                    if bulk_on and parser.started and cam_ready() and n >= rest_until:
                         if scan is None or scan_of is not lines or not (
                                 scan.first <= i < scan.first + scan.count):
-                            scan = CamScan(lines, i, min(WINDOW, end - i), shapes)
+                            scan = CamScan(lines, i, min(WINDOW, end - i), shapes, MIN_RUN)
                             scan_of = lines
+                            if scan.taken * SPARSE < scan.count:  # hardly a CAM program
+                                rest_until = n + SPARSE * scan.count
                         k = i - scan.first
-                        j = scan.run_end(k)
-                        if j - k >= MIN_RUN:
-                            ran = run_cam(scan, k, j, n)
+                        start, stop_at = scan.next_run(k)
+                        if start == k:
+                            ran = run_cam(scan, k, stop_at, n)
                             i += ran
                             n += ran
                             if len(segments) >= batch:
@@ -253,11 +259,11 @@ class Run:
                                 yield segments
                                 gc.disable()
                                 segments = interp.segments
-                            if ran == j - k:
+                            if ran == stop_at - k:
                                 continue
                             limit = i + 1  # the line that stopped the run
-                        else:  # too short a run: one by one, up to the next line not ok
-                            limit = scan.first + min(j + 1, scan.count)
+                        else:  # one by one up to the next run (or the window's end)
+                            limit = scan.first + start
                     elif bulk_on:
                         limit = min(end, i + READY_CHECK)
                     for i in range(i, limit):

@@ -17,8 +17,10 @@ Public API::
 
 Reading goes ``source`` lines -> ``parser`` (which uses ``lexer`` and ``expr``) ->
 blocks -> ``interpreter`` (with ``params`` and ``cycles``) -> ``segments``, driven by
-``runner`` one line at a time; ``control`` runs o-word subroutines and loops, keeping
-only the lines they come back to, so a plain CAM program streams in constant memory.
+``runner`` one line at a time, except that runs of plain CAM lines (G0/G1 X Y Z F) are
+recognised by ``bulk`` and executed together by ``Interpreter.run_cam``, with the same
+result; ``control`` runs o-word subroutines and loops, keeping only the lines they come
+back to, so a plain CAM program streams in constant memory.
 Syntax errors are collected over the whole file (one per line, up to
 ``parser.MAX_ERRORS``); the interpreter stops at the first semantic error. All of them
 are raised together, in source order, as one ``GCodeError`` (a stream raises it when it

@@ -65,6 +65,7 @@ _PLAIN = frozenset("0123456789.")
 # ``_cam_block`` makes its block straight from the match; every other line (comments,
 # other words or orders, lower case, blanks inside a word) takes the general path,
 # which gives the same block for these lines too (tests/test_speed_equivalence.py).
+# ``bulk`` recognises runs of these lines with this same expression (once per line shape).
 _WORD = r"(?:({letter})(" + _NUMBER + r")[ \t]*+)?+"
 _CAM_LINE = re.compile(r"[ \t]*+(?:(G)(0?[01])(?![0-9.])[ \t]*+)?+"
                        + "".join(_WORD.format(letter=c) for c in "XYZF"), re.ASCII).fullmatch

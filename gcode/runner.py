@@ -3,7 +3,10 @@
 What lives here: ``Run``, one reading of one program. It pulls lines from a
 ``source.Lines`` as it needs them, parses each line once, hands blocks to the
 ``interpreter`` and yields the segments it emits in batches, so that a program of any
-length goes through in bounded memory. After the first error it keeps reading the rest of
+length goes through in bounded memory. Where it reads straight on, it scans windows of
+lines with ``bulk.CamScan`` and hands runs of plain CAM lines to
+``Interpreter.run_cam`` whole; a line a run stops at, and every other line, goes through
+the parser and ``Interpreter.execute`` (so every diagnostic is the per-line path's). After the first error it keeps reading the rest of
 the file for syntax errors only (as ``parse_file`` always has) and raises them all
 together as one ``GCodeError``. What does not live here: the meaning of words and codes
 (``interpreter``), the syntax of a line (``parser``).

@@ -35,7 +35,8 @@ import numpy as np
 
 #: Numbers with more digits than this take the per-line path (exactness: 10**15 < 2**53).
 MAX_DIGITS = 15
-#: Shapes judged per reading at most; a line of any other shape takes the per-line path.
+#: Shapes kept per reading at most (the CAM ones first); a line of a CAM shape beyond
+#: them takes the per-line path.
 MAX_SHAPES = 4096
 
 _COLUMN = {ord(c): i for i, c in enumerate("XYZFG")}  # where a word goes in CamScan
@@ -67,10 +68,12 @@ class Shapes(dict):
         self._arrays = None
 
     def __missing__(self, shape: bytes) -> int:
-        if len(self._words) >= MAX_SHAPES:
-            return 0  # not kept: a program with this many shapes is no plain CAM program
-        number = self._judge(shape)
-        self[shape] = number
+        if len(self) >= MAX_SHAPES:  # memory stays bounded: forget the other shapes
+            for other in [k for k, v in self.items() if not v]:
+                del self[other]
+        number = self._judge(shape) if len(self._words) < MAX_SHAPES else 0
+        if len(self) < MAX_SHAPES:
+            self[shape] = number
         return number
 
     def _judge(self, shape: bytes) -> int:

@@ -588,3 +588,18 @@ def test_a_bulk_run_shares_end_points_and_matches_the_line_by_line_segments():
     for a, b in zip(bulk, bulk[1:]):
         assert b.start is a.end  # one array: the planner relies on them being equal
         assert not b.end.flags.writeable
+
+
+def test_the_shapes_kept_stay_bounded_and_keep_the_cam_shapes(monkeypatch):
+    from gcode import bulk
+    from gcode import parser as P
+
+    monkeypatch.setattr(bulk, "MAX_SHAPES", 50)
+    shapes = bulk.Shapes(P._CAM_LINE)
+    cam = shapes[b"G9 X99.9 Y-9.99"]
+    assert cam > 0
+    for i in range(500):  # lines of many shapes that are no CAM lines
+        assert shapes[b"(" + b"?" * i + b")"] == 0
+        assert len(shapes) <= 50
+    assert shapes[b"G9 X99.9 Y-9.99"] == cam  # kept all along
+    assert shapes[b"G99 Z9.9999"] > 0  # and a new CAM shape is still judged

@@ -256,11 +256,7 @@ class Run:
                             n += ran
                             if len(segments) >= batch:
                                 source.next = n  # the consumer may look (tests do)
-                                interp.segments = []
-                                if gc_enabled:
-                                    gc.enable()
-                                yield segments
-                                gc.disable()
+                                yield from self._hand_over(gc_enabled)
                                 segments = interp.segments
                             if ran == stop_at - k:
                                 continue
@@ -288,11 +284,7 @@ class Run:
                             break
                         if len(segments) >= batch:
                             source.next = n  # the consumer may look (tests do)
-                            interp.segments = []
-                            if gc_enabled:
-                                gc.enable()
-                            yield segments
-                            gc.disable()
+                            yield from self._hand_over(gc_enabled)
                             segments = interp.segments
                     else:
                         i = limit
@@ -322,11 +314,7 @@ class Run:
                     if interp.end_line is not None:
                         break
                     if len(segments) >= BATCH:
-                        interp.segments = []
-                        if gc_enabled:
-                            gc.enable()
-                        yield segments
-                        gc.disable()
+                        yield from self._hand_over(gc_enabled)
                         segments = interp.segments
                     continue
             if item.__class__ is Control or item.__class__ is Subprogram:
@@ -373,6 +361,16 @@ class Run:
         if broken:
             errors = parse_errors + ([error] if error is not None else [])
             raise GCodeError(sorted(errors, key=lambda d: (d.line, d.col)))
+
+    def _hand_over(self, gc_enabled: bool) -> Iterator[list]:
+        """Yield the segments made so far; the garbage collector runs (if it was on)
+        while the consumer has them."""
+        segments = self.interp.segments
+        self.interp.segments = []
+        if gc_enabled:
+            gc.enable()
+        yield segments
+        gc.disable()
 
     def _check_rest(self) -> None:
         """Parse the lines not yet read for syntax errors only, as far as a program end."""

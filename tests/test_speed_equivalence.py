@@ -275,16 +275,10 @@ def test_every_corpus_line_the_cam_path_takes_gives_the_general_paths_block():
         assert taken > 100_000  # tiger.nc alone has ~60 000 such lines
 
 
-@pytest.mark.parametrize("seed", range(3))
-def test_random_cam_like_lines_give_the_general_paths_block_or_take_the_general_path(seed):
-    from gcode import parser as P
-
-    rng = random.Random(seed)
-    numbers = ["1", "-2.5", ".5", "+3.", "7.25", "0", "-0.0000", "12345.6789", "9" * 320]
-    odd = ["G2", "G10", "G1.", "g1", "A1", "x1", "-", ".", "1e5", "(c)", ";x", "N10", "%",
-           "#1", "[1]", "00", "1", "X", "G", "\t", "  "]
-    taken = 0
-    for _ in range(3000):
+def _random_cam_lines(rng: random.Random, count: int, numbers: list[str], odd: list[str]):
+    """CAM-like lines: G0/G1 and X Y Z F words, sometimes with an odd word, reordered,
+    with blanks between them."""
+    for _ in range(count):
         parts = []
         if rng.random() < 0.7:
             parts.append(rng.choice(["G0", "G1", "G00", "G01"]))
@@ -295,7 +289,19 @@ def test_random_cam_like_lines_give_the_general_paths_block_or_take_the_general_
             parts.insert(rng.randrange(len(parts) + 1), rng.choice(odd))
         if rng.random() < 0.1:
             rng.shuffle(parts)
-        text = "".join(rng.choice(["", " ", " ", "\t", "  "]) + p for p in parts)
+        yield "".join(rng.choice(["", " ", " ", "\t", "  "]) + p for p in parts)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_random_cam_like_lines_give_the_general_paths_block_or_take_the_general_path(seed):
+    from gcode import parser as P
+
+    rng = random.Random(seed)
+    numbers = ["1", "-2.5", ".5", "+3.", "7.25", "0", "-0.0000", "12345.6789", "9" * 320]
+    odd = ["G2", "G10", "G1.", "g1", "A1", "x1", "-", ".", "1e5", "(c)", ";x", "N10", "%",
+           "#1", "[1]", "00", "1", "X", "G", "\t", "  "]
+    taken = 0
+    for text in _random_cam_lines(rng, 3000, numbers, odd):
         match = P._CAM_LINE(text)
         if match is None or match.lastindex is None:
             continue
@@ -443,19 +449,7 @@ def test_random_cam_like_lines_are_scanned_as_the_cam_path_reads_them(seed):
     odd = ["G2", "G10", "G1.", "g1", "A1", "x1", "-", ".", "1e5", "(c)", ";x", "N10", "%",
            "#1", "[1]", "00", "1", "X", "G", "\t", "  ", "G001", "G01.", "G1-", "--1", "X1.2.3",
            "é", "\x0c", "G00", "G0", "G11", "G 1", "X 1"]
-    lines = []
-    for _ in range(4000):
-        parts = []
-        if rng.random() < 0.7:
-            parts.append(rng.choice(["G0", "G1", "G00", "G01"]))
-        for letter in "XYZF":
-            if rng.random() < 0.6:
-                parts.append(letter + rng.choice(numbers))
-        if rng.random() < 0.3:
-            parts.insert(rng.randrange(len(parts) + 1), rng.choice(odd))
-        if rng.random() < 0.1:
-            rng.shuffle(parts)
-        lines.append("".join(rng.choice(["", " ", " ", "\t", "  "]) + p for p in parts))
+    lines = list(_random_cam_lines(rng, 4000, numbers, odd))
     taken = 0
     for text, ok, g, has, value in _scan_lines(lines, window=97):
         taken += _check_scanned_line(text, ok, g, has, value)

@@ -77,13 +77,14 @@ from __future__ import annotations
 import functools
 import math
 from math import comb
+from pathlib import Path
 from typing import Iterable, Iterator
 
 import numpy as np
 
 from gcode.segments import Arc, Dwell, Line
 
-from . import _ORDER, plan_profile, reach, transition
+from . import _ORDER, profile_duration, reach, transition
 from .caps import Caps, arc_length_derivatives, curve_caps, segment_caps
 from .junction import TANGENT_TOL, curvature_vector, end_tangent, junction_feed
 from .limits import Limits
@@ -209,11 +210,10 @@ def _line_controls(corner, t_in, t_out, d: float) -> np.ndarray:
     return corner + a[:, None] * t_in + b[:, None] * t_out
 
 
-@functools.cache
-def _line_shape_table(count: int = 1024):
+def _compute_line_shape_table(count: int = 1024) -> np.ndarray:
     """Length and the ``_shape`` bounds (largest curvature, curvature rate, |p3|, |p4|) of
     the two-line blend with d = 1, over turn angles from 0 to the reversal limit (planar,
-    so the rate is |k'|); built on first use."""
+    so the rate is |k'|): rows angle, length and the four bounds, ``count`` columns."""
     angles = np.linspace(0.0, 2.0 * math.asin(0.5 * _REVERSAL), count)
     t_in = np.array([1.0, 0.0, 0.0])
     t_out = np.stack([np.cos(angles), np.sin(angles), np.zeros(count)], axis=1)
@@ -223,7 +223,23 @@ def _line_shape_table(count: int = 1024):
     derivs = _derivative_controls(control)
     lengths = np.linalg.norm(_LEN_BASIS @ derivs[0], axis=-1) @ _LEN_WEIGHTS
     bounds = _shape([x[1:] for x in derivs])  # the straight line (0) has none
-    return (angles, lengths) + tuple(np.concatenate(([0.0], x)) for x in bounds)
+    return np.stack((angles, lengths) + tuple(np.concatenate(([0.0], x)) for x in bounds))
+
+
+# ``_compute_line_shape_table()`` as computed once and stored (half a second of numpy
+# that every run would otherwise spend); tests recompute it and compare (to rounding).
+LINE_SHAPE_FILE = Path(__file__).with_name("line_shape_table.npy")
+
+
+@functools.cache
+def _line_shape_table() -> tuple[list[float], ...]:
+    """The rows of the line-shape table as lists of floats (``LINE_SHAPE_FILE``, or
+    computed where it is missing); built on first use."""
+    try:
+        table = np.load(LINE_SHAPE_FILE, allow_pickle=False)
+    except OSError:
+        table = _compute_line_shape_table()
+    return tuple(row.tolist() for row in table)
 
 
 def line_shape(turn: float) -> tuple[float, ...]:
@@ -236,7 +252,7 @@ def line_shape(turn: float) -> tuple[float, ...]:
     i = min(int(x), len(angles) - 2)
     f = x - i
     length = lengths[i] + f * (lengths[i + 1] - lengths[i])
-    return (float(length),) + tuple(float(max(b[i], b[i + 1])) for b in bounds)
+    return (length,) + tuple(max(b[i], b[i + 1]) for b in bounds)
 
 
 def _scaled_shape(turn: float, d: float) -> tuple[float, tuple[float, ...]]:
@@ -526,12 +542,43 @@ def _arc_distance(a: Line | Arc, b: Line | Arc, tol: float) -> float:
 
 def _trimmed(seg: Line | Arc, start_cut: float, end_cut: float) -> Line | Arc | None:
     """``seg`` shortened by the given arc lengths at each end (None if nothing is left);
-    an arc keeps its centre, plane and radius law."""
+    an arc keeps its centre, plane and radius law.
+
+    The pieces of a corner are asked for again (to run the corner both ways, to emit
+    them, at the next corner): the last few are kept, so a repeat is the same object
+    (with its length already measured)."""
     if start_cut <= 0.0 and end_cut <= 0.0:
         return seg
+    key = (id(seg), start_cut, end_cut)
+    kept = _TRIMMED.get(key)
+    if kept is not None and kept[0] is seg:
+        return kept[1]
+    piece = _trim(seg, start_cut, end_cut)
+    if len(_TRIMMED) >= 16:
+        _TRIMMED.clear()
+    _TRIMMED[key] = (seg, piece)
+    return piece
+
+
+# ``_trimmed``'s last pieces by (id(segment), cuts); each entry holds its segment, so a
+# reused id is seen.
+_TRIMMED: dict[tuple, tuple] = {}
+
+
+def _trim(seg: Line | Arc, start_cut: float, end_cut: float) -> Line | Arc | None:
     L = seg.length
     if L - start_cut - end_cut <= 1e-12 * max(L, 1.0):
         return None
+    if isinstance(seg, Line) and seg.rotary is None:
+        # Line.point's operations, per coordinate
+        a, b = seg.start.tolist(), seg.end.tolist()
+        u0, u1 = start_cut / L, (L - end_cut) / L
+        start = seg.start if start_cut <= 0.0 else \
+            np.array([x * (1.0 - u0) + y * u0 for x, y in zip(a, b)])
+        end = seg.end if end_cut <= 0.0 else \
+            np.array([x * (1.0 - u1) + y * u1 for x, y in zip(a, b)])
+        return Line(start, end, seg.feed, seg.line, rapid=seg.rapid,
+                    exact_stop=seg.exact_stop, blend_tol=seg.blend_tol)
     start, end = seg.point(np.array([start_cut, L - end_cut]))
     if start_cut <= 0.0:
         start = seg.start
@@ -594,18 +641,21 @@ def _short(family: str, feed: float, len_in: float, len_out: float, limits: Limi
 
 
 def _local_time(segments: list, limits: Limits, period: float, family: str) -> float:
-    """Time to run ``segments`` from rest to rest (lookahead and profiles, no blending)."""
-    from .lookahead import lookahead  # the lookahead blends through this module
+    """Time to run ``segments`` from rest to rest (lookahead and profiles, no blending):
+    the sum of ``plan_profile(...).duration`` over the runs, the very float, from their
+    phase durations alone (``_duration``)."""
+    from .lookahead import rest_to_rest  # the lookahead blends through this module
 
     total = 0.0
-    for unit, v0, v1 in lookahead(segments, limits, family, period, blend=False):
+    for unit, v0, v1 in rest_to_rest(segments, limits, family, period):
         total += _duration(family, unit.length, v0, v1, unit.caps)
     return total
 
 
-# ``plan_profile(...).duration`` by its arguments: the two ways round a corner share the
-# runs before it, and the next corner's prefix ran in this one's (about one call in six
-# repeats). A pure function of the floats, so a repeat is the very same float.
+# ``profile_duration`` (``plan_profile(...).duration`` without the profile) by its
+# arguments: the two ways round a corner share the runs before it, and the next corner's
+# prefix ran in this one's (about one call in six repeats). A pure function of the
+# floats, so a repeat is the very same float.
 _DURATIONS: dict = {}
 _DURATIONS_MAX = 4096
 
@@ -613,12 +663,11 @@ _DURATIONS_MAX = 4096
 def _duration(family: str, length: float, v0: float, v1: float, c: Caps) -> float:
     if math.copysign(1.0, v0) < 0.0 or math.copysign(1.0, v1) < 0.0:
         # -0.0 == 0.0 as a key: a signed zero is planned, not looked up
-        return plan_profile(family, length, v0, v1, c.feed, c.accel, c.jerk, c.snap).duration
+        return profile_duration(family, length, v0, v1, c.feed, c.accel, c.jerk, c.snap)
     key = (family, length, v0, v1, c.feed, c.accel, c.jerk, c.snap)
     found = _DURATIONS.get(key)
     if found is None:
-        found = plan_profile(family, length, v0, v1, c.feed, c.accel, c.jerk,
-                             c.snap).duration
+        found = profile_duration(family, length, v0, v1, c.feed, c.accel, c.jerk, c.snap)
         if len(_DURATIONS) >= _DURATIONS_MAX:
             _DURATIONS.clear()
         _DURATIONS[key] = found
@@ -740,10 +789,11 @@ def _merged(segments: Iterable, default_tol: float) -> Iterator[tuple[object, fl
                 chord = b - a
                 inner = points[1:count]
                 L2 = float(chord @ chord)
-                u = (np.clip(((inner - a) @ chord) / L2, 0.0, 1.0) if L2 > 1e-18
-                     else 0.0 * inner[:, 0])
+                # np.clip's values (a zero's sign aside, which the squares drop)
+                u = (np.minimum(np.maximum(((inner - a) @ chord) / L2, 0.0), 1.0)
+                     if L2 > 1e-18 else 0.0 * inner[:, 0])
                 off = inner - (a + u[:, None] * chord)
-                far = math.sqrt(float(np.max(np.einsum("ij,ij->i", off, off))))
+                far = math.sqrt(float(np.einsum("ij,ij->i", off, off).max()))
                 if L2 <= 1e-18:  # a chain back to its start: keep the loop
                     far = math.inf
                 if far <= tol:

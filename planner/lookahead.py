@@ -2,8 +2,9 @@
 
 What lives here: ``lookahead``, which groups segments into runs (``path.Run``), bounds
 the feed at each junction (``junction``), and streams ``(unit, v_in, v_out)`` triples
-whose boundary feeds the profile of each run can always meet. What does not: the
-profiles themselves, or sampling.
+whose boundary feeds the profile of each run can always meet, and ``rest_to_rest``, the
+same for a few segments planned from rest to rest at once (the trial runs of corner
+blending's decision). What does not: the profiles themselves, or sampling.
 
 Feasibility in this family is not monotone. A profile keeps acceleration and jerk zero at
 both ends, so the fastest change between two feeds covers (v_a + v_b) / 2 * T(|v_b - v_a|);
@@ -48,6 +49,7 @@ batch, see ``_Queue``): memory does not grow with the length of the program.
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from dataclasses import dataclass
 from typing import Iterable, Iterator
@@ -104,6 +106,10 @@ class Unit:
             self.length = self.run.length
 
 
+# Caps that passed ``planner.reach``'s checks, with their feed-change models.
+_MODELS: dict[tuple, object] = {}
+
+
 class _Queue:
     """The runs waiting for their feeds (see the module docstring).
 
@@ -123,15 +129,28 @@ class _Queue:
         self.head_feed = 0.0
 
     def _model(self, unit: Unit):
+        """The unit's feed-change model; sets ``reach0``, its reach from rest."""
         if unit.model is None:
             c = unit.caps
-            reach(self.family, unit.length, 0.0, c.feed, c.accel, c.jerk, c.snap)  # validates
-            unit.model = transition.feed_change(self.order, c.accel, c.jerk, c.snap)
+            key = (self.order, c.feed, c.accel, c.jerk, c.snap)
+            model = _MODELS.get(key)
+            if model is None or not 0.0 <= unit.length < math.inf:
+                # ``planner.reach`` raises for bad caps or length, once per caps
+                reach(self.family, unit.length, 0.0, c.feed, c.accel, c.jerk, c.snap)
+                model = transition.feed_change(self.order, c.accel, c.jerk, c.snap)
+                if len(_MODELS) >= 4096:
+                    _MODELS.clear()
+                _MODELS[key] = model
+            unit.model = model
+            unit.reach0 = transition.reach(model, unit.length, 0.0, c.feed)
         return unit.model
 
     def _reach(self, unit: Unit, v: float) -> float:
         """``planner.reach`` for the unit's caps, without re-validating them per call."""
-        return transition.reach(self._model(unit), unit.length, v, unit.caps.feed)
+        model = self._model(unit)
+        if v == 0.0:  # from rest (or -0.0, which reach treats alike): known
+            return unit.reach0
+        return transition.reach(model, unit.length, v, unit.caps.feed)
 
     def _lowest(self, unit: Unit) -> float:
         """The end feed w* in [0, cap] where ``reach(unit, w)`` is lowest (golden section:
@@ -156,8 +175,9 @@ class _Queue:
     def _back(self, unit: Unit, after: float) -> float:
         if unit.on_curve:
             return min(unit.junction, self._reach(unit, max(after, self._lowest(unit))))
-        if unit.reach0 < 0.0:
-            unit.reach0 = self._reach(unit, 0.0)
+        self._model(unit)  # sets reach0
+        if unit.reach0 >= unit.junction:  # the junction bounds it whatever follows
+            return unit.junction
         return min(unit.junction, max(unit.reach0, self._reach(unit, after)))
 
     def _end_feed(self, unit: Unit, v_in: float, limit: float) -> float:
@@ -221,9 +241,31 @@ class _Queue:
 
 def segment_limits(seg, limits: Limits) -> Caps:
     """The caps of one segment: its own ``caps(limits)`` if it has one (blends, NURBS
-    pieces), else ``planner.caps.segment_caps`` (lines and arcs)."""
+    pieces), else ``planner.caps.segment_caps`` (lines and arcs).
+
+    Without per-axis limits the caps of a line that turns no rotary axis depend on its
+    feed (and whether it is a rapid) alone: those are kept per feed (``_LINE_CAPS``)."""
     own = getattr(seg, "caps", None)
-    return own(limits) if own is not None else segment_caps(seg, limits)
+    if own is not None:
+        return own(limits)
+    if seg.__class__ is Line and seg.rotary is None and not limits.has_axis_limits:
+        memo = _LINE_CAPS.get(id(limits))
+        if memo is None or memo[0] is not limits:
+            memo = _LINE_CAPS[id(limits)] = (limits, {})
+            if len(_LINE_CAPS) > 8:
+                _LINE_CAPS.clear()
+                _LINE_CAPS[id(limits)] = memo
+        key = (seg.rapid, seg.feed)
+        caps = memo[1].get(key)
+        if caps is None:
+            caps = memo[1][key] = segment_caps(seg, limits)
+        return caps
+    return segment_caps(seg, limits)
+
+
+# ``segment_caps`` of plain lines by limits and (rapid, feed); each entry holds its
+# limits, so an id reused by other limits is seen.
+_LINE_CAPS: dict[int, tuple[Limits, dict]] = {}
 
 
 def _envelope(order: int, run: Caps, run_length: float, excess: float, caps: Caps,
@@ -255,6 +297,47 @@ def _envelope(order: int, run: Caps, run_length: float, excess: float, caps: Cap
     if higher is caps:
         return (merged, excess + length) if excess + length <= room else None
     return (merged, run_length) if run_length <= room else None
+
+
+# The junctions of a corner's pieces are met again: running the corner both ways, at
+# the next corner, in the program's own lookahead (``planner.blend`` hands on the very
+# objects). The last few by the pair's ids; each entry holds its pair (and limits), so a
+# reused id is seen.
+_PAIRS_KEPT = 256
+_TURNED: dict[tuple, tuple] = {}
+_JUNCTIONS: dict[tuple, tuple] = {}
+
+
+def _turned(before, after) -> tuple:
+    """``turn_and_bend(before, after)``, kept for repeats."""
+    key = (id(before), id(after))
+    kept = _TURNED.get(key)
+    if kept is not None and kept[0] is before and kept[1] is after:
+        return kept[2]
+    turned = turn_and_bend(before, after)
+    if len(_TURNED) >= _PAIRS_KEPT:
+        _TURNED.clear()
+    _TURNED[key] = (before, after, turned)
+    return turned
+
+
+def _junction(before, after, limits: Limits, period: float, family: str, turned) -> float:
+    """``junction_feed(before, after, ...)``, kept for repeats (``turned``, if given, is
+    ``turn_and_bend(before, after)``, which does not change the value)."""
+    key = (id(before), id(after), id(limits), period, family)
+    kept = _JUNCTIONS.get(key)
+    if kept is not None and kept[0] is before and kept[1] is after and kept[2] is limits:
+        return kept[3]
+    feed = junction_feed(before, after, limits, period, family, turned)
+    if len(_JUNCTIONS) >= _PAIRS_KEPT:
+        _JUNCTIONS.clear()
+    _JUNCTIONS[key] = (before, after, limits, feed)
+    return feed
+
+
+def _moves(turn, bend) -> bool:
+    """``turn.any() or bend.any()`` of two 3-vectors, without numpy's reduction."""
+    return any(turn.tolist()) or any(bend.tolist())
 
 
 def _inside_curve(before, after) -> bool:
@@ -293,6 +376,28 @@ def lookahead(segments: Iterable[Line | Arc | Dwell], limits: Limits, family: st
     if blend and not exact_stop:
         segments = blend_corners(segments, limits, period, blend_tol, family)
     queue = _Queue(family)
+    for unit in _units(segments, limits, family, period, exact_stop):
+        yield from queue.push(unit)
+    yield from queue.finish()
+
+
+def rest_to_rest(segments: list, limits: Limits, family: str,
+                 period: float) -> list[tuple[Unit, float, float]]:
+    """``list(lookahead(segments, ..., blend=False))`` for a few lines, arcs and blends
+    (no NURBS, no dwells), from rest to rest: the same runs and feeds, without the
+    streaming."""
+    queue = _Queue(family)
+    out: list[tuple[Unit, float, float]] = []
+    for unit in _units(segments, limits, family, period, False):
+        out.extend(queue.push(unit))
+    out.extend(queue.finish())
+    return out
+
+
+def _units(segments: Iterable, limits: Limits, family: str, period: float,
+           exact_stop: bool) -> Iterator[Unit]:
+    """The runs (and dwells) of ``segments`` in order, each with its junction limit: the
+    grouping of ``lookahead`` (module docstring)."""
     pending: list[Line | Arc] = []
     pending_caps: Caps | None = None
     previous: Unit | None = None  # the run before the pending one (None after a stop)
@@ -300,7 +405,7 @@ def lookahead(segments: Iterable[Line | Arc | Dwell], limits: Limits, family: st
     # turn_and_bend(previous run's last segment, pending[0]) where the merge test made it
     entry: tuple | None = None
 
-    def close_run() -> Iterator[tuple[Unit, float, float]]:
+    def close_run() -> Unit:
         nonlocal pending, previous, kicked
         caps = pending_caps
         if kicked:
@@ -313,19 +418,19 @@ def lookahead(segments: Iterable[Line | Arc | Dwell], limits: Limits, family: st
         if before is not None and not before.exact_stop and (
                 not exact_stop or _inside_curve(before, unit.run.first)):
             unit.junction = min(unit.caps.feed, previous.caps.feed,
-                                junction_feed(before, unit.run.first, limits, period,
-                                              family, entry))
+                                _junction(before, unit.run.first, limits, period,
+                                          family, entry))
         previous, pending, kicked = unit, [], False
-        yield from queue.push(unit)
+        return unit
 
     order = _ORDER[family]
     pending_length = excess = 0.0  # the pending run's length, and see ``_envelope``
     for seg in segments:
         if isinstance(seg, Dwell):
             if pending:
-                yield from close_run()
+                yield close_run()
             previous = None
-            yield from queue.push(Unit(None, seg, None))
+            yield Unit(None, seg, None)
             continue
         if seg.length < MIN_LENGTH:
             continue
@@ -336,25 +441,24 @@ def lookahead(segments: Iterable[Line | Arc | Dwell], limits: Limits, family: st
             if ((not exact_stop or _inside_curve(tail, seg)) and not tail.exact_stop
                     and len(pending) < MAX_RUN_SEGMENTS):
                 if caps == pending_caps:
-                    turned = turn, bend = turn_and_bend(tail, seg)
+                    turned = turn, bend = _turned(tail, seg)
                     if run_kicks_fit(tail, seg, caps.feed, limits, period, MERGE_SHARE,
                                      turned):
                         pending.append(seg)
                         pending_length += seg.length
-                        kicked = kicked or bool(turn.any() or bend.any())
+                        kicked = kicked or _moves(turn, bend)
                         continue
                 elif isinstance(seg, Blend) or isinstance(tail, Blend):
-                    turned = turn, bend = turn_and_bend(tail, seg)
-                    merged = None if (turn.any() or bend.any()) else _envelope(
+                    turned = turn, bend = _turned(tail, seg)
+                    merged = None if _moves(turn, bend) else _envelope(
                         order, pending_caps, pending_length, excess, caps, seg.length)
                     if merged is not None:
                         pending.append(seg)
                         pending_caps, excess = merged
                         pending_length += seg.length
                         continue
-            yield from close_run()
+            yield close_run()
         pending, pending_caps, entry = [seg], caps, turned
         pending_length, excess = seg.length, 0.0
     if pending:
-        yield from close_run()
-    yield from queue.finish()
+        yield close_run()

@@ -39,10 +39,12 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
-from scipy.interpolate import BSpline
+
+if TYPE_CHECKING:  # scipy.interpolate takes ~0.6 s to import: only when a curve is evaluated
+    from scipy.interpolate import BSpline
 
 MAX_ORDER = 6  # Fanuc accepts rank 2..4; the issue asks for up to 6 (degree 5)
 ARC_TOL = 1e-13
@@ -275,6 +277,8 @@ class NurbsCurve:
     def _splines(self) -> tuple[BSpline, BSpline]:
         """The homogeneous curve (w P, w) as a B-spline in u, and the same reversed (in -u),
         which evaluates left-sided limits at knots."""
+        from scipy.interpolate import BSpline
+
         c = np.column_stack([self.control_points * self.weights[:, None], self.weights])
         p = self.degree
         forward = BSpline.construct_fast(self.knots, c, p)

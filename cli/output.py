@@ -10,11 +10,26 @@ Both formats have the same columns (``COLUMNS``, with ``a``, ``b``, ``c`` after 
 the rotary axes a program uses: ``columns``). CSV rounds them (``*_DECIMALS``);
 Parquet keeps the float64 values as computed, zstd-compressed, one row group per chunk
 so that memory stays bounded.
+
+CSV text: a value is rounded as ``numpy.round(v, decimals)`` does (``rint(v * 10**d)``,
+then divided by ``10**d``) and written as the shortest decimal that reads back as that
+double, in fixed notation from 1e-6 up to 1e10 and in exponent notation (``1.5e-7``)
+outside, as pyarrow's CSV writer writes float64 (these are its bytes). ``csv_rows`` makes
+that text with numpy, a block of rows at a time, without per-value Python work: with
+``k = rint(v * 10**d)`` an integer below 1e15, the decimal ``k / 10**d`` has at most 15
+significant digits, so no other decimal of that length or shorter reads back as the same
+double, and the shortest text is ``k``'s digits with the point put in and trailing zeros
+dropped. Each value becomes a few 4-byte words of text from digit tables (its integer
+part right-aligned with its separator and sign, its fraction left-aligned), padded with
+NUL bytes; a row is its values' words side by side, and one filter over the block's bytes
+drops the NULs. Values outside that range (tiny but nonzero, 1e8 and more, not finite)
+are few; pyarrow's own cast to text writes those.
 """
 
 from __future__ import annotations
 
 import contextlib
+import functools
 import os
 import queue
 import tempfile
@@ -92,35 +107,192 @@ def atomic_output(path: Path) -> Iterator[Path]:
         raise
 
 
-def _table(chunk: Samples, rotary: str = ""):
+# ------------------------------------------------------------------------ CSV text
+
+# Rows formatted together: a block's arrays stay in the core's cache.
+_BLOCK_ROWS = 8192
+_U32 = np.uint32
+
+
+def _pack(chars: np.ndarray) -> np.ndarray:
+    """(m, 4) byte values -> uint32 words holding them, the first at the lowest address."""
+    return (chars.astype(_U32) << np.array([0, 8, 16, 24], _U32)).sum(axis=1, dtype=_U32)
+
+
+@functools.cache
+def _digit_tables() -> dict:
+    """Text words indexed by a number (NUL bytes where nothing is written).
+
+    ``digits[g]``: g < 10**4 as 4 digits; ``last[g]``: the same without its trailing zeros;
+    ``frac[f * 10**4 + g]``: ``last[g]`` for f = 0, ``digits[g]`` for f = 1 (digits follow);
+    ``dot[f * 1000 + h]``: ``.`` and h < 1000 as 3 digits, trailing zeros dropped for f = 0
+    (nothing at all for h = 0); ``head[sep][neg * 10**4 + g]``: the 8 bytes (two words, as
+    (lo, hi)) ending with g's digits, preceded by ``-`` if neg and ``,`` if sep.
+    """
+    g = np.arange(10_000)
+    digits = np.stack([g // 1000, g // 100 % 10, g // 10 % 10, g % 10], axis=1) + ord("0")
+    zeros = sum((g % 10 ** k == 0).astype(int) for k in (1, 2, 3, 4))
+    last = np.where(np.arange(4) < (4 - zeros)[:, None], digits, 0)
+    h = np.arange(1000)
+    dot = np.column_stack([np.full(1000, ord(".")), digits[h * 10, :3]])
+    dot_last = np.where((np.arange(4) < (5 - zeros[h * 10])[:, None]) & (h > 0)[:, None], dot, 0)
+    head = {}
+    for sep in (False, True):
+        texts = [(("," if sep else "") + sign + str(i)).encode().rjust(8, b"\0")
+                 for sign in ("", "-") for i in range(10_000)]
+        words = np.frombuffer(b"".join(texts), dtype=_U32).reshape(-1, 2)
+        head[sep] = (words[:, 0].copy(), words[:, 1].copy())
+    return {"digits": _pack(digits), "last": _pack(last),
+            "frac": np.concatenate([_pack(last), _pack(digits)]),
+            "dot": np.concatenate([_pack(dot_last), _pack(dot)]), "head": head}
+
+
+def _head_words(ip: np.ndarray, neg: np.ndarray, sep: bool, wide: bool) -> list[np.ndarray]:
+    """Words of the integer parts ``ip`` (< 10**8; < 10**4 unless ``wide``), right-aligned."""
+    tables = _digit_tables()
+    lo_word, hi_word = tables["head"][sep]
+    sign = neg * 10_000
+    if not wide:
+        return [lo_word[ip + sign], hi_word[ip + sign]]
+    top = ip // 10_000
+    low = ip - top * 10_000
+    has_top = top > 0
+    return [np.where(has_top, lo_word[top + sign], 0),
+            np.where(has_top, hi_word[top + sign], lo_word[low + sign]),
+            np.where(has_top, tables["digits"][low], hi_word[low + sign])]
+
+
+def _fraction_words(fp: np.ndarray, decimals: int) -> list[np.ndarray]:
+    """Words of ``.`` and the fractions ``fp / 10**decimals`` without trailing zeros
+    (nothing for 0): the point and 3 digits, then 4 digits a word."""
+    tables = _digit_tables()
+    groups = max(-(-(decimals - 3) // 4), 0)  # 4-digit words after the first
+    q = fp * 10 ** (3 + 4 * groups - decimals)
+    words = []
+    for k in range(groups, 0, -1):
+        head = q // 10 ** (4 * k)
+        q = q - head * 10 ** (4 * k)  # the digits after this word
+        if k == groups:
+            words.append(tables["dot"][(q != 0) * 1000 + head])
+        else:
+            words.append(tables["frac"][(q != 0) * 10_000 + head])
+    words.append(tables["last"][q] if groups else tables["dot"][q])
+    return words
+
+
+def _fallback_texts(values: np.ndarray, decimals: int | None, sep: bool) -> list[bytes]:
+    """Text of values outside ``_value_words``'s range, by pyarrow's cast (its CSV text)."""
     import pyarrow as pa
+    import pyarrow.compute as pc
 
-    def rounded(values: np.ndarray, decimals: int):
-        # numpy's round gives the double nearest to the decimal (10.415 for 10415 * 0.001,
-        # which pyarrow's round leaves as 10.415000000000001); adding 0.0 turns the -0.0
-        # that rounding leaves from tiny negatives into 0.0.
-        return pa.array(np.round(np.asarray(values, dtype=np.float64), decimals) + 0.0)
+    if decimals is None:
+        array = pa.array(values, type=pa.int64())
+    else:
+        # + 0.0 turns the -0.0 that rounding leaves from tiny negatives into 0.0
+        with np.errstate(over="ignore", invalid="ignore"):
+            array = pa.array(np.round(values, decimals) + 0.0)
+    prefix = "," if sep else ""
+    return [(prefix + text).encode() for text in pc.cast(array, pa.string()).to_pylist()]
 
-    return pa.table({
-        "t": rounded(chunk.t, TIME_DECIMALS),
-        "x": rounded(chunk.position[:, 0], POSITION_DECIMALS),
-        "y": rounded(chunk.position[:, 1], POSITION_DECIMALS),
-        "z": rounded(chunk.position[:, 2], POSITION_DECIMALS),
-        **_rotary_columns(chunk, rotary, lambda v: rounded(v, POSITION_DECIMALS)),
-        "feed": rounded(chunk.feed, DERIVATIVE_DECIMALS),
-        "accel": rounded(chunk.accel, DERIVATIVE_DECIMALS),
-        "jerk": rounded(chunk.jerk, DERIVATIVE_DECIMALS),
-        "snap": rounded(chunk.snap, DERIVATIVE_DECIMALS),
-        "line": pa.array(chunk.line, type=pa.int64()),
-    })
+
+def _value_words(values: np.ndarray, decimals: int | None, sep: bool):
+    """The words of an (n, c) block of columns written with ``decimals`` places (None:
+    integers), each preceded by ``,`` if ``sep``: (words, [(column, rows, texts)]), the
+    second for the values written by ``_fallback_texts`` instead."""
+    fallback = None
+    if decimals is None:
+        a = np.abs(values)
+        neg = values < 0
+        if a.size and a.max() >= 10 ** 8:
+            fallback = a >= 10 ** 8
+    else:
+        with np.errstate(over="ignore", invalid="ignore"):  # inf and NaN: by pyarrow below
+            scaled = np.rint(values * 10.0 ** decimals)  # numpy.round's first step
+        ay = np.abs(scaled)
+        neg = scaled < 0
+        upper = 10.0 ** min(15, decimals + 8)
+        tiny = 10 ** (decimals - 6)  # 1e-6: pyarrow's exponent notation below
+        if ay.size and not ay.max() < upper:  # also NaN
+            fallback = ~((ay < upper) & ((ay >= tiny) | (ay == 0)))
+            ay = np.where(fallback, 0.0, ay)
+        a = ay.astype(np.int64)
+        # nonzero below ``tiny``: a - 1 wraps round for 0
+        if decimals > 6 and ((a - 1).view(np.uint64) < tiny - 1).any():
+            fallback = (a > 0) & (a < tiny) if fallback is None else fallback | ((a > 0) & (a < tiny))
+    if fallback is not None:
+        a = np.where(fallback, 0, a)
+    if decimals:
+        ip = a // 10 ** decimals
+        words = _head_words(ip, neg, sep, ip.size > 0 and ip.max() >= 10_000)
+        words += _fraction_words(a - ip * 10 ** decimals, decimals)
+    else:
+        words = _head_words(a, neg, sep, a.size > 0 and a.max() >= 10_000)
+    patches = []
+    if fallback is not None:
+        for column in range(values.shape[1]):
+            rows = np.flatnonzero(fallback[:, column])
+            if len(rows):
+                patches.append((column, rows, _fallback_texts(values[rows, column], decimals, sep)))
+    return words, patches
+
+
+def _block_text(groups: list[tuple[np.ndarray, int | None]]):
+    """The CSV rows of one block: ``groups`` are (n, c) arrays of consecutive columns and
+    their decimals; a pyarrow buffer."""
+    import pyarrow as pa
+    import pyarrow.compute as pc
+
+    n = len(groups[0][0])
+    layout = []
+    width = 0
+    for i, (values, decimals) in enumerate(groups):
+        words, patches = _value_words(values, decimals, i > 0)
+        longest = max((len(t) for _, _, texts in patches for t in texts), default=0)
+        size = max(len(words), -(-longest // 4))  # words per value
+        layout.append((width, size, words, patches))
+        width += values.shape[1] * size
+    grid = np.zeros((n, width + 1), dtype=_U32)
+    for start, size, words, patches in layout:
+        count = words[0].shape[1]
+        first = start + size - len(words)
+        for k, word in enumerate(words):
+            grid[:, first + k:start + size * count:size] = word
+        for column, rows, texts in patches:
+            at = start + column * size
+            text = np.array(texts, dtype=f"S{4 * size}").view(_U32).reshape(len(rows), size)
+            grid[rows, at:at + size] = text
+    grid[:, -1] = ord("\n")
+    text = grid.view(np.uint8).reshape(-1)
+    keep = np.packbits(text != 0, bitorder="little")
+    mask = pa.BooleanArray.from_buffers(pa.bool_(), len(text), [None, pa.py_buffer(keep)])
+    return pc.filter(pa.array(text), mask).buffers()[1]
+
+
+def _csv_columns(chunk: Samples, rotary: str) -> list[tuple[np.ndarray, int | None]]:
+    """The columns of ``columns(rotary)`` as (n, c) groups of equal decimals."""
+    positions = chunk.position
+    if rotary:
+        positions = np.column_stack([positions, *_rotary_columns(chunk, rotary, np.asarray).values()])
+    derivatives = np.column_stack([chunk.feed, chunk.accel, chunk.jerk, chunk.snap])
+    return [(np.asarray(chunk.t, dtype=np.float64)[:, None], TIME_DECIMALS),
+            (np.asarray(positions, dtype=np.float64), POSITION_DECIMALS),
+            (derivatives.astype(np.float64, copy=False), DERIVATIVE_DECIMALS),
+            (np.asarray(chunk.line, dtype=np.int64)[:, None], None)]
+
+
+def csv_rows(chunk: Samples, rotary: str = "") -> Iterator:
+    """The CSV text of ``chunk``'s rows (no header), as buffers to write in turn."""
+    groups = _csv_columns(chunk, rotary)
+    for lo in range(0, len(chunk), _BLOCK_ROWS):
+        yield _block_text([(values[lo:lo + _BLOCK_ROWS], decimals) for values, decimals in groups])
 
 
 def _write_behind(chunks: Iterable[Samples], write: Callable[[Samples], None]) -> int:
     """``write(chunk)`` for every chunk on a second thread while this one makes the next
     chunk; returns the row count.
 
-    Formatting (pyarrow's CSV writer, Parquet's encoder and compressor) releases the GIL,
-    so on a machine with two cores writing overlaps planning and sampling. At most
+    Formatting (numpy's array operations and pyarrow's filter for CSV, Parquet's encoder
+    and compressor) releases the GIL for most of its time, so on a machine with two cores writing overlaps planning and sampling. At most
     ``_DEPTH`` chunks wait, so memory stays bounded. An error of the writer is raised
     here once the thread has stopped; an error or interrupt while making chunks stops the
     thread after the chunks already handed over.
@@ -157,12 +329,13 @@ def _write_behind(chunks: Iterable[Samples], write: Callable[[Samples], None]) -
 def write_csv(stream: BinaryIO, chunks: Iterable[Samples], rotary: str = "") -> int:
     """Write a header and every chunk's rows to ``stream``; return the row count.
     ``rotary``: the rotary axes whose columns to write (see ``columns``)."""
-    import pyarrow.csv as pacsv
-
     stream.write((",".join(columns(rotary)) + "\n").encode())
-    options = pacsv.WriteOptions(include_header=False, quoting_header="none")
-    return _write_behind(chunks, lambda chunk: pacsv.write_csv(_table(chunk, rotary), stream,
-                                                               options))
+
+    def write(chunk: Samples) -> None:
+        for text in csv_rows(chunk, rotary):
+            stream.write(text)
+
+    return _write_behind(chunks, write)
 
 
 def _raw_table(chunk: Samples, rotary: str = ""):

@@ -147,17 +147,15 @@ def _chunks(count: int, rows: int = 1000):
 
 
 def test_csv_written_behind_is_byte_identical_to_writing_each_chunk_in_turn():
-    import pyarrow.csv as pacsv
-
-    from cli.output import COLUMNS, _table, write_csv
+    from cli.output import COLUMNS, csv_rows, write_csv
 
     out = io.BytesIO()
     assert write_csv(out, _chunks(7)) == 7000
     want = io.BytesIO()
     want.write((",".join(COLUMNS) + "\n").encode())
-    options = pacsv.WriteOptions(include_header=False, quoting_header="none")
     for chunk in _chunks(7):
-        pacsv.write_csv(_table(chunk), want, options)
+        for text in csv_rows(chunk):
+            want.write(text)
     assert out.getvalue() == want.getvalue()
     assert out.getvalue().count(b"\n") == 7001
 

@@ -9,7 +9,7 @@ What does not: planning or sampling.
 Both formats have the same columns (``COLUMNS``, with ``a``, ``b``, ``c`` after ``z`` for
 the rotary axes a program uses: ``columns``). CSV rounds them (``*_DECIMALS``);
 Parquet keeps the float64 values as computed, zstd-compressed, one row group per chunk
-so that memory stays bounded.
+so that memory stays bounded (``write_parquet`` says which encodings).
 
 CSV text: a value is rounded as ``numpy.round(v, decimals)`` does (``rint(v * 10**d)``,
 then divided by ``10**d``) and written as the shortest decimal that reads back as that
@@ -341,11 +341,14 @@ def write_csv(stream: BinaryIO, chunks: Iterable[Samples], rotary: str = "") -> 
 def _raw_table(chunk: Samples, rotary: str = ""):
     import pyarrow as pa
 
+    # one copy makes the three position columns contiguous; pyarrow then takes every
+    # float64 column without copying it
+    x, y, z = np.ascontiguousarray(np.asarray(chunk.position, dtype=np.float64).T)
     return pa.table({
         "t": pa.array(chunk.t, type=pa.float64()),
-        "x": pa.array(chunk.position[:, 0], type=pa.float64()),
-        "y": pa.array(chunk.position[:, 1], type=pa.float64()),
-        "z": pa.array(chunk.position[:, 2], type=pa.float64()),
+        "x": pa.array(x, type=pa.float64()),
+        "y": pa.array(y, type=pa.float64()),
+        "z": pa.array(z, type=pa.float64()),
         **_rotary_columns(chunk, rotary, lambda v: pa.array(v, type=pa.float64())),
         "feed": pa.array(chunk.feed, type=pa.float64()),
         "accel": pa.array(chunk.accel, type=pa.float64()),
@@ -357,16 +360,26 @@ def _raw_table(chunk: Samples, rotary: str = ""):
 
 def write_parquet(path: str | Path, chunks: Iterable[Samples], rotary: str = "") -> int:
     """Write every chunk to the Parquet file ``path`` (one row group each); the row count.
-    ``rotary``: the rotary axes whose columns to write (see ``columns``)."""
+    ``rotary``: the rotary axes whose columns to write (see ``columns``).
+
+    Settings (bench/README.md has the measurements): zstd at level 1; the float columns
+    BYTE_STREAM_SPLIT-encoded (their bytes regrouped by significance, which zstd compresses
+    a third smaller than the plain values) and never dictionary-encoded (setpoints hardly
+    repeat: pyarrow's dictionary attempt cost three quarters of the writing time before
+    falling back); ``line``, which repeats for every sample of a block, keeps its dictionary.
+    """
     import pyarrow.parquet as pq
 
     writer = None
+    floats = [name for name in columns(rotary) if name != "line"]
 
     def write(chunk: Samples) -> None:
         nonlocal writer
         table = _raw_table(chunk, rotary)
         if writer is None:
-            writer = pq.ParquetWriter(str(path), table.schema, compression="zstd")
+            writer = pq.ParquetWriter(str(path), table.schema, compression="zstd",
+                                      compression_level=1, use_dictionary=["line"],
+                                      use_byte_stream_split=floats)
         writer.write_table(table)
 
     try:

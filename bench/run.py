@@ -474,7 +474,26 @@ def _bench_plan(bench: Bench, name: str, path: Path, info: dict, peers: bool) ->
         _clear()
         bench.log(f"{name}: sample/write repeat {rep + 1}/{args.repeat}: {rows} rows")
         bench.checkpoint()
+
+    # -- write only: the same rows sampled beforehand, so the writer alone sets the rate
+    chunks = list(sample_blocks(blocks, period))
     del blocks
+    _clear()
+    for rep in range(args.repeat):
+        def csv_only():
+            with open(out_csv, "wb") as stream:
+                return write_csv(stream, iter(chunks))
+
+        dt, rows = _timed(csv_only)
+        bench.row(name, "write CSV only (pre-sampled chunks)", "rows/s").values.append(rows / dt)
+        out_csv.unlink()
+        _clear()
+        dt, rows = _timed(lambda: write_parquet(out_pq, iter(chunks)))
+        bench.row(name, "write Parquet only (pre-sampled chunks)", "rows/s").values.append(rows / dt)
+        out_pq.unlink()
+        _clear()
+        bench.checkpoint()
+    chunks.clear()
     _clear()
     return duration
 

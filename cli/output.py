@@ -19,10 +19,10 @@ that text with numpy, a block of rows at a time, without per-value Python work: 
 ``k = rint(v * 10**d)`` an integer below 1e15, the decimal ``k / 10**d`` has at most 15
 significant digits, so no other decimal of that length or shorter reads back as the same
 double, and the shortest text is ``k``'s digits with the point put in and trailing zeros
-dropped. Each value becomes a few 4-byte words of text from digit tables (its integer
-part right-aligned with its separator and sign, its fraction left-aligned), padded with
-NUL bytes; a row is its values' words side by side, and one filter over the block's bytes
-drops the NULs. Values outside that range (tiny but nonzero, 1e8 and more, not finite)
+dropped. Each value becomes a few 4-byte words of text looked up in digit tables (its
+separator and sign, its integer part without leading zeros, the point and its fraction
+without trailing zeros), NUL bytes where a word has fewer characters; a row is its
+values' words side by side, and one filter over the block's bytes drops the NULs. Values outside that range (tiny but nonzero, 1e8 and more, not finite)
 are few; pyarrow's own cast to text writes those.
 """
 
@@ -110,7 +110,7 @@ def atomic_output(path: Path) -> Iterator[Path]:
 # ------------------------------------------------------------------------ CSV text
 
 # Rows formatted together: a block's arrays stay in the core's cache.
-_BLOCK_ROWS = 8192
+_BLOCK_ROWS = 4096
 _U32 = np.uint32
 
 
@@ -121,45 +121,46 @@ def _pack(chars: np.ndarray) -> np.ndarray:
 
 @functools.cache
 def _digit_tables() -> dict:
-    """Text words indexed by a number (NUL bytes where nothing is written).
+    """Text words indexed by a number, NUL bytes where nothing is written (the NULs are
+    dropped at the end, so a value's bytes may have NULs between them).
 
-    ``digits[g]``: g < 10**4 as 4 digits; ``last[g]``: the same without its trailing zeros;
-    ``frac[f * 10**4 + g]``: ``last[g]`` for f = 0, ``digits[g]`` for f = 1 (digits follow);
-    ``dot[f * 1000 + h]``: ``.`` and h < 1000 as 3 digits, trailing zeros dropped for f = 0
-    (nothing at all for h = 0); ``head[sep][neg * 10**4 + g]``: the 8 bytes (two words, as
-    (lo, hi)) ending with g's digits, preceded by ``-`` if neg and ``,`` if sep.
+    ``digits[g]``: g < 10**4 as 4 digits; ``lead[g]``: without its leading zeros (``0``
+    for 0); ``upper[g]``: the same, nothing for 0; ``low[f * 10**4 + g]``: ``lead[g]`` for
+    f = 0, ``digits[g]`` for f = 1 (digits come before); ``last[g]``: without its trailing
+    zeros; ``frac[f * 10**4 + g]``: ``last[g]`` for f = 0, ``digits[g]`` for f = 1 (digits
+    follow); ``dot[f * 1000 + h]``: ``.`` and h < 1000 as 3 digits, trailing zeros dropped
+    for f = 0 (nothing at all for h = 0); ``sign[sep]``: the words (plus, minus) before a
+    number, ``,`` first if sep.
     """
     g = np.arange(10_000)
     digits = np.stack([g // 1000, g // 100 % 10, g // 10 % 10, g % 10], axis=1) + ord("0")
     zeros = sum((g % 10 ** k == 0).astype(int) for k in (1, 2, 3, 4))
+    width = 1 + (g >= 10) + (g >= 100) + (g >= 1000)
+    lead = np.where(np.arange(4) >= (4 - width)[:, None], digits, 0)
     last = np.where(np.arange(4) < (4 - zeros)[:, None], digits, 0)
     h = np.arange(1000)
     dot = np.column_stack([np.full(1000, ord(".")), digits[h * 10, :3]])
     dot_last = np.where((np.arange(4) < (5 - zeros[h * 10])[:, None]) & (h > 0)[:, None], dot, 0)
-    head = {}
-    for sep in (False, True):
-        texts = [(("," if sep else "") + sign + str(i)).encode().rjust(8, b"\0")
-                 for sign in ("", "-") for i in range(10_000)]
-        words = np.frombuffer(b"".join(texts), dtype=_U32).reshape(-1, 2)
-        head[sep] = (words[:, 0].copy(), words[:, 1].copy())
-    return {"digits": _pack(digits), "last": _pack(last),
+    sign = {sep: tuple(_pack(np.array([list((text + "\0\0\0\0")[:4].encode())]))[0]
+                       for text in (("," if sep else "") + "", ("," if sep else "") + "-"))
+            for sep in (False, True)}
+    return {"digits": _pack(digits), "lead": _pack(lead), "upper": _pack(lead * (g > 0)[:, None]),
+            "low": np.concatenate([_pack(lead), _pack(digits)]), "last": _pack(last),
             "frac": np.concatenate([_pack(last), _pack(digits)]),
-            "dot": np.concatenate([_pack(dot_last), _pack(dot)]), "head": head}
+            "dot": np.concatenate([_pack(dot_last), _pack(dot)]), "sign": sign}
 
 
 def _head_words(ip: np.ndarray, neg: np.ndarray, sep: bool, wide: bool) -> list[np.ndarray]:
-    """Words of the integer parts ``ip`` (< 10**8; < 10**4 unless ``wide``), right-aligned."""
+    """Words of the separator, the sign and the integer parts ``ip`` (< 10**8; < 10**4
+    unless ``wide``)."""
     tables = _digit_tables()
-    lo_word, hi_word = tables["head"][sep]
-    sign = neg * 10_000
+    plus, minus = tables["sign"][sep]
+    words = [np.where(neg, minus, plus)] if sep or neg.any() else []
     if not wide:
-        return [lo_word[ip + sign], hi_word[ip + sign]]
+        return words + [tables["lead"][ip]]
     top = ip // 10_000
     low = ip - top * 10_000
-    has_top = top > 0
-    return [np.where(has_top, lo_word[top + sign], 0),
-            np.where(has_top, hi_word[top + sign], lo_word[low + sign]),
-            np.where(has_top, tables["digits"][low], hi_word[low + sign])]
+    return words + [tables["upper"][top], tables["low"][np.minimum(top, 1) * 10_000 + low]]
 
 
 def _fraction_words(fp: np.ndarray, decimals: int) -> list[np.ndarray]:
@@ -168,14 +169,14 @@ def _fraction_words(fp: np.ndarray, decimals: int) -> list[np.ndarray]:
     tables = _digit_tables()
     groups = max(-(-(decimals - 3) // 4), 0)  # 4-digit words after the first
     q = fp * 10 ** (3 + 4 * groups - decimals)
-    words = []
+    words = []  # np.minimum(q, 1): whether digits follow
     for k in range(groups, 0, -1):
         head = q // 10 ** (4 * k)
         q = q - head * 10 ** (4 * k)  # the digits after this word
         if k == groups:
-            words.append(tables["dot"][(q != 0) * 1000 + head])
+            words.append(tables["dot"][np.minimum(q, 1) * 1000 + head])
         else:
-            words.append(tables["frac"][(q != 0) * 10_000 + head])
+            words.append(tables["frac"][np.minimum(q, 1) * 10_000 + head])
     words.append(tables["last"][q] if groups else tables["dot"][q])
     return words
 

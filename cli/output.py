@@ -22,8 +22,10 @@ double, and the shortest text is ``k``'s digits with the point put in and traili
 dropped. Each value becomes a few 4-byte words of text looked up in digit tables (its
 separator and sign, its integer part without leading zeros, the point and its fraction
 without trailing zeros), NUL bytes where a word has fewer characters; a row is its
-values' words side by side, and one filter over the block's bytes drops the NULs. Values outside that range (tiny but nonzero, 1e8 and more, not finite)
-are few; pyarrow's own cast to text writes those.
+values' words side by side, and one filter over the block's bytes drops the NULs. The
+few values outside that range (nonzero below 1e-6, an integer part of 1e8 or more or
+positions of 1e5 mm or more, where 15 digits run out, NaN and infinities) are written by
+pyarrow's own cast to text.
 """
 
 from __future__ import annotations
@@ -204,8 +206,8 @@ def _value_words(values: np.ndarray, decimals: int | None, sep: bool):
     if decimals is None:
         a = np.abs(values)
         neg = values < 0
-        if a.size and a.max() >= 10 ** 8:
-            fallback = a >= 10 ** 8
+        if a.size and (a.max() >= 10 ** 8 or a.min() < 0):  # abs(-2**63) < 0
+            fallback = (a >= 10 ** 8) | (a < 0)
     else:
         with np.errstate(over="ignore", invalid="ignore"):  # inf and NaN: by pyarrow below
             scaled = np.rint(values * 10.0 ** decimals)  # numpy.round's first step

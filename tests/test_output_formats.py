@@ -94,7 +94,7 @@ def nasty_values(rng: np.random.Generator, n: int, decimals: int, top: float = 1
 def nasty_chunk(rng: np.random.Generator, n: int, rotary: bool = False, top: float = 1e12) -> Samples:
     lines = rng.integers(0, min(10 ** 5, int(top)), n)
     edges = rng.random(n) < 0.05
-    lines[edges] = rng.choice([0, 9999, 10 ** 4, 10 ** 8 - 1, 10 ** 8, 2 ** 62, -1, -10 ** 5],
+    lines[edges] = rng.choice([0, 9999, 10 ** 4, 10 ** 8 - 1, 10 ** 8, 2 ** 62, -2 ** 63, -1, -10 ** 5],
                               int(edges.sum()))
     lines[~(np.abs(lines) < top)] = 1
 

@@ -113,7 +113,7 @@ def atomic_output(path: Path) -> Iterator[Path]:
 
 # Rows formatted together: a block's arrays stay in the core's cache.
 _BLOCK_ROWS = 4096
-_U32 = np.uint32
+_U32 = np.dtype("<u4")  # little-endian words: the first character at the lowest address
 
 
 def _pack(chars: np.ndarray) -> np.ndarray:

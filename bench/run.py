@@ -384,8 +384,13 @@ def bench_jounce(bench: Bench, name: str, path: Path, *, peers: bool) -> None:
             dt, n = _timed(lambda: sum(1 for _ in stream_fn(path)))
             bench.row(name, f"parse streaming ({stream_name})", "lines/s").values.append(lines / dt)
             _clear()
-        for peer, fn in peer_fns.items():
-            dt, n = _timed(lambda: fn(path))
+        for peer, fn in list(peer_fns.items()):
+            try:
+                dt, n = _timed(lambda: fn(path))
+            except Exception as error:  # a peer that cannot read this input: no row
+                bench.log(f"{name}: peer {peer} failed ({type(error).__name__}: {error})")
+                del peer_fns[peer]
+                continue
             bench.row(name, f"peer {peer} parse", "lines/s").values.append(lines / dt)
             info[f"{peer}_items"] = n
             _clear()
@@ -474,7 +479,26 @@ def _bench_plan(bench: Bench, name: str, path: Path, info: dict, peers: bool) ->
         _clear()
         bench.log(f"{name}: sample/write repeat {rep + 1}/{args.repeat}: {rows} rows")
         bench.checkpoint()
+
+    # -- write only: the same rows sampled beforehand, so the writer alone sets the rate
+    chunks = list(sample_blocks(blocks, period))
     del blocks
+    _clear()
+    for rep in range(args.repeat):
+        def csv_only():
+            with open(out_csv, "wb") as stream:
+                return write_csv(stream, iter(chunks))
+
+        dt, rows = _timed(csv_only)
+        bench.row(name, "write CSV only (pre-sampled chunks)", "rows/s").values.append(rows / dt)
+        out_csv.unlink()
+        _clear()
+        dt, rows = _timed(lambda: write_parquet(out_pq, iter(chunks)))
+        bench.row(name, "write Parquet only (pre-sampled chunks)", "rows/s").values.append(rows / dt)
+        out_pq.unlink()
+        _clear()
+        bench.checkpoint()
+    chunks.clear()
     _clear()
     return duration
 
@@ -909,8 +933,9 @@ def main(argv: list[str] | None = None) -> int:
             if "corpus" in wanted:
                 for name, rel in CORPUS_PROGRAMS.items():
                     path = args.corpus / rel
-                    if path.is_file():
-                        bench_jounce(bench, name, path, peers=False)
+                    if path.is_file():  # the peers on tiger.nc, the largest CAM program
+                        bench_jounce(bench, name, path,
+                                     peers=not args.no_peers and name == "tiger.nc")
                     else:
                         bench.row(name, "parse", "lines/s", note="corpus file absent")
             report = table(bench)

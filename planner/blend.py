@@ -675,14 +675,18 @@ def _duration(family: str, length: float, v0: float, v1: float, c: Caps) -> floa
 
 
 def _corner(held: Line | Arc, held_cut: float, seg: Line | Arc, tol: float,
-            limits: Limits, period: float, family: str,
-            prefix: tuple = ()) -> tuple[Blend, float] | None:
+            limits: Limits, period: float, family: str, prefix: tuple = (),
+            undone: tuple | None = None) -> tuple[Blend, float] | bool | None:
     """The blend between ``held`` (its start already cut by ``held_cut``) and ``seg``, and
     the length d it takes from each, or None where the corner is better left alone.
 
-    ``prefix``: the blend at the start of ``held`` and the block before it, if any; next
-    to a short block the choice is made by running them, ``held`` and ``seg`` from rest to
-    rest both ways (``_local_time``)."""
+    ``prefix``: the blend at the start of ``held`` and the block before it (still to be
+    emitted), if any; ``undone``: what replaces ``prefix`` if that blend is undone (the
+    block before, its end uncut). Next to a short block or an arc the choice is made by
+    running the prefix, ``held`` and ``seg`` from rest to rest (``_local_time``): with
+    this blend, without it, and (given ``undone``, next to arcs) without either blend,
+    since the two blends of a short arc can lose together what each alone gains. False:
+    leave this corner and undo the previous blend."""
     feed_in, feed_out = _feed(held, limits), _feed(seg, limits)
     kink = junction_feed(held, seg, limits, period, family)
     if kink >= min(feed_in, feed_out):
@@ -733,12 +737,22 @@ def _corner(held: Line | Arc, held_cut: float, seg: Line | Arc, tol: float,
         if blend.deviation() > tol:
             return None
     blend._caps = (limits, cap)
-    if _short(family, lo_feed, held.length - held_cut, seg.length, limits):
+    # Next to an arc the estimate is not enough: the arc's cap may lie far below the
+    # line's feed (the tool then slows on the line, which the estimate, made at the
+    # lower feed, does not see), so such corners are always run.
+    if not lines or _short(family, lo_feed, held.length - held_cut, seg.length, limits):
         rest = _trimmed(held, held_cut, 0.0) or held
         blended = [x for x in (_trimmed(held, held_cut, d), blend, _trimmed(seg, d, 0.0))
                    if x is not None]
-        if _local_time([*prefix, *blended], limits, period, family) > \
-                _local_time([*prefix, rest, seg], limits, period, family):
+        with_blend = _local_time([*prefix, *blended], limits, period, family)
+        without = _local_time([*prefix, rest, seg], limits, period, family)
+        # Undoing the previous blend too: tried next to arcs (between lines alone the
+        # two blends of a short block were never found to lose together).
+        if undone is not None and (not lines or isinstance(undone[0], Arc)) and \
+                _local_time([*undone, held, seg], limits, period, family) < \
+                min(with_blend, without):
+            return False
+        if with_blend > without:
             return None
     return blend, d
 
@@ -835,7 +849,11 @@ def blend_corners(segments: Iterable[Line | Arc | Dwell], limits: Limits, period
     held = None  # the segment waiting for its successor
     held_cut = 0.0  # how much of ``held`` a blend at its start already took
     held_dev = 0.0  # how far ``held`` lies from the programmed path (merged lines)
-    prefix: tuple = ()  # the blend at the start of ``held`` and the block before it
+    # The blend at the start of ``held`` and the piece of the block before it, held back
+    # until the next corner is decided (which may undo that blend), and what replaces
+    # them if it does (that block with its end uncut).
+    prefix: tuple = ()
+    undone: tuple | None = None
     for seg, dev in _merged(segments, default_tol):
         if held is None:
             held, held_cut, held_dev = seg, 0.0, dev
@@ -847,21 +865,25 @@ def blend_corners(segments: Iterable[Line | Arc | Dwell], limits: Limits, period
                 and held.rotary is None and seg.rotary is None):  # rotary: exact corner
             tol = (held.blend_tol or default_tol) - max(held_dev, dev)
             if tol > 0.0:
-                made = _corner(held, held_cut, seg, tol, limits, period, family, prefix)
+                made = _corner(held, held_cut, seg, tol, limits, period, family, prefix,
+                               undone)
+        if made is False:  # the previous blend is undone, this corner left alone
+            yield from undone
+            held_cut, made = 0.0, None
+        else:
+            yield from prefix
+        rest = _trimmed(held, held_cut, 0.0) if isinstance(held, (Line, Arc)) else held
         if made is not None:
             blend, d = made
             before = _trimmed(held, held_cut, d)
-            if before is not None:
-                yield before
-            yield blend
-            held, held_cut, held_dev = seg, d, dev
             prefix = (before, blend) if before is not None else (blend,)
+            undone = (rest,) if rest is not None else None
         else:
-            rest = _trimmed(held, held_cut, 0.0) if isinstance(held, (Line, Arc)) else held
             if rest is not None:
                 yield rest
-            held, held_cut, held_dev = seg, 0.0, dev
-            prefix = ()
+            prefix, undone = (), None
+        held, held_cut, held_dev = seg, (d if made is not None else 0.0), dev
+    yield from prefix
     if held is not None:
         rest = _trimmed(held, held_cut, 0.0) if isinstance(held, (Line, Arc)) else held
         if rest is not None:

@@ -257,11 +257,7 @@ def test_random_line_arc_chains_hold_tolerance_limits_and_end_exactly():
         segments = gcode.parse_text(text).segments
         planned = plan(segments, LIMITS, "smooth")
         stopped = plan(segments, LIMITS, "smooth", exact_stop=True)
-        # Next to short blocks a blend is kept only where running the blocks from rest to
-        # rest is not slower with it (``planner.blend._corner``), but the choice is made
-        # corner by corner: a block blended at both ends can still lose up to ~0.5 %
-        # against stopping everywhere (measured over 200 chains).
-        assert planned.duration <= stopped.duration * 1.01
+        assert planned.duration <= stopped.duration * (1 + 1e-9)
         rows = rows_of(planned)
         p = rows.position
         np.testing.assert_array_equal(p[-1], segments[-1].end)

@@ -267,6 +267,53 @@ def test_random_line_arc_chains_hold_tolerance_limits_and_end_exactly():
         assert np.max(distance_to_program(p, segments)) <= tol + 1e-6
 
 
+# A chain where an arc of radius 0.244 mm (0.708 mm long, cap 2.45 mm/s) between a longer
+# arc and a line was once blended at both ends: each blend alone ran faster from rest to
+# rest, the two together 1.7 % slower than exact stop.
+SHORT_ARC_CHAIN = """\
+G21 G64 P0.005730 F2491
+G1 X-0.063561950774 Y0.027778156299
+G1 X-0.069059984421 Y0.015197560949
+G1 X0.206072198870 Y0.217994128880
+G3 X-0.443822897630 Y-3.363076100717 I7.237521419110 J-3.162977201720
+G2 X0.837238965521 Y-2.091616528147 I2.568463540768 J-1.306762915524
+G3 X0.926305139882 Y-1.614156206669 I0.014792409456 J0.244278031983
+G1 X0.019883724060 Y-1.307916465325
+G1 X0.153378719720 Y-0.912792297441
+G1 X-0.562209342334 Y-0.312302727955
+G3 X0.450815620161 Y-1.864163190199 I0.741701846075 J-0.622403091743
+G1 X-0.952999292600 Y-1.521258140069
+G2 X-1.113797832830 Y-1.614048072175 I-0.124757033317 J0.030473972298
+M2
+"""
+
+
+def test_a_short_arc_is_not_blended_at_both_ends_where_stopping_is_faster():
+    segments = gcode.parse_text(SHORT_ARC_CHAIN).segments
+    planned = plan(segments, LIMITS, "smooth")
+    stopped = plan(segments, LIMITS, "smooth", exact_stop=True)
+    assert planned.duration <= stopped.duration * (1 + 1e-9)
+    out = list(blend_corners(segments, LIMITS, PERIOD))
+    arcs = [i for i, s in enumerate(out) if isinstance(s, Arc)
+            and abs(s.radius - 0.2448) < 1e-3]
+    assert len(arcs) == 1  # the short arc, whole or trimmed
+    i = arcs[0]
+    assert not (isinstance(out[i - 1], Blend) and isinstance(out[i + 1], Blend))
+    # Blending still pays elsewhere in the chain: it is not exact stop in disguise.
+    assert any(isinstance(s, Blend) for s in out)
+
+
+@pytest.mark.parametrize("seed", range(1, 21))
+def test_random_line_arc_chains_are_never_slower_than_exact_stop(seed):
+    rng = np.random.default_rng(seed)
+    for _ in range(max(CASES // 1000, 3)):
+        text, _ = random_chain(rng, 12)
+        segments = gcode.parse_text(text).segments
+        planned = plan(segments, LIMITS, "smooth")
+        stopped = plan(segments, LIMITS, "smooth", exact_stop=True)
+        assert planned.duration <= stopped.duration * (1 + 1e-9)
+
+
 def noisy_program(noise: float, radius: float, n: int = 1000, step: float = 0.05,
                   seed: int = 3) -> str:
     """A straight (radius 0) or circular path, a point every ``step`` mm, each moved

@@ -77,20 +77,21 @@ helix has m3 = k sqrt(k^2 + tau^2) and m4 = k (k^2 + tau^2); blends compute p3 a
 their Bezier derivatives (``arc_length_derivatives``). On lines the per-axis
 snap is projected exactly.
 
-Not covered here: NURBS pieces (``planner.nurbs``) limit only the tangential snap, their
-normal snap (k'' v^4 and the coupling terms) is not bounded yet, nor the jerk step
-|jump of p3| v^3 at their C2 knots (measured on the butterfly: up to 3.4 S in the axes'
-fourth differences, 3.3 S with |p4| v^4 bounded per piece); junctions passed at speed
-(``planner.junction``) step the sampled velocity by up to S T^3, which fourth differences of
-the positions show as up to 2 S; other curves (``_other_curve_caps``) are treated as a
-helix of their largest curvature and torsion.
+Junction reserve. Every snap limit above is applied as (1 - ``KINK_SNAP_SHARE``) S
+(``reserved``): a junction passed at speed adds to the fourth differences of the sampled
+positions a term of its own (``planner.junction``, up to ``KINK_SNAP_SHARE`` S), on top of
+the profile's snap, which is at its cap right at a run boundary. Rotary axes keep their
+full snap (a limited rotary axis whose rate steps stops at the junction).
+
+Not covered here: other curves (``_other_curve_caps``) are treated as a helix of their
+largest curvature and torsion; NURBS pieces bound their own p3 and p4 (``planner.nurbs``).
 """
 
 from __future__ import annotations
 
 import functools
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -98,6 +99,8 @@ from .limits import INF, Limits
 from .rotary import rotary_caps
 
 _TANGENTIAL_SHARE = 0.5
+# Share of every snap limit kept free for junctions passed at speed (module docstring).
+KINK_SNAP = KINK_SNAP_SHARE = 0.1
 # Shares of every snap limit on a curve (``_snap_room``): what the tangential profile keeps,
 # and at most what the snap at constant feed (|p4| v^4) may take; the rest of the normal
 # parts of the snap get what is left.
@@ -412,9 +415,18 @@ def curve_caps(feed: float, k: float, k_s: float, limits: Limits, share_a: float
     fit (``_snap_room`` with the shares ``share_s``), and what is left there."""
     if m3 is None:
         m3 = math.hypot(k * k, k_s)
-    return _every_resultant(feed, limits,
+    return _every_resultant(feed, reserved(limits),
                             lambda A, J: _varying(k, k_s, A, J, share_a, share_j),
                             (k, m3, m4), share_s)
+
+
+@functools.lru_cache(maxsize=8)
+def reserved(limits: Limits, share: float = KINK_SNAP_SHARE) -> Limits:
+    """``limits`` with the path's and the X, Y, Z axes' snap limits lowered to
+    (1 - ``share``) of themselves (module docstring); rotary axes unchanged."""
+    keep = 1.0 - share
+    axes = tuple(replace(axis, snap=axis.snap * keep) for axis in limits.axes)
+    return replace(limits, snap=limits.snap * keep, axes=axes)
 
 
 def segment_caps(segment, limits: Limits) -> Caps:
@@ -422,7 +434,7 @@ def segment_caps(segment, limits: Limits) -> Caps:
     machine's highest feed, then capped by its curvature, by the axis limits projected on
     its direction (see the module docstring) and by the limits of the rotary axes it turns
     (``planner.rotary``)."""
-    caps = _xyz_caps(segment, limits)
+    caps = _xyz_caps(segment, reserved(limits))
     if getattr(segment, "rotary", None) is not None:
         caps = rotary_caps(caps, segment, limits)
     return caps

@@ -5,25 +5,48 @@ meet, from the change of direction and of curvature there. What does not: how th
 feed gets there (``lookahead``) or blending corners away.
 
 The tool follows the programmed path exactly, so at a junction its velocity vector turns
-(or its normal acceleration changes) within one interpolation period:
+(or its acceleration or jerk changes) between two samples.
 
-* a change of direction by the angle d turns the velocity by |v| * |t2 - t1|,
-  |t2 - t1| = 2 sin(d / 2). Seen in the sampled positions this is a jerk of up to
-  |dv| / T^2 for one period T, and an acceleration of |dv| / T.
-* a jump of the curvature vector (a line into a tangent arc, an arc into one of another
-  radius) changes the normal acceleration by |k2 N2 - k1 N1| v^2 within one period, a
-  jerk of that over T.
+What the sampled positions show. A step at time t0 of the velocity by dv, of the
+acceleration by da and of the jerk by dj (vectors) adds to the n-th forward difference
+Delta^n p / T^n, besides the average of the smooth n-th derivative that it always is,
+dv M_n''(x), da M_n'(x), dj M_n(x) (x = t0 - the first sample's time, M_n the B-spline of
+order n on the knots 0, T, .., n T with integral 1: Delta^n f / T^n is the integral of
+f^(n) against it, and a step's derivatives are Dirac's delta and its derivatives). With
+N_3 the cardinal cubic B-spline (peak N_3 = 2/3, |N_3'| <= 1/2, N_3'' = 1, -2, 1 at its
+inner knots) and N_2 the quadratic one (peak 3/4, |N_2'| <= 1), per axis (and for the
+resultant)::
 
-The junction feed keeps both together within ``SHARE`` of the path's acceleration and
-jerk limits, and their components on each axis within ``SHARE`` of that axis's limits;
-the jerk step also within S T, what a snap-limited profile changes its jerk by in one
-period, so that the sampled jerk shows no jump beyond the profile's own. Where a limited
-rotary axis's rate steps, the junction stops (``planner.rotary``).
+    fourth: |dv| 2 / T^3 + |da| / (2 T^2) + |dj| (2/3) / T
+    third:  |dv| / T^2 + |da| (3/4) / T
+    second: |dv| / T
+
+where, p1, p2, p3 being the arc-length derivatives of the path (unit tangent, curvature
+vector k N, its derivative) on either side and v, a, j the profile's feed, tangential
+acceleration and jerk there (d/dt of p1 v, p1 a + p2 v^2, p1 j + 3 p2 v a + p3 v^3)::
+
+    dv = v dp1,   da = a dp1 + v^2 dp2,   dj = j dp1 + 3 v a dp2 + v^3 dp3
+
+(``kicks``; ``N3_PEAK``, ``N3_SLOPE``, ``N3_CURVE`` name the constants). A corner (dp1 of
+length 2 sin(d / 2) for the angle d), a curvature jump (a line into a tangent arc, an arc
+into one of another radius: dp2) and a jump of p3 (an arc's -k^2 T + k tau B against a
+line's 0, or a NURBS curve's C2 knot) all count.
+
+The junction feed keeps the acceleration and jerk kicks within ``SHARE`` of the path's
+acceleration and jerk limits (its components on each axis within ``SHARE`` of that
+axis's), and, for the smooth family, the snap kick within ``KINK_SNAP_SHARE`` of the
+snap limits: the profiles on either side keep that share of every snap limit free
+(``planner.caps`` plans them with (1 - ``KINK_SNAP_SHARE``) S), since a smooth profile
+leaves a junction with zero acceleration and jerk but its snap at the cap at once. So
+every fourth difference of the positions stays within S (the third within J, the second
+within A). Where a limited rotary axis's rate steps, the junction stops
+(``planner.rotary``).
 
 Collinear lines and truly tangent junctions get no limit beyond the two segments' own
-caps. A corner of more than a few degrees comes out as a practical stop: 0.0007 mm/s at
-90 degrees with S = 1e6 mm/s^4 and T = 1 ms. ``TANGENT_TOL`` is the angle below which a
-junction counts as tangent.
+caps (``TANGENT_TOL`` is the angle below which a junction counts as tangent: what it
+leaves, 2 v TANGENT_TOL / T^3 = 5e-4 S at 250 mm/s, the reserve covers). A corner of
+more than a fraction of a degree comes out as a practical stop: 4e-5 mm/s at 90 degrees
+with S = 1e6 mm/s^4 and T = 1 ms.
 """
 
 from __future__ import annotations
@@ -34,6 +57,7 @@ import numpy as np
 
 from gcode.segments import Arc, Line
 
+from .caps import KINK_SNAP
 from .limits import Limits
 from .rotary import rotary_budgets
 
@@ -96,91 +120,174 @@ def _norm(v: np.ndarray) -> float:
     return math.sqrt(float(v.dot(v)))
 
 
-def _budgets(turn: np.ndarray, bend: np.ndarray, limits: Limits):
-    """(|turn|, |bend|, A, J, S) for the path and for every axis that has limits."""
-    out = [(_norm(turn), _norm(bend), limits.accel, limits.jerk, limits.snap)]
+def third_vector(seg, at_end: bool) -> np.ndarray:
+    """p3 = d^3 p / ds^3 (1/mm^2) at the start or end of ``seg``: zero on lines; on arcs
+    and helices r w^3 (sin theta, -cos theta) in the plane (w = sweep / length, theta the
+    angle of the point about the centre; the normal axis moves linearly, a spiral's radius
+    change is neglected as in ``gcode.segments.Arc.tangent``); other curves say it
+    themselves (``third_vector(at_end)``), or have none (zero)."""
+    if isinstance(seg, Line):
+        return _ZERO
+    if isinstance(seg, Arc):
+        point = seg.end if at_end else seg.start
+        p, q, _ = seg.axes
+        dx, dy = point[p] - seg.center[p], point[q] - seg.center[q]
+        r = math.hypot(dx, dy)
+        out = np.zeros(3)
+        if r > 0.0 and seg.length > 0.0:
+            w = seg.sweep / seg.length
+            # r w^3 (sin, -cos) = w^3 (dy, -dx)
+            out[p], out[q] = w ** 3 * dy, -(w ** 3) * dx
+        return out
+    if hasattr(seg, "third_vector"):
+        return seg.third_vector(at_end)
+    return _ZERO
+
+
+def jump_of_third(before, after) -> np.ndarray:
+    """p3(after) - p3(before) where ``before`` meets ``after`` (1/mm^2, shape (3,))."""
+    if isinstance(before, Line) and isinstance(after, Line):
+        return _ZERO
+    return third_vector(after, False) - third_vector(before, True)
+
+
+_ZERO = np.zeros(3)
+_ZERO.flags.writeable = False
+
+
+def _budgets(turn: np.ndarray, bend: np.ndarray, jump: np.ndarray, limits: Limits):
+    """(|turn|, |bend|, |jump|, A, J, S) for the path and for every axis that has limits."""
+    out = [(_norm(turn), _norm(bend), _norm(jump), limits.accel, limits.jerk, limits.snap)]
     if not limits.has_axis_limits:
         return out
-    for t_i, b_i, axis in zip(np.abs(turn), np.abs(bend), limits.axes):
-        if axis.limited and (t_i > 0.0 or b_i > 0.0):
-            out.append((float(t_i), float(b_i), axis.acceleration, axis.jerk, axis.snap))
+    for t_i, b_i, d_i, axis in zip(np.abs(turn), np.abs(bend), np.abs(jump), limits.axes):
+        if axis.limited and (t_i > 0.0 or b_i > 0.0 or d_i > 0.0):
+            out.append((float(t_i), float(b_i), float(d_i), axis.acceleration, axis.jerk,
+                        axis.snap))
     return out
 
 
-def kicks(turn: float, bend: float, feed: float, period: float) -> tuple[float, float]:
-    """What a junction passed at ``feed`` adds to the sampled acceleration and jerk.
+def _rotary(before, after, limits: Limits, kick_room: bool):
+    """``rotary_budgets`` with a zero p3 jump (rotary axes move linearly in the path)."""
+    return [(turn, bend, 0.0, A, J, S)
+            for turn, bend, A, J, S in rotary_budgets(before, after, limits, kick_room)]
 
-    ``turn`` and ``bend`` are the magnitudes of the direction and curvature-vector
-    changes (of the path, or their components on one axis). The velocity steps by
-    feed * turn and the acceleration by bend * feed^2 within one period T, which finite
-    differences of the positions show as up to feed * turn / T + bend * feed^2
-    (acceleration) and feed * turn / T^2 + bend * feed^2 / T (jerk).
+
+# The B-spline constants of the module docstring: the cardinal cubic B-spline's peak, the
+# largest |slope| and |second derivative|; the quadratic one's peak and largest |slope|.
+N3_PEAK, N3_SLOPE, N3_CURVE = 2.0 / 3.0, 0.5, 2.0
+N2_PEAK, N2_SLOPE = 0.75, 1.0
+
+
+def kicks(turn: float, bend: float, feed: float, period: float, jump: float = 0.0,
+          accel: float = 0.0, jerk: float = 0.0) -> tuple[float, float, float]:
+    """What a junction passed at ``feed`` adds to the sampled acceleration, jerk and snap.
+
+    ``turn``, ``bend`` and ``jump`` are the magnitudes of the changes of p1, p2 and p3
+    (of the path, or their components on one axis); ``accel`` and ``jerk`` bound the
+    profile's tangential acceleration and jerk there (zero at a run boundary). With
+    dv = v turn, da = a turn + v^2 bend and dj = j turn + 3 v a bend + v^3 jump (triangle
+    bounds of the module docstring's vectors) the kicks are dv / T + da (acceleration:
+    the step da itself is within the limits on either side, counted anyway),
+    dv / T^2 + da / T (jerk; 3/4 da / T is what shows) and
+    2 dv / T^3 + da / (2 T^2) + (2/3) dj / T (snap).
     """
-    step_v, step_a = feed * turn, bend * feed * feed
-    return step_v / period + step_a, step_v / (period * period) + step_a / period
+    T = period
+    step_v = feed * turn
+    step_a = accel * turn + bend * feed * feed
+    step_j = jerk * turn + 3.0 * feed * accel * bend + jump * feed ** 3
+    return (step_v / T + step_a, step_v / (T * T) + step_a / T,
+            N3_CURVE * step_v / T ** 3 + N3_SLOPE * step_a / (T * T) + N3_PEAK * step_j / T)
 
 
-def _highest_feed(quadratic: float, linear: float, room: float) -> float:
-    """Largest v >= 0 with quadratic v^2 + linear v <= room (inf if both are 0)."""
+def _highest_feed(quadratic: float, linear: float, room: float, cubic: float = 0.0) -> float:
+    """Largest v >= 0 with cubic v^3 + quadratic v^2 + linear v <= room (inf if all are 0),
+    all coefficients >= 0."""
     if not math.isfinite(room):
         return math.inf
     if room <= 0.0:
-        return 0.0 if (quadratic > 0.0 or linear > 0.0) else math.inf
-    if quadratic <= 0.0:
-        return room / linear if linear > 0.0 else math.inf
-    return 2.0 * room / (linear + math.sqrt(linear * linear + 4.0 * quadratic * room))
+        return 0.0 if (cubic > 0.0 or quadratic > 0.0 or linear > 0.0) else math.inf
+    if cubic <= 0.0:
+        if quadratic <= 0.0:
+            return room / linear if linear > 0.0 else math.inf
+        return 2.0 * room / (linear + math.sqrt(linear * linear + 4.0 * quadratic * room))
+    # Newton's method from above on the convex, increasing f(v) = c v^3 + q v^2 + l v - room
+    # stays above the root; start where the cubic term alone reaches the room.
+    v = (room / cubic) ** (1.0 / 3.0)
+    for _ in range(60):
+        f = ((cubic * v + quadratic) * v + linear) * v - room
+        if f <= 0.0:
+            return v
+        step = f / ((3.0 * cubic * v + 2.0 * quadratic) * v + linear)
+        v -= step
+        if step <= 1e-15 * v:
+            break
+    return v * (1.0 - 1e-12)
 
 
 # Share of the acceleration and jerk limits a junction's kicks may take, per profile
 # family. A smooth profile leaves the junction with zero acceleration and jerk that grow
 # only at the snap limit, so the kicks may take half. An S-curve's jerk steps to its
 # limit at once, so there is no jerk to spare (a kinked junction stops); a trapezoid's
-# acceleration does the same.
+# acceleration does the same. Only the smooth family limits the snap.
 SHARES = {"smooth": (SHARE, SHARE), "scurve": (SHARE, 0.0), "trapezoid": (0.0, math.inf)}
+# Share of every snap limit a junction's snap kick may take (smooth family): the profiles
+# keep it free (``planner.caps.KINK_SNAP_SHARE``, the same number).
+KINK_SNAP_SHARE = KINK_SNAP
+
+
+def _snap_share(family: str, before, after) -> float:
+    """The snap kick's share of the snap limits: what both segments keep free (their
+    ``snap_reserve``, else ``KINK_SNAP_SHARE``); smooth family only."""
+    if family != "smooth":
+        return math.inf
+    return min(getattr(before, "snap_reserve", KINK_SNAP_SHARE),
+               getattr(after, "snap_reserve", KINK_SNAP_SHARE))
 
 
 def junction_feed(before, after, limits: Limits, period: float,
                   family: str = "smooth", turned=None) -> float:
     """Highest feed (mm/s) at the junction from ``before`` into ``after``; ``inf`` if none.
 
-    The kicks (``kicks``) stay within the family's share (``SHARES``) of the path's
-    acceleration and jerk limits, and their components on each axis within that share of
-    the axis's limits. The caller also bounds the feed by both segments' caps.
+    The kicks (``kicks``, with the zero acceleration and jerk of a run boundary) stay
+    within the family's share (``SHARES``, ``KINK_SNAP_SHARE``) of the path's
+    acceleration, jerk and snap limits, and their components on each axis within that
+    share of the axis's limits. The caller also bounds the feed by both segments' caps.
     ``turned``: ``turn_and_bend(before, after)`` if the caller already has it.
     """
     T = period
     share_a, share_j = SHARES[family]
+    share_s = _snap_share(family, before, after)
     feed = math.inf
     if turned is None:
         turned = turn_and_bend(before, after)
-    for turn, bend, A, J, S in _budgets(*turned, limits) + \
-            rotary_budgets(before, after, limits, kick_room=False):
-        if turn == 0.0 and bend == 0.0:
+    jump = jump_of_third(before, after)
+    for turn, bend, third, A, J, S in _budgets(*turned, jump, limits) + \
+            _rotary(before, after, limits, False):
+        if turn == 0.0 and bend == 0.0 and third == 0.0:
             continue
         feed = min(feed, _highest_feed(bend, turn / T, share_a * A),
-                   _highest_feed(bend / T, turn / (T * T), _jerk_room(share_j, J, S, T)))
+                   _highest_feed(bend / T, turn / (T * T), share_j * J),
+                   _highest_feed(N3_SLOPE * bend / (T * T), N3_CURVE * turn / T ** 3,
+                                 share_s * S, N3_PEAK * third / T))
     return feed
 
 
-def _jerk_room(share: float, J: float, S: float, period: float) -> float:
-    """The step a junction may put into the sampled jerk: ``share`` of J, and no more
-    than a snap-limited profile changes its jerk by in one period (S T), so that the
-    jerk shows no jump beyond the profile's own (an infinite share: not limited)."""
-    if not math.isfinite(share):
-        return share
-    return min(share * J, S * period)
-
-
 def run_kicks_fit(before, after, feed: float, limits: Limits, period: float,
-                  share: float, turned=None) -> bool:
-    """Whether ``before`` and ``after`` may share one profile at up to ``feed``: the kicks
-    of their junction within ``share`` of the path's and every limited axis's limits (the
-    jerk step also within S T, ``_jerk_room``); ``turned`` as in ``junction_feed``."""
+                  share: float, turned=None, accel: float = 0.0, jerk: float = 0.0,
+                  family: str = "smooth") -> bool:
+    """Whether ``before`` and ``after`` may share one profile at up to ``feed`` with
+    tangential acceleration and jerk up to ``accel`` and ``jerk``: the kicks of their
+    junction within ``share`` of the path's and every limited axis's acceleration and jerk
+    limits and, for the smooth family, the snap kick within ``KINK_SNAP_SHARE`` of the
+    snap limits; ``turned`` as in ``junction_feed``."""
     if turned is None:
         turned = turn_and_bend(before, after)
-    for turn, bend, A, J, S in _budgets(*turned, limits) + \
-            rotary_budgets(before, after, limits):
-        a, j = kicks(turn, bend, feed, period)
-        if a > share * A or j > _jerk_room(share, J, S, period):
+    share_s = _snap_share(family, before, after)
+    jump = jump_of_third(before, after)
+    for turn, bend, third, A, J, S in _budgets(*turned, jump, limits) + \
+            _rotary(before, after, limits, True):
+        a, j, s = kicks(turn, bend, feed, period, third, accel, jerk)
+        if a > share * A or j > share * J or s > share_s * S:
             return False
     return True

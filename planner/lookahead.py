@@ -263,16 +263,18 @@ def _inside_curve(before, after) -> bool:
             and before.segment is after.segment)
 
 
-def _split_curves(segments, limits: Limits, period: float, chord_tol: float):
+def _split_curves(segments, limits: Limits, period: float, chord_tol: float,
+                  family: str = "smooth"):
     """NURBS segments become pieces between the critical points of their feed-limit curve
-    (``planner.nurbs.split``); everything else passes through."""
+    (``planner.nurbs.split``, with the snap bounds for the smooth family); everything
+    else passes through."""
     from gcode.nurbs import Nurbs
 
     for seg in segments:
         if isinstance(seg, Nurbs):
             from .nurbs import split
 
-            yield from split(seg, limits, period, chord_tol)
+            yield from split(seg, limits, period, chord_tol, snap=family == "smooth")
         else:
             yield seg
 
@@ -289,7 +291,7 @@ def lookahead(segments: Iterable[Line | Arc | Dwell], limits: Limits, family: st
     tolerance, else ``blend_tol`` mm (``planner.blend``). NURBS curves are planned on the
     curve, piece by piece, with ``chord_tol`` mm of chord error allowed per period.
     """
-    segments = _split_curves(segments, limits, period, chord_tol)
+    segments = _split_curves(segments, limits, period, chord_tol, family)
     if blend and not exact_stop:
         segments = blend_corners(segments, limits, period, blend_tol, family)
     queue = _Queue(family)
@@ -338,7 +340,7 @@ def lookahead(segments: Iterable[Line | Arc | Dwell], limits: Limits, family: st
                 if caps == pending_caps:
                     turned = turn, bend = turn_and_bend(tail, seg)
                     if run_kicks_fit(tail, seg, caps.feed, limits, period, MERGE_SHARE,
-                                     turned):
+                                     turned, caps.accel, caps.jerk, family):
                         pending.append(seg)
                         pending_length += seg.length
                         kicked = kicked or bool(turn.any() or bend.any())

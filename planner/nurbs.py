@@ -81,12 +81,19 @@ import numpy as np
 
 from gcode.nurbs import Nurbs, geometry
 
-from .caps import Caps
+from .caps import (_SNAP_REST, Caps,
+                   _snap_room,
+                   arc_length_derivatives, reserved)
 from .limits import INF, Limits
 
 DEFAULT_CHORD_TOL = 0.001
 SHARE = 0.5
 RATIO = 2.0
+# Share of every snap limit the pieces keep free for the jerk steps at their knots and
+# junctions (``planner.caps.reserved``; ``NurbsPiece.snap_reserve``).
+KNOT_SNAP_SHARE = 0.3
+# (tangential, feed) shares of the snap limits inside a piece (``planner.caps._snap_room``).
+PIECE_SNAP_SHARES = (0.5, 0.25)
 # Sampling of each knot span (see the module docstring).
 MIN_SAMPLES = 64
 MAX_SAMPLES = 20_000
@@ -154,7 +161,7 @@ def _pairs(limits: Limits) -> tuple[list[tuple[float, float]], float, float]:
     return pairs, feed, snap
 
 
-def _admissible(v, k, kp, kt, pairs) -> np.ndarray:
+def _admissible(v, k, kp, kt, pairs, snap=None) -> np.ndarray:
     ok = np.ones(np.shape(v), dtype=bool)
     for A, J in pairs:
         a_t, j_t = _room(v, k, kp, kt, A, J)
@@ -162,10 +169,32 @@ def _admissible(v, k, kp, kt, pairs) -> np.ndarray:
             ok &= a_t >= SHARE * A
         if math.isfinite(J):
             ok &= j_t >= SHARE * J
+    if snap is not None:
+        m3, m4, budgets = snap
+        for A, S in budgets:
+            ok &= _snap_admissible(v, k, m3, m4, A, S)
     return ok
 
 
-def _highest(vmax, k, kp, kt, pairs) -> np.ndarray:
+def _snap_admissible(v, k, m3, m4, A: float, S: float) -> np.ndarray:
+    """Where feed ``v`` passes ``planner.caps._snap_room``'s feed test with the local k,
+    |p3| and |p4| under the snap limit ``S`` (arrays): m4 v^4 within the feed share of S
+    and the tangential acceleration the rest of the normal snap allows at least the
+    smaller of half of A and ``_SNAP_REST`` of what it allows at rest."""
+    tangential, at_feed = PIECE_SNAP_SHARES
+    R = (1.0 - tangential) * S
+    v2 = v * v
+    R1 = R - m4 * v2 * v2
+    b = 6.0 * m3 * v2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        root = b + np.sqrt(b * b + 6.0 * k * np.maximum(R1, 0.0))
+        a_s = np.where(root > 0.0, R1 / root, INF)
+        rest = np.where(k > 0.0, np.sqrt(R / (6.0 * k)), INF)
+    need = np.minimum(SHARE * A, _SNAP_REST * rest)
+    return (m4 * v2 * v2 <= at_feed * S) & (R1 > 0.0) & (a_s >= need)
+
+
+def _highest(vmax, k, kp, kt, pairs, snap=None) -> np.ndarray:
     """Highest v <= vmax admissible at each point (bisection, all points at once).
 
     The acceleration conditions alone give k v^2 <= sqrt(1 - SHARE^2) A and
@@ -180,15 +209,18 @@ def _highest(vmax, k, kp, kt, pairs) -> np.ndarray:
                 vmax = np.minimum(vmax, np.sqrt(math.sqrt(1.0 - SHARE * SHARE) * A / k))
                 if math.isfinite(J):
                     vmax = np.minimum(vmax, J / (3.0 * k * A))
-    ok = _admissible(vmax, k, kp, kt, pairs)
+    ok = _admissible(vmax, k, kp, kt, pairs, snap)
     if ok.all():
         return vmax
     idx = np.flatnonzero(~ok)
     lo, hi = np.zeros(idx.size), vmax[idx]
     kk, pp, tt = k[idx], kp[idx], kt[idx]
+    if snap is not None:
+        snap = (np.asarray(snap[0], dtype=float)[idx], np.asarray(snap[1], dtype=float)[idx],
+                snap[2])
     for _ in range(_BISECT):
         mid = 0.5 * (lo + hi)
-        good = _admissible(mid, kk, pp, tt, pairs)
+        good = _admissible(mid, kk, pp, tt, pairs, snap)
         lo = np.where(good, mid, lo)
         hi = np.where(good, hi, mid)
     vmax[idx] = lo
@@ -196,23 +228,51 @@ def _highest(vmax, k, kp, kt, pairs) -> np.ndarray:
 
 
 def limit_from_geometry(k, kp, kt, feed: float, limits: Limits, period: float,
-                        chord_tol: float = DEFAULT_CHORD_TOL) -> np.ndarray:
+                        chord_tol: float = DEFAULT_CHORD_TOL, m3=None, m4=None) -> np.ndarray:
     """v_lim (mm/s) from curvature ``k`` (1/mm), |dk/ds| ``kp`` and |k tau| ``kt`` (1/mm^2),
-    arrays of one shape, for a move programmed at ``feed`` mm/s (module docstring)."""
+    arrays of one shape, for a move programmed at ``feed`` mm/s (module docstring); with
+    |p3| ``m3`` and |p4| ``m4`` (1/mm^2, 1/mm^3) also the snap's feed test
+    (``_snap_admissible``) under the reserved snap limits of the path and every limited
+    axis."""
     k, kp, kt = (np.asarray(x, dtype=float) for x in (k, kp, kt))
     pairs, axis_feed, _ = _pairs(limits)
     vmax = np.minimum(min(feed, limits.feed, axis_feed), chord_feed(k, period, chord_tol))
-    return _highest(vmax, k, np.abs(kp), kt, pairs)
+    snap = None
+    if m3 is not None:
+        snap = (np.asarray(m3, dtype=float), np.asarray(m4, dtype=float), _snap_budgets(limits))
+    return _highest(vmax, k, np.abs(kp), kt, pairs, snap)
+
+
+def _snap_budgets(limits: Limits) -> list[tuple[float, float]]:
+    """(A, S) with the reserved snap S (``planner.caps.reserved``) of the path and of every
+    limited axis whose snap is finite."""
+    lim = reserved(limits, KNOT_SNAP_SHARE)
+    return [(A, S) for A, S in [(lim.accel, lim.snap)] + [
+        (axis.acceleration, axis.snap) for axis in lim.axes if axis.limited]
+        if math.isfinite(S)]
+
+
+def _local(curve, u, left):
+    """(k, |k'|, |k tau|, |p3|, |p4|) at parameters ``u`` (NaN where dC/du = 0)."""
+    d = curve.derivatives(u, 4, left=left)
+    g = geometry(d[:4])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        _, _, p3, p4 = arc_length_derivatives(d[1], d[2], d[3], d[4])
+    return (g.curvature, np.abs(g.curvature_rate), g.curvature_torsion,
+            np.linalg.norm(p3, axis=-1), np.linalg.norm(p4, axis=-1))
 
 
 def feed_limit(segment: Nurbs, s, limits: Limits, period: float,
-               chord_tol: float = DEFAULT_CHORD_TOL) -> np.ndarray:
-    """The limit curve v_lim (mm/s) at arc lengths ``s`` (mm) of ``segment``."""
+               chord_tol: float = DEFAULT_CHORD_TOL, snap: bool = True) -> np.ndarray:
+    """The limit curve v_lim (mm/s) at arc lengths ``s`` (mm) of ``segment`` (``snap``: with
+    the snap's feed test, as ``split`` makes it for the smooth family)."""
     curve = segment.curve
     u = curve.param(np.asarray(s, dtype=float).ravel())
-    g = geometry(curve.derivatives(u, 3, left=u >= curve.knots[-1]))
-    return limit_from_geometry(g.curvature, g.curvature_rate, g.curvature_torsion,
-                               segment.feed, limits, period, chord_tol).reshape(np.shape(s))
+    k, kp, kt, m3, m4 = _local(curve, u, u >= curve.knots[-1])
+    if not snap:
+        m3 = m4 = None
+    return limit_from_geometry(k, kp, kt, segment.feed, limits, period, chord_tol,
+                               m3, m4).reshape(np.shape(s))
 
 
 # ------------------------------------------------------------------------ pieces
@@ -246,7 +306,15 @@ class NurbsPiece:
     period: float
     chord_tol: float
     exact_stop: bool = False
+    # bounds on |p3| and |p4| (1/mm^2, 1/mm^3) over the piece, and the largest jump of p3
+    # at a knot inside it: its length and per axis (see ``nurbs_caps``)
+    max_third: float = 0.0
+    max_fourth: float = 0.0
+    knot_jump: float = 0.0
+    knot_jump_axes: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    snap_limited: bool = True  # the smooth family: the snap bounds of ``nurbs_caps`` apply
     kind: str = field(default="nurbs", init=False)
+    snap_reserve: float = field(default=KNOT_SNAP_SHARE, init=False)
     rapid: bool = field(default=False, init=False)
     _caps: Caps | None = field(default=None, init=False, repr=False)
 
@@ -321,10 +389,13 @@ class NurbsPiece:
         """The limit curve (mm/s) at arc lengths ``s`` from the piece's start, evaluated on
         the piece's own side of the knots at its ends (``limits`` default: those it was
         split with)."""
-        g, shape = self._geometry(s)
-        return limit_from_geometry(g.curvature, g.curvature_rate, g.curvature_torsion,
-                                   self.feed, limits or self.limits, self.period,
-                                   self.chord_tol).reshape(shape)
+        s = np.asarray(s, dtype=float)
+        flat = s.ravel()
+        k, kp, kt, m3, m4 = _local(self.curve, self._u(flat), flat >= self.length)
+        if not self.snap_limited:
+            m3 = m4 = None
+        return limit_from_geometry(k, kp, kt, self.feed, limits or self.limits, self.period,
+                                   self.chord_tol, m3, m4).reshape(s.shape)
 
     def end_tangent(self, at_end: bool) -> np.ndarray:
         """Unit tangent at the piece's end (``at_end``) or start, one-sided at knots."""
@@ -333,6 +404,16 @@ class NurbsPiece:
     def curvature_vector(self, at_end: bool) -> np.ndarray:
         """k N (1/mm) at the piece's end or start, one-sided at knots."""
         return self._end_geometry(at_end).curvature_vector[0]
+
+    def third_vector(self, at_end: bool) -> np.ndarray:
+        """p3 = d^3 C / ds^3 (1/mm^2) at the piece's end or start, one-sided: at a C2 knot
+        the pieces on either side differ here (``planner.junction`` bounds the jerk step
+        v^3 |p3 jump|)."""
+        u = self.u1 if at_end else self.u0
+        p3 = _third_fourth(self.curve, np.array([u]), np.array([at_end]))[0]
+        if not np.isfinite(p3).all():
+            return np.zeros(3)
+        return p3[0]
 
     def caps(self, limits: Limits) -> Caps:
         """``nurbs_caps(self, limits)``, kept for the last limits asked for."""
@@ -351,6 +432,12 @@ def nurbs_caps(piece: NurbsPiece, limits: Limits) -> Caps:
     what is left at that feed, so the resultant stays within A and J on the whole piece.
     When ``limits`` differ from those the piece was split with, the minimum of the limit
     curve is not known exactly and only the maxima bound the feed.
+
+    Snap (``_snap_caps``): the normal parts of d^4 C / dt^4 with the piece's bounds on
+    |p3| and |p4| fit under the (reserved) snap limits as on any curve
+    (``planner.caps._snap_room``), and at a knot inside the piece, where p3 jumps by D,
+    the jerk steps by v^3 D: the feed keeps (2/3) v^3 |D| / T within
+    ``KNOT_SNAP_SHARE`` of every snap limit (``planner.junction``'s snap kick).
     """
     pairs, axis_feed, snap = _pairs(limits)
     K, Kp, Kt = piece.max_curvature, piece.max_curvature_rate, piece.max_curvature_torsion
@@ -358,13 +445,97 @@ def nurbs_caps(piece: NurbsPiece, limits: Limits) -> Caps:
                float(chord_feed(np.array(K), piece.period, piece.chord_tol)))
     if limits == piece.limits:
         feed = min(feed, piece.min_limit * (1.0 - FEED_MARGIN))
+    rooms = []
+    if piece.snap_limited:
+        feed = min(feed, _knot_feed(piece, limits))
+        rooms = _snap_rooms(piece, limits)
     arr = lambda x: np.array([x], dtype=float)  # noqa: E731
     vc = float(_highest(arr(feed), arr(K), arr(Kp), arr(Kt), pairs)[0])
+    vc = _snap_feed(vc, rooms)
     accel = jerk = INF
     for A, J in pairs:
         a_t, j_t = _room(arr(vc), arr(K), arr(Kp), arr(Kt), A, J)
         accel, jerk = min(accel, float(a_t[0])), min(jerk, float(j_t[0]))
-    return Caps(vc, accel, jerk, snap)
+    for limit, _ in rooms:
+        a_s, j_s = limit(vc, accel)
+        accel, jerk = min(accel, a_s), min(jerk, j_s)
+    if not piece.snap_limited:
+        return Caps(vc, accel, jerk, snap)
+    snap = _pairs(reserved(limits, KNOT_SNAP_SHARE))[2]
+    return Caps(vc, accel, jerk, PIECE_SNAP_SHARES[0] * snap if rooms else snap)
+
+
+def _knot_feed(piece: NurbsPiece, limits: Limits) -> float:
+    """Highest feed at which the jerk steps at the piece's inner knots, v^3 D, show in the
+    fourth differences as at most ``KNOT_SNAP_SHARE`` of the path's and every limited
+    axis's snap limit (``_jump_feed``)."""
+    return _jump_feed(piece.knot_jump, piece.knot_jump_axes, limits, piece.period)
+
+
+def _jump_feed(jump: float, jump_axes, limits: Limits, period: float) -> float:
+    """Highest feed v with (2/3) v^3 D / T <= ``KNOT_SNAP_SHARE`` S for a jump of p3 of
+    length ``jump`` (components ``jump_axes``), against the path's and every limited
+    axis's snap limit (``planner.junction``'s snap kick of a jerk step)."""
+    feed = INF
+    for d, S in [(jump, limits.snap)] + [(float(d_i), axis.snap) for d_i, axis
+                                          in zip(jump_axes, limits.axes) if axis.limited]:
+        if d > 0.0 and math.isfinite(S):
+            feed = min(feed, (KNOT_SNAP_SHARE * S * period / (_N3_PEAK * d)) ** (1.0 / 3.0))
+    return feed
+
+
+_N3_PEAK = 2.0 / 3.0  # the cardinal cubic B-spline's peak (planner.junction.N3_PEAK)
+
+
+def _snap_rooms(piece: NurbsPiece, limits: Limits) -> list:
+    """``planner.caps._snap_room`` of the piece's (k, |p3|, |p4|) bounds under the reserved
+    snap limit of the path and of every limited axis (each axis's component of the snap is
+    at most the resultant), with the half of A each keeps as the acceleration threshold."""
+    shape = (piece.max_curvature, piece.max_third, piece.max_fourth)
+    lim = reserved(limits, KNOT_SNAP_SHARE)
+    rooms = []
+    for A, S in [(lim.accel, lim.snap)] + [(axis.acceleration, axis.snap) for axis in lim.axes
+                                           if axis.limited]:
+        room = _snap_room(shape, S, SHARE * A, PIECE_SNAP_SHARES)
+        if room is not None:
+            rooms.append(room)
+    return rooms
+
+
+def _snap_feed(feed: float, rooms: list) -> float:
+    """The highest feed <= ``feed`` that every snap room admits (each admits an interval
+    from 0: bisection to a relative 1e-12)."""
+    if all(ok(feed) for _, ok in rooms):
+        return feed
+    lo, hi = 0.0, feed
+    while hi - lo > 1e-12 * hi:
+        mid = 0.5 * (lo + hi)
+        if all(ok(mid) for _, ok in rooms):
+            lo = mid
+        else:
+            hi = mid
+    return lo
+
+
+def _third_fourth(curve, u: np.ndarray, left) -> tuple[np.ndarray, np.ndarray]:
+    """p3 and p4 (arc-length derivatives, (m, 3) each, NaN where dC/du = 0) at ``u``."""
+    d = curve.derivatives(u, 4, left=left)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        _, _, p3, p4 = arc_length_derivatives(d[1], d[2], d[3], d[4])
+    return p3, p4
+
+
+def _knot_jumps(curve, a: float, b: float) -> tuple[np.ndarray, np.ndarray]:
+    """The knots strictly inside (a, b) and p3(right) - p3(left) at each, (m,), (m, 3)."""
+    breaks = curve.breaks
+    inner = breaks[(breaks > a) & (breaks < b)]
+    if inner.size == 0:
+        return inner, np.zeros((0, 3))
+    left, _ = _third_fourth(curve, inner, True)
+    right, _ = _third_fourth(curve, inner, False)
+    jump = right - left
+    jump[~np.isfinite(jump).all(axis=1)] = 0.0
+    return inner, jump
 
 
 # ------------------------------------------------------------------------ splitting
@@ -380,17 +551,18 @@ class _Points:
     kp: np.ndarray
     kt: np.ndarray
     v: np.ndarray
+    m3: np.ndarray  # |p3|, 1/mm^2
+    m4: np.ndarray  # |p4|, 1/mm^3
 
 
 def _evaluate(curve, u, left, limit=None):
-    """(k, |k'|, |k tau|, v_lim or None) at parameters ``u``, and a mask of the points
+    """(k, |k'|, |k tau|, v_lim or None, |p3|, |p4|) at parameters ``u``, and a mask of the points
     where the curve is singular (then the first item is None)."""
-    g = geometry(curve.derivatives(u, 3, left=left))
-    bad = ~np.isfinite(g.curvature) | ~np.isfinite(g.curvature_rate)
+    k, kp, kt, m3, m4 = _local(curve, u, left)
+    bad = ~np.isfinite(k) | ~np.isfinite(kp) | ~np.isfinite(m4)
     if bad.any():
         return None, bad
-    k, kp, kt = g.curvature, np.abs(g.curvature_rate), g.curvature_torsion
-    return (k, kp, kt, limit(k, kp, kt) if limit is not None else None), bad
+    return (k, kp, kt, limit(k, kp, kt, m3, m4) if limit is not None else None, m3, m4), bad
 
 
 def _sample_spans(curve, a: np.ndarray, b: np.ndarray, n: np.ndarray, limit=None):
@@ -404,24 +576,26 @@ def _sample_spans(curve, a: np.ndarray, b: np.ndarray, n: np.ndarray, limit=None
     left = np.zeros(u.size, dtype=bool)
     left[first + n - 1] = True
     u[left] = b  # exactly the knot
-    g = geometry(curve.derivatives(u, 3, left=left))
-    k, kp, kt = g.curvature, np.abs(g.curvature_rate), g.curvature_torsion
-    bad = np.flatnonzero(~np.isfinite(k) | ~np.isfinite(kp) | ~np.isfinite(kt))
+    k, kp, kt, m3, m4 = _local(curve, u, left)
+    bad = np.flatnonzero(~np.isfinite(k) | ~np.isfinite(kp) | ~np.isfinite(kt)
+                         | ~np.isfinite(m3) | ~np.isfinite(m4))
     if bad.size:
         near = np.where(left[bad], bad - 1, bad + 1)
         if not (np.isfinite(k[near]).all() and np.isfinite(kp[near]).all()):
             raise ValueError(f"the curve is singular (dC/du = 0) over more than one sample "
                              f"near u = {u[bad[0]]:.12g}")
-        k, kp, kt = k.copy(), kp.copy(), kt.copy()
-        k[bad], kp[bad], kt[bad] = k[near], kp[near], kt[near]
-    values = (k, kp, kt, limit(k, kp, kt) if limit is not None else None)
+        k, kp, kt, m3, m4 = k.copy(), kp.copy(), kt.copy(), m3.copy(), m4.copy()
+        for x in (k, kp, kt, m3, m4):
+            x[bad] = x[near]
+    values = (k, kp, kt, limit(k, kp, kt, m3, m4) if limit is not None else None, m3, m4)
     singular = np.zeros(u.size, dtype=bool)
     singular[bad] = True
     return u, left, span, values, singular
 
 
 def _refine(curve, lo, hi, column, sign, limit):
-    """Local maxima of sign * quantity ``column`` (0 k, 1 |k'|, 2 |k tau|, 3 v_lim), one in
+    """Local maxima of sign * quantity ``column`` (0 k, 1 |k'|, 2 |k tau|, 3 v_lim, 4 |p3|,
+    5 |p4|), one in
     each bracket [lo_i, hi_i] (inside one span), by repeated resampling."""
     m = _REFINE_POINTS
     t = np.linspace(0.0, 1.0, m)
@@ -429,11 +603,11 @@ def _refine(curve, lo, hi, column, sign, limit):
     best = 0.5 * (lo + hi)
     for _ in range(_REFINE_ROUNDS):
         uu = lo[:, None] + (hi - lo)[:, None] * t[None, :]
-        g = geometry(curve.derivatives(uu.ravel(), 3))
-        k, kp, kt = g.curvature, np.abs(g.curvature_rate), g.curvature_torsion
-        bad = ~np.isfinite(k) | ~np.isfinite(kp) | ~np.isfinite(kt)
-        k, kp, kt = (np.where(bad, 0.0, x) for x in (k, kp, kt))
-        f = (k, kp, kt)[column] if column < 3 else limit(k, kp, kt)
+        k, kp, kt, m3, m4 = _local(curve, uu.ravel(), False)
+        bad = ~np.isfinite(k) | ~np.isfinite(kp) | ~np.isfinite(kt) | ~np.isfinite(m4) \
+            | ~np.isfinite(m3)
+        k, kp, kt, m3, m4 = (np.where(bad, 0.0, x) for x in (k, kp, kt, m3, m4))
+        f = limit(k, kp, kt, m3, m4) if column == 3 else (k, kp, kt, None, m3, m4)[column]
         # a point where dC/du = 0 is never the extremum found (module docstring)
         f = np.where(bad, -np.inf, f * sign).reshape(-1, m)
         j = np.argmax(f, axis=1)
@@ -471,7 +645,8 @@ def _section_points(curve, a: float, b: float, limit) -> _Points:
     first = np.flatnonzero(np.r_[True, span[1:] != span[:-1]])
     ends = np.concatenate([first + 1, np.r_[first[1:], span.size] - 2])
     extra = []
-    for column, sign in ((3, -1.0), (3, 1.0), (0, 1.0), (1, 1.0), (2, 1.0)):
+    for column, sign in ((3, -1.0), (3, 1.0), (0, 1.0), (1, 1.0), (2, 1.0), (4, 1.0),
+                         (5, 1.0)):
         f = table[:, column] * sign
         noise = 1e-12 * float(np.max(np.abs(f), initial=0.0))
         mid, before, after = f[inner], f[inner - 1], f[inner + 1]
@@ -495,7 +670,8 @@ def _section_points(curve, a: float, b: float, limit) -> _Points:
     keep = np.ones(u.size, dtype=bool)
     keep[1:] = (u[1:] != u[:-1]) | (left[1:] != left[:-1])
     u, left, table = u[keep], left[keep], table[keep]
-    return _Points(u, left, table[:, 0], table[:, 1], table[:, 2], table[:, 3])
+    return _Points(u, left, table[:, 0], table[:, 1], table[:, 2], table[:, 3], table[:, 4],
+                   table[:, 5])
 
 
 def _critical(points: _Points) -> np.ndarray:
@@ -515,10 +691,15 @@ def _critical(points: _Points) -> np.ndarray:
     return np.flatnonzero(crit)
 
 
-def _cuts(points: _Points, s: np.ndarray, ratio: float) -> list[tuple[int, int]]:
+def _cuts(points: _Points, s: np.ndarray, ratio: float,
+          cut_after: np.ndarray | None = None) -> list[tuple[int, int]]:
     """Pieces as (first, last) point indices: stretches between critical points, cut at
     samples where v crosses the levels v_min * ratio^i, then merged while max / min of the
-    merged piece stays within ``ratio`` (and pieces shorter than ``MIN_PIECE`` always)."""
+    merged piece stays within ``ratio`` (and pieces shorter than ``MIN_PIECE`` always),
+    but never across a knot whose left-side index is in ``cut_after``."""
+    keep_cut = np.zeros(len(points.u), dtype=bool)
+    if cut_after is not None:
+        keep_cut[cut_after] = True
     u, v = points.u, points.v
     crit = _critical(points)
     stretches: list[tuple[int, int]] = []
@@ -536,7 +717,7 @@ def _cuts(points: _Points, s: np.ndarray, ratio: float) -> list[tuple[int, int]]
     pieces: list[list] = []
     for a, b in stretches:
         lo, hi = float(v[a:b + 1].min()), float(v[a:b + 1].max())
-        if pieces:
+        if pieces and not keep_cut[pieces[-1][1]]:
             pa, pb, plo, phi = pieces[-1]
             mlo, mhi = min(plo, lo), max(phi, hi)
             short = s[pb] - s[pa] < MIN_PIECE or s[b] - s[a] < MIN_PIECE
@@ -545,6 +726,29 @@ def _cuts(points: _Points, s: np.ndarray, ratio: float) -> list[tuple[int, int]]
                 continue
         pieces.append([a, b, lo, hi])
     return [(a, b) for a, b, _, _ in pieces]
+
+
+def _binding_knots(points: _Points, knots: np.ndarray, jumps: np.ndarray, limits: Limits,
+                   period: float) -> np.ndarray:
+    """Left-side sample indices of the knots whose p3 jump allows a lower feed
+    (``_jump_feed``) than the limit curve there: the curve is cut there, so that only the
+    junction slows for it (``planner.junction``), not a whole piece."""
+    out = []
+    for u, jump in zip(knots, jumps):
+        at = np.flatnonzero((points.u == u) & points.left)
+        if at.size == 0 or at[0] + 1 >= len(points.u):
+            continue
+        i = int(at[0])
+        here = min(points.v[i], points.v[i + 1])
+        if _jump_feed(float(np.linalg.norm(jump)), np.abs(jump), limits, period) < here:
+            out.append(i)
+    return np.array(out, dtype=int)
+
+
+def _finite_max(values: np.ndarray) -> float:
+    """Largest finite value (0 if none): a sample where dC/du = 0 has none."""
+    values = values[np.isfinite(values)]
+    return float(values.max()) if values.size else 0.0
 
 
 def _c2_at(curve, u: float) -> bool:
@@ -566,7 +770,8 @@ def _sections(curve) -> list[tuple[float, float]]:
 
 
 def split(segment: Nurbs, limits: Limits, period: float,
-          chord_tol: float = DEFAULT_CHORD_TOL, ratio: float = RATIO) -> list[NurbsPiece]:
+          chord_tol: float = DEFAULT_CHORD_TOL, ratio: float = RATIO,
+          snap: bool = True) -> list[NurbsPiece]:
     """``segment`` as ``NurbsPiece`` sub-blocks, in order (see the module docstring).
 
     The first piece starts exactly at ``segment.start``, the last ends exactly at
@@ -576,14 +781,19 @@ def split(segment: Nurbs, limits: Limits, period: float,
     curve = segment.curve
     feed = segment.feed
 
-    def limit(k, kp, kt):
-        return limit_from_geometry(k, kp, kt, feed, limits, period, chord_tol)
+    def limit(k, kp, kt, m3, m4):
+        if not snap:
+            m3 = m4 = None
+        return limit_from_geometry(k, kp, kt, feed, limits, period, chord_tol, m3, m4)
 
     pieces: list[NurbsPiece] = []
     previous_end = segment.start
     for a, b in _sections(curve):
         pts = _section_points(curve, a, b, limit)
-        cuts = _cuts(pts, _chord_length(curve, pts.u), ratio)
+        m3, m4 = pts.m3, pts.m4
+        knots, jumps = _knot_jumps(curve, a, b)
+        cuts = _cuts(pts, _chord_length(curve, pts.u), ratio,
+                     _binding_knots(pts, knots, jumps, limits, period) if snap else None)
         ends = curve.arc_length(np.array([pts.u[last] for _, last in cuts]))
         for (first, last), s1 in zip(cuts, ends):
             u0, u1 = float(pts.u[first]), float(pts.u[last])
@@ -594,10 +804,15 @@ def split(segment: Nurbs, limits: Limits, period: float,
                    else curve.derivatives(np.array([u1]), 0, left=True)[0, 0])
             s0 = pieces[-1].s1 if pieces else 0.0
             s1 = curve.length if u1 >= curve.knots[-1] else float(s1)
+            inside = jumps[(knots > u0) & (knots < u1)]
             pieces.append(NurbsPiece(
                 segment, u0, u1, s0, s1, previous_end, end,
                 float(pts.k[sl].max()), float(pts.kp[sl].max()), float(pts.kt[sl].max()),
-                float(pts.v[sl].min()), limits, period, chord_tol))
+                float(pts.v[sl].min()), limits, period, chord_tol,
+                max_third=_finite_max(m3[sl]), max_fourth=_finite_max(m4[sl]),
+                knot_jump=_finite_max(np.linalg.norm(inside, axis=1)),
+                knot_jump_axes=np.abs(inside).max(axis=0) if len(inside) else np.zeros(3),
+                snap_limited=snap))
             previous_end = end
     if pieces:
         pieces[-1].exact_stop = segment.exact_stop

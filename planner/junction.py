@@ -13,11 +13,11 @@ Delta^n p / T^n, besides the average of the smooth n-th derivative that it alway
 dv M_n''(x), da M_n'(x), dj M_n(x) (x = t0 - the first sample's time, M_n the B-spline of
 order n on the knots 0, T, .., n T with integral 1: Delta^n f / T^n is the integral of
 f^(n) against it, and a step's derivatives are Dirac's delta and its derivatives). With
-N_3 the cardinal cubic B-spline (peak N_3 = 2/3, |N_3'| <= 1/2, N_3'' = 1, -2, 1 at its
+N_3 the cardinal cubic B-spline (peak N_3 = 2/3, |N_3'| <= 2/3 at 4/3, N_3'' = 1, -2, 1 at its
 inner knots) and N_2 the quadratic one (peak 3/4, |N_2'| <= 1), per axis (and for the
 resultant)::
 
-    fourth: |dv| 2 / T^3 + |da| / (2 T^2) + |dj| (2/3) / T
+    fourth: |dv| 2 / T^3 + |da| (2/3) / T^2 + |dj| (2/3) / T
     third:  |dv| / T^2 + |da| (3/4) / T
     second: |dv| / T
 
@@ -175,7 +175,7 @@ def _rotary(before, after, limits: Limits, kick_room: bool):
 
 # The B-spline constants of the module docstring: the cardinal cubic B-spline's peak, the
 # largest |slope| and |second derivative|; the quadratic one's peak and largest |slope|.
-N3_PEAK, N3_SLOPE, N3_CURVE = 2.0 / 3.0, 0.5, 2.0
+N3_PEAK, N3_SLOPE, N3_CURVE = 2.0 / 3.0, 2.0 / 3.0, 2.0
 N2_PEAK, N2_SLOPE = 0.75, 1.0
 
 
@@ -190,7 +190,7 @@ def kicks(turn: float, bend: float, feed: float, period: float, jump: float = 0.
     bounds of the module docstring's vectors) the kicks are dv / T + da (acceleration:
     the step da itself is within the limits on either side, counted anyway),
     dv / T^2 + da / T (jerk; 3/4 da / T is what shows) and
-    2 dv / T^3 + da / (2 T^2) + (2/3) dj / T (snap).
+    2 dv / T^3 + (2/3) da / T^2 + (2/3) dj / T (snap).
     """
     T = period
     step_v = feed * turn

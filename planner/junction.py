@@ -45,7 +45,7 @@ within A). Where a limited rotary axis's rate steps, the junction stops
 Collinear lines and truly tangent junctions get no limit beyond the two segments' own
 caps (``TANGENT_TOL`` is the angle below which a junction counts as tangent: what it
 leaves, 2 v TANGENT_TOL / T^3 = 5e-4 S at 250 mm/s, the reserve covers). A corner of
-more than a fraction of a degree comes out as a practical stop: 4e-5 mm/s at 90 degrees
+more than a fraction of a degree comes out as a practical stop: 3.5e-5 mm/s at 90 degrees
 with S = 1e6 mm/s^4 and T = 1 ms.
 """
 

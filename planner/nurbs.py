@@ -61,6 +61,22 @@ acceleration and jerk. A smaller ratio follows v_lim more closely but gives more
 pieces, each a separate acceleration; for the smooth family on the butterfly 2 was the best
 of 1.1 to 5 (1.25 for the trapezoid).
 
+Snap (smooth family; ``split(..., snap=False)`` for the others, which do not limit it).
+With p3, p4 the curve's third and fourth arc-length derivatives (``_local``, from the
+u-derivatives through ``planner.caps.arc_length_derivatives``) the fourth time derivative
+is p1 q + p2 (4 v j + 3 a^2) + 6 p3 v^2 a + p4 v^4 (``planner.caps``). The limit curve also
+keeps |p4| v^4 within the feed share of ``PIECE_SNAP_SHARES`` (point by point), and each
+piece's caps keep the normal parts within what the tangential share leaves, with the
+piece's largest k, |p3| and |p4| (``planner.caps._snap_room``), all against the snap
+limits less ``KNOT_SNAP_SHARE``, which is kept for the knots: where a cubic is only C2,
+p3 jumps by D and the jerk by v^3 D, which the fourth differences of the sampled positions
+show as up to (2/3) v^3 |D| / T (``planner.junction``). A knot whose D would slow the feed
+below the limit curve becomes a cut between two pieces, so that only the junction there
+slows (``junction_feed`` counts the jump); at the knots left inside a piece the cap keeps
+(2/3) v^3 |D| / T within ``KNOT_SNAP_SHARE`` S. On the butterfly this costs the smooth
+family 28 % (17.52 s instead of 13.63 s from rest to rest) and bounds the sampled snap,
+3.4 S on the axes before.
+
 A point where dC/du = 0 (a repeated control point at a curve end, as LinuxCNC's G5.2
 example writes) has unbounded curvature, so v_lim tends to 0 there (like s^(1/4) for a
 doubled end point of a cubic). Such a sample takes the values of its neighbour, so the
@@ -81,7 +97,7 @@ import numpy as np
 
 from gcode.nurbs import Nurbs, geometry
 
-from .caps import (_SNAP_REST, Caps,
+from .caps import (Caps,
                    _snap_room,
                    arc_length_derivatives, reserved)
 from .limits import INF, Limits
@@ -170,28 +186,19 @@ def _admissible(v, k, kp, kt, pairs, snap=None) -> np.ndarray:
         if math.isfinite(J):
             ok &= j_t >= SHARE * J
     if snap is not None:
-        m3, m4, budgets = snap
-        for A, S in budgets:
-            ok &= _snap_admissible(v, k, m3, m4, A, S)
+        m4, budgets = snap
+        for S in budgets:
+            ok &= _snap_admissible(v, m4, S)
     return ok
 
 
-def _snap_admissible(v, k, m3, m4, A: float, S: float) -> np.ndarray:
-    """Where feed ``v`` passes ``planner.caps._snap_room``'s feed test with the local k,
-    |p3| and |p4| under the snap limit ``S`` (arrays): m4 v^4 within the feed share of S
-    and the tangential acceleration the rest of the normal snap allows at least the
-    smaller of half of A and ``_SNAP_REST`` of what it allows at rest."""
-    tangential, at_feed = PIECE_SNAP_SHARES
-    R = (1.0 - tangential) * S
+def _snap_admissible(v, m4, S: float) -> np.ndarray:
+    """Where feed ``v`` keeps the snap at constant feed, |p4| v^4 with the local |p4|
+    ``m4``, within the feed share (``PIECE_SNAP_SHARES``) of the snap limit ``S`` (arrays):
+    ``planner.caps._snap_room``'s feed test, point by point; its acceleration test and the
+    acceleration and jerk it leaves come with the piece's bounds (``nurbs_caps``)."""
     v2 = v * v
-    R1 = R - m4 * v2 * v2
-    b = 6.0 * m3 * v2
-    with np.errstate(divide="ignore", invalid="ignore"):
-        root = b + np.sqrt(b * b + 6.0 * k * np.maximum(R1, 0.0))
-        a_s = np.where(root > 0.0, R1 / root, INF)
-        rest = np.where(k > 0.0, np.sqrt(R / (6.0 * k)), INF)
-    need = np.minimum(SHARE * A, _SNAP_REST * rest)
-    return (m4 * v2 * v2 <= at_feed * S) & (R1 > 0.0) & (a_s >= need)
+    return m4 * v2 * v2 <= PIECE_SNAP_SHARES[1] * S
 
 
 def _highest(vmax, k, kp, kt, pairs, snap=None) -> np.ndarray:
@@ -216,8 +223,7 @@ def _highest(vmax, k, kp, kt, pairs, snap=None) -> np.ndarray:
     lo, hi = np.zeros(idx.size), vmax[idx]
     kk, pp, tt = k[idx], kp[idx], kt[idx]
     if snap is not None:
-        snap = (np.asarray(snap[0], dtype=float)[idx], np.asarray(snap[1], dtype=float)[idx],
-                snap[2])
+        snap = (np.asarray(snap[0], dtype=float)[idx], snap[1])
     for _ in range(_BISECT):
         mid = 0.5 * (lo + hi)
         good = _admissible(mid, kk, pp, tt, pairs, snap)
@@ -228,28 +234,27 @@ def _highest(vmax, k, kp, kt, pairs, snap=None) -> np.ndarray:
 
 
 def limit_from_geometry(k, kp, kt, feed: float, limits: Limits, period: float,
-                        chord_tol: float = DEFAULT_CHORD_TOL, m3=None, m4=None) -> np.ndarray:
+                        chord_tol: float = DEFAULT_CHORD_TOL, m4=None) -> np.ndarray:
     """v_lim (mm/s) from curvature ``k`` (1/mm), |dk/ds| ``kp`` and |k tau| ``kt`` (1/mm^2),
     arrays of one shape, for a move programmed at ``feed`` mm/s (module docstring); with
-    |p3| ``m3`` and |p4| ``m4`` (1/mm^2, 1/mm^3) also the snap's feed test
+    |p4| ``m4`` (1/mm^3) also the snap's feed test
     (``_snap_admissible``) under the reserved snap limits of the path and every limited
     axis."""
     k, kp, kt = (np.asarray(x, dtype=float) for x in (k, kp, kt))
     pairs, axis_feed, _ = _pairs(limits)
     vmax = np.minimum(min(feed, limits.feed, axis_feed), chord_feed(k, period, chord_tol))
     snap = None
-    if m3 is not None:
-        snap = (np.asarray(m3, dtype=float), np.asarray(m4, dtype=float), _snap_budgets(limits))
+    if m4 is not None:
+        snap = (np.asarray(m4, dtype=float), _snap_budgets(limits))
     return _highest(vmax, k, np.abs(kp), kt, pairs, snap)
 
 
-def _snap_budgets(limits: Limits) -> list[tuple[float, float]]:
-    """(A, S) with the reserved snap S (``planner.caps.reserved``) of the path and of every
-    limited axis whose snap is finite."""
+def _snap_budgets(limits: Limits) -> list[float]:
+    """The reserved snap limits (``planner.caps.reserved``) of the path and of every
+    limited axis, where finite."""
     lim = reserved(limits, KNOT_SNAP_SHARE)
-    return [(A, S) for A, S in [(lim.accel, lim.snap)] + [
-        (axis.acceleration, axis.snap) for axis in lim.axes if axis.limited]
-        if math.isfinite(S)]
+    return [S for S in [lim.snap] + [axis.snap for axis in lim.axes if axis.limited]
+            if math.isfinite(S)]
 
 
 def _local(curve, u, left):
@@ -269,10 +274,8 @@ def feed_limit(segment: Nurbs, s, limits: Limits, period: float,
     curve = segment.curve
     u = curve.param(np.asarray(s, dtype=float).ravel())
     k, kp, kt, m3, m4 = _local(curve, u, u >= curve.knots[-1])
-    if not snap:
-        m3 = m4 = None
     return limit_from_geometry(k, kp, kt, segment.feed, limits, period, chord_tol,
-                               m3, m4).reshape(np.shape(s))
+                               m4 if snap else None).reshape(np.shape(s))
 
 
 # ------------------------------------------------------------------------ pieces
@@ -392,10 +395,9 @@ class NurbsPiece:
         s = np.asarray(s, dtype=float)
         flat = s.ravel()
         k, kp, kt, m3, m4 = _local(self.curve, self._u(flat), flat >= self.length)
-        if not self.snap_limited:
-            m3 = m4 = None
         return limit_from_geometry(k, kp, kt, self.feed, limits or self.limits, self.period,
-                                   self.chord_tol, m3, m4).reshape(s.shape)
+                                   self.chord_tol, m4 if self.snap_limited else None
+                                   ).reshape(s.shape)
 
     def end_tangent(self, at_end: bool) -> np.ndarray:
         """Unit tangent at the piece's end (``at_end``) or start, one-sided at knots."""
@@ -782,9 +784,8 @@ def split(segment: Nurbs, limits: Limits, period: float,
     feed = segment.feed
 
     def limit(k, kp, kt, m3, m4):
-        if not snap:
-            m3 = m4 = None
-        return limit_from_geometry(k, kp, kt, feed, limits, period, chord_tol, m3, m4)
+        return limit_from_geometry(k, kp, kt, feed, limits, period, chord_tol,
+                                   m4 if snap else None)
 
     pieces: list[NurbsPiece] = []
     previous_end = segment.start

@@ -11,7 +11,8 @@ import pytest
 import gcode
 from gcode.segments import Line
 from planner import InfeasibleProfile, plan_profile, reach
-from planner.junction import junction_feed
+from planner.caps import KINK_SNAP_SHARE
+from planner.junction import N3_PEAK, N3_SLOPE, junction_feed
 from planner.limits import Limits
 from planner.lookahead import lookahead
 from planner.samples import Samples
@@ -90,10 +91,14 @@ def test_a_line_into_a_tangent_arc_limits_the_junction_by_the_curvature_jump():
     # Unblended (G64 blends this junction: tests/test_blend_arcs.py).
     planned = plan(gcode.parse_text(text).segments, LIMITS, "smooth", blend=False)
     first, second = planned.blocks
-    # The normal acceleration jumps by v^2 / r within one period: keep the jump
-    # within min(J / 2, S T) = S T (1000 mm/s^3), so v <= sqrt(S T^2 r) = sqrt(5).
-    expected = math.sqrt(1.0e6 * 1e-6 * 5)
-    assert first.v1 == pytest.approx(expected, rel=1e-12)
+    # The acceleration steps by k v^2 (k = 0.2) and the jerk by |p3| v^3 = k^2 v^3 (the
+    # arc's p3 against the line's 0): the fourth differences show up to
+    # (2/3) (k v^2 / T^2 + k^2 v^3 / T), kept within KINK_SNAP_SHARE S (planner.junction)
+    v = first.v1
+    k, T = 0.2, 1e-3
+    assert N3_SLOPE * k * v * v / T ** 2 + N3_PEAK * k * k * v ** 3 / T == pytest.approx(
+        KINK_SNAP_SHARE * 1.0e6, rel=1e-9)
+    assert 0.86 < v < 0.87
     assert second.v0 == first.v1
 
 
@@ -107,9 +112,10 @@ def test_consecutive_helix_turns_form_one_run():
 def test_an_unblended_right_angle_corner_is_practically_a_stop():
     text = "G21 F6000\nG1 X10\nG1 Y10\nM2\n"
     planned = plan(gcode.parse_text(text).segments, LIMITS, "smooth", blend=False)
-    # |t2 - t1| = sqrt(2), the jerk step v sqrt(2) / T^2 within min(J / 2, S T) = S T:
-    # v = S T^3 / sqrt(2) = 0.0007 mm/s.
-    assert planned.blocks[0].v1 == pytest.approx(1.0e6 * 1e-9 / math.sqrt(2), rel=1e-12)
+    # |t2 - t1| = sqrt(2), the velocity step v sqrt(2) shows in the fourth differences as
+    # 2 v sqrt(2) / T^3, within KINK_SNAP_SHARE S: v = 0.1 S T^3 / (2 sqrt(2)) = 3.5e-5 mm/s.
+    assert planned.blocks[0].v1 == pytest.approx(
+        KINK_SNAP_SHARE * 1.0e6 * 1e-9 / (2 * math.sqrt(2)), rel=1e-12)
 
 
 def test_an_s_curve_stops_at_a_kink_a_smooth_profile_passes_slowly():
@@ -119,7 +125,10 @@ def test_an_s_curve_stops_at_a_kink_a_smooth_profile_passes_slowly():
     segments = gcode.parse_text(text).segments
     smooth = plan(segments, LIMITS, "smooth", blend=False)
     scurve = plan(segments, LIMITS, "scurve", blend=False)
-    assert smooth.blocks[0].v1 > 1.0
+    # the smooth profile: 2 v |dt| / T^3 within KINK_SNAP_SHARE S, |dt| = 0.001 (nearly)
+    dt = np.linalg.norm(np.array([10.0, 0.01, 0.0]) / math.hypot(10.0, 0.01) - [1.0, 0, 0])
+    assert smooth.blocks[0].v1 == pytest.approx(KINK_SNAP_SHARE * 1e6 * 1e-9 / (2 * dt),
+                                                rel=1e-12)
     assert scurve.blocks[0].v1 == 0.0
     for planned in (smooth, scurve):
         p = rows_of(planned).position
@@ -278,7 +287,8 @@ def test_junction_feed_of_collinear_lines_is_unlimited_and_of_a_reversal_tiny():
     b = Line(np.array([1.0, 0, 0]), np.array([2.0, 0, 0]), 10.0, 2)
     back = Line(np.array([1.0, 0, 0]), np.zeros(3), 10.0, 2)
     assert junction_feed(a, b, LIMITS, 1e-3) == math.inf
-    assert junction_feed(a, back, LIMITS, 1e-3) == pytest.approx(1.0e6 * 1e-9 / 2)
+    assert junction_feed(a, back, LIMITS, 1e-3) == pytest.approx(
+        KINK_SNAP_SHARE * 1.0e6 * 1e-9 / (2 * 2))
 
 
 def test_a_nurbs_segment_is_split_and_planned_on_the_curve_by_the_lookahead():

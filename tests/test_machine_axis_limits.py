@@ -16,7 +16,7 @@ import pytest
 
 import gcode
 from gcode.segments import Arc, Line
-from planner.caps import segment_caps
+from planner.caps import KINK_SNAP_SHARE, segment_caps
 from planner.limits import AxisLimits, Limits
 from planner.samples import Samples
 from planner.trajectory import plan, sample
@@ -25,6 +25,7 @@ from planner.trajectory import plan, sample
 AXES = (AxisLimits(50, 400, 8000, 4e5), AxisLimits(80, 600, 20000, 1e6),
         AxisLimits(20, 200, 5000, 2e5, rapid=30))
 LIMITS = Limits(feed=200, accel=5000, jerk=2e5, snap=1e7, rapid=300, axes=AXES)
+KEEP = 1.0 - KINK_SNAP_SHARE  # of every snap limit, for the profiles
 
 # Oblique lines, a rapid, arcs in all three planes, a helix of two turns.
 PROGRAM = """G21 G90 G17
@@ -60,7 +61,8 @@ def test_a_line_gets_the_tightest_axis_limit_divided_by_its_direction_component(
     assert caps.feed == pytest.approx(50 / 0.6, rel=1e-15)
     assert caps.accel == pytest.approx(min(400 / 0.6, 600 / 0.8), rel=1e-15)
     assert caps.jerk == pytest.approx(min(8000 / 0.6, 20000 / 0.8), rel=1e-15)
-    assert caps.snap == pytest.approx(min(4e5 / 0.6, 1e6 / 0.8), rel=1e-15)
+    # the snap less the share kept for junctions (planner.caps.KINK_SNAP_SHARE)
+    assert caps.snap == pytest.approx(KEEP * min(4e5 / 0.6, 1e6 / 0.8), rel=1e-15)
 
 
 def test_a_rapid_uses_the_axes_rapid_velocities():
@@ -73,13 +75,15 @@ def test_a_rapid_uses_the_axes_rapid_velocities():
 def test_a_move_along_one_axis_gets_exactly_that_axis_limits_capped_by_the_path():
     along_y = Line(np.zeros(3), np.array([0.0, 7.0, 0.0]), 1000.0, 1)
     caps = segment_caps(along_y, LIMITS)
-    assert (caps.feed, caps.accel, caps.jerk, caps.snap) == (80, 600, 20000, 1e6)
+    assert (caps.feed, caps.accel, caps.jerk) == (80, 600, 20000)
+    assert caps.snap == pytest.approx(KEEP * 1e6, rel=1e-15)
 
 
 def test_without_axis_limits_the_caps_are_the_path_caps():
     line = Line(np.zeros(3), np.array([30.0, 40.0, 0.0]), 150.0, 1)
     caps = segment_caps(line, Limits(feed=200, accel=5000, jerk=2e5, snap=1e7))
-    assert (caps.feed, caps.accel, caps.jerk, caps.snap) == (150, 5000, 2e5, 1e7)
+    assert (caps.feed, caps.accel, caps.jerk) == (150, 5000, 2e5)
+    assert caps.snap == pytest.approx(KEEP * 1e7, rel=1e-15)
 
 
 def test_a_circle_keeps_both_in_plane_axes_within_their_limits_at_every_angle():
@@ -130,22 +134,24 @@ def test_the_path_limits_still_bound_the_resultant_when_they_are_tighter_than_th
 
 
 def test_a_right_angle_corner_is_limited_by_the_axis_that_turns_hardest():
-    # +x into +y: the tangent changes by (-1, 1, 0). The jerk step v |dt_i| / T^2 stays
-    # within min(J_i / 2, S_i T) (planner.junction): at T = 1 ms x allows
-    # min(4000, 400) * 1e-6 = 4e-4 mm/s, y min(10000, 1000) * 1e-6 = 1e-3 mm/s, the path
-    # min(1e5, 1e4) * 1e-6 / sqrt(2) = 7.1e-3 mm/s
-    from planner.junction import junction_feed
+    # +x into +y: the tangent changes by (-1, 1, 0). The velocity step v |dt_i| shows in
+    # the fourth differences as 2 v |dt_i| / T^3, kept within KINK_SNAP_SHARE S_i
+    # (planner.junction): at T = 1 ms x allows 0.1 * 4e5 * 1e-9 / 2 = 2e-5 mm/s, y 5e-5,
+    # the path 0.1 * 1e7 * 1e-9 / (2 sqrt(2)) = 3.5e-4 (the jerk kicks allow 4e-3 and more)
+    from planner.junction import N3_SLOPE, junction_feed
 
     along_x = Line(np.zeros(3), np.array([10.0, 0, 0]), 50.0, 1)
     along_y = Line(np.array([10.0, 0, 0]), np.array([10.0, 10.0, 0]), 50.0, 2)
-    assert junction_feed(along_x, along_y, LIMITS, 1e-3) == pytest.approx(400e-6, rel=1e-12)
+    assert junction_feed(along_x, along_y, LIMITS, 1e-3) == pytest.approx(
+        KINK_SNAP_SHARE * 4e5 * 1e-9 / 2, rel=1e-12)
     # a line into a tangent arc of radius 10 about (10, 10): the curvature vector jumps by
-    # 0.1 in y, so v <= sqrt(min(10000, 1000) * 1e-3 / 0.1) = sqrt(10) mm/s (the path
-    # allows 10)
+    # 0.1 in y, an acceleration step of 0.1 v^2 that shows as (2/3) 0.1 v^2 / T^2 in y's
+    # fourth differences: v <= sqrt(0.1 * 1e6 * 1e-6 / (2/3 * 0.1)) = 1.22 mm/s (y's jerk
+    # allows 10, x's snap with p3's jump of 0.01 in x 18, the path 3.8)
     arc = Arc(np.array([10.0, 0, 0]), np.array([20.0, 10.0, 0]), np.array([10.0, 10.0, 0]),
               17, math.pi / 2, 50.0, 2)
-    assert junction_feed(along_x, arc, LIMITS, 1e-3) == pytest.approx(math.sqrt(10.0),
-                                                                      rel=1e-12)
+    assert junction_feed(along_x, arc, LIMITS, 1e-3) == pytest.approx(
+        math.sqrt(KINK_SNAP_SHARE * 1e6 * 1e-6 / (N3_SLOPE * 0.1)), rel=1e-12)
     unlimited = Limits(feed=200, accel=5000, jerk=2e5, snap=1e7, rapid=300)
     assert junction_feed(along_x, along_y, unlimited, 1e-3) == pytest.approx(
-        1e4 * 1e-6 / math.sqrt(2), rel=1e-12)
+        KINK_SNAP_SHARE * 1e7 * 1e-9 / (2 * math.sqrt(2)), rel=1e-12)

@@ -6,7 +6,10 @@ Before the lookahead braked monotonically on NURBS runs (and before the pieces o
 met with bit-identical tangents and curvature vectors where the curve is C2), the same
 plans (F = 6000 mm/min, A = 1000, J = 30000, S = 1e6, 1 ms, chord 0.001 mm) took 14.644 s
 (smooth, 19 stops inside the curve), 20.050 s (scurve, 146 stops) and 15.236 s
-(trapezoid, 146 stops); now 13.633 s, 12.439 s and 11.192 s with none.
+(trapezoid, 146 stops); then 13.633 s, 12.439 s and 11.192 s with none. Bounding the snap
+(the normal parts of the fourth derivative with the curve's p3 and p4, and the jerk steps
+at the knots, ``planner.nurbs``) makes the smooth family's 17.518 s; the scurve and the
+trapezoid do not limit the snap and keep theirs.
 """
 
 from __future__ import annotations
@@ -30,7 +33,7 @@ SAMPLE = Path(__file__).resolve().parent.parent / "samples" / "butterfly_g06_2.n
 LIMITS = Limits(feed=10000 / 60, accel=1000.0, jerk=30000.0, snap=1e6)
 PERIOD, CHORD = 0.001, 0.001
 # cycle times measured when this was written (s); a change that loses more than 1 ms fails
-CYCLE = {"smooth": 13.6326, "scurve": 12.4389, "trapezoid": 11.1922}
+CYCLE = {"smooth": 17.5184, "scurve": 12.4389, "trapezoid": 11.1922}
 
 
 @pytest.fixture(scope="module")
@@ -55,7 +58,7 @@ def test_pieces_meet_with_identical_tangent_and_curvature_where_the_curve_is_c2(
 
 @pytest.mark.parametrize("family", ["smooth", "scurve", "trapezoid"])
 def test_butterfly_never_stops_inside_the_curve_nor_exceeds_its_limit_curve(butterfly, family):
-    pieces = split(butterfly, LIMITS, PERIOD, CHORD)
+    pieces = split(butterfly, LIMITS, PERIOD, CHORD, snap=family == "smooth")
     plan = trajectory.plan([butterfly], LIMITS, family, period=PERIOD, chord_tol=CHORD)
     assert len(plan.blocks) == len(pieces)
     interior = np.array([b.v1 for b in plan.blocks[:-1]])

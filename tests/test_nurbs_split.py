@@ -193,11 +193,26 @@ def test_only_the_last_piece_carries_exact_stop():
 
 
 def test_junctions_inside_a_smooth_curve_are_tangent_and_curvature_continuous():
-    from planner.junction import junction_feed
+    from planner.junction import junction_feed, turn_and_bend
+    from planner.nurbs import KNOT_SNAP_SHARE
 
     _, pieces = pieces_of("butterfly")
+    at_knots = 0
     for a, b in zip(pieces[:-1], pieces[1:]):
-        assert junction_feed(a, b, LIMITS, PERIOD) > FEED
+        turn, bend = turn_and_bend(a, b)
+        assert not turn.any() and not bend.any()
+        # only the third derivative may jump (a cubic is C2 at a simple knot): the jerk
+        # steps by v^3 |jump|, which shows as (2/3) v^3 |jump| / T in the fourth
+        # differences, kept within KNOT_SNAP_SHARE S
+        jump = float(np.linalg.norm(b.third_vector(False) - a.third_vector(True)))
+        v = junction_feed(a, b, LIMITS, PERIOD)
+        if jump < 1e-9:
+            assert v > FEED
+        else:
+            at_knots += 1
+            assert 2.0 / 3.0 * v ** 3 * jump / PERIOD == pytest.approx(
+                KNOT_SNAP_SHARE * LIMITS.snap, rel=1e-9)
+    assert at_knots > 10
 
 
 def test_a_corner_knot_is_a_junction_the_lookahead_slows_for():
@@ -278,7 +293,7 @@ def dense_profile_check(seg, plan, limits, per_block: int = 300):
         u = curve.solve(s_glob)
         r1, r2, r3, sigma = arc_derivatives(curve, u)
         fine = sigma > 1e-9 * np.median(sigma)
-        vl = feed_limit(seg, s_glob, limits, PERIOD, CHORD)
+        vl = feed_limit(seg, s_glob, limits, PERIOD, CHORD, snap=block.path.first.snap_limited)
         excess = max(excess, float(np.max(v - vl)))
         acc, jerk = resultant(r1[fine], r2[fine], r3[fine], v[fine], a[fine], j[fine])
         if acc.size:

@@ -22,7 +22,7 @@ from click.testing import CliRunner
 import gcode
 from cli.main import EXIT_PROGRAM, jounce
 from planner.blend import Blend
-from planner.caps import segment_caps
+from planner.caps import KINK_SNAP_SHARE, segment_caps
 from planner.junction import junction_feed
 from planner.limits import AxisLimits, Limits
 from planner.samples import Samples
@@ -220,10 +220,11 @@ def test_between_pure_rotary_moves_a_turn_in_abc_counts_against_the_path_limits(
     turn = math.sqrt(2.0)
     v = junction_feed(first, second, Limits(), PERIOD)
     # the velocity kick v turn / T within half the acceleration limit, the jerk kick
-    # v turn / T^2 within half the jerk limit and within S T (``junction``)
+    # v turn / T^2 within half the jerk limit, the snap kick 2 v turn / T^3 within
+    # KINK_SNAP_SHARE of the snap limit (``junction``)
     lim = Limits()
-    jerk_room = min(0.5 * lim.jerk, lim.snap * PERIOD)
-    assert v == pytest.approx(min(jerk_room * PERIOD ** 2, 0.5 * lim.accel * PERIOD) / turn,
+    assert v == pytest.approx(min(0.5 * lim.jerk * PERIOD ** 2, 0.5 * lim.accel * PERIOD,
+                                  KINK_SNAP_SHARE * lim.snap * PERIOD ** 3 / 2) / turn,
                               rel=1e-12)
 
 
@@ -275,10 +276,13 @@ def test_rotary_positions_follow_the_path_parameter_of_a_mixed_move():
 
 
 def test_a_pure_rotary_moves_duration_comes_from_its_axis_limits():
-    # A360, complete smooth profile within A's limits (V 90, A 500, J 1e4, S 1e6; the path
-    # limits are looser): T = L/V + V/A + A/J + J/S = 4 + 0.18 + 0.05 + 0.01 s.
+    # A360, complete smooth profile within A's limits (V 90, A 500, J 1e4; the path
+    # limits are looser but for the snap: the path's 1e6, less the share kept for
+    # junctions, ``planner.caps.KINK_SNAP_SHARE``, is below A's 1e6):
+    # T = L/V + V/A + A/J + J/S = 4 + 0.18 + 0.05 + 1e4 / (0.9e6) s.
     planned = plan(gcode.parse_text("G1 A360 F60000\nM2\n").segments, LIMITS, period=PERIOD)
-    assert planned.duration == pytest.approx(4.24, rel=1e-9)
+    snap = (1.0 - KINK_SNAP_SHARE) * 1e6
+    assert planned.duration == pytest.approx(4.23 + 1e4 / snap, rel=1e-9)
     assert planned.blocks[0].profile.case == "complete"
 
 

@@ -429,6 +429,18 @@ def reserved(limits: Limits, share: float = KINK_SNAP_SHARE) -> Limits:
     return replace(limits, snap=limits.snap * keep, axes=axes)
 
 
+def rest_snap(segment, limits: Limits) -> float | None:
+    """The snap cap of a line without the junction reserve: what a run of that one line
+    may use when it starts and ends at rest (no junction passed at speed, so nothing to
+    keep free); None for other segments."""
+    if getattr(segment, "kind", None) != "line":
+        return None
+    caps = _xyz_caps(segment, limits)
+    if getattr(segment, "rotary", None) is not None:
+        caps = rotary_caps(caps, segment, limits)
+    return caps.snap
+
+
 def segment_caps(segment, limits: Limits) -> Caps:
     """Caps for one segment: its programmed feed (or the rapid rate for G0) clamped to the
     machine's highest feed, then capped by its curvature, by the axis limits projected on

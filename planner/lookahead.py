@@ -49,15 +49,17 @@ batch, see ``_Queue``): memory does not grow with the length of the program.
 from __future__ import annotations
 
 from collections import deque
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Iterable, Iterator
+
+import numpy as np
 
 from gcode.segments import Arc, Dwell, Line
 
 from . import _ORDER, reach, transition
 from .blend import DEFAULT_BLEND_TOL, Blend, blend_corners
 from .limits import DEFAULT_CHORD_TOL
-from .caps import Caps, segment_caps
+from .caps import Caps, rest_snap, segment_caps
 from .junction import junction_feed, run_kicks_fit, turn_and_bend
 from .limits import Limits
 from .nurbs import NurbsPiece
@@ -98,6 +100,7 @@ class Unit:
     reach0: float = -1.0  # reach from rest, once computed
     on_curve: bool = False  # a run of NURBS pieces: brakes only to the next run's feed
     lowest: float = -1.0  # on a curve: the end feed w* where reach(w) is lowest, once found
+    rest_snap: float | None = None  # a lone line's snap cap from rest to rest (caps.rest_snap)
 
     def __post_init__(self) -> None:
         if self.run is not None:
@@ -216,7 +219,30 @@ class _Queue:
             else:
                 v_out = self._end_feed(head, v_in, units[0].back if units else 0.0)
             self.head_feed = v_out
+            if head.rest_snap is not None and v_in == 0.0 and v_out == 0.0:
+                # no junction passed at speed: the snap the junctions keep is free
+                head.caps = replace(head.caps, snap=head.rest_snap)
             yield head, v_in, v_out
+
+
+# Junctions inside a run whose directions differ by at most this (|t2 - t1|) show at most
+# 2 v |t2 - t1| / T^3 < 5e-7 S in the fourth differences (250 mm/s, 1 ms, 1e6 mm/s^4).
+_STRAIGHT = 1e-12
+
+
+def _straight_snap(segments: list, limits: Limits) -> float | None:
+    """``caps.rest_snap`` of a run of lines that goes on straight (every junction turns by
+    at most ``_STRAIGHT``), the smallest over its lines; None for any other run."""
+    snap, before = None, None
+    for seg in segments:
+        full = rest_snap(seg, limits)
+        if full is None:
+            return None
+        direction = seg.rotary_rate if seg.pure_rotary else (seg.end - seg.start) / seg.length
+        if before is not None and float(np.abs(direction - before).max()) > _STRAIGHT:
+            return None
+        snap, before = full if snap is None else min(snap, full), direction
+    return snap
 
 
 def segment_limits(seg, limits: Limits) -> Caps:
@@ -310,7 +336,8 @@ def lookahead(segments: Iterable[Line | Arc | Dwell], limits: Limits, family: st
             # acceleration and jerk: leave room for what they add (MERGE_SHARE).
             keep = 1.0 - MERGE_SHARE
             caps = Caps(caps.feed, caps.accel * keep, caps.jerk * keep, caps.snap)
-        unit = Unit(Run(pending), None, caps, on_curve=isinstance(pending[-1], NurbsPiece))
+        unit = Unit(Run(pending), None, caps, on_curve=isinstance(pending[-1], NurbsPiece),
+                    rest_snap=None if kicked else _straight_snap(pending, limits))
         before = previous.run.last if previous is not None else None
         if before is not None and not before.exact_stop and (
                 not exact_stop or _inside_curve(before, unit.run.first)):

@@ -276,13 +276,11 @@ def test_rotary_positions_follow_the_path_parameter_of_a_mixed_move():
 
 
 def test_a_pure_rotary_moves_duration_comes_from_its_axis_limits():
-    # A360, complete smooth profile within A's limits (V 90, A 500, J 1e4; the path
-    # limits are looser but for the snap: the path's 1e6, less the share kept for
-    # junctions, ``planner.caps.KINK_SNAP_SHARE``, is below A's 1e6):
-    # T = L/V + V/A + A/J + J/S = 4 + 0.18 + 0.05 + 1e4 / (0.9e6) s.
+    # A360, complete smooth profile within A's limits (V 90, A 500, J 1e4, S 1e6; the path
+    # limits are looser): T = L/V + V/A + A/J + J/S = 4 + 0.18 + 0.05 + 0.01 s. From rest to
+    # rest the move keeps no snap for junctions (``planner.caps.rest_snap``).
     planned = plan(gcode.parse_text("G1 A360 F60000\nM2\n").segments, LIMITS, period=PERIOD)
-    snap = (1.0 - KINK_SNAP_SHARE) * 1e6
-    assert planned.duration == pytest.approx(4.23 + 1e4 / snap, rel=1e-9)
+    assert planned.duration == pytest.approx(4.24, rel=1e-9)
     assert planned.blocks[0].profile.case == "complete"
 
 

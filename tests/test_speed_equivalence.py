@@ -10,6 +10,12 @@
   its own through ``Profile.evaluate`` and the path's ``point`` / ``lines``, the per-block
   sampler it replaced, kept here as the reference.
 
+* Planning: the decision, lookahead and caps shortcuts (``profile_duration`` and
+  ``lookahead.rest_to_rest`` for ``blend._local_time``, a unit's known reach from rest,
+  line caps kept per feed, trimmed lines from floats, ``rotary_budgets``' early return)
+  give the very plans of the plain code they replace, kept here: sha256 over every
+  block's profile parameters, with and without them.
+
 The programs: the samples/ directory and real corpus programs (skipped where the corpus is
 absent), each family, with corner blends, arcs, dwells, rapids and runs of several lines.
 """
@@ -19,6 +25,7 @@ from __future__ import annotations
 import io
 import os
 import random
+import struct
 from pathlib import Path
 
 import numpy as np
@@ -137,6 +144,165 @@ def test_stacked_sampler_mixes_dwells_rapids_and_multi_line_runs_exactly():
         assert np.array_equal(_columns(got)[:-1], _columns(want))
 
 
+# -- planning: the plain code the planner's shortcuts replace ---------------------------
+
+def _plain_local_time(segments, limits, period, family):
+    """``blend._local_time`` as it was: the streaming lookahead and a profile per run."""
+    from planner import lookahead as L, plan_profile
+
+    total = 0.0
+    for unit, v0, v1 in L.lookahead(segments, limits, family, period, blend=False):
+        c = unit.caps
+        total += plan_profile(family, unit.length, v0, v1, c.feed, c.accel, c.jerk,
+                              c.snap).duration
+    return total
+
+
+def _plain_queue_model(self, unit):
+    from planner import reach
+    from planner import transition
+
+    if unit.model is None:
+        c = unit.caps
+        reach(self.family, unit.length, 0.0, c.feed, c.accel, c.jerk, c.snap)
+        unit.model = transition.feed_change(self.order, c.accel, c.jerk, c.snap)
+    return unit.model
+
+
+def _plain_queue_reach(self, unit, v):
+    from planner import transition
+
+    return transition.reach(_plain_queue_model(self, unit), unit.length, v, unit.caps.feed)
+
+
+def _plain_queue_back(self, unit, after):
+    if unit.on_curve:
+        return min(unit.junction, self._reach(unit, max(after, self._lowest(unit))))
+    if unit.reach0 < 0.0:
+        unit.reach0 = self._reach(unit, 0.0)
+    return min(unit.junction, max(unit.reach0, self._reach(unit, after)))
+
+
+def _plain_segment_limits(seg, limits):
+    from planner.caps import segment_caps
+
+    own = getattr(seg, "caps", None)
+    return own(limits) if own is not None else segment_caps(seg, limits)
+
+
+def _plain_trimmed(seg, start_cut, end_cut):
+    from gcode.segments import Line
+
+    if start_cut <= 0.0 and end_cut <= 0.0:
+        return seg
+    if isinstance(seg, Line):
+        L = seg.length
+        if L - start_cut - end_cut <= 1e-12 * max(L, 1.0):
+            return None
+        start, end = seg.point(np.array([start_cut, L - end_cut]))
+        return Line(seg.start if start_cut <= 0.0 else start,
+                    seg.end if end_cut <= 0.0 else end, seg.feed, seg.line,
+                    rapid=seg.rapid, exact_stop=seg.exact_stop, blend_tol=seg.blend_tol)
+    return _PLAIN["trimmed"](seg, start_cut, end_cut)
+
+
+_PLAIN: dict = {}
+
+
+def _plan_digest(segments, limits, family, **planning) -> tuple[str, int]:
+    """sha256 over every block's profile parameters (its whole phase table), boundary
+    feeds, caps, start, duration and segment count."""
+    import hashlib
+
+    h = hashlib.sha256()
+    count = 0
+    for b in plan_blocks(segments, limits, family, **planning):
+        count += 1
+        h.update(repr((b.start, b.duration, b.v0, b.v1, len(b.segments), b.caps)).encode())
+        if b.profile is not None:
+            h.update(b.profile.case.encode())
+            h.update(b.profile.data.tobytes())
+    return h.hexdigest(), count
+
+
+PLAN_PROGRAMS = CORPUS_PROGRAMS + [
+    "LinuxCNC_linuxcnc/nc_files/daisy.ngc",
+]
+
+
+def _plan_programs():
+    programs = sorted(SAMPLES.glob("*.ngc")) + sorted(SAMPLES.glob("*.nc"))
+    programs += [CORPUS / p for p in PLAN_PROGRAMS if (CORPUS / p).is_file()]
+    return programs
+
+
+def _use_plain_planner(monkeypatch) -> None:
+    """Put the plain code back in place of every planning shortcut."""
+    from planner import blend as B
+    from planner import junction as Jn
+    from planner import lookahead as L
+    from planner import rotary as R
+
+    def plain_budgets(before, after, limits, kick_room=True):
+        # without the early return for moves that turn no rotary axis
+        r1, r2 = R._rate(before), R._rate(after)
+        out = []
+        d1 = r1 if getattr(before, "pure_rotary", False) else R._ZERO3
+        d2 = r2 if getattr(after, "pure_rotary", False) else R._ZERO3
+        turn = float(np.linalg.norm(d2 - d1))
+        if turn > 0.0:
+            out.append((turn, 0.0, limits.accel, limits.jerk, limits.snap))
+        scale = R._SAME_RATE * max(float(np.abs(r1).max()), float(np.abs(r2).max()))
+        for jump, axis in zip(np.abs(r2 - r1), limits.rotary):
+            if axis.limited and jump > scale:
+                out.append((float(jump), 0.0, axis.acceleration, axis.jerk, axis.snap)
+                           if kick_room else (float(jump), 0.0, 0.0, 0.0, axis.snap))
+        return out
+
+    _PLAIN["trimmed"] = B._trim
+    monkeypatch.setattr(B, "_local_time", _plain_local_time)
+    monkeypatch.setattr(B, "_trimmed", _plain_trimmed)
+    monkeypatch.setattr(L._Queue, "_model", _plain_queue_model)
+    monkeypatch.setattr(L._Queue, "_reach", _plain_queue_reach)
+    monkeypatch.setattr(L._Queue, "_back", _plain_queue_back)
+    monkeypatch.setattr(L, "segment_limits", _plain_segment_limits)
+    monkeypatch.setattr(Jn, "rotary_budgets", plain_budgets)
+    B._DURATIONS.clear()
+
+
+@pytest.mark.parametrize("family, machine_file", [
+    ("smooth", None), ("scurve", None), ("trapezoid", None), ("smooth", "mill.toml")])
+@pytest.mark.parametrize("path", _plan_programs(), ids=lambda p: p.name)
+def test_planner_shortcuts_give_the_plain_codes_plans_bit_for_bit(path, family, machine_file,
+                                                                   monkeypatch):
+    machine = api.machine(None if machine_file is None else SAMPLES / machine_file)
+    segments = _segments(path)
+    fast = _plan_digest(segments, machine.limits, family, **machine.planning())
+    assert fast[1] > 0
+
+    _use_plain_planner(monkeypatch)
+    assert _plan_digest(segments, machine.limits, family, **machine.planning()) == fast
+
+
+def test_planner_shortcuts_keep_the_plans_of_rotary_moves_bit_for_bit(monkeypatch):
+    from planner.limits import AxisLimits
+
+    text = "\n".join([
+        "G21 G90 G64 P0.02 F1200",
+        "G1 X10 Y0", "X10 Y5 A15", "X12 Y7", "X14 Y7.2", "X16 Y6.9",
+        "G2 X20 Y6.9 I2 J0", "G1 X20 Y2 C30", "A40", "X25 Y2", "X25.1 Y2.3", "X25 Y2.6",
+        "M2",
+    ])
+    segments = gcode.parse_text(text).segments
+    rotary = (AxisLimits(acceleration=500.0, jerk=5000.0),) * 3
+    cases = [(Limits(), "smooth"), (Limits(rotary=rotary), "smooth"),
+             (Limits(rotary=rotary), "scurve")]
+    fast = [_plan_digest(segments, limits, family) for limits, family in cases]
+    assert all(count > 3 for _, count in fast)
+    _use_plain_planner(monkeypatch)
+    assert [_plan_digest(segments, limits, family) for limits, family in cases] == fast
+
+
 # -- writing on a second thread ----------------------------------------------------------
 
 def _chunks(count: int, rows: int = 1000):
@@ -147,17 +313,15 @@ def _chunks(count: int, rows: int = 1000):
 
 
 def test_csv_written_behind_is_byte_identical_to_writing_each_chunk_in_turn():
-    import pyarrow.csv as pacsv
-
-    from cli.output import COLUMNS, _table, write_csv
+    from cli.output import COLUMNS, csv_rows, write_csv
 
     out = io.BytesIO()
     assert write_csv(out, _chunks(7)) == 7000
     want = io.BytesIO()
     want.write((",".join(COLUMNS) + "\n").encode())
-    options = pacsv.WriteOptions(include_header=False, quoting_header="none")
     for chunk in _chunks(7):
-        pacsv.write_csv(_table(chunk), want, options)
+        for text in csv_rows(chunk):
+            want.write(text)
     assert out.getvalue() == want.getvalue()
     assert out.getvalue().count(b"\n") == 7001
 
@@ -274,16 +438,10 @@ def test_every_corpus_line_the_cam_path_takes_gives_the_general_paths_block():
         assert taken > 100_000  # tiger.nc alone has ~60 000 such lines
 
 
-@pytest.mark.parametrize("seed", range(3))
-def test_random_cam_like_lines_give_the_general_paths_block_or_take_the_general_path(seed):
-    from gcode import parser as P
-
-    rng = random.Random(seed)
-    numbers = ["1", "-2.5", ".5", "+3.", "7.25", "0", "-0.0000", "12345.6789", "9" * 320]
-    odd = ["G2", "G10", "G1.", "g1", "A1", "x1", "-", ".", "1e5", "(c)", ";x", "N10", "%",
-           "#1", "[1]", "00", "1", "X", "G", "\t", "  "]
-    taken = 0
-    for _ in range(3000):
+def _random_cam_lines(rng: random.Random, count: int, numbers: list[str], odd: list[str]):
+    """CAM-like lines: G0/G1 and X Y Z F words, sometimes with an odd word, reordered,
+    with blanks between them."""
+    for _ in range(count):
         parts = []
         if rng.random() < 0.7:
             parts.append(rng.choice(["G0", "G1", "G00", "G01"]))
@@ -294,7 +452,19 @@ def test_random_cam_like_lines_give_the_general_paths_block_or_take_the_general_
             parts.insert(rng.randrange(len(parts) + 1), rng.choice(odd))
         if rng.random() < 0.1:
             rng.shuffle(parts)
-        text = "".join(rng.choice(["", " ", " ", "\t", "  "]) + p for p in parts)
+        yield "".join(rng.choice(["", " ", " ", "\t", "  "]) + p for p in parts)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_random_cam_like_lines_give_the_general_paths_block_or_take_the_general_path(seed):
+    from gcode import parser as P
+
+    rng = random.Random(seed)
+    numbers = ["1", "-2.5", ".5", "+3.", "7.25", "0", "-0.0000", "12345.6789", "9" * 320]
+    odd = ["G2", "G10", "G1.", "g1", "A1", "x1", "-", ".", "1e5", "(c)", ";x", "N10", "%",
+           "#1", "[1]", "00", "1", "X", "G", "\t", "  "]
+    taken = 0
+    for text in _random_cam_lines(rng, 3000, numbers, odd):
         match = P._CAM_LINE(text)
         if match is None or match.lastindex is None:
             continue
@@ -365,3 +535,228 @@ def test_a_line_of_long_malformed_numbers_is_refused_in_linear_time():
     # before the numbers were matched possessively, 200-digit numbers took 30 s
     assert time.perf_counter() - started < 2.0
     assert [d.line for d in caught.value.diagnostics] == [1]
+
+
+# -- parsing: runs of CAM lines read in bulk (gcode.bulk, Interpreter.run_cam) ----------
+
+def _scan_lines(lines: list[str], window: int = 1000):
+    """(line, ok, g, has, value) for each line, through ``bulk.CamScan`` windows."""
+    from gcode import parser as P
+    from gcode.bulk import CamScan, Shapes
+
+    shapes = Shapes(P._CAM_LINE)
+    for first in range(0, len(lines), window):
+        scan = CamScan(lines, first, min(window, len(lines) - first), shapes)
+        for k in range(scan.count):
+            yield (lines[first + k], bool(scan.ok[k]), int(scan.g[k]), scan.has[k].tolist(),
+                   scan.value[k].tolist())
+
+
+def _check_scanned_line(text, ok, g, has, value, n=1) -> bool:
+    """The scan's reading of ``text`` is the CAM path's block; returns ok (taken)."""
+    from gcode import parser as P
+
+    match = P._CAM_LINE(text)
+    if not ok:
+        return False
+    assert match is not None, f"the scan takes a line the CAM path does not: {text!r}"
+    if match.lastindex is None:  # a blank line: no block
+        assert g == -1 and not any(has), repr(text)
+        return True
+    block = P._cam_block(match, n, text)
+    assert g == (block.codes[0].code[0] if block.codes else -1), repr(text)
+    for column, letter in enumerate("XYZF"):
+        word = block.words.get(letter)
+        assert has[column] == (word is not None), (text, letter)
+        if word is not None:  # the same double, the sign of a zero included
+            assert struct.pack("<d", value[column]) == struct.pack("<d", word.value), \
+                (text, letter, value[column], word.value)
+    return True
+
+
+def _too_long(text: str) -> bool:
+    """True if a CAM line has a number of more than 15 digits: the one kind of CAM line
+    the scan leaves to the per-line path."""
+    from gcode import parser as P
+
+    match = P._CAM_LINE(text)
+    numbers = [match.group(i) for i in (4, 6, 8, 10) if match.group(i) is not None]
+    return any(sum(c.isdigit() for c in number) > 15 for number in numbers)
+
+
+def test_every_corpus_line_the_bulk_scan_takes_reads_as_the_cam_path_block():
+    from gcode import parser as P
+
+    taken = refused = 0
+    for path in _corpus_files():
+        lines = gcode.split_lines(path.read_bytes().decode("utf-8", "replace"))
+        for text, ok, g, has, value in _scan_lines(lines):
+            if _check_scanned_line(text, ok, g, has, value):
+                taken += 1
+            elif P._CAM_LINE(text) is not None:
+                assert _too_long(text), repr(text)
+                refused += 1
+    if _corpus_files():
+        assert taken > 100_000  # tiger.nc alone has ~60 000 such lines
+        assert refused < 100
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_random_cam_like_lines_are_scanned_as_the_cam_path_reads_them(seed):
+    from gcode import parser as P
+
+    rng = random.Random(seed)
+    numbers = ["1", "-2.5", ".5", "+3.", "7.25", "0", "-0.0000", "-0", "+0.", "12345.6789",
+               "-.000001", "999999999999999", "0.000000000000001", "9999999999999999", "00012",
+               "3.14159265358979", "-123456789.012345", "9" * 320]
+    odd = ["G2", "G10", "G1.", "g1", "A1", "x1", "-", ".", "1e5", "(c)", ";x", "N10", "%",
+           "#1", "[1]", "00", "1", "X", "G", "\t", "  ", "G001", "G01.", "G1-", "--1", "X1.2.3",
+           "é", "\x0c", "G00", "G0", "G11", "G 1", "X 1"]
+    lines = list(_random_cam_lines(rng, 4000, numbers, odd))
+    taken = 0
+    for text, ok, g, has, value in _scan_lines(lines, window=97):
+        taken += _check_scanned_line(text, ok, g, has, value)
+        if P._CAM_LINE(text) is not None and not ok:
+            assert _too_long(text), repr(text)
+    assert taken > 1000
+
+
+def test_the_bulk_scan_reads_numbers_as_float_does_bit_for_bit():
+    rng = random.Random(5)
+    texts = []
+    for _ in range(20000):
+        digits = "".join(rng.choice("0123456789") for _ in range(rng.randint(1, 15)))
+        cut = rng.randint(0, len(digits))
+        number = rng.choice(["", "-", "+"]) + digits[:cut] + rng.choice([".", ""]) + digits[cut:]
+        if "." not in number:
+            number = number.replace("+", "")  # keep both forms: "+12" and "12"
+        texts.append(number)
+    lines = ["G1 X" + t for t in texts]
+    for text, (_, ok, _, has, value) in zip(texts, _scan_lines(lines)):
+        assert ok and has[0]
+        assert struct.pack("<d", value[0]) == struct.pack("<d", float(text)), text
+
+
+def _reading(text: str | None = None, path: Path | None = None):
+    """Everything a reading gives: segments (all fields), warnings, lines, inch, end, or
+    the error's diagnostics."""
+    try:
+        if path is not None:
+            reader = gcode.open_program(path)
+        else:
+            reader = gcode.read_text(text, "t.ngc")
+        segments = list(reader.segments())
+    except gcode.GCodeError as error:
+        return "error", [(str(d), d.col, d.source) for d in error.diagnostics]
+    return ([(s.__class__.__name__, repr(s)) for s in segments],
+            [str(w) for w in reader.warnings], reader.lines, reader.inch, reader.end_line)
+
+
+def test_every_corpus_program_gives_the_same_segments_and_diagnostics_without_the_bulk_path(
+        monkeypatch):
+    from gcode import parser as P
+    from gcode import runner
+
+    files = [p for p in _corpus_files() if p.stat().st_size < 2_000_000]
+    if not files:
+        pytest.skip("corpus not found")
+    bulk = {p: _reading(path=p) for p in files}
+    monkeypatch.setattr(runner, "BULK", False)
+    for p in files:
+        assert _reading(path=p) == bulk[p], p
+    monkeypatch.setattr(P, "_CAM_LINE", lambda text: None)  # and no CAM line path either
+    for p in files:
+        assert _reading(path=p) == bulk[p], p
+
+
+def test_small_windows_and_chunks_give_the_same_readings(monkeypatch):
+    from gcode import runner
+    from gcode.source import FileLines
+
+    files = [p for p in _corpus_files() if p.stat().st_size < 300_000][:25]
+    files += sorted(SAMPLES.glob("*.ngc"))
+    want = {p: _reading(path=p) for p in files}
+    monkeypatch.setattr(runner, "WINDOW", 37)
+    monkeypatch.setattr(runner, "MIN_RUN", 2)
+    monkeypatch.setattr(FileLines, "CHUNK", 301)
+    for p in files:
+        assert _reading(path=p) == want[p], p
+
+
+_RUN = "".join(f"G1 X{i * 0.25:.2f} Y{i % 7 - 3}.5 Z-{i % 3}\n" for i in range(40))
+
+
+@pytest.mark.parametrize("text", [
+    "G21 G90\nG0 X1 Y1 Z1\nG1 F600\n" + _RUN + "M2\n",
+    # a run stopped by: an F below zero, G1 with F0, axis words in a modal arc or with no
+    # motion mode yet, a point out of reach, a syntax error, M2, a closing %
+    "G1 X1 F600\n" + _RUN + "G1 X2 F-5\n" + _RUN + "M2\n",
+    "G1 X1 F600\n" + _RUN + "G1 X2 F0\n" + _RUN + "M2\n",
+    "G1 X1 F600\n" + _RUN + "G2 X3 Y0 I1\nX5 Y0 I1\n" + _RUN + "M2\n",
+    "G21\n" + _RUN + "M2\n",
+    "X1\n" + _RUN + "M2\n",
+    "G1 F600\n" + _RUN + "G1 X99999999999 Y2\n" + _RUN + "M2\n",
+    "G1 F600\n" + _RUN + "G1 X1 X2\n" + _RUN + "G1 Y$\nM2\n",
+    "G1 F600\n" + _RUN + "M2\n" + _RUN,
+    "%\nG1 F600\n" + _RUN + "%\n" + _RUN,
+    # modes changing between runs: G91, G20, G61, G64 P, offsets, G93, comments, blanks
+    "G1 F600\n" + _RUN + "G91\n" + _RUN + "G90\n" + _RUN + "M2\n",
+    "G1 F600\n" + _RUN + "G20\n" + _RUN + "G21 F300\n" + _RUN + "M2\n",
+    "G1 F600\n" + _RUN + "G61\n" + _RUN + "G64 P0.05\n" + _RUN + "G64\n" + _RUN + "M2\n",
+    "G1 F600\n" + _RUN + "G92 X0 Y0\n" + _RUN + "G10 L2 P1 X5 R30\n" + _RUN + "G92.1\n"
+    + _RUN + "M2\n",
+    "G1 F600\n" + _RUN + "G93\nG1 X1 F10\n" + _RUN + "G94 F300\n" + _RUN + "M2\n",
+    "G1 F600\n" + _RUN.replace("\n", "\n\n(cut)\n  \n", 7) + "M2\n",
+    "G0 X1\n" + _RUN.replace("G1", "G0") + "G1 F100\n" + _RUN.replace("G1 ", "") + "M2\n",
+    "G81 X1 Y1 Z-1 R1 F100\n" + _RUN + "G80\n" + _RUN + "M2\n",
+    "G1 F600\n" + _RUN + "o100 repeat [3]\n" + _RUN + "o100 endrepeat\n" + _RUN + "M2\n",
+    "G1 F600\n" + _RUN + "G1 X" + "1" * 16 + "\n" + _RUN + "M2\n",
+    "G1 F600\n" + _RUN,
+])
+def test_programs_give_the_same_reading_without_the_bulk_path(text, monkeypatch):
+    from gcode import runner
+
+    monkeypatch.setattr(runner, "MIN_RUN", 2)
+    bulk = _reading(text)
+    monkeypatch.setattr(runner, "BULK", False)
+    assert _reading(text) == bulk
+    monkeypatch.setattr(runner, "MIN_RUN", 16)
+    monkeypatch.setattr(runner, "BULK", True)
+    assert _reading(text) == bulk
+
+
+def test_a_bulk_run_shares_end_points_and_matches_the_line_by_line_segments():
+    from gcode import runner
+    from gcode.segments import fields
+
+    text = "G21 G90\nG0 X1 Y1 Z1\nG1 F600\n" + _RUN * 20 + "M2\n"
+    bulk = gcode.parse_text(text).segments
+    runner.BULK = False
+    try:
+        plain = gcode.parse_text(text).segments
+    finally:
+        runner.BULK = True
+    assert len(bulk) == len(plain) == 2 + 800
+    for a, b in zip(bulk, plain):
+        assert a.__class__ is b.__class__
+        for name, value in fields(a).items():
+            assert np.array_equal(value, getattr(b, name)), name
+        assert a.length == b.length
+    for a, b in zip(bulk, bulk[1:]):
+        assert b.start is a.end  # one array: the planner relies on them being equal
+        assert not b.end.flags.writeable
+
+
+def test_the_shapes_kept_stay_bounded_and_keep_the_cam_shapes(monkeypatch):
+    from gcode import bulk
+    from gcode import parser as P
+
+    monkeypatch.setattr(bulk, "MAX_SHAPES", 50)
+    shapes = bulk.Shapes(P._CAM_LINE)
+    cam = shapes[b"G9 X99.9 Y-9.99"]
+    assert cam > 0
+    for i in range(500):  # lines of many shapes that are no CAM lines
+        assert shapes[b"(" + b"?" * i + b")"] == 0
+        assert len(shapes) <= 50
+    assert shapes[b"G9 X99.9 Y-9.99"] == cam  # kept all along
+    assert shapes[b"G99 Z9.9999"] > 0  # and a new CAM shape is still judged

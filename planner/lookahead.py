@@ -245,6 +245,12 @@ class _Queue:
             yield head, v_in, v_out
 
 
+# A junction whose feed limit is below this (mm/s) is a stop: passing it at such a feed
+# saves a fraction v / peak of the neighbours' time, far less than the snap a run keeps
+# free for the junctions it passes at speed (``caps.reserved``; a straight run from rest
+# to rest gets it back, ``rest_snap``): in the kinks' fourth-difference bound a corner of
+# 90 degrees passes at 3.5e-5 mm/s with the defaults.
+PRACTICAL_STOP = 1e-3
 # Junctions inside a run whose directions differ by at most this (|t2 - t1|) show at most
 # 2 v |t2 - t1| / T^3 < 5e-7 S in the fourth differences (250 mm/s, 1 ms, 1e6 mm/s^4).
 _STRAIGHT = 1e-12
@@ -449,6 +455,8 @@ def _units(segments: Iterable, limits: Limits, family: str, period: float,
             unit.junction = min(unit.caps.feed, previous.caps.feed,
                                 _junction(before, unit.run.first, limits, period,
                                           family, entry))
+            if unit.junction < PRACTICAL_STOP:
+                unit.junction = 0.0
         previous, pending, kicked = unit, [], False
         return unit
 

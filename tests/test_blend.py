@@ -175,8 +175,12 @@ def test_g61_and_exact_stop_do_not_blend():
 
 
 def test_g64_p_sets_the_tolerance_of_the_blends():
-    loose = plan(gcode.parse_text(corner_program(10.0, tol=0.1)).segments, LIMITS, "smooth")
-    tight = plan(gcode.parse_text(corner_program(10.0, tol=0.001)).segments, LIMITS, "smooth")
+    # 50 mm lines: on 10 mm ones stopping at the 10 degree corner is as fast (the blend's
+    # snap-bound cap), and the blend is declined.
+    loose = plan(gcode.parse_text(corner_program(10.0, tol=0.1, length=50.0)).segments,
+                 LIMITS, "smooth")
+    tight = plan(gcode.parse_text(corner_program(10.0, tol=0.001, length=50.0)).segments,
+                 LIMITS, "smooth")
     (b_loose,) = [s for b in loose.blocks for s in b.segments if isinstance(s, Blend)]
     tight_blends = [s for b in tight.blocks for s in b.segments if isinstance(s, Blend)]
     assert _middle_offset(b_loose) == pytest.approx(0.1, rel=1e-9)

@@ -14,7 +14,7 @@ from planner import InfeasibleProfile, plan_profile, reach
 from planner.caps import KINK_SNAP_SHARE
 from planner.junction import N3_PEAK, N3_SLOPE, junction_feed
 from planner.limits import Limits
-from planner.lookahead import lookahead
+from planner.lookahead import PRACTICAL_STOP, lookahead
 from planner.samples import Samples
 from planner.trajectory import plan, sample
 
@@ -111,11 +111,17 @@ def test_consecutive_helix_turns_form_one_run():
 
 def test_an_unblended_right_angle_corner_is_practically_a_stop():
     text = "G21 F6000\nG1 X10\nG1 Y10\nM2\n"
-    planned = plan(gcode.parse_text(text).segments, LIMITS, "smooth", blend=False)
+    segments = gcode.parse_text(text).segments
+    planned = plan(segments, LIMITS, "smooth", blend=False)
     # |t2 - t1| = sqrt(2), the velocity step v sqrt(2) shows in the fourth differences as
-    # 2 v sqrt(2) / T^3, within KINK_SNAP_SHARE S: v = 0.1 S T^3 / (2 sqrt(2)) = 3.5e-5 mm/s.
-    assert planned.blocks[0].v1 == pytest.approx(
-        KINK_SNAP_SHARE * 1.0e6 * 1e-9 / (2 * math.sqrt(2)), rel=1e-12)
+    # 2 v sqrt(2) / T^3, within KINK_SNAP_SHARE S: v = 0.1 S T^3 / (2 sqrt(2)) = 3.5e-5 mm/s,
+    # below PRACTICAL_STOP: the tool stops there, and both lines run with the full snap.
+    limit = junction_feed(segments[0], segments[1], LIMITS, PERIOD, "smooth")
+    assert limit == pytest.approx(KINK_SNAP_SHARE * 1.0e6 * 1e-9 / (2 * math.sqrt(2)),
+                                  rel=1e-12)
+    assert limit < PRACTICAL_STOP
+    assert planned.blocks[0].v1 == 0.0
+    assert [b.caps.snap for b in planned.blocks] == [LIMITS.snap, LIMITS.snap]
 
 
 def test_an_s_curve_stops_at_a_kink_a_smooth_profile_passes_slowly():

@@ -84,4 +84,4 @@ tb, dev, ab, jb, sb, pb, rows = measure(True)
 te, _, ae, je, se, pe, _ = measure(False)
 print(f"{path.split('/')[-1]}\texact {te:.3f}\tblended {tb:.3f}\tspeedup {te/tb:.2f}\tdev {dev:.6f}\t"
       f"axis accel {ab.max():.1f} (exact {ae.max():.1f})\taxis jerk {jb.max():.0f} (exact {je.max():.0f})\t"
-      f"axis snap {sb.max():.3g} (exact {se.max():.3g})\trows {rows}\tplan {pb:.1f}s")
+      f"axis snap {sb.max():.7g} (exact {se.max():.7g})\trows {rows}\tplan {pb:.1f}s")

@@ -307,8 +307,9 @@ def test_a_short_arc_is_not_blended_at_both_ends_where_stopping_is_faster():
     assert len(arcs) == 1  # the short arc, whole or trimmed
     i = arcs[0]
     assert not (isinstance(out[i - 1], Blend) and isinstance(out[i + 1], Blend))
-    # Blending still pays elsewhere in the chain: it is not exact stop in disguise.
-    assert any(isinstance(s, Blend) for s in out)
+    # Since a stop gives the lines the full snap back (``lookahead.PRACTICAL_STOP``), no
+    # corner of this chain pays for its blend: every one is declined.
+    assert not any(isinstance(s, Blend) for s in out)
 
 
 @pytest.mark.parametrize("seed", range(1, 21))

@@ -258,20 +258,26 @@ def random_chain(rng, n: int) -> tuple[str, float]:
     return f"G21 G64 P{tol:.6f} F{rng.uniform(600, 6000):.0f}\n" + "".join(words) + "M2\n", tol
 
 
+def blended_and_stopped(text: str):
+    """The program's segments and its blended plan, checked against exact stop."""
+    segments = gcode.parse_text(text).segments
+    planned = plan(segments, LIMITS, "smooth")
+    stopped = plan(segments, LIMITS, "smooth", exact_stop=True)
+    assert planned.duration <= stopped.duration * NEVER_SLOWER
+    return segments, planned
+
+
 def test_random_line_arc_chains_hold_tolerance_limits_and_end_exactly():
     rng = np.random.default_rng(55)
     for _ in range(max(CASES // 2000, 3)):
         text, tol = random_chain(rng, 12)
-        segments = gcode.parse_text(text).segments
-        planned = plan(segments, LIMITS, "smooth")
-        stopped = plan(segments, LIMITS, "smooth", exact_stop=True)
-        assert planned.duration <= stopped.duration * NEVER_SLOWER
+        segments, planned = blended_and_stopped(text)
         rows = rows_of(planned)
         p = rows.position
         np.testing.assert_array_equal(p[-1], segments[-1].end)
         acc, jerk = axis_fd(p)
-        assert acc <= LIMITS.accel * 1.01
-        assert jerk <= LIMITS.jerk * 1.02
+        assert acc <= LIMITS.accel * (1 + 1e-6)
+        assert jerk <= LIMITS.jerk * (1 + 1e-6)
         assert np.max(distance_to_program(p, segments)) <= tol + 1e-6
 
 
@@ -317,10 +323,7 @@ def test_random_line_arc_chains_are_never_slower_than_exact_stop(seed):
     rng = np.random.default_rng(seed)
     for _ in range(max(CASES // 1000, 3)):
         text, _ = random_chain(rng, 12)
-        segments = gcode.parse_text(text).segments
-        planned = plan(segments, LIMITS, "smooth")
-        stopped = plan(segments, LIMITS, "smooth", exact_stop=True)
-        assert planned.duration <= stopped.duration * NEVER_SLOWER
+        blended_and_stopped(text)
 
 
 def noisy_program(noise: float, radius: float, n: int = 1000, step: float = 0.05,

@@ -229,9 +229,10 @@ def test_between_pure_rotary_moves_a_turn_in_abc_counts_against_the_path_limits(
 
 
 def test_corners_are_not_blended_where_a_rotary_axis_turns():
-    # a corner of 10 degrees at 100 mm/s, the first line turning A in the second program
-    corner = "G64 P0.1\nG1 X10 F6000\nG1 X19.848077530122 Y1.736481776669\nM2\n"
-    turning = "G64 P0.1\nG1 X10 A10 F6000\nG1 X19.848077530122 Y1.736481776669\nM2\n"
+    # a corner of 10 degrees at 100 mm/s between 50 mm lines (on 10 mm ones stopping is as
+    # fast and the blend is declined), the first line turning A in the second program
+    corner = "G64 P0.1\nG1 X50 F6000\nG1 X99.240387650610 Y8.682408883347\nM2\n"
+    turning = "G64 P0.1\nG1 X50 A10 F6000\nG1 X99.240387650610 Y8.682408883347\nM2\n"
 
     def blends(text):
         planned = plan(gcode.parse_text(text).segments, LIMITS, period=PERIOD)

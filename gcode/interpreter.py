@@ -1220,20 +1220,20 @@ class Interpreter:
         x, y, z = xyz
         a, b, c = abc
         if not a * a + b * b + c * c <= _REACH2:
-            far = max(range(3), key=lambda i: abs(abc[i]) if abc[i] == abc[i] else math.inf)
-            word = block.words.get(_ROTARY[far])
-            raise self._error(block, word.col if word is not None else col, "E323",
-                              "coordinate out of range: "
-                              f"(A{a:.6g}, B{b:.6g}, C{c:.6g}) degrees, expected at most "
-                              f"{MAX_COORDINATE:g} degrees")
+            raise self._out_of_reach(block, abc, _ROTARY, col,
+                                     f"(A{a:.6g}, B{b:.6g}, C{c:.6g}) degrees, expected at most "
+                                     f"{MAX_COORDINATE:g} degrees")
         if not x * x + y * y + z * z <= _REACH2:
-            # Point at the word of the largest coordinate.
-            far = max(range(3), key=lambda a: abs(xyz[a]) if xyz[a] == xyz[a] else math.inf)
-            word = block.words.get(_AXES[far])
-            raise self._error(block, word.col if word is not None else col, "E323",
-                              "coordinate out of range: "
-                              f"({x:.6g}, {y:.6g}, {z:.6g}) mm, expected at most "
-                              f"{MAX_COORDINATE:g} mm from the machine origin")
+            raise self._out_of_reach(block, xyz, _AXES, col,
+                                     f"({x:.6g}, {y:.6g}, {z:.6g}) mm, expected at most "
+                                     f"{MAX_COORDINATE:g} mm from the machine origin")
+
+    def _out_of_reach(self, block: Block, values, names, col: int, text: str):
+        """E323 at the word of the largest (or NaN) of ``values``, axes ``names``."""
+        far = max(range(3), key=lambda i: abs(values[i]) if values[i] == values[i] else math.inf)
+        word = block.words.get(names[far])
+        return self._error(block, word.col if word is not None else col, "E323",
+                           "coordinate out of range: " + text)
 
     def _rapid(self, block: Block, xyz, abc=None, at=None) -> None:
         """A rapid to frame point ``xyz`` (machine point ``at`` if given: exact)."""

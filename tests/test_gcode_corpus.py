@@ -167,6 +167,16 @@ _PLANES = {"CANON_PLANE_XY": 17, "CANON_PLANE_XZ": 18, "CANON_PLANE_YZ": 19}
 _AXES = {17: (0, 1, 2), 18: (2, 0, 1), 19: (1, 2, 0)}
 
 
+def rs274_events(program: Path, timeout: float = 60) -> list[tuple]:
+    """``read_canon`` of what ``rs274 -g program`` prints (run in the program's folder,
+    where it finds subroutine files), through ``program`` + ``.canon`` beside it."""
+    canon = program.with_name(program.name + ".canon")
+    with open(canon, "w") as out:
+        subprocess.run(["rs274", "-g", str(program)], stdout=out, stderr=subprocess.DEVNULL,
+                       check=True, cwd=program.parent, timeout=timeout)
+    return read_canon(canon)
+
+
 def read_canon(path: Path) -> list[tuple]:
     """The motion events of an rs274 canon file, converted to mm, mm/s and machine axes.
 
@@ -529,12 +539,8 @@ def test_five_axis_cam_without_its_kinematics_switch_agrees_with_rs274(name, tmp
     text = (CORPUS / FIVE_AXIS / name).read_bytes().decode("latin-1")
     stripped = tmp_path / name
     stripped.write_text(_TCP_SWITCH.sub("", text), encoding="latin-1")
-    canon = tmp_path / (name + ".canon")
-    with open(canon, "w") as out:
-        subprocess.run(["rs274", "-g", str(stripped)], stdout=out, stderr=subprocess.DEVNULL,
-                       check=True, cwd=tmp_path, timeout=300)
+    events = rs274_events(stripped, timeout=300)
     program = gcode.parse_file(stripped)
-    events = read_canon(canon)
     assert sum(1 for e in events if e[0] != "mode") > 1800
     assert compare_with_canon(program, events) == []
     turning = [s for s in program.segments if getattr(s, "rotary", None) is not None]

@@ -11,7 +11,6 @@ from __future__ import annotations
 import json
 import math
 import shutil
-import subprocess
 from pathlib import Path
 
 import numpy as np
@@ -146,7 +145,7 @@ def test_rotary_words_out_of_range_are_an_error():
 
 @pytest.mark.skipif(shutil.which("rs274") is None, reason="rs274 (LinuxCNC) not installed")
 def test_offsets_homing_and_inverse_time_with_rotary_axes_agree_with_rs274(tmp_path):
-    from test_gcode_corpus import compare_with_canon, read_canon
+    from test_gcode_corpus import compare_with_canon, rs274_events
 
     text = ("G21 G90 G94\nG0 X1 Y2 Z3 A10 B20 C30\nG28.1\nG0 X5 A50\nG28 A0\nG0 X2 A5\n"
             "G28\nG30.1\nG0 B90\nG30 B0\nG53 G0 A12\nG52 A3\nG0 A1\nG52 A0\nG92 B5\n"
@@ -155,11 +154,7 @@ def test_offsets_homing_and_inverse_time_with_rotary_axes_agree_with_rs274(tmp_p
             "G94 G20 G1 A50 F10\nG1 X2 A60\nG21\nG0 Y0\nM2\n")
     path = tmp_path / "rotary.ngc"
     path.write_text(text)
-    canon = tmp_path / "rotary.canon"
-    with open(canon, "w") as out:
-        subprocess.run(["rs274", "-g", str(path)], stdout=out, stderr=subprocess.DEVNULL,
-                       check=True, timeout=60)
-    events = read_canon(canon)
+    events = rs274_events(path)
     assert sum(1 for e in events if e[0] != "mode") == 23
     assert compare_with_canon(gcode.parse_file(path), events) == []
 

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import json
 import shutil
-import subprocess
 
 import pytest
 from click.testing import CliRunner
@@ -84,16 +83,12 @@ def test_an_error_in_a_subroutine_file_names_that_file_and_its_line(tmp_path):
 
 @pytest.mark.skipif(shutil.which("rs274") is None, reason="rs274 (LinuxCNC) not installed")
 def test_subroutine_files_beside_the_program_agree_with_rs274(tmp_path):
-    from test_gcode_corpus import compare_with_canon, read_canon
+    from test_gcode_corpus import compare_with_canon, rs274_events
 
     main, lib = _library(tmp_path)
     for name in ("square.ngc", "circle.ngc"):
         (tmp_path / name).write_text((lib / name).read_text())
-    canon = tmp_path / "main.canon"
-    with open(canon, "w") as out:
-        subprocess.run(["rs274", "-g", str(main)], stdout=out, stderr=subprocess.DEVNULL,
-                       check=True, timeout=60, cwd=tmp_path)
-    events = read_canon(canon)
+    events = rs274_events(main)
     assert sum(1 for e in events if e[0] != "mode") == 12
     assert compare_with_canon(gcode.parse_file(main), events) == []
 

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import math
 import shutil
-import subprocess
 
 import numpy as np
 import pytest
@@ -86,15 +85,11 @@ def test_an_arc_outside_the_xy_plane_of_a_rotated_system_is_an_error():
 
 @pytest.mark.skipif(shutil.which("rs274") is None, reason="rs274 (LinuxCNC) not installed")
 def test_rotated_systems_agree_with_rs274(tmp_path):
-    from test_gcode_corpus import compare_with_canon, read_canon
+    from test_gcode_corpus import compare_with_canon, rs274_events
 
     path = tmp_path / "rotation.ngc"
     path.write_text(PROGRAM)
-    canon = tmp_path / "rotation.canon"
-    with open(canon, "w") as out:
-        subprocess.run(["rs274", "-g", str(path)], stdout=out, stderr=subprocess.DEVNULL,
-                       check=True, timeout=60)
-    events = read_canon(canon)
+    events = rs274_events(path)
     assert sum(1 for e in events if e[0] != "mode") == 20
     assert compare_with_canon(gcode.parse_file(path), events) == []
 

@@ -241,14 +241,21 @@ def test_corners_are_not_blended_where_a_rotary_axis_turns():
 @pytest.mark.parametrize("family", ["smooth", "scurve", "trapezoid"])
 def test_every_sampled_rotary_axis_stays_within_its_limits(family):
     samples, _ = _samples(family=family)
-    top = {"smooth": 3, "scurve": 3, "trapezoid": 2}[family]
+    assert_rotary_within(samples, ROTARY, family, "")
+
+
+def assert_rotary_within(samples, rotary, family: str, text: str) -> None:
+    """Every rotary axis' sampled velocity, acceleration and (but for the trapezoid) jerk,
+    from differences of its angles, within that axis' limits."""
+    top = 2 if family == "trapezoid" else 3
     names = ("velocity", "acceleration", "jerk")
-    for i, axis in enumerate(ROTARY):
+    for i, axis in enumerate(rotary):
         angles = samples.rotary[:, i]
         for order in range(1, top + 1):
             largest = float(np.abs(np.diff(angles, n=order)).max()) / PERIOD ** order
             limit = getattr(axis, names[order - 1])
-            assert largest <= limit * (1 + 1e-9) + _noise(angles, order), (family, i, order)
+            assert largest <= limit * (1 + 1e-9) + _noise(angles, order), \
+                (text, family, "abc"[i], names[order - 1], largest, limit)
 
 
 def test_the_rotary_limits_are_reached_where_they_bind():
@@ -399,15 +406,7 @@ def test_random_rotary_programs_keep_every_axis_within_its_limits_and_end_exactl
     limits = Limits(rotary=rotary)
     family = rng.choice(["smooth", "scurve", "trapezoid"])
     samples, program = _samples(text, limits, family)
-    top = 2 if family == "trapezoid" else 3
-    names = ("velocity", "acceleration", "jerk")
-    for i, axis in enumerate(rotary):
-        angles = samples.rotary[:, i]
-        for order in range(1, top + 1):
-            largest = float(np.abs(np.diff(angles, n=order)).max()) / PERIOD ** order
-            limit = getattr(axis, names[order - 1])
-            assert largest <= limit * (1 + 1e-9) + _noise(angles, order), \
-                (text, family, "abc"[i], names[order - 1], largest, limit)
+    assert_rotary_within(samples, rotary, family, text)
     turning = [s for s in program.segments if getattr(s, "rotary", None) is not None]
     end = turning[-1].rotary[1].tolist() if turning else [0.0, 0.0, 0.0]
     assert samples.rotary[-1].tolist() == end, text

@@ -97,10 +97,7 @@ def test_the_machine_files_subroutine_path_reaches_plan(tmp_path):
     main, lib = _library(tmp_path)
     machine = tmp_path / "m.toml"
     machine.write_text('[setup]\nsubroutine_path = ["lib"]\n')
-    out = tmp_path / "main.csv"
-    result = CliRunner().invoke(jounce, ["plan", str(main), "-o", str(out), "--machine",
-                                         str(machine), "-q"], catch_exceptions=False)
-    assert result.exit_code == 0, result.output
+    out = plan_with_machine(main, machine)
     assert out.read_text().splitlines()[0] == "t,x,y,z,a,feed,accel,jerk,snap,line"
 def test_the_machine_files_setup_gives_offsets_positions_and_the_tool_table(tmp_path):
     (tmp_path / "tools.tbl").write_text("T1 P1 Z10 D6 ;ten\n")
@@ -138,15 +135,21 @@ def test_a_bad_setup_value_is_a_machine_file_error_at_its_key(tmp_path, text, co
     assert message in error.message
 
 
+def plan_with_machine(program, machine):
+    """``jounce plan PROGRAM -o PROGRAM.csv --machine MACHINE``, which must succeed: the CSV."""
+    out = program.with_suffix(".csv")
+    result = CliRunner().invoke(jounce, ["plan", str(program), "-o", str(out), "--machine",
+                                         str(machine), "-q"], catch_exceptions=False)
+    assert result.exit_code == 0, result.output
+    return out
+
+
 def test_the_rotary_axes_start_where_the_setup_puts_them(tmp_path):
     machine = tmp_path / "m.toml"
     machine.write_text("[setup]\nstart = [0, 0, 0, 10, 0, 0]\n")
     program = tmp_path / "p.ngc"
     program.write_text("G1 X10 F600\nG1 A20\nM2\n")
-    out = tmp_path / "p.csv"
-    result = CliRunner().invoke(jounce, ["plan", str(program), "-o", str(out), "--machine",
-                                         str(machine), "-q"], catch_exceptions=False)
-    assert result.exit_code == 0, result.output
+    out = plan_with_machine(program, machine)
     rows = [line.split(",") for line in out.read_text().splitlines()]
     assert rows[0][4] == "a" and rows[1][4] == "10" and rows[-1][4] == "20"
 

@@ -415,9 +415,143 @@ def curve_caps(feed: float, k: float, k_s: float, limits: Limits, share_a: float
     fit (``_snap_room`` with the shares ``share_s``), and what is left there."""
     if m3 is None:
         m3 = math.hypot(k * k, k_s)
-    return _every_resultant(feed, reserved(limits),
-                            lambda A, J: _varying(k, k_s, A, J, share_a, share_j),
-                            (k, m3, m4), share_s)
+    return _varying_caps(feed, k, k_s, reserved(limits), share_a, share_j, (k, m3, m4),
+                         share_s)
+
+
+def _varying_constants(k: float, k_s: float, A: float, J: float, share_a: float,
+                       share_j: float, shape: tuple, S: float, shares: tuple) -> tuple:
+    """The constants of ``_with_snap(_varying(k, k_s, A, J, ...), shape, S, shares)``, the
+    products formed as those closures form them: (k, k_s, AA, JJ, kk, k3, reserve, J,
+    finite J, need_a, check need_a, need_j, check need_j, snap), snap being None (no snap
+    room) or (R, m3, m4, 6 k, at_feed S, need)."""
+    need_a, need_j = share_a * A, share_j * J * (1.0 - 1e-9)
+    k_shape, m3, m4 = shape
+    snap = None
+    if math.isfinite(S) and not (k_shape <= 0.0 and m3 <= 0.0 and m4 <= 0.0):
+        tangential, at_feed = shares
+        R = (1.0 - tangential) * S
+        rest = math.sqrt(R / (6.0 * k_shape)) if k_shape > 0.0 else INF
+        snap = (R, m3, m4, 6.0 * k_shape, at_feed * S, min(need_a, _SNAP_REST * rest),
+                k_shape)
+    return (k, k_s, A * A, J * J, k * k, 3.0 * k, share_j * J, J, math.isfinite(J),
+            need_a, math.isfinite(need_a), need_j, math.isfinite(need_j), snap)
+
+
+def _varying_room_at(v: float, c: tuple) -> tuple[float, float]:
+    """``_varying``'s ``room(v)`` from its constants ``c`` (``_varying_constants``)."""
+    k, k_s, AA, JJ, kk, k3, reserve, J, finite_J = c[:9]
+    kv2 = k * v * v
+    a_t = math.sqrt(AA - kv2 * kv2) if AA > kv2 * kv2 else -1.0
+    if not finite_J:
+        return a_t, INF
+    v3 = v ** 3
+    reserved_j = reserve + kk * v3
+    if reserved_j >= J:
+        return -1.0, -1.0
+    normal = math.sqrt(JJ - reserved_j * reserved_j) - k_s * v3
+    if normal < 0.0:
+        return -1.0, -1.0
+    if k * v > 0.0:
+        a_t = min(a_t, normal / (k3 * v))
+    coupling = k3 * v * max(a_t, 0.0) + k_s * v3
+    return a_t, math.sqrt(max(JJ - coupling * coupling, 0.0)) - kk * v3
+
+
+def _snap_limit_at(v: float, a_t: float, snap: tuple) -> tuple[float, float]:
+    """``_snap_room``'s ``limit(v, a_t)`` from its constants (``_varying_constants``)."""
+    R, m3, m4, k6, _, _, k = snap
+    R1 = R - m4 * v ** 4
+    if R1 <= 0.0:
+        return -1.0, -1.0
+    b = 6.0 * m3 * v * v
+    root = b + math.sqrt(b * b + k6 * R1)
+    a_s = R1 / root if root > 0.0 else INF
+    a = max(min(a_t, a_s), 0.0)
+    used = 3.0 * k * a * a + b * a
+    j_s = (R1 - used) / (4.0 * k * v) if k * v > 0.0 else INF
+    return a_s, j_s
+
+
+def _varying_admits(v: float, rooms: list) -> bool:
+    """``_curve_caps``'s ``admissible(v)`` for rooms of ``_varying_constants``, inline (the
+    same operations on the same floats, without the closures' calls). Every test is a pure
+    function of ``v``, so their order does not change the answer: the snap room's, the
+    one that binds on blends, goes first."""
+    for k, k_s, AA, JJ, kk, k3, reserve, J, finite_J, need_a, check_a, need_j, check_j, \
+            snap in rooms:
+        if snap is not None:
+            R, m3, m4, k6, at_feed_S, need = snap[:6]
+            top = m4 * v ** 4
+            if not top <= at_feed_S:
+                return False
+            R1 = R - top
+            if R1 <= 0.0:
+                a_s = -1.0
+            else:
+                b = 6.0 * m3 * v * v
+                root = b + math.sqrt(b * b + k6 * R1)
+                a_s = R1 / root if root > 0.0 else INF
+            if not a_s >= need:
+                return False
+        kv2 = k * v * v
+        a_t = math.sqrt(AA - kv2 * kv2) if AA > kv2 * kv2 else -1.0
+        if not finite_J:
+            j_t = INF
+        else:
+            v3 = v ** 3
+            reserved_j = reserve + kk * v3
+            if reserved_j >= J:
+                a_t = j_t = -1.0
+            else:
+                normal = math.sqrt(JJ - reserved_j * reserved_j) - k_s * v3
+                if normal < 0.0:
+                    a_t = j_t = -1.0
+                else:
+                    if k * v > 0.0:
+                        a_t = min(a_t, normal / (k3 * v))
+                    coupling = k3 * v * max(a_t, 0.0) + k_s * v3
+                    j_t = math.sqrt(max(JJ - coupling * coupling, 0.0)) - kk * v3
+        if (check_a and a_t < need_a) or (check_j and j_t < need_j):
+            return False
+    return True
+
+
+def _varying_caps(feed: float, k: float, k_s: float, limits: Limits, share_a: float,
+                  share_j: float, shape: tuple, shares: tuple) -> Caps:
+    """``_every_resultant(feed, limits, lambda A, J: _varying(k, k_s, A, J, share_a,
+    share_j), shape, shares)``, the very same caps: the rooms as tuples of constants and
+    their test inline (``_varying_admits``), the same bisection. A blend's caps are found
+    once per corner, and the bisection's forty tests through closures were a sixth of the
+    planning time of CAM programs."""
+    rooms = [_varying_constants(k, k_s, limits.accel, limits.jerk, share_a, share_j, shape,
+                                limits.snap, shares)]
+    snap = limits.snap
+    for axis in _limited_axes(limits):
+        feed = min(feed, axis.velocity)
+        snap = min(snap, axis.snap)
+        rooms.append(_varying_constants(k, k_s, axis.acceleration, axis.jerk, share_a,
+                                        share_j, shape, axis.snap, shares))
+    if _varying_admits(feed, rooms):
+        vc = feed
+    else:
+        lo, hi = 0.0, feed
+        while hi - lo > 1e-12 * hi:
+            mid = 0.5 * (lo + hi)
+            if _varying_admits(mid, rooms):
+                lo = mid
+            else:
+                hi = mid
+        vc = lo
+    accel = jerk = INF
+    for c in rooms:
+        a_t, j_t = _varying_room_at(vc, c)
+        accel, jerk = min(accel, a_t), min(jerk, j_t)
+    for c in rooms:
+        if c[13] is not None:
+            a_s, j_s = _snap_limit_at(vc, accel, c[13])
+            accel, jerk = min(accel, a_s), min(jerk, j_s)
+    return Caps(vc, accel, jerk, shares[0] * snap)
 
 
 @functools.lru_cache(maxsize=8)

@@ -69,14 +69,31 @@ _TANGENT_CHORD = 2.0 * math.sin(0.5 * TANGENT_TOL)  # |t2 - t1| at TANGENT_TOL
 
 def end_tangent(seg: Line | Arc, at_end: bool) -> np.ndarray:
     """Unit tangent at the start or end of ``seg``; curves other than lines and arcs say
-    it themselves (``end_tangent(at_end)``)."""
+    it themselves (``end_tangent(at_end)``). A line's is kept (read-only) for repeats."""
     if isinstance(seg, Line):
+        kept = _DIRECTIONS.get(id(seg))
+        if kept is not None and kept[0] is seg:
+            return kept[1]
         if seg.pure_rotary:  # X, Y, Z stand still; planner.rotary has its direction
-            return np.zeros(3)
-        return (seg.end - seg.start) / seg.length
-    if not isinstance(seg, Arc) and hasattr(seg, "end_tangent"):
-        return seg.end_tangent(at_end)
+            direction = np.zeros(3)
+        else:
+            direction = (seg.end - seg.start) / seg.length
+        direction.flags.writeable = False
+        if len(_DIRECTIONS) >= _DIRECTIONS_KEPT:
+            _DIRECTIONS.clear()
+        _DIRECTIONS[id(seg)] = (seg, direction)
+        return direction
+    own = getattr(seg, "end_tangent", None)
+    if own is not None and not isinstance(seg, Arc):
+        return own(at_end)
     return seg.tangent(np.array([seg.length if at_end else 0.0]))[0]
+
+
+# The directions of the last lines asked for, by id; each entry holds its line, so a
+# reused id is seen. A line's direction is asked for at both of its junctions, by the
+# lookahead's merge test and junction limit, and by corner blending and its trial runs.
+_DIRECTIONS_KEPT = 512
+_DIRECTIONS: dict[int, tuple] = {}
 
 
 def curvature_vector(seg: Line | Arc, at_end: bool) -> np.ndarray:
@@ -107,9 +124,9 @@ def turn_and_bend(before, after) -> tuple[np.ndarray, np.ndarray]:
     ``before`` meets ``after``, both shape (3,); a tangent junction has a zero turn."""
     turn = end_tangent(after, False) - end_tangent(before, True)
     if _norm(turn) <= _TANGENT_CHORD:
-        turn = np.zeros(3)
+        turn = _ZERO  # zeros (shared, read-only)
     if isinstance(before, Line) and isinstance(after, Line):
-        return turn, np.zeros(3)  # zeros(3) - zeros(3), the curvature vectors of lines
+        return turn, _ZERO  # zeros(3) - zeros(3), the curvature vectors of lines
     bend = curvature_vector(after, False) - curvature_vector(before, True)
     return turn, bend
 
@@ -148,7 +165,10 @@ def jump_of_third(before, after) -> np.ndarray:
     """p3(after) - p3(before) where ``before`` meets ``after`` (1/mm^2, shape (3,))."""
     if isinstance(before, Line) and isinstance(after, Line):
         return _ZERO
-    return third_vector(after, False) - third_vector(before, True)
+    p3_after, p3_before = third_vector(after, False), third_vector(before, True)
+    if p3_after is _ZERO and p3_before is _ZERO:  # neither has one (blends): zeros
+        return _ZERO
+    return p3_after - p3_before
 
 
 _ZERO = np.zeros(3)
@@ -262,8 +282,11 @@ def junction_feed(before, after, limits: Limits, period: float,
     if turned is None:
         turned = turn_and_bend(before, after)
     jump = jump_of_third(before, after)
-    for turn, bend, third, A, J, S in _budgets(*turned, jump, limits) + \
-            _rotary(before, after, limits, False):
+    budgets = _rotary(before, after, limits, False)
+    if jump is not _ZERO or any(turned[0].tolist()) or any(turned[1].tolist()):
+        budgets = _budgets(*turned, jump, limits) + budgets
+    # else every path and axis budget is (0, 0, 0), which the loop skips
+    for turn, bend, third, A, J, S in budgets:
         if turn == 0.0 and bend == 0.0 and third == 0.0:
             continue
         feed = min(feed, _highest_feed(bend, turn / T, share_a * A),

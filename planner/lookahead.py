@@ -51,7 +51,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Iterable, Iterator
 
 import numpy as np
@@ -62,7 +62,7 @@ from . import _ORDER, reach, transition
 from .blend import DEFAULT_BLEND_TOL, Blend, blend_corners
 from .limits import DEFAULT_CHORD_TOL
 from .caps import Caps, rest_snap, segment_caps
-from .junction import junction_feed, run_kicks_fit, turn_and_bend
+from .junction import end_tangent, junction_feed, run_kicks_fit, turn_and_bend
 from .limits import Limits
 from .nurbs import NurbsPiece
 from .path import Run
@@ -109,8 +109,11 @@ class Unit:
             self.length = self.run.length
 
 
-# Caps that passed ``planner.reach``'s checks, with their feed-change models.
+# Caps that passed ``planner.reach``'s checks, with their feed-change models; and the
+# last caps objects met, by id (line caps are kept per feed, a blend keeps its own, and
+# the trial runs of corner blending meet them again), each entry holding its caps.
 _MODELS: dict[tuple, object] = {}
+_CAPS_MODELS: dict[int, tuple] = {}
 
 
 class _Queue:
@@ -135,6 +138,12 @@ class _Queue:
         """The unit's feed-change model; sets ``reach0``, its reach from rest."""
         if unit.model is None:
             c = unit.caps
+            kept = _CAPS_MODELS.get(id(c))
+            if kept is not None and kept[0] is c and kept[1] == self.order and \
+                    0.0 <= unit.length < math.inf:
+                unit.model = kept[2]
+                unit.reach0 = transition.reach(kept[2], unit.length, 0.0, c.feed)
+                return unit.model
             key = (self.order, c.feed, c.accel, c.jerk, c.snap)
             model = _MODELS.get(key)
             if model is None or not 0.0 <= unit.length < math.inf:
@@ -144,6 +153,9 @@ class _Queue:
                 if len(_MODELS) >= 4096:
                     _MODELS.clear()
                 _MODELS[key] = model
+            if len(_CAPS_MODELS) >= _PAIRS_KEPT:
+                _CAPS_MODELS.clear()
+            _CAPS_MODELS[id(c)] = (c, self.order, model)
             unit.model = model
             unit.reach0 = transition.reach(model, unit.length, 0.0, c.feed)
         return unit.model
@@ -241,7 +253,8 @@ class _Queue:
             self.head_feed = v_out
             if head.rest_snap is not None and v_in == 0.0 and v_out == 0.0:
                 # no junction passed at speed: the snap the junctions keep is free
-                head.caps = replace(head.caps, snap=head.rest_snap)
+                c = head.caps  # ``replace(c, snap=...)``, without its field lookups
+                head.caps = Caps(c.feed, c.accel, c.jerk, head.rest_snap)
             yield head, v_in, v_out
 
 
@@ -259,16 +272,26 @@ _STRAIGHT = 1e-12
 def _straight_snap(segments: list, limits: Limits) -> float | None:
     """``caps.rest_snap`` of a run of lines that goes on straight (every junction turns by
     at most ``_STRAIGHT``), the smallest over its lines; None for any other run."""
+    if len(segments) == 1:  # no junction: no direction needed
+        return _rest_snap(segments[0], limits)
     snap, before = None, None
     for seg in segments:
-        full = rest_snap(seg, limits)
+        full = _rest_snap(seg, limits)
         if full is None:
             return None
-        direction = seg.rotary_rate if seg.pure_rotary else (seg.end - seg.start) / seg.length
+        direction = seg.rotary_rate if seg.pure_rotary else end_tangent(seg, True)
         if before is not None and float(np.abs(direction - before).max()) > _STRAIGHT:
             return None
         snap, before = full if snap is None else min(snap, full), direction
     return snap
+
+
+def _rest_snap(seg, limits: Limits) -> float | None:
+    """``caps.rest_snap(seg, limits)``: the path's snap limit itself for a line that turns
+    no rotary axis where no axis has limits (``path_caps`` of a straight segment)."""
+    if seg.__class__ is Line and seg.rotary is None and not limits.has_axis_limits:
+        return limits.snap
+    return rest_snap(seg, limits)
 
 
 def segment_limits(seg, limits: Limits) -> Caps:
@@ -421,8 +444,13 @@ def rest_to_rest(segments: list, limits: Limits, family: str,
     (no NURBS, no dwells), from rest to rest: the same runs and feeds, without the
     streaming."""
     queue = _Queue(family)
+    units = list(_units(segments, limits, family, period, False))
+    if len(units) < _Queue.BATCH:
+        # pushing them would flush nothing before ``finish`` (no dwells here)
+        queue.units.extend(units)
+        return list(queue.finish())
     out: list[tuple[Unit, float, float]] = []
-    for unit in _units(segments, limits, family, period, False):
+    for unit in units:
         out.extend(queue.push(unit))
     out.extend(queue.finish())
     return out
@@ -477,7 +505,7 @@ def _units(segments: Iterable, limits: Limits, family: str, period: float,
             tail = pending[-1]
             if ((not exact_stop or _inside_curve(tail, seg)) and not tail.exact_stop
                     and len(pending) < MAX_RUN_SEGMENTS):
-                if caps == pending_caps:
+                if caps is pending_caps or caps == pending_caps:
                     turned = turn, bend = _turned(tail, seg)
                     if run_kicks_fit(tail, seg, caps.feed, limits, period, MERGE_SHARE,
                                      turned, caps.accel, caps.jerk, family):

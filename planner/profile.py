@@ -18,6 +18,7 @@ Phase layout (fixed per family, so per-block arrays stack; unused phases have ze
 from __future__ import annotations
 
 from dataclasses import dataclass
+from itertools import chain
 
 import numpy as np
 
@@ -120,8 +121,9 @@ class Profile:
 
     @property
     def duration(self) -> float:
-        """Total time, s."""
-        return float(self.t[-1])
+        """Total time, s: ``t[-1]``."""
+        data = self.data
+        return float(data[(len(data) - 6) // 7])
 
     def evaluate(self, t):
         """Position, feed, acceleration, jerk and snap at times ``t``.
@@ -265,7 +267,7 @@ def build_profile(family, order, case, length, v0, v1, peak_feed, durations, der
             f"failed the profile check: {err}"
         ) from None
     s_end, v_end, a_end, j_end = out[-4:]
-    vs = out[2::5]
+    ts, ss, vs, as_, js = out[0::5], out[1::5], out[2::5], out[3::5], out[4::5]
     vmax = limits[0]
     ok = (
         min(durations) >= 0.0
@@ -277,11 +279,9 @@ def build_profile(family, order, case, length, v0, v1, peak_feed, durations, der
     )
     if ok and order >= 2:
         amax = limits[1] * (1.0 + ACCEL_TOL)
-        as_ = out[3::5]
         ok = abs(a_end) <= ACCEL_TOL * limits[1] and max(as_) <= amax and min(as_) >= -amax
         if ok and order == 3:
             jmax = limits[2] * (1.0 + JERK_TOL)
-            js = out[4::5]
             ok = abs(j_end) <= JERK_TOL * limits[2] and max(js) <= jmax and min(js) >= -jmax
     if not ok:
         raise RuntimeError(
@@ -291,8 +291,9 @@ def build_profile(family, order, case, length, v0, v1, peak_feed, durations, der
         )
     # The checked end is the target up to rounding: store the target itself, so consecutive
     # blocks join exactly (no -1e-16 feed at a stop, no 1e-13 mm gaps).
-    out[-4:] = (length, v1, 0.0, 0.0)
-    vs[-1] = v1
-    data = np.array(out[0::5] + out[1::5] + vs + out[3::5] + out[4::5] + durations + derivative + [0.0])
+    ss[-1], vs[-1], as_[-1], js[-1] = length, v1, 0.0, 0.0
+    n = len(durations)
+    data = np.fromiter(chain(ts, ss, vs, as_, js, durations, derivative, (0.0,)), float,
+                       7 * n + 6)
     data.flags.writeable = False
     return Profile(family, order, case, length, peak_feed, data)

@@ -12,9 +12,11 @@
 
 * Planning: the decision, lookahead and caps shortcuts (``profile_duration`` and
   ``lookahead.rest_to_rest`` for ``blend._local_time``, a unit's known reach from rest,
-  line caps kept per feed, trimmed lines from floats, ``rotary_budgets``' early return)
-  give the very plans of the plain code they replace, kept here: sha256 over every
-  block's profile parameters, with and without them.
+  line caps kept per feed, trimmed lines from floats, ``rotary_budgets``' early return,
+  ``curve_caps``' inline rooms, lines' directions kept, zero junction budgets skipped,
+  caps models kept by caps, a plain line's rest-to-rest snap, trial runs pushed at once,
+  ``build_profile``'s buffer) give the very plans of the plain code they replace, kept
+  here: sha256 over every block's profile parameters, with and without them.
 
 The programs: the samples/ directory and real corpus programs (skipped where the corpus is
 absent), each family, with corner blends, arcs, dwells, rapids and runs of several lines.
@@ -209,6 +211,139 @@ def _plain_trimmed(seg, start_cut, end_cut):
 _PLAIN: dict = {}
 
 
+def _plain_curve_caps(feed, k, k_s, limits, share_a, share_j, m3=None, m4=0.0,
+                      share_s=(0.5, 0.25)):
+    """``caps.curve_caps`` as it was: the closures of ``_varying`` and ``_snap_room``
+    through ``_every_resultant``'s bisection."""
+    import math
+
+    from planner import caps as C
+
+    if m3 is None:
+        m3 = math.hypot(k * k, k_s)
+    return C._every_resultant(feed, C.reserved(limits),
+                              lambda A, J: C._varying(k, k_s, A, J, share_a, share_j),
+                              (k, m3, m4), share_s)
+
+
+def _plain_end_tangent(seg, at_end):
+    """``junction.end_tangent`` without keeping lines' directions."""
+    from gcode.segments import Arc, Line
+
+    if isinstance(seg, Line):
+        if seg.pure_rotary:
+            return np.zeros(3)
+        return (seg.end - seg.start) / seg.length
+    if not isinstance(seg, Arc) and hasattr(seg, "end_tangent"):
+        return seg.end_tangent(at_end)
+    return seg.tangent(np.array([seg.length if at_end else 0.0]))[0]
+
+
+def _plain_turn_and_bend(before, after):
+    from gcode.segments import Line
+    from planner import junction as Jn
+
+    turn = _plain_end_tangent(after, False) - _plain_end_tangent(before, True)
+    if float(np.linalg.norm(turn)) <= Jn._TANGENT_CHORD:
+        turn = np.zeros(3)
+    if isinstance(before, Line) and isinstance(after, Line):
+        return turn, np.zeros(3)
+    return turn, Jn.curvature_vector(after, False) - Jn.curvature_vector(before, True)
+
+
+def _plain_jump_of_third(before, after):
+    from gcode.segments import Line
+    from planner import junction as Jn
+
+    if isinstance(before, Line) and isinstance(after, Line):
+        return Jn._ZERO
+    return Jn.third_vector(after, False) - Jn.third_vector(before, True)
+
+
+def _plain_junction_feed(before, after, limits, period, family="smooth", turned=None):
+    """``junction.junction_feed`` without skipping the zero budgets."""
+    from planner import junction as Jn
+
+    T = period
+    share_a, share_j = Jn.SHARES[family]
+    share_s = Jn._snap_share(family, before, after)
+    feed = np.inf
+    if turned is None:
+        turned = Jn.turn_and_bend(before, after)
+    jump = Jn.jump_of_third(before, after)
+    for turn, bend, third, A, J, S in Jn._budgets(*turned, jump, limits) + \
+            Jn._rotary(before, after, limits, False):
+        if turn == 0.0 and bend == 0.0 and third == 0.0:
+            continue
+        feed = min(feed, Jn._highest_feed(bend, turn / T, share_a * A),
+                   Jn._highest_feed(bend / T, turn / (T * T), share_j * J),
+                   Jn._highest_feed(Jn.N3_SLOPE * bend / (T * T), Jn.N3_CURVE * turn / T ** 3,
+                                    share_s * S, Jn.N3_PEAK * third / T))
+    return feed
+
+
+def _plain_rest_to_rest(segments, limits, family, period):
+    from planner import lookahead as L
+
+    queue = L._Queue(family)
+    out = []
+    for unit in L._units(segments, limits, family, period, False):
+        out.extend(queue.push(unit))
+    out.extend(queue.finish())
+    return out
+
+
+def _plain_queue_flush(self, final):
+    """``_Queue._flush`` with ``dataclasses.replace`` for the rest-to-rest snap."""
+    from dataclasses import replace
+
+    units = self.units
+    self.unprocessed = 0
+    after, last_bound = 0.0, -1
+    for i in range(len(units) - 1, -1, -1):
+        u = units[i]
+        if u.bound:
+            if last_bound < 0:
+                last_bound = i
+            break
+        if u.dwell is not None:
+            u.back, u.bound = 0.0, True
+        else:
+            u.back = self._back(u, after)
+            u.bound = u.back >= u.junction
+        if u.bound and last_bound < 0:
+            last_bound = i
+        after = u.back
+    for _ in range(len(units) if final else max(last_bound, 0)):
+        head = units.popleft()
+        v_in = self.head_feed
+        v_out = 0.0 if head.dwell is not None else \
+            self._end_feed(head, v_in, units[0].back if units else 0.0)
+        self.head_feed = v_out
+        if head.rest_snap is not None and v_in == 0.0 and v_out == 0.0:
+            head.caps = replace(head.caps, snap=head.rest_snap)
+        yield head, v_in, v_out
+
+
+def _plain_build_profile(family, order, case, length, v0, v1, peak_feed, durations,
+                         derivative, limits):
+    """``profile.build_profile`` as it was (one list sliced after the checks,
+    ``np.array``), with the same checks."""
+    from planner import profile as P
+
+    out = P._integrate(order, v0, durations, derivative, limits)
+    vs = out[2::5]
+    built = P.build_profile(family, order, case, length, v0, v1, peak_feed, durations,
+                            derivative, limits)  # the checks (and their errors)
+    out[-4:] = (length, v1, 0.0, 0.0)
+    vs[-1] = v1
+    data = np.array(out[0::5] + out[1::5] + vs + out[3::5] + out[4::5] + durations
+                    + derivative + [0.0])
+    data.flags.writeable = False
+    assert data.tobytes() == built.data.tobytes()
+    return P.Profile(family, order, case, length, peak_feed, data)
+
+
 def _plan_digest(segments, limits, family, **planning) -> tuple[str, int]:
     """sha256 over every block's profile parameters (its whole phase table), boundary
     feeds, caps, start, duration and segment count."""
@@ -259,7 +394,26 @@ def _use_plain_planner(monkeypatch) -> None:
                            if kick_room else (float(jump), 0.0, 0.0, 0.0, axis.snap))
         return out
 
+    from planner import caps as C
+    from planner import transition as Tr
+
     _PLAIN["trimmed"] = B._trim
+    monkeypatch.setattr(B, "curve_caps", _plain_curve_caps)
+    for module in (B, L, Jn):
+        monkeypatch.setattr(module, "end_tangent", _plain_end_tangent)
+    monkeypatch.setattr(Jn, "turn_and_bend", _plain_turn_and_bend)
+    monkeypatch.setattr(L, "turn_and_bend", _plain_turn_and_bend)
+    monkeypatch.setattr(Jn, "jump_of_third", _plain_jump_of_third)
+    monkeypatch.setattr(Jn, "junction_feed", _plain_junction_feed)
+    monkeypatch.setattr(L, "junction_feed", _plain_junction_feed)
+    monkeypatch.setattr(B, "junction_feed", _plain_junction_feed)
+    monkeypatch.setattr(L, "rest_to_rest", _plain_rest_to_rest)
+    monkeypatch.setattr(L, "_rest_snap", C.rest_snap)
+    monkeypatch.setattr(L._Queue, "_flush", _plain_queue_flush)
+    monkeypatch.setattr(Tr, "build_profile", _plain_build_profile)
+    from planner.profile import Profile
+
+    monkeypatch.setattr(Profile, "duration", property(lambda self: float(self.t[-1])))
     monkeypatch.setattr(B, "_local_time", _plain_local_time)
     monkeypatch.setattr(B, "_trimmed", _plain_trimmed)
     monkeypatch.setattr(L._Queue, "_model", _plain_queue_model)
@@ -268,6 +422,10 @@ def _use_plain_planner(monkeypatch) -> None:
     monkeypatch.setattr(L, "segment_limits", _plain_segment_limits)
     monkeypatch.setattr(Jn, "rotary_budgets", plain_budgets)
     B._DURATIONS.clear()
+    # nothing the fast run kept may answer for the plain one
+    for kept in (L._TURNED, L._JUNCTIONS, L._CAPS_MODELS, L._MODELS, L._LINE_CAPS,
+                 Jn._DIRECTIONS, B._TRIMMED):
+        kept.clear()
 
 
 @pytest.mark.parametrize("family, machine_file", [
@@ -301,6 +459,126 @@ def test_planner_shortcuts_keep_the_plans_of_rotary_moves_bit_for_bit(monkeypatc
     assert all(count > 3 for _, count in fast)
     _use_plain_planner(monkeypatch)
     assert [_plan_digest(segments, limits, family) for limits, family in cases] == fast
+
+
+def _random_limits(rnd):
+    from planner.limits import AxisLimits
+
+    return rnd.choice([
+        Limits(),
+        Limits(feed=10.0 ** rnd.uniform(1, 3), accel=10.0 ** rnd.uniform(2, 4),
+               jerk=10.0 ** rnd.uniform(3, 6), snap=10.0 ** rnd.uniform(5, 8)),
+        Limits(axes=(AxisLimits(velocity=80.0, acceleration=400.0, jerk=5e3, snap=2e5),
+                     AxisLimits(jerk=8000.0), AxisLimits(snap=1e5))),
+    ])
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_curve_caps_inline_are_the_closures_caps_on_random_curves(seed):
+    from planner.caps import curve_caps
+
+    rnd = random.Random(seed)
+    bisected = 0
+    for _ in range(2000):
+        limits = _random_limits(rnd)
+        feed = 10.0 ** rnd.uniform(-1, 3)
+        k = rnd.choice([0.0, 10.0 ** rnd.uniform(-4, 3)])
+        k_s = rnd.choice([0.0, 10.0 ** rnd.uniform(-6, 5)])
+        m3 = rnd.choice([None, 10.0 ** rnd.uniform(-6, 5)])
+        m4 = rnd.choice([0.0, 10.0 ** rnd.uniform(-6, 8)])
+        shares = rnd.choice([(0.1, 0.25), (rnd.uniform(0.05, 0.9), rnd.uniform(0.05, 0.9))])
+        share_s = rnd.choice([(0.5, 0.25), (0.25, 0.5)])
+        got = curve_caps(feed, k, k_s, limits, *shares, m3, m4, share_s)
+        want = _plain_curve_caps(feed, k, k_s, limits, *shares, m3, m4, share_s)
+        assert repr(got) == repr(want)  # every float, the sign of a zero included
+        bisected += got.feed < min(feed, limits.feed)
+    assert bisected > 500  # the bisection ran, not only the first test
+
+
+def _random_pieces(rnd):
+    """A random chain of lines with the blends between them, arcs and a helix."""
+    from gcode.segments import Arc, Line
+    from planner.blend import line_blend
+
+    points = np.cumsum(rnd.choice([1e-3, 0.1, 5.0]) * np.array(
+        [[rnd.gauss(0, 1), rnd.gauss(0, 1), rnd.choice([0.0, rnd.gauss(0, 0.3)])]
+         for _ in range(12)]), axis=0)
+    lines = [Line(a, b, 50.0, i) for i, (a, b) in enumerate(zip(points, points[1:]))]
+    out = []
+    for a, b in zip(lines, lines[1:]):
+        t_in = (a.end - a.start) / a.length
+        t_out = (b.end - b.start) / b.length
+        d = 0.2 * min(a.length, b.length)
+        out += [a, line_blend(a.end, t_in, t_out, d, 50.0, b.line)]
+    r = rnd.uniform(0.5, 5.0)
+    start = np.array([r, 0.0, 0.0])
+    end = np.array([0.0, r, rnd.choice([0.0, 1.0])])
+    out += [lines[-1], Arc(start, end, np.zeros(3), 17, 0.5 * np.pi, 50.0, 99),
+            Line(end, end + np.array([-1.0, 0.0, 0.0]), 50.0, 100), Line(start, start, 50.0, 101)]
+    return out
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_junctions_of_random_pieces_are_the_plain_junctions(seed):
+    from planner import junction as Jn
+
+    rnd = random.Random(seed)
+    checked = 0
+    for _ in range(20):
+        pieces = [p for p in _random_pieces(rnd) if p.length > 0.0]
+        for limits in (Limits(), _random_limits(rnd)):
+            for a, b in zip(pieces, pieces[1:]):
+                turned = Jn.turn_and_bend(a, b)
+                plain = _plain_turn_and_bend(a, b)
+                assert all(np.array_equal(x, y) for x, y in zip(turned, plain))
+                assert Jn.end_tangent(a, True).tolist() == _plain_end_tangent(a, True).tolist()
+                assert np.array_equal(Jn.jump_of_third(a, b), _plain_jump_of_third(a, b))
+                for family in ("smooth", "scurve", "trapezoid"):
+                    want = _plain_junction_feed(a, b, limits, 1e-3, family, plain)
+                    assert Jn.junction_feed(a, b, limits, 1e-3, family) == want
+                    assert Jn.junction_feed(a, b, limits, 1e-3, family, turned) == want
+                checked += 1
+    assert checked > 500
+
+
+def test_a_kept_line_direction_is_read_only_and_never_another_lines():
+    from gcode.segments import Line
+    from planner import junction as Jn
+
+    rng = np.random.default_rng(4)
+    lines = [Line(a, b, 10.0, 1) for a, b in rng.normal(size=(3 * Jn._DIRECTIONS_KEPT, 2, 3))]
+    for _ in range(2):  # the second round after the kept ones were dropped
+        for line in lines:
+            got = Jn.end_tangent(line, True)
+            assert got.tolist() == ((line.end - line.start) / line.length).tolist()
+            assert Jn.end_tangent(line, False) is got and not got.flags.writeable
+    assert len(Jn._DIRECTIONS) <= Jn._DIRECTIONS_KEPT
+
+
+def test_built_profiles_hold_the_plain_buffer_on_random_blocks():
+    from planner import plan_profile
+    from planner import profile as P
+
+    rnd = random.Random(9)
+    built = 0
+    for _ in range(3000):
+        family = rnd.choice(["smooth", "scurve", "trapezoid"])
+        feed = 10.0 ** rnd.uniform(0, 2.7)
+        v0, v1 = (rnd.choice([0.0, rnd.uniform(0.0, feed)]) for _ in range(2))
+        try:
+            p = plan_profile(family, 10.0 ** rnd.uniform(-4, 2), v0, v1, feed,
+                             10.0 ** rnd.uniform(2, 4), 10.0 ** rnd.uniform(3, 6),
+                             10.0 ** rnd.uniform(5, 8))
+        except P.InfeasibleProfile:
+            continue
+        durations, derivative = p.durations.tolist(), p.derivative.tolist()
+        limits = (p.v.max() * 2.0 + 1.0, 1e9, 1e12, 1e15)  # the checks pass: the buffer alone
+        plain = _plain_build_profile(family, p.order, p.case, p.length, p.v[0], p.v[-1],
+                                     p.peak_feed, durations, derivative, limits)
+        assert plain.data.tobytes() == p.data.tobytes() and not p.data.flags.writeable
+        assert p.duration == float(p.t[-1])
+        built += 1
+    assert built > 1000
 
 
 # -- writing on a second thread ----------------------------------------------------------

@@ -298,29 +298,36 @@ def segment_limits(seg, limits: Limits) -> Caps:
     """The caps of one segment: its own ``caps(limits)`` if it has one (blends, NURBS
     pieces), else ``planner.caps.segment_caps`` (lines and arcs).
 
-    Without per-axis limits the caps of a line that turns no rotary axis depend on its
-    feed (and whether it is a rapid) alone: those are kept per feed (``_LINE_CAPS``)."""
+    Without per-axis limits the caps of a line or arc that turns no rotary axis are
+    ``path_caps`` of its feed (or the rapid rate), curvature and torsion alone: those are
+    kept (``_LINE_CAPS``), a line's per feed, an arc's with its curvature and torsion (the
+    trial runs of corner blending meet the pieces of one arc again and again)."""
     own = getattr(seg, "caps", None)
     if own is not None:
         return own(limits)
-    if seg.__class__ is Line and seg.rotary is None and not limits.has_axis_limits:
+    line = seg.__class__ is Line
+    if (line or isinstance(seg, Arc)) and seg.rotary is None and not limits.has_axis_limits:
         memo = _LINE_CAPS.get(id(limits))
         if memo is None or memo[0] is not limits:
             memo = _LINE_CAPS[id(limits)] = (limits, {})
             if len(_LINE_CAPS) > 8:
                 _LINE_CAPS.clear()
                 _LINE_CAPS[id(limits)] = memo
-        key = (seg.rapid, seg.feed)
+        key = (seg.rapid, seg.feed) if line else (seg.feed, seg.max_curvature, seg.torsion)
         caps = memo[1].get(key)
         if caps is None:
+            if len(memo[1]) >= _CAPS_KEPT:
+                memo[1].clear()
             caps = memo[1][key] = segment_caps(seg, limits)
         return caps
     return segment_caps(seg, limits)
 
 
-# ``segment_caps`` of plain lines by limits and (rapid, feed); each entry holds its
-# limits, so an id reused by other limits is seen.
+# ``segment_caps`` of plain lines by limits and (rapid, feed), of plain arcs by (feed,
+# curvature, torsion), at most ``_CAPS_KEPT`` per limits; each entry holds its limits,
+# so an id reused by other limits is seen.
 _LINE_CAPS: dict[int, tuple[Limits, dict]] = {}
+_CAPS_KEPT = 4096
 
 
 def _envelope(order: int, run: Caps, run_length: float, excess: float, caps: Caps,

@@ -83,9 +83,34 @@ def plan_blocks(segments: Iterable[Line | Arc | Dwell], limits: Limits, family: 
             t += unit.dwell.seconds
             continue
         c = unit.caps
-        profile = plan_profile(family, unit.length, v0, v1, c.feed, c.accel, c.jerk, c.snap)
-        yield Block(unit.run.segments, profile, c, t, profile.duration, unit.run, v0, v1)
-        t += profile.duration
+        profile = _profile(family, unit.length, v0, v1, c)
+        duration = profile.duration
+        yield Block(unit.run.segments, profile, c, t, duration, unit.run, v0, v1)
+        t += duration
+
+
+# Profiles by their arguments: blocks of one length between the same feeds repeat (a
+# pattern cut again and again: four blocks in five of tiger.nc stopped at every end). A
+# ``Profile`` is immutable and a pure function of the arguments, so a repeat may be the
+# very same object.
+_PROFILES: dict[tuple, object] = {}
+_PROFILES_KEPT = 8192  # about 10 MB
+
+
+def _profile(family: str, length: float, v0: float, v1: float, c: Caps):
+    """``plan_profile(family, length, v0, v1, *c)``, kept for repeats (a signed zero is
+    planned, not looked up: ``-0.0 == 0.0`` as a key, but not in the profile)."""
+    if math.copysign(1.0, length) < 0.0 or math.copysign(1.0, v0) < 0.0 or \
+            math.copysign(1.0, v1) < 0.0:
+        return plan_profile(family, length, v0, v1, c.feed, c.accel, c.jerk, c.snap)
+    key = (family, length, v0, v1, c.feed, c.accel, c.jerk, c.snap)
+    found = _PROFILES.get(key)
+    if found is None:
+        found = plan_profile(family, length, v0, v1, c.feed, c.accel, c.jerk, c.snap)
+        if len(_PROFILES) >= _PROFILES_KEPT:
+            _PROFILES.clear()
+        _PROFILES[key] = found
+    return found
 
 
 @dataclass

@@ -15,7 +15,7 @@
   line caps kept per feed, trimmed lines from floats, ``rotary_budgets``' early return,
   ``curve_caps``' inline rooms, lines' directions kept, zero junction budgets skipped,
   caps models kept by caps, a plain line's rest-to-rest snap, trial runs pushed at once,
-  ``build_profile``'s buffer) give the very plans of the plain code they replace, kept
+  ``build_profile``'s buffer, repeated profiles kept, arcs' caps kept) give the very plans of the plain code they replace, kept
   here: sha256 over every block's profile parameters, with and without them.
 
 The programs: the samples/ directory and real corpus programs (skipped where the corpus is
@@ -25,6 +25,7 @@ absent), each family, with corner blends, arcs, dwells, rapids and runs of sever
 from __future__ import annotations
 
 import io
+import math
 import os
 import random
 import struct
@@ -411,6 +412,11 @@ def _use_plain_planner(monkeypatch) -> None:
     monkeypatch.setattr(L, "_rest_snap", C.rest_snap)
     monkeypatch.setattr(L._Queue, "_flush", _plain_queue_flush)
     monkeypatch.setattr(Tr, "build_profile", _plain_build_profile)
+    from planner import plan_profile
+    from planner import trajectory as T
+
+    monkeypatch.setattr(T, "_profile", lambda family, length, v0, v1, c: plan_profile(
+        family, length, v0, v1, c.feed, c.accel, c.jerk, c.snap))
     from planner.profile import Profile
 
     monkeypatch.setattr(Profile, "duration", property(lambda self: float(self.t[-1])))
@@ -1038,3 +1044,22 @@ def test_the_shapes_kept_stay_bounded_and_keep_the_cam_shapes(monkeypatch):
         assert len(shapes) <= 50
     assert shapes[b"G9 X99.9 Y-9.99"] == cam  # kept all along
     assert shapes[b"G99 Z9.9999"] > 0  # and a new CAM shape is still judged
+
+
+def test_a_kept_profile_is_planned_again_for_a_signed_zero_and_is_read_only():
+    from planner import plan_profile
+    from planner import trajectory as T
+    from planner.caps import Caps
+
+    c = Caps(100.0, 1000.0, 30000.0, 1e6)
+    T._PROFILES.clear()
+    first = T._profile("smooth", 2.5, 0.0, 3.0, c)
+    assert T._profile("smooth", 2.5, 0.0, 3.0, c) is first  # kept: the very object
+    assert first.data.tobytes() == plan_profile(
+        "smooth", 2.5, 0.0, 3.0, c.feed, c.accel, c.jerk, c.snap).data.tobytes()
+    assert not first.data.flags.writeable
+    signed = T._profile("smooth", 2.5, -0.0, 3.0, c)
+    assert signed is not first and math.copysign(1.0, signed.v[0]) < 0.0
+    assert len(T._PROFILES) == 1
+    other = T._profile("scurve", 2.5, 0.0, 3.0, c)  # the family is part of the key
+    assert other.family == "scurve" and other is not first

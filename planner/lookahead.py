@@ -504,7 +504,8 @@ def _units(segments: Iterable, limits: Limits, family: str, period: float,
             previous = None
             yield Unit(None, seg, None)
             continue
-        if seg.length < MIN_LENGTH:
+        length = seg.length
+        if length < MIN_LENGTH:
             continue
         caps = segment_limits(seg, limits)
         turned = None
@@ -517,20 +518,20 @@ def _units(segments: Iterable, limits: Limits, family: str, period: float,
                     if run_kicks_fit(tail, seg, caps.feed, limits, period, MERGE_SHARE,
                                      turned, caps.accel, caps.jerk, family):
                         pending.append(seg)
-                        pending_length += seg.length
+                        pending_length += length
                         kicked = kicked or _moves(turn, bend)
                         continue
                 elif isinstance(seg, Blend) or isinstance(tail, Blend):
                     turned = turn, bend = _turned(tail, seg)
                     merged = None if _moves(turn, bend) else _envelope(
-                        order, pending_caps, pending_length, excess, caps, seg.length)
+                        order, pending_caps, pending_length, excess, caps, length)
                     if merged is not None:
                         pending.append(seg)
                         pending_caps, excess = merged
-                        pending_length += seg.length
+                        pending_length += length
                         continue
             yield close_run()
         pending, pending_caps, entry = [seg], caps, turned
-        pending_length, excess = seg.length, 0.0
+        pending_length, excess = length, 0.0
     if pending:
         yield close_run()

@@ -380,28 +380,8 @@ def _varying(k: float, k_s: float, A: float, J: float, share_a: float, share_j: 
     the tangential jerk left equals ``share_j`` J up to rounding).
     """
 
-    # The products of constants once (the same floats as evaluated inline).
-    AA, JJ, kk, k3, reserve = A * A, J * J, k * k, 3.0 * k, share_j * J
-    finite_J = math.isfinite(J)
-
-    def room(v: float) -> tuple[float, float]:
-        kv2 = k * v * v
-        a_t = math.sqrt(AA - kv2 * kv2) if AA > kv2 * kv2 else -1.0
-        if not finite_J:
-            return a_t, INF
-        v3 = v ** 3
-        reserved = reserve + kk * v3
-        if reserved >= J:
-            return -1.0, -1.0
-        normal = math.sqrt(JJ - reserved * reserved) - k_s * v3
-        if normal < 0.0:
-            return -1.0, -1.0
-        if k * v > 0.0:
-            a_t = min(a_t, normal / (k3 * v))
-        coupling = k3 * v * max(a_t, 0.0) + k_s * v3
-        return a_t, math.sqrt(max(JJ - coupling * coupling, 0.0)) - kk * v3
-
-    return room, share_a * A, share_j * J * (1.0 - 1e-9)
+    c = _room_constants(k, k_s, A, J, share_a, share_j)
+    return (lambda v: _varying_room_at(v, c)), c[9], c[11]
 
 
 def curve_caps(feed: float, k: float, k_s: float, limits: Limits, share_a: float,
@@ -425,7 +405,8 @@ def _varying_constants(k: float, k_s: float, A: float, J: float, share_a: float,
     products formed as those closures form them: (k, k_s, AA, JJ, kk, k3, reserve, J,
     finite J, need_a, check need_a, need_j, check need_j, snap), snap being None (no snap
     room) or (R, m3, m4, 6 k, at_feed S, need)."""
-    need_a, need_j = share_a * A, share_j * J * (1.0 - 1e-9)
+    room = _room_constants(k, k_s, A, J, share_a, share_j)
+    need_a = room[9]
     k_shape, m3, m4 = shape
     snap = None
     if math.isfinite(S) and not (k_shape <= 0.0 and m3 <= 0.0 and m4 <= 0.0):
@@ -434,12 +415,21 @@ def _varying_constants(k: float, k_s: float, A: float, J: float, share_a: float,
         rest = math.sqrt(R / (6.0 * k_shape)) if k_shape > 0.0 else INF
         snap = (R, m3, m4, 6.0 * k_shape, at_feed * S, min(need_a, _SNAP_REST * rest),
                 k_shape)
+    return room + (snap,)
+
+
+def _room_constants(k: float, k_s: float, A: float, J: float, share_a: float,
+                    share_j: float) -> tuple:
+    """``_varying``'s constants, the products formed once (the same floats as inline):
+    (k, k_s, AA, JJ, kk, k3, reserve, J, finite J, need_a, check need_a, need_j, check
+    need_j), the thresholds ``share_a`` A and ``share_j`` J (1 - 1e-9)."""
+    need_a, need_j = share_a * A, share_j * J * (1.0 - 1e-9)
     return (k, k_s, A * A, J * J, k * k, 3.0 * k, share_j * J, J, math.isfinite(J),
-            need_a, math.isfinite(need_a), need_j, math.isfinite(need_j), snap)
+            need_a, math.isfinite(need_a), need_j, math.isfinite(need_j))
 
 
 def _varying_room_at(v: float, c: tuple) -> tuple[float, float]:
-    """``_varying``'s ``room(v)`` from its constants ``c`` (``_varying_constants``)."""
+    """``_varying``'s ``room(v)`` from its constants ``c`` (``_room_constants``)."""
     k, k_s, AA, JJ, kk, k3, reserve, J, finite_J = c[:9]
     kv2 = k * v * v
     a_t = math.sqrt(AA - kv2 * kv2) if AA > kv2 * kv2 else -1.0

@@ -12,6 +12,8 @@
   line's ends are ``Line.point``'s.
 * the stored line-shape table is the computed one; ``rotary_budgets`` of moves that turn
   no rotary axis is empty without looking at their rates.
+* ``build_profile``'s buffer (five slices through ``fromiter``) is the one of the list it
+  sliced before; the rest-to-rest snap's ``Caps`` is ``dataclasses.replace``'s.
 """
 
 from __future__ import annotations
@@ -117,22 +119,28 @@ def test_junction_feed_with_turned_is_the_same():
                     junction.run_kicks_fit(a, b, feed, limits, 1e-3, 0.05)
 
 
+def _random_block(rnd: random.Random) -> tuple:
+    """(family, length, v0, v1, feed, A, J, S) of a random block whose boundary feeds it
+    can meet: rest, or at most what it reaches from the other."""
+    family = rnd.choice(["smooth", "scurve", "trapezoid"])
+    feed = 10.0 ** rnd.uniform(0, 3)
+    A, J, S = 10.0 ** rnd.uniform(2, 4), 10.0 ** rnd.uniform(3, 6), 10.0 ** rnd.uniform(5, 8)
+    length = 10.0 ** rnd.uniform(-4, 2)
+    v0 = rnd.choice([0.0, rnd.uniform(0.0, feed)])
+    top = reach(family, length, v0, feed, A, J, S)
+    v1 = rnd.choice([0.0, top, rnd.uniform(0.0, top)])
+    if v1 < v0 and reach(family, length, v1, feed, A, J, S) < v0:
+        v1 = v0
+    return family, length, v0, v1, feed, A, J, S
+
+
 def test_profile_duration_is_plan_profiles_duration_bit_for_bit():
     from planner import profile_duration
 
     rnd = random.Random(11)
     checked = 0
     for _ in range(3000):
-        family = rnd.choice(["smooth", "scurve", "trapezoid"])
-        feed = 10.0 ** rnd.uniform(0, 3)
-        A, J, S = 10.0 ** rnd.uniform(2, 4), 10.0 ** rnd.uniform(3, 6), 10.0 ** rnd.uniform(5, 8)
-        length = 10.0 ** rnd.uniform(-4, 2)
-        # boundary feeds the block can meet: rest, or at most what it reaches from the other
-        v0 = rnd.choice([0.0, rnd.uniform(0.0, feed)])
-        top = reach(family, length, v0, feed, A, J, S)
-        v1 = rnd.choice([0.0, top, rnd.uniform(0.0, top)])
-        if v1 < v0 and reach(family, length, v1, feed, A, J, S) < v0:
-            v1 = v0
+        family, length, v0, v1, feed, A, J, S = _random_block(rnd)
         want = plan_profile(family, length, v0, v1, feed, A, J, S).duration
         assert profile_duration(family, length, v0, v1, feed, A, J, S) == want
         checked += 1
@@ -198,3 +206,31 @@ def test_trimmed_lines_are_line_point_bit_for_bit():
                 assert np.array_equal(got.start, line.start if a <= 0.0 else want[0])
                 assert np.array_equal(got.end, line.end if b <= 0.0 else want[1])
                 assert (got.feed, got.line, got.blend_tol) == (10.0, 3, 0.02)
+
+
+def test_built_profiles_hold_the_buffer_of_the_sliced_list():
+    from planner import profile as P
+
+    # ``build_profile`` as it was: one list of (t, s, v, a, j) rows sliced into np.array,
+    # the end stored as the target (length, v1, 0, 0)
+    rnd = random.Random(9)
+    for _ in range(3000):
+        p = plan_profile(*_random_block(rnd))
+        durations, derivative = p.durations.tolist(), p.derivative.tolist()
+        out = P._integrate(p.order, float(p.v[0]), durations, derivative, (p.v.max() + 1.0,
+                                                                          1e9, 1e12, 1e15))
+        vs = out[2::5]
+        out[-4:] = (p.length, float(p.v[-1]), 0.0, 0.0)
+        vs[-1] = float(p.v[-1])
+        want = np.array(out[0::5] + out[1::5] + vs + out[3::5] + out[4::5] + durations
+                        + derivative + [0.0])
+        assert p.data.tobytes() == want.tobytes() and not p.data.flags.writeable
+        assert p.duration == float(p.t[-1])
+
+
+def test_the_rest_to_rest_snap_caps_are_dataclasses_replace():
+    rnd = random.Random(2)
+    for _ in range(200):
+        c = Caps(*(10.0 ** rnd.uniform(-1, 7) for _ in range(4)))
+        snap = rnd.choice([0.0, -0.0, 10.0 ** rnd.uniform(3, 8)])
+        assert repr(Caps(c.feed, c.accel, c.jerk, snap)) == repr(dataclasses.replace(c, snap=snap))

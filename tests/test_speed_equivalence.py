@@ -294,38 +294,6 @@ def _plain_rest_to_rest(segments, limits, family, period):
     return out
 
 
-def _plain_queue_flush(self, final):
-    """``_Queue._flush`` with ``dataclasses.replace`` for the rest-to-rest snap."""
-    from dataclasses import replace
-
-    units = self.units
-    self.unprocessed = 0
-    after, last_bound = 0.0, -1
-    for i in range(len(units) - 1, -1, -1):
-        u = units[i]
-        if u.bound:
-            if last_bound < 0:
-                last_bound = i
-            break
-        if u.dwell is not None:
-            u.back, u.bound = 0.0, True
-        else:
-            u.back = self._back(u, after)
-            u.bound = u.back >= u.junction
-        if u.bound and last_bound < 0:
-            last_bound = i
-        after = u.back
-    for _ in range(len(units) if final else max(last_bound, 0)):
-        head = units.popleft()
-        v_in = self.head_feed
-        v_out = 0.0 if head.dwell is not None else \
-            self._end_feed(head, v_in, units[0].back if units else 0.0)
-        self.head_feed = v_out
-        if head.rest_snap is not None and v_in == 0.0 and v_out == 0.0:
-            head.caps = replace(head.caps, snap=head.rest_snap)
-        yield head, v_in, v_out
-
-
 def _plain_build_profile(family, order, case, length, v0, v1, peak_feed, durations,
                          derivative, limits):
     """``profile.build_profile`` as it was (one list sliced after the checks,
@@ -410,7 +378,6 @@ def _use_plain_planner(monkeypatch) -> None:
     monkeypatch.setattr(B, "junction_feed", _plain_junction_feed)
     monkeypatch.setattr(L, "rest_to_rest", _plain_rest_to_rest)
     monkeypatch.setattr(L, "_rest_snap", C.rest_snap)
-    monkeypatch.setattr(L._Queue, "_flush", _plain_queue_flush)
     monkeypatch.setattr(Tr, "build_profile", _plain_build_profile)
     from planner import plan_profile
     from planner import trajectory as T
@@ -559,32 +526,6 @@ def test_a_kept_line_direction_is_read_only_and_never_another_lines():
             assert got.tolist() == ((line.end - line.start) / line.length).tolist()
             assert Jn.end_tangent(line, False) is got and not got.flags.writeable
     assert len(Jn._DIRECTIONS) <= Jn._DIRECTIONS_KEPT
-
-
-def test_built_profiles_hold_the_plain_buffer_on_random_blocks():
-    from planner import plan_profile
-    from planner import profile as P
-
-    rnd = random.Random(9)
-    built = 0
-    for _ in range(3000):
-        family = rnd.choice(["smooth", "scurve", "trapezoid"])
-        feed = 10.0 ** rnd.uniform(0, 2.7)
-        v0, v1 = (rnd.choice([0.0, rnd.uniform(0.0, feed)]) for _ in range(2))
-        try:
-            p = plan_profile(family, 10.0 ** rnd.uniform(-4, 2), v0, v1, feed,
-                             10.0 ** rnd.uniform(2, 4), 10.0 ** rnd.uniform(3, 6),
-                             10.0 ** rnd.uniform(5, 8))
-        except P.InfeasibleProfile:
-            continue
-        durations, derivative = p.durations.tolist(), p.derivative.tolist()
-        limits = (p.v.max() * 2.0 + 1.0, 1e9, 1e12, 1e15)  # the checks pass: the buffer alone
-        plain = _plain_build_profile(family, p.order, p.case, p.length, p.v[0], p.v[-1],
-                                     p.peak_feed, durations, derivative, limits)
-        assert plain.data.tobytes() == p.data.tobytes() and not p.data.flags.writeable
-        assert p.duration == float(p.t[-1])
-        built += 1
-    assert built > 1000
 
 
 # -- writing on a second thread ----------------------------------------------------------

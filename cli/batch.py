@@ -102,7 +102,8 @@ def run_job(job: Job, progress: Callable[[int, int], None] | None = None) -> Out
             reader = gcode.open_program(job.program, machine.settings)
             # their columns go in the header, before the program runs
             rotary = gcode.rotary_axes(job.program,
-                                       search_path=machine.settings.subroutine_path)
+                                       search_path=machine.settings.subroutine_path,
+                                       extruder=machine.extruder)
         except OSError as error:
             raise Failure(f"cannot read {job.program}: {error.strerror or error}", EXIT_IO) from error
         # The program streams: read, planned and sampled a piece at a time, so memory does
@@ -115,8 +116,10 @@ def run_job(job: Job, progress: Callable[[int, int], None] | None = None) -> Out
         total_lines = _count_lines(job.program) if progress is not None else 0
 
         def chunks():
+            turns = any(c in rotary for c in "abc")
             for chunk in sample_blocks(blocks, machine.period, summary=summary,
-                                       rotary=_rotary_start(machine) if rotary else None):
+                                       rotary=_rotary_start(machine) if turns else None,
+                                       extrude=0.0 if "e" in rotary else None):
                 if keep is not None:
                     keep.append(chunk)
                 if progress is not None:

@@ -9,8 +9,8 @@ What is checked (``h`` the sampling period, the median time step of the first ch
 
 * the time grid: every step equals ``h`` (within the time column's rounding); time
   increases;
-* per axis x, y, z (and a, b, c, the rotary axes in degrees, when the file has those
-  columns): velocity, acceleration, jerk and snap from forward differences of the
+* per axis x, y, z (and a, b, c, the rotary axes in degrees, and e, the extruder axis in
+  mm against the machine's [axis.e] limits, when the file has those columns): velocity, acceleration, jerk and snap from forward differences of the
   positions, Delta^n p / h^n (n = 1..4), against the machine file's axis limits; the path
   (resultant of x, y, z) speed, acceleration, jerk and snap likewise against the path
   limits (speed against the larger of the feed limit and the rapid rate). The snap rows need positions
@@ -23,7 +23,7 @@ What is checked (``h`` the sampling period, the median time step of the first ch
 * when the file has them, the tangential columns: 0 <= feed <= limit, |accel|, |jerk|,
   |snap| within their limits, their steps between rows within limit * h (continuity), and
   the feed against the speed the positions show (during a pure-rotary move, where X, Y, Z
-  stand still, the feed is the angular speed of a, b, c together, as jounce plans it).
+  stand still, the feed is the speed of a, b, c (and e) together, as jounce plans it).
 
 A forward difference Delta^n p / h^n is an average of the n-th derivative over n
 periods (with a non-negative B-spline weight), so it never exceeds the derivative's
@@ -50,7 +50,7 @@ from pathlib import Path
 import click
 import numpy as np
 
-from planner.limits import LINEAR_AXES, ROTARY_AXES, Machine
+from planner.limits import EXTRUDER_AXIS, LINEAR_AXES, ROTARY_AXES, Machine
 
 from .errors import EXIT_IO, EXIT_PROGRAM, Failure
 from .options import machine_options, pop_machine_options
@@ -58,6 +58,7 @@ from .output import format_of
 
 REQUIRED = ("t", "x", "y", "z")
 TANGENTIAL = ("feed", "accel", "jerk", "snap")
+_AUXILIARY = ROTARY_AXES + (EXTRUDER_AXIS,)  # the columns after z, when present
 _EPS = float(np.finfo(float).eps)
 _CARRY = 4  # rows kept from one chunk for the differences that reach into the next
 
@@ -175,7 +176,7 @@ class SetpointCheck:
         self._base = 0
         self._pos_scale = 0.0
         self._rot_scale = 0.0
-        self.rotary = [a for a in ROTARY_AXES if a in columns]
+        self.rotary = [a for a in _AUXILIARY if a in columns]
 
     # -- helpers
 
@@ -284,10 +285,12 @@ class SetpointCheck:
                 q = self.quantum.get(axis, 0.0)
                 allowance = (2 ** (order - 1) * q + 2 ** order * (
                     4 * _EPS * self._rot_scale + timing)) / h ** order
-                limit = getattr(lim.rotary[ROTARY_AXES.index(axis)], names[order]) \
-                    if limited else None
-                self._update(f"{axis} {names[order]}", units[order].replace("mm", "deg"),
-                             np.abs(values), limit, allowance, data)
+                limits = lim.extruder if axis == EXTRUDER_AXIS else \
+                    lim.rotary[ROTARY_AXES.index(axis)]
+                limit = getattr(limits, names[order]) if limited else None
+                unit = units[order] if axis == EXTRUDER_AXIS else units[order].replace("mm", "deg")
+                self._update(f"{axis} {names[order]}", unit, np.abs(values), limit, allowance,
+                             data)
 
         column_limits = {"feed": max(lim.feed, lim.rapid), "accel": lim.accel, "jerk": lim.jerk,
                          "snap": lim.snap}
@@ -341,7 +344,7 @@ def check_file(path: Path, machine: Machine, rtol: float = 1e-6) -> SetpointChec
     if missing:
         raise Failure(f"{path}: no column{'s' if len(missing) > 1 else ''} {', '.join(missing)} "
                       f"(a setpoint file needs at least t, x, y, z; it has {', '.join(names)})", EXIT_IO)
-    wanted = [c for c in REQUIRED + ROTARY_AXES + TANGENTIAL + ("line",) if c in names]
+    wanted = [c for c in REQUIRED + _AUXILIARY + TANGENTIAL + ("line",) if c in names]
     check = SetpointCheck(machine, names, quantum, rtol)
     try:
         for batch in batches:

@@ -12,7 +12,7 @@ import math
 
 import click
 
-from planner.limits import LINEAR_AXES, Machine
+from planner.limits import EXTRUDER_AXIS, LINEAR_AXES, Machine
 
 from .options import machine_options, pop_machine_options
 
@@ -41,7 +41,10 @@ def render_toml(machine: Machine) -> str:
            "# command-line options, when given, are already applied", ""]
     m = data["machine"]
     out += ["[machine]", f"name = {json.dumps(m['name'])}", f"profile = {json.dumps(m['profile'])}",
-            f"period = {_number(m['period'])}  # s", ""]
+            f"period = {_number(m['period'])}  # s"]
+    if m.get("extruder"):
+        out.append("extruder = true  # E words move the extruder axis [axis.e]")
+    out.append("")
     p = data["path"]
     out += ["[path]",
             f"max_velocity = {_number(p['max_velocity'])}  {_comment(p['max_velocity'], 'mm/s', True)}",
@@ -58,7 +61,7 @@ def render_toml(machine: Machine) -> str:
     if not axes:
         out += ["# no [axis.*] tables: the axes are limited only through the path limits", ""]
     for name, values in axes.items():
-        unit = "mm" if name in LINEAR_AXES else "deg"
+        unit = "mm" if name in LINEAR_AXES or name == EXTRUDER_AXIS else "deg"
         note = ""
         out.append(f"[axis.{name}]{note}")
         for key, value in values.items():

@@ -45,7 +45,7 @@ POSITIVE = PositiveNumber()
 _D = DEFAULT_LIMITS
 
 MACHINE_OPTION_NAMES = ("machine_file", "family", "period", "max_feed", "max_accel", "max_jerk",
-                        "max_snap", "rapid")
+                        "max_snap", "rapid", "extruder")
 
 
 def machine_options(function):
@@ -75,6 +75,13 @@ def machine_options(function):
                      help=f"Highest path snap in mm/s^4 [default: {_D.snap:g}]."),
         click.option("--rapid", type=POSITIVE, metavar="MM_PER_MIN",
                      help=f"Path feed of G0 moves in mm/min [default: {_D.rapid * 60:g}]."),
+        click.option("--extruder/--no-extruder", default=None,
+                     help="Read E words as a 3-D printer's extruder axis (mm), as Marlin "
+                     "does: E moves in proportion along each X, Y, Z move, or alone (F is "
+                     "then E's speed); M82 / M83 make E absolute / relative (G90 / G91 "
+                     "set both); G92 E sets its position; G20 scales it. Limits from the "
+                     "machine file's [axis.e]; setpoint column 'e'. [default: the machine "
+                     "file's [machine] extruder, else off: E is an error, as in LinuxCNC]"),
     ]
     for option in reversed(options):
         function = option(function)
@@ -96,9 +103,11 @@ def read_machine(path: Path | None) -> Machine:
 
 def machine_from_options(machine_file=None, family=None, period=None, max_feed=None,
                          max_accel=None, max_jerk=None, max_snap=None, rapid=None,
-                         blend_tol=None, chord_tol=None, exact_stop=False) -> Machine:
+                         blend_tol=None, chord_tol=None, exact_stop=False,
+                         extruder=None) -> Machine:
     """The effective machine: the file's settings with the command-line values on top."""
     return read_machine(machine_file).with_overrides(
+        extruder=extruder,
         profile=family,
         period=period,
         blend_tol=blend_tol,

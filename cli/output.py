@@ -7,7 +7,7 @@ writing finished, so that a failure or an interrupt never leaves a half-written 
 What does not: planning or sampling.
 
 Both formats have the same columns (``COLUMNS``, with ``a``, ``b``, ``c`` after ``z`` for
-the rotary axes a program uses: ``columns``). CSV rounds them (``*_DECIMALS``);
+the rotary axes a program uses, and ``e`` for the extruder axis: ``columns``). CSV rounds them (``*_DECIMALS``);
 Parquet keeps the float64 values as computed, zstd-compressed, one row group per chunk
 so that memory stays bounded (``write_parquet`` says which encodings).
 
@@ -53,19 +53,28 @@ DERIVATIVE_DECIMALS = 6
 
 FORMATS = ("csv", "parquet")
 ROTARY_COLUMNS = ("a", "b", "c")
+EXTRUDER_COLUMN = "e"
+AXIS_COLUMNS = ROTARY_COLUMNS + (EXTRUDER_COLUMN,)
 
 
 def columns(rotary: str = "") -> tuple[str, ...]:
-    """The column names of a setpoint file whose program uses the rotary axes ``rotary``
-    (a string of ``a``, ``b``, ``c``): their positions (degrees) follow ``z``."""
-    return COLUMNS[:4] + tuple(c for c in ROTARY_COLUMNS if c in rotary) + COLUMNS[4:]
+    """The column names of a setpoint file whose program uses the auxiliary axes
+    ``rotary`` (a string of ``a``, ``b``, ``c``, and ``e`` for the extruder axis): their
+    positions (degrees; E in mm) follow ``z``."""
+    return COLUMNS[:4] + tuple(c for c in AXIS_COLUMNS if c in rotary) + COLUMNS[4:]
 
 
 def _rotary_columns(chunk: Samples, rotary: str, convert) -> dict:
     if not rotary:
         return {}
-    values = chunk.rotary if chunk.rotary is not None else np.zeros((len(chunk), 3))
-    return {c: convert(values[:, i]) for i, c in enumerate(ROTARY_COLUMNS) if c in rotary}
+    out = {}
+    if any(c in rotary for c in ROTARY_COLUMNS):
+        values = chunk.rotary if chunk.rotary is not None else np.zeros((len(chunk), 3))
+        out = {c: convert(values[:, i]) for i, c in enumerate(ROTARY_COLUMNS) if c in rotary}
+    if EXTRUDER_COLUMN in rotary:
+        out[EXTRUDER_COLUMN] = convert(chunk.extrude if chunk.extrude is not None else
+                                       np.zeros(len(chunk)))
+    return out
 # Chunks handed to the writer thread and not yet written, at most.
 _DEPTH = 2
 

@@ -63,7 +63,8 @@ def build_recording(program: Path, machine: Machine, families: list[str], target
     import gcode
 
     parsed = load_program(program, settings=machine.settings)
-    rotary = gcode.rotary_axes(program, search_path=machine.settings.subroutine_path)
+    rotary = gcode.rotary_axes(program, search_path=machine.settings.subroutine_path,
+                               extruder=machine.extruder)
     lim = machine.limits
     limits = {"feed": lim.feed, "accel": lim.accel, "jerk": lim.jerk, "snap": lim.snap}
     if not families:

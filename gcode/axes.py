@@ -1,7 +1,7 @@
-"""Which rotary axes a program names, read ahead of running it.
+"""Which rotary axes (and the extruder axis) a program names, read ahead of running it.
 
 What lives here: ``rotary_axes``, the letters ``a``, ``b``, ``c`` of the rotary axis words
-a part program contains (in its own lines and in the subroutine files it calls), so that
+(and ``e`` of the extruder axis, where it is enabled) a part program contains (in its own lines and in the subroutine files it calls), so that
 a streaming writer can put their columns in its header before the first move is planned.
 What does not: what the words mean (``interpreter``).
 
@@ -19,14 +19,17 @@ from .parser import Block, LineParser
 from .source import FileLines, Lines, TextLines
 
 _CANDIDATE = re.compile(r"[abcABC]")
+_CANDIDATE_E = re.compile(r"[abceABCE]")
 _CALL = re.compile(r"^\s*o\s*<([^>]*)>\s*call", re.IGNORECASE)
 _ROTARY = "ABC"
 
 
-def _letters(lines: Lines, filename: str, found: set[str], calls: set[str]) -> None:
+def _letters(lines: Lines, filename: str, found: set[str], calls: set[str],
+             letters: str = _ROTARY) -> None:
     parser = LineParser(filename)
+    candidate = _CANDIDATE_E if "E" in letters else _CANDIDATE
     for number, text in enumerate(lines, 1):
-        if not _CANDIDATE.search(text):
+        if not candidate.search(text):
             continue
         call = _CALL.match(text)
         if call:
@@ -34,27 +37,29 @@ def _letters(lines: Lines, filename: str, found: set[str], calls: set[str]) -> N
         block = parser.parse(text, number)
         if not isinstance(block, Block):
             continue
-        found.update(c for c in _ROTARY if c in block.words)
+        found.update(c for c in letters if c in block.words)
         for item in block.dynamic or ():
             letter = getattr(item, "letter", None)
-            if letter is not None and letter in _ROTARY:
+            if letter is not None and letter in letters:
                 found.add(letter)
 
 
 def rotary_axes(path: str | os.PathLike | None = None, text: str | None = None,
-                search_path: tuple[str, ...] = ()) -> str:
+                search_path: tuple[str, ...] = (), extruder: bool = False) -> str:
     """The rotary axes (``"a"``, ``"b"``, ``"c"``, in that order) whose words appear in
     the program at ``path`` (or in ``text``), or in the subroutine files ``<name>.ngc``
-    it calls from ``search_path`` (and its own directory). Raises ``OSError``."""
+    it calls from ``search_path`` (and its own directory); with ``extruder``, then
+    ``"e"`` if E words appear. Raises ``OSError``."""
+    letters = _ROTARY + "E" if extruder else _ROTARY
     found: set[str] = set()
     calls: set[str] = set()
     if text is not None:
-        _letters(TextLines(text), "<string>", found, calls)
+        _letters(TextLines(text), "<string>", found, calls, letters)
         folders = list(search_path)
     else:
         lines = FileLines(path)
         try:
-            _letters(lines, os.fspath(path), found, calls)
+            _letters(lines, os.fspath(path), found, calls, letters)
         finally:
             lines.close()
         folders = list(search_path) + [os.path.dirname(os.fspath(path)) or "."]
@@ -67,8 +72,8 @@ def rotary_axes(path: str | os.PathLike | None = None, text: str | None = None,
             if os.path.isfile(candidate):
                 lines = FileLines(candidate)
                 try:
-                    _letters(lines, candidate, found, calls)
+                    _letters(lines, candidate, found, calls, letters)
                 finally:
                     lines.close()
                 break
-    return "".join(c.lower() for c in _ROTARY if c in found)
+    return "".join(c.lower() for c in letters if c in found)

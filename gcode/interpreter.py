@@ -119,6 +119,9 @@ M_GROUPS: dict[Code, int] = {
     (3,): 7, (4,): 7, (5,): 7,
     (7,): 8, (8,): 8, (9,): 8,
 }
+# With the extruder axis (``Settings.extruder``): M82 / M83 (E absolute / relative) and
+# M84 (motors off, which moves nothing), as 3-D printer firmware reads them.
+_EXTRUDER_M_GROUPS: dict[Code, int] = {**M_GROUPS, (82,): 20, (83,): 20, (84,): 21}
 CYCLES = frozenset((73, 81, 82, 83, 85, 86, 87, 89))
 # Group 0 codes that take the axis words of their line (rs274ngc enhance_block).
 _AXIS_USERS = frozenset(((10,), (28,), (30,), (52,), (92,)))
@@ -158,13 +161,18 @@ _SUPPORTED_G_TEXT = ("G0 G1 G2 G3 G4 G5 G5.1 G5.2 G5.3 G6.2 G10 G17 G18 G19 G20 
                      "G85 G86 G87 G89 G90 G90.1 G91 G91.1 G92 G92.1 G92.2 G92.3 G93 G94 "
                      "G98 G99")
 _SUPPORTED_M_TEXT = "M0 M1 M2 M3 M4 M5 M6 M7 M8 M9 M30 M61"
+_EXTRUDER_M_TEXT = _SUPPORTED_M_TEXT + " M82 M83 M84"
 
 SUPPORTED_LETTERS = frozenset("XYZABCIJKRFPQSTHL@^")
+_EXTRUDER_LETTERS = SUPPORTED_LETTERS | {"E"}
 _FAST_LETTERS = frozenset("XYZF")
 _UNSUPPORTED_LETTERS = {
     "U": "axis", "V": "axis", "W": "axis",
     "D": "cutter radius offset", "E": "extruder or threading",
 }
+# Where E is refused, what would read it.
+_EXTRUDER_HINT = ("; E is read as a 3-D printer's extruder axis with the extruder enabled: "
+                  "'--extruder', or 'extruder = true' in the machine file's [machine]")
 _LETTERS_TEXT = "X, Y, Z, A, B, C, I, J, K, R, F, P, Q, S, T, H, L, @ or ^"
 
 # Plane -> (first axis, second axis, normal axis, first centre letter, second centre
@@ -177,6 +185,7 @@ _PLANE_INFO = {
 _AXES = "XYZ"
 _ROTARY = "ABC"
 _AXIS_LETTERS = "XYZABC@^"
+_EXTRUDER_AXIS_LETTERS = _AXIS_LETTERS + "E"
 
 MM_PER_INCH = 25.4
 # rs274ngc interp_internal.hh, in program units.
@@ -233,6 +242,16 @@ class Interpreter:
         self.position = _frozen(start[:3])  # mm, machine, shared with the last segment
         self.xyz = tuple(float(v) for v in start[:3])  # the same, as Python floats
         self.abc = _rotary_part(start)  # A, B, C, degrees, machine
+        # The extruder axis E (mm): where it is (all E moved since the start: G92 E
+        # changes the offset, never the axis), the G92 offset (program E = e - g92_e),
+        # and M83 (True) / M82 (False), None while G90 / G91 decide (see _end_extruder).
+        self.extruder = settings.extruder
+        self.e = 0.0
+        self.g92_e = 0.0
+        self.e_relative: bool | None = None
+        self._letters = _EXTRUDER_LETTERS if self.extruder else SUPPORTED_LETTERS
+        self._axis_letters = _EXTRUDER_AXIS_LETTERS if self.extruder else _AXIS_LETTERS
+        self._m_groups = _EXTRUDER_M_GROUPS if self.extruder else M_GROUPS
         self.inch = False
         self.unit = 1.0  # mm per program unit
         self.inch_used = False
@@ -599,7 +618,7 @@ class Interpreter:
         groups: dict[tuple[str, int], CodeWord] = {}
         bad: tuple[int, str, str] | None = None
         for cw in block.codes:
-            group = (G_GROUPS if cw.letter == "G" else M_GROUPS).get(cw.code)
+            group = (G_GROUPS if cw.letter == "G" else self._m_groups).get(cw.code)
             if group is None:
                 bad = bad or (cw.col, "E201", self._unsupported_code(cw))
                 continue
@@ -616,11 +635,12 @@ class Interpreter:
                            f"line: '{other.text}' and '{cw.text}', expected at most one")
                 continue
             groups[key] = cw
-        if not SUPPORTED_LETTERS.issuperset(words):
+        if not self._letters.issuperset(words):
             for letter, word in words.items():
-                if letter not in SUPPORTED_LETTERS and (bad is None or word.col < bad[0]):
+                if letter not in self._letters and (bad is None or word.col < bad[0]):
                     kind = _UNSUPPORTED_LETTERS.get(letter, "")
-                    kind = f" ({kind} words are not supported)" if kind else ""
+                    hint = _EXTRUDER_HINT if letter == "E" else ""
+                    kind = f" ({kind} words are not supported{hint})" if kind else ""
                     bad = (word.col, "E202", f"unsupported word '{letter}{word.text}'{kind}: "
                            f"expected {_LETTERS_TEXT}")
         if bad is not None:
@@ -631,7 +651,7 @@ class Interpreter:
         path_cw = groups.get(("G", 13))
         polar = "@" in words or "^" in words
         axis = "X" in words or "Y" in words or "Z" in words or polar or \
-            "A" in words or "B" in words or "C" in words
+            "A" in words or "B" in words or "C" in words or "E" in words
         ijk = "I" in words or "J" in words or "K" in words
         tlo_cw = groups.get(("G", 8))
         covets = (mode0 is not None and mode0.code in _AXIS_USERS) or (
@@ -649,7 +669,7 @@ class Interpreter:
             motion = motion_cw.code[0]
             if motion == 80:
                 if axis and not covets:
-                    w = _first(words, _AXIS_LETTERS)
+                    w = _first(words, self._axis_letters)
                     raise self._error(block, w.col, "E303", f"axis word '{w.letter}{w.text}' "
                                       "cannot be used with G80: expected G0, G1, G2 or G3")
                 motion = None
@@ -661,7 +681,7 @@ class Interpreter:
             motion = None
         elif axis:
             if self.motion is None:
-                w = _first(words, _AXIS_LETTERS)
+                w = _first(words, self._axis_letters)
                 raise self._error(block, w.col, "E302", f"axis word '{w.letter}{w.text}' with "
                                   "no motion mode active: expected G0, G1, G2 or G3 first "
                                   "(cannot use axis values without a g code that uses them)")
@@ -759,12 +779,14 @@ class Interpreter:
             self.cycle_il = None
         elif motion is not None:
             if cycle:
-                rotary = [words[a] for a in _ROTARY if a in words]
+                rotary = [words[a] for a in _ROTARY + "E" if a in words]
                 if rotary:
                     w = min(rotary, key=lambda w: w.col)
+                    what = "the extruder axis E does" if w.letter == "E" else \
+                        "the rotary axes A, B, C do"
                     raise self._error(block, w.col, "E314", f"cannot put '{w.letter}{w.text}' "
-                                      f"in canned cycle 'G{motion}': the rotary axes A, B, C "
-                                      "do not move in a canned cycle")
+                                      f"in canned cycle 'G{motion}': {what} not move in a "
+                                      "canned cycle")
                 from . import cycles  # noqa: PLC0415 - the interpreter's own part
                 cycles.run(self, block, motion, motion_cw)
                 self.motion = motion
@@ -796,10 +818,11 @@ class Interpreter:
 
     def _spline_frame(self, block: Block, spline: CodeWord) -> None:
         """Splines and NURBS move X, Y, Z only, in a coordinate system that is not rotated."""
-        turn = [block.words[a] for a in _ROTARY if a in block.words]
+        turn = [block.words[a] for a in _ROTARY + "E" if a in block.words]
         if turn:
             w = min(turn, key=lambda w: w.col)
-            raise self._error(block, w.col, "E203", f"rotary axis word '{w.letter}{w.text}' "
+            what = "extruder" if w.letter == "E" else "rotary"
+            raise self._error(block, w.col, "E203", f"{what} axis word '{w.letter}{w.text}' "
                               f"with '{spline.text}' is not supported: a spline or NURBS "
                               "curve moves X, Y, Z only")
         if self.rotation:
@@ -909,6 +932,10 @@ class Interpreter:
         cw = groups.get(("G", 3))
         if cw is not None:
             self.absolute = cw.code == (90,)
+            self.e_relative = None  # Marlin: G90 / G91 set E's mode too, M82 / M83 aside
+        cw = groups.get(("M", 20))
+        if cw is not None:
+            self.e_relative = cw.code == (83,)
         cw = groups.get(("G", 4))
         if cw is not None:
             self.arc_absolute = cw.code == (90, 1)
@@ -966,6 +993,11 @@ class Interpreter:
         given = [a for a in range(3) if _AXES[a] in words]
         turned = [a for a in range(3) if _ROTARY[a] in words]
         unit = self.unit
+        extrude = words.get("E")
+        if extrude is not None and code != (92,):
+            raise self._error(block, extrude.col, "E203", f"extruder axis word "
+                              f"'E{extrude.text}' with '{cw.text}' is not supported: the "
+                              "extruder axis takes G92 E (set its position) and moves only")
         if code == (10,):
             self._g10(block, cw)
         elif code == (28,) or code == (30,):
@@ -991,9 +1023,10 @@ class Interpreter:
                 self._rapid(block, self._frame(target), tuple(target_abc), at=target)
                 return
             self._rapid(block, tuple(target), tuple(target_abc))
-        elif not given and not turned:
+        elif not given and not turned and extrude is None:
+            also = ", E" if self.extruder else ""
             raise self._error(block, cw.col, "E318", f"all axes missing with '{cw.text}': "
-                              "expected at least one of X, Y, Z, A, B, C")
+                              f"expected at least one of X, Y, Z, A, B, C{also}")
         elif code == (52,):
             g92 = list(self.g92)
             for a in given:
@@ -1004,6 +1037,10 @@ class Interpreter:
             self.g92, self.g92_abc = tuple(g92), tuple(g92_abc)
             self._update_offset()
         else:  # G92: make the current point have the given coordinates
+            if extrude is not None:  # E is where it is: its program value is E's word
+                self.g92_e = self.e - extrude.value * unit
+            if not given and not turned:
+                return
             g92 = list(self.g92)
             for a in given:
                 g92[a] = (self.xyz[a] - self.g5x[a] - self.tool_offset[a]
@@ -1121,7 +1158,8 @@ class Interpreter:
         if cw.letter == "G" and cw.code[0] in (41, 42):
             return (f"cutter radius compensation ({cw.text}) is not supported: program the "
                     "tool centre path (G40)")
-        supported = _SUPPORTED_G_TEXT if cw.letter == "G" else _SUPPORTED_M_TEXT
+        supported = _SUPPORTED_G_TEXT if cw.letter == "G" else \
+            _EXTRUDER_M_TEXT if self.extruder else _SUPPORTED_M_TEXT
         return f"unsupported code '{cw.text}'{what}: expected one of {supported}"
 
     # -- motion ------------------------------------------------------------------------
@@ -1180,6 +1218,35 @@ class Interpreter:
         if abc == self.abc:
             return None
         return _frozen_rotary(self.abc, abc)
+
+    def _end_extruder(self, block: Block) -> float:
+        """Where the block's E word takes the extruder axis (mm, machine; ``self.e`` if
+        none). In G20 it is scaled to mm like X, Y, Z; it is relative after M83, absolute
+        after M82, and otherwise follows G90 / G91 (Marlin's rules)."""
+        w = block.words.get("E")
+        if w is None:
+            return self.e
+        value = w.value * self.unit
+        relative = self.e_relative if self.e_relative is not None else not self.absolute
+        e = self.e + value if relative else value + self.g92_e
+        if not abs(e) <= MAX_COORDINATE:  # also false for NaN
+            raise self._error(block, w.col, "E323", f"coordinate out of range: E{e:.6g} mm, "
+                              f"expected at most {MAX_COORDINATE:g} mm")
+        return e
+
+    def _extrude(self, block: Block, e: float, still: bool, rotary) -> np.ndarray | None:
+        """The ``extrude`` of a segment from ``self.e`` to ``e`` (None if E stays); E
+        with A, B, C and X, Y, Z still (``still``) is refused: no one speed for both."""
+        if e == self.e:
+            return None
+        if still and rotary is not None:
+            w = block.words["E"]
+            raise self._error(block, w.col, "E203", f"extruder axis word 'E{w.text}' in a "
+                              "move of the rotary axes alone is not supported: move X, Y "
+                              "or Z with them, or E on a line of its own")
+        out = np.array((self.e, e), dtype=float)
+        out.flags.writeable = False
+        return out
 
     def _polar(self, block: Block, words: dict[str, Word]) -> tuple[float, float]:
         """The machine X, Y of polar words ``@`` (radius) and ``^`` (angle, degrees).
@@ -1275,25 +1342,32 @@ class Interpreter:
             self._check_reach(block, xyz, _first_col(block), abc)
         end = _frozen(self._machine(xyz) if at is None else at)
         rotary = self._rotary(abc)
+        e = self._end_extruder(block) if self.extruder else self.e
+        still = math.dist(self.xyz, xyz) < XYZ_MOVES
+        extrude = self._extrude(block, e, still, rotary) if e != self.e else None
         if motion == 0:
             seg = Line(self.position, end, None, block.line, True, self.exact_stop,
-                       self.blend_tol, rotary)
+                       self.blend_tol, rotary, extrude)
         else:
             feed = self.feed
-            # LinuxCNC: F is a speed along X, Y, Z when they move, else an angular speed.
-            pure_rotary = rotary is not None and math.dist(self.xyz, xyz) < XYZ_MOVES
+            # LinuxCNC: F is a speed along X, Y, Z when they move, else an angular speed;
+            # a move of E alone takes F as E's speed (in G20 inch/min), as Marlin does.
+            pure_rotary = rotary is not None and still
             if pure_rotary:
                 feed = self.angular_feed
             if self.inverse_time:
-                length = math.dist(self.abc, abc) if pure_rotary else math.dist(self.xyz, xyz)
+                length = math.dist(self.abc, abc) if pure_rotary else \
+                    abs(e - self.e) if extrude is not None and still else \
+                    math.dist(self.xyz, xyz)
                 col = motion_cw.col if motion_cw is not None else _first_col(block)
                 feed = self._inverse_feed(block, length, "G1", col)
             seg = Line(self.position, end, feed, block.line, False, self.exact_stop,
-                       self.blend_tol, rotary)
+                       self.blend_tol, rotary, extrude)
         self.segments.append(seg)
         self.position = end
         self.xyz = xyz
         self.abc = abc
+        self.e = e
 
     def _emit_curve(self, seg) -> None:
         """Append a ``Nurbs`` segment (``nurbs_blocks``) and move to its end."""
@@ -1348,6 +1422,7 @@ class Interpreter:
         end = self._end_point(block, words)
         abc = self._end_rotary(words)
         self._check_reach(block, end, col, abc)
+        e = self._end_extruder(block) if self.extruder else self.e
         s1, s2 = start[p], start[q]
         off1, off2 = self.offset[p], self.offset[q]  # program = (machine - offset) / unit
         e1, e2 = end[p], end[q]
@@ -1402,10 +1477,12 @@ class Interpreter:
         centre = self._machine(centre)  # a turn about Z keeps XY arcs, sweep and all
         self.segments.append(Arc(self.position, end_arr, _frozen(centre), self.plane, sweep,
                                  feed, block.line, self.exact_stop, self.blend_tol,
-                                 self._rotary(abc)))
+                                 rotary=self._rotary(abc),
+                                 extrude=self._extrude(block, e, False, None)))
         self.position = end_arr
         self.xyz = end
         self.abc = abc
+        self.e = e
 
     def _r_centre(self, block: Block, col: int, name: str, motion: int, r: Word,
                   s1: float, s2: float, e1: float, e2: float,

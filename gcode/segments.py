@@ -14,6 +14,11 @@ shape (2, 3): their positions at the start and at the end, linear in the path pa
 ``XYZ_MOVES`` mm), else the rotary distance sqrt(da^2 + db^2 + dc^2) in degrees (a
 pure-rotary move), as LinuxCNC measures moves. A segment whose ``rotary`` is None leaves
 the rotary axes where they are.
+
+The extruder axis E (mm, programs read with ``Settings.extruder``): a segment that moves it
+carries ``extrude``, shape (2,): E at the start and at the end, linear in the same path
+parameter. A move of E alone (X, Y, Z and A, B, C still) has |dE| as its path parameter,
+like a pure-rotary move (``pure_rotary`` is True for both: the tool stands still).
 What does not: any knowledge of G-code words or modal state (that is ``interpreter``),
 and any notion of time or limits (that is ``planner``).
 """
@@ -36,6 +41,17 @@ _NO_TURN = np.zeros(3)
 _NO_TURN.flags.writeable = False
 
 
+def _still_length(rotary, extrude) -> float:
+    """The path parameter of a move whose X, Y, Z stand still: the distance of the
+    auxiliary axes that move (A, B, C in degrees, E in mm)."""
+    if extrude is None:
+        return float(np.linalg.norm(rotary[1] - rotary[0]))
+    de = float(extrude[1] - extrude[0])
+    if rotary is None:
+        return abs(de)
+    return float(np.linalg.norm(np.append(rotary[1] - rotary[0], de)))
+
+
 class _Rotary:
     """The rotary part shared by ``Line`` and ``Arc`` (``rotary`` and ``length``)."""
 
@@ -53,6 +69,25 @@ class _Rotary:
     def pure_rotary(self) -> bool:
         """True if only the rotary axes move (the path parameter is in degrees)."""
         return False
+
+    @property
+    def extrude_rate(self) -> float:
+        """dE/ds: mm of E per unit of path parameter (0 if E stays)."""
+        extrude = self.extrude
+        if extrude is None or self.length == 0.0:
+            return 0.0
+        return float(extrude[1] - extrude[0]) / self.length
+
+    def extrude_point(self, s: np.ndarray) -> np.ndarray:
+        """E (mm), shape (n,), at path parameters ``s`` (n,); ``s = length`` gives
+        ``extrude[1]`` exactly. Only for segments with ``extrude``."""
+        s = np.asarray(s, dtype=float)
+        e0, e1 = float(self.extrude[0]), float(self.extrude[1])
+        L = self.length
+        u = s / L if L > 0 else np.zeros(s.shape)
+        out = e0 * (1.0 - u) + e1 * u
+        out[s >= L] = e1
+        return out
 
     def rotary_point(self, s: np.ndarray) -> np.ndarray:
         """Positions of A, B, C, shape (n, 3) degrees, at path parameters ``s`` (n,);
@@ -74,7 +109,8 @@ class Line(_Rotary):
     ``feed`` is the programmed path feed in mm/s (``None`` for a rapid, which runs at
     the machine's rapid rate); deg/s for a pure-rotary move. ``exact_stop`` is True in
     G61 mode. ``blend_tol`` is the G64 P tolerance in mm (``None`` for bare G64).
-    ``line`` is the 1-based source line. ``rotary``: see the module docstring.
+    ``line`` is the 1-based source line. ``rotary``, ``extrude``: see the module
+    docstring.
 
     A plain record with ``__slots__`` (a program has one per move, so making one must be
     cheap); ``length`` is computed when first asked for. Treat it as immutable: segments
@@ -83,12 +119,13 @@ class Line(_Rotary):
     """
 
     __slots__ = ("start", "end", "feed", "line", "rapid", "exact_stop", "blend_tol",
-                 "rotary", "_length")
+                 "rotary", "extrude", "_length")
     kind = "line"
 
     def __init__(self, start: np.ndarray, end: np.ndarray, feed: float | None, line: int,
                  rapid: bool = False, exact_stop: bool = False,
-                 blend_tol: float | None = None, rotary: np.ndarray | None = None):
+                 blend_tol: float | None = None, rotary: np.ndarray | None = None,
+                 extrude: np.ndarray | None = None):
         self.start = start
         self.end = end
         self.feed = feed
@@ -97,26 +134,28 @@ class Line(_Rotary):
         self.exact_stop = exact_stop
         self.blend_tol = blend_tol
         self.rotary = rotary
+        self.extrude = extrude
         self._length = None
 
     def __repr__(self) -> str:
         return (f"Line(start={self.start!r}, end={self.end!r}, feed={self.feed!r}, "
                 f"line={self.line!r}, rapid={self.rapid!r}, exact_stop={self.exact_stop!r}, "
-                f"blend_tol={self.blend_tol!r}, kind={self.kind!r}, rotary={self.rotary!r})")
+                f"blend_tol={self.blend_tol!r}, kind={self.kind!r}, rotary={self.rotary!r}, "
+                f"extrude={self.extrude!r})")
 
     @property
     def length(self) -> float:
         length = self._length
         if length is None:
             length = float(np.linalg.norm(self.end - self.start))
-            if self.rotary is not None and length < XYZ_MOVES:
-                length = float(np.linalg.norm(self.rotary[1] - self.rotary[0]))
+            if length < XYZ_MOVES and (self.rotary is not None or self.extrude is not None):
+                length = _still_length(self.rotary, self.extrude)
             self._length = length
         return length
 
     @property
     def pure_rotary(self) -> bool:
-        return self.rotary is not None and \
+        return (self.rotary is not None or self.extrude is not None) and \
             float(np.linalg.norm(self.end - self.start)) < XYZ_MOVES
 
     @property
@@ -174,6 +213,7 @@ class Arc(_Rotary):
     blend_tol: float | None = None
     kind: str = field(default="arc", init=False)
     rotary: np.ndarray | None = None
+    extrude: np.ndarray | None = None
 
     @property
     def axes(self) -> tuple[int, int, int]:

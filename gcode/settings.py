@@ -27,6 +27,9 @@ position or offset is (x, y, z), or (x, y, z, a, b, c) with the rotary axes in d
                            before reading stops with E505 (a loop that never ends).
 ``subroutine_path``        folders searched for ``<name>.ngc`` when a program calls a
                            subroutine it does not define (then the program's own folder).
+``extruder``               True: E words are a linear extruder axis in mm (3-D printer
+                           programs: M82/M83, G92 E, E-only moves; see ``interpreter``);
+                           False (the default, as LinuxCNC): E words are an error (E202).
 =========================  ==========================================================
 """
 
@@ -75,6 +78,7 @@ class Settings:
     tool: int = 0
     max_loop_iterations: int = 1_000_000
     subroutine_path: tuple[str, ...] = ()
+    extruder: bool = False
 
     def __post_init__(self):
         # Accept plain dicts, but keep the record immutable.

@@ -80,11 +80,14 @@ def setpoints(planned: Plan, period: float = DEFAULT_PERIOD) -> Samples:
 
     For long programs iterate ``planner.trajectory.sample(planned, period)`` instead: it
     yields chunks in bounded memory. If the program turns a rotary axis, ``rotary`` holds
-    A, B, C (degrees, (n, 3)).
+    A, B, C (degrees, (n, 3)); if it moves the extruder axis, ``extrude`` holds E (mm, (n,)).
     """
     turns = any(getattr(s, "rotary", None) is not None for b in planned.blocks
                 for s in b.segments)
-    return Samples.concat(list(_sample(planned, period, rotary=np.zeros(3) if turns else None)))
+    pushes = any(getattr(s, "extrude", None) is not None for b in planned.blocks
+                 for s in b.segments)
+    return Samples.concat(list(_sample(planned, period, rotary=np.zeros(3) if turns else None,
+                                       extrude=0.0 if pushes else None)))
 
 
 def segment_type(segment) -> str:

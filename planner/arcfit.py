@@ -18,8 +18,8 @@ constant curvature and runs at its own cap, like the G2 / G3 the CAM system coul
 written.
 
 Which lines. Consecutive lines of one run: feed moves (not rapids) in G64 (not
-``exact_stop``, not G61), turning no rotary axis, with the same feed and the same
-``blend_tol``, each starting where the previous one ended (zero-length lines inside a run
+``exact_stop``, not G61), turning no rotary axis and not moving E, with the same feed and
+the same ``blend_tol``, each starting where the previous one ended (zero-length lines inside a run
 are dropped, as the CAM-noise merge drops them). Under ``--exact-stop`` nothing is fitted
 (``blend_corners`` passes the program through).
 
@@ -159,7 +159,7 @@ class Fit:
 
 def _eligible(seg) -> bool:
     return (isinstance(seg, Line) and not seg.rapid and not seg.exact_stop
-            and seg.rotary is None and seg.feed is not None)
+            and seg.rotary is None and seg.extrude is None and seg.feed is not None)
 
 
 def fit_window(points: np.ndarray, plane: int,

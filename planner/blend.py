@@ -67,6 +67,12 @@ polyline over it, within d_m), and the blends at its ends get the tolerance less
 the total stays within the tolerance. A merged line reports the source line of its first
 programmed segment.
 
+The extruder axis E. A corner of blocks that move E is blended like any other; the blend
+carries E as an eighth-degree-of-freedom of its own (``Blend.extrude``: control values
+spaced like the curve's, from the blocks' E rates, ``_extrude_controls``), so E and its
+rate match the blocks at both ends and the programmed E is reached where the blend
+rejoins a block (``planner.rotary`` has the rest). Lines that move E are not merged.
+
 Tolerance (as LinuxCNC reads G64): ``G64 P<tol>`` blends within ``tol`` mm; bare G64 and
 G64 P0 use the machine's default blend tolerance (``--blend-tol``, 0.01 mm by default).
 G61 and exact stop neither merge nor blend.
@@ -89,6 +95,7 @@ from .arcfit import fit_arcs
 from .caps import Caps, arc_length_derivatives, curve_caps, segment_caps
 from .junction import TANGENT_TOL, curvature_vector, end_tangent, junction_feed
 from .limits import Limits
+from .rotary import extrude_bounds, extrude_end_rate, extruder_blend_caps
 
 _W = np.array([1.0, 0.75, 0.5, 0.25])
 # Distance of the curve's middle from the corner per unit d and unit |tb - ta| (two lines).
@@ -298,6 +305,8 @@ class Blend:
     line : source line reported while the blend runs (the outgoing block's)
     shape : the ``_shape`` bounds (largest curvature, curvature rate, |p3|, |p4|) if
         known, else computed
+    extrude : (8,) E's Bezier control values (mm) where the blocks move E, else None;
+        ``rates``: the blocks' dE/ds where the blend meets them
     """
 
     kind = "blend"
@@ -305,8 +314,11 @@ class Blend:
     torsion = 0.0
 
     def __init__(self, control, corner, ends, pieces, feed, line: int, rapid: bool = False,
-                 blend_tol: float | None = None, shape: tuple[float, float] | None = None):
+                 blend_tol: float | None = None, shape: tuple[float, float] | None = None,
+                 extrude=None, rates: tuple[float, float] = (0.0, 0.0)):
         self.control = np.asarray(control, dtype=float)
+        self.extrude = None if extrude is None else np.asarray(extrude, dtype=float)
+        self._rates = rates
         self.corner = np.asarray(corner, dtype=float)
         self._t_in, self._t_out, self._k_in, self._k_out = ends
         self.pieces = pieces
@@ -376,13 +388,29 @@ class Blend:
         return self._k_out if at_end else self._k_in
 
     def caps(self, limits: Limits) -> Caps:
-        """Caps for the lookahead (``planner.caps.curve_caps`` with the blend's shares)."""
+        """Caps for the lookahead (``planner.caps.curve_caps`` with the blend's shares;
+        E's limits where it moves E, ``planner.rotary.extruder_blend_caps``)."""
         if self._caps is None or self._caps[0] is not limits:
             feed = limits.rapid if self.rapid else min(self.feed, limits.feed)
             caps = _blend_caps(feed, (self.max_curvature, self.max_curvature_rate,
                                       self.max_third, self.max_fourth), limits)
+            if self.extrude is not None:
+                caps = extruder_blend_caps(caps, extrude_bounds(self.control, self.extrude),
+                                           limits)
             self._caps = (limits, caps)
         return self._caps[1]
+
+    def extrude_point(self, s: np.ndarray) -> np.ndarray:
+        """E (mm), shape (n,), at arc lengths ``s`` (n,) of the blend (with ``extrude``)."""
+        s = np.asarray(s, dtype=float)
+        out = _bernstein(7, self.parameter(s.ravel())) @ self.extrude
+        out[s >= self.length] = self.extrude[-1]
+        out[s <= 0.0] = self.extrude[0]
+        return out
+
+    def extrude_end_rate(self, at_end: bool) -> float:
+        """dE/ds at either end: that of the block the blend joins there."""
+        return self._rates[1] if at_end else self._rates[0]
 
     def deviation(self) -> float:
         """Largest distance of the curve (1025 points) from the path it replaces, mm."""
@@ -570,6 +598,7 @@ def _trim(seg: Line | Arc, start_cut: float, end_cut: float) -> Line | Arc | Non
     L = seg.length
     if L - start_cut - end_cut <= 1e-12 * max(L, 1.0):
         return None
+    extrude = _trimmed_extrude(seg, start_cut, end_cut)
     if isinstance(seg, Line) and seg.rotary is None:
         # Line.point's operations, per coordinate
         a, b = seg.start.tolist(), seg.end.tolist()
@@ -579,7 +608,7 @@ def _trim(seg: Line | Arc, start_cut: float, end_cut: float) -> Line | Arc | Non
         end = seg.end if end_cut <= 0.0 else \
             np.array([x * (1.0 - u1) + y * u1 for x, y in zip(a, b)])
         return Line(start, end, seg.feed, seg.line, rapid=seg.rapid,
-                    exact_stop=seg.exact_stop, blend_tol=seg.blend_tol)
+                    exact_stop=seg.exact_stop, blend_tol=seg.blend_tol, extrude=extrude)
     start, end = seg.point(np.array([start_cut, L - end_cut]))
     if start_cut <= 0.0:
         start = seg.start
@@ -592,7 +621,36 @@ def _trim(seg: Line | Arc, start_cut: float, end_cut: float) -> Line | Arc | Non
     center[seg.axes[2]] = start[seg.axes[2]]
     sweep = seg.sweep * (L - start_cut - end_cut) / L
     return Arc(start, end, center, seg.plane, sweep, seg.feed, seg.line,
-               exact_stop=seg.exact_stop, blend_tol=seg.blend_tol)
+               exact_stop=seg.exact_stop, blend_tol=seg.blend_tol, extrude=extrude)
+
+
+def _trimmed_extrude(seg: Line | Arc, start_cut: float, end_cut: float):
+    """``seg.extrude`` of ``seg`` shortened as in ``_trim`` (E linear in arc length)."""
+    if seg.extrude is None:
+        return None
+    L = seg.length
+    e0, e1 = float(seg.extrude[0]), float(seg.extrude[1])
+    u0, u1 = start_cut / L, (L - end_cut) / L
+    out = np.array((e0 if start_cut <= 0.0 else e0 * (1.0 - u0) + e1 * u0,
+                    e1 if end_cut <= 0.0 else e0 * (1.0 - u1) + e1 * u1))
+    out.flags.writeable = False
+    return out
+
+
+def _extrude_controls(held, seg, d: float):
+    """E's Bezier control values of the blend taking ``d`` of ``held`` and ``seg`` and
+    the blocks' dE/ds there (module docstring), or (None, None) where neither moves E.
+
+    On a line or an arc E is linear in arc length (dE/ds = r, no higher derivatives), so
+    the control-point rule of the curve (module docstring, l = 7 d / 4) spaces the
+    values r d / 4 apart: E(u) matches the blocks' E to third order at both ends."""
+    if held.extrude is None and seg.extrude is None:
+        return None, None
+    r_in, r_out = extrude_end_rate(held, True), extrude_end_rate(seg, False)
+    corner = float(held.extrude[1]) if held.extrude is not None else float(seg.extrude[0])
+    a = np.array([-1.0, -0.75, -0.5, -0.25, 0.0, 0.0, 0.0, 0.0]) * d
+    b = np.array([0.0, 0.0, 0.0, 0.0, 0.25, 0.5, 0.75, 1.0]) * d
+    return corner + r_in * a + r_out * b, (r_in, r_out)
 
 
 def _blend_caps(feed: float, shape, limits: Limits) -> Caps:
@@ -715,6 +773,10 @@ def _corner(held: Line | Arc, held_cut: float, seg: Line | Arc, tol: float,
         length = float(np.linalg.norm(_LEN_BASIS @ derivs[0], axis=1) @ _LEN_WEIGHTS)
         lo_feed = min(segment_caps(held, limits).feed, segment_caps(seg, limits).feed)
     cap = _blend_caps(limits.rapid if rapid else min(feed, limits.feed), shape, limits)
+    e_control, rates = _extrude_controls(held, seg, d)
+    if e_control is not None:
+        xyz = control if not lines else _line_controls(held.end, t_in, t_out, d)
+        cap = extruder_blend_caps(cap, extrude_bounds(xyz, e_control), limits)
     if not _worth_blending(family, cap.feed, length, lo_feed, kink, held.length,
                            seg.length, limits):
         return None
@@ -723,7 +785,8 @@ def _corner(held: Line | Arc, held_cut: float, seg: Line | Arc, tol: float,
         ends = (t_in, t_out, _ZERO, _ZERO)
         control = _line_controls(held.end, t_in, t_out, d)
         blend = Blend(control, held.end, ends, pieces, feed, seg.line, rapid=rapid,
-                      blend_tol=held.blend_tol, shape=shape)
+                      blend_tol=held.blend_tol, shape=shape, extrude=e_control,
+                      rates=rates or (0.0, 0.0))
     else:
         before = _trimmed(held, held_cut, d)
         if before is not None:
@@ -734,7 +797,8 @@ def _corner(held: Line | Arc, held_cut: float, seg: Line | Arc, tol: float,
         after = _trimmed(seg, d, 0.0)
         ends = (t0, end_tangent(after, False), k0, curvature_vector(after, False))
         blend = Blend(control, held.end, ends, pieces, feed, seg.line,
-                      blend_tol=held.blend_tol, shape=shape)
+                      blend_tol=held.blend_tol, shape=shape, extrude=e_control,
+                      rates=rates or (0.0, 0.0))
         if blend.deviation() > tol:
             return None
     blend._caps = (limits, cap)
@@ -761,7 +825,8 @@ def _corner(held: Line | Arc, held_cut: float, seg: Line | Arc, tol: float,
 # ------------------------------------------------------------------------ CAM noise
 
 def _mergeable(seg) -> bool:
-    return isinstance(seg, Line) and not seg.exact_stop and seg.rotary is None
+    return isinstance(seg, Line) and not seg.exact_stop and seg.rotary is None and \
+        seg.extrude is None
 
 
 def _merged(segments: Iterable, default_tol: float) -> Iterator[tuple[object, float]]:
@@ -863,7 +928,8 @@ def blend_corners(segments: Iterable[Line | Arc | Dwell], limits: Limits, period
         if (isinstance(held, (Line, Arc)) and isinstance(seg, (Line, Arc))
                 and not held.exact_stop
                 and _rapid(held) == _rapid(seg)
-                and held.rotary is None and seg.rotary is None):  # rotary: exact corner
+                and held.rotary is None and seg.rotary is None  # rotary: exact corner
+                and not held.pure_rotary and not seg.pure_rotary):  # moves of E alone
             tol = (held.blend_tol or default_tol) - max(held_dev, dev)
             if tol > 0.0:
                 made = _corner(held, held_cut, seg, tol, limits, period, family, prefix,

@@ -436,7 +436,8 @@ def rest_snap(segment, limits: Limits) -> float | None:
     if getattr(segment, "kind", None) != "line":
         return None
     caps = _xyz_caps(segment, limits)
-    if getattr(segment, "rotary", None) is not None:
+    if getattr(segment, "rotary", None) is not None or \
+            getattr(segment, "extrude", None) is not None:
         caps = rotary_caps(caps, segment, limits)
     return caps.snap
 
@@ -447,7 +448,8 @@ def segment_caps(segment, limits: Limits) -> Caps:
     its direction (see the module docstring) and by the limits of the rotary axes it turns
     (``planner.rotary``)."""
     caps = _xyz_caps(segment, reserved(limits))
-    if getattr(segment, "rotary", None) is not None:
+    if getattr(segment, "rotary", None) is not None or \
+            getattr(segment, "extrude", None) is not None:
         caps = rotary_caps(caps, segment, limits)
     return caps
 

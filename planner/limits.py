@@ -112,6 +112,12 @@ class AxisLimits:
 
 
 UNLIMITED_AXIS = AxisLimits()
+#: Limits of the extruder axis E (mm) where the machine file gives no [axis.e]. A filament
+#: drive is the lightest axis of a printer: firmware such as Marlin lets E run at up to
+#: 25-120 mm/s and accelerate at 5000-10000 mm/s^2 (and steps its speed by up to 5 mm/s
+#: at once, an unbounded jerk); here its jerk and snap are bounded too, at what reaches
+#: that acceleration in 10 ms and that jerk in 1 ms.
+DEFAULT_EXTRUDER = AxisLimits(velocity=100.0, acceleration=10000.0, jerk=1.0e6, snap=1.0e9)
 
 
 @dataclass(frozen=True)
@@ -134,6 +140,9 @@ class Limits:
     rotary : (AxisLimits, AxisLimits, AxisLimits)
         Limits of the rotary axes A, B and C (deg/s, deg/s^2, deg/s^3, deg/s^4), applied
         to the blocks that turn them (``planner.rotary``); unlimited by default.
+    extruder : AxisLimits
+        Limits of the extruder axis E (mm/s, ...), applied to the blocks that move it
+        (programs read with the extruder enabled; ``planner.rotary``).
     """
 
     feed: float = 10000.0 / 60.0
@@ -143,6 +152,7 @@ class Limits:
     rapid: float = 15000.0 / 60.0
     axes: tuple[AxisLimits, AxisLimits, AxisLimits] = (UNLIMITED_AXIS,) * 3
     rotary: tuple[AxisLimits, AxisLimits, AxisLimits] = (UNLIMITED_AXIS,) * 3
+    extruder: AxisLimits = DEFAULT_EXTRUDER
 
     PATH_FIELDS = ("feed", "accel", "jerk", "snap", "rapid")
 
@@ -159,6 +169,8 @@ class Limits:
         if len(rotary) != 3 or not all(isinstance(a, AxisLimits) for a in rotary):
             raise ValueError("rotary must be three AxisLimits (a, b, c)")
         object.__setattr__(self, "rotary", rotary)
+        if not isinstance(self.extruder, AxisLimits):
+            raise ValueError("extruder must be AxisLimits")
 
     @functools.cached_property  # frozen, as ``AxisLimits.limited``
     def has_axis_limits(self) -> bool:
@@ -193,6 +205,9 @@ DEFAULT_PROFILE = "smooth"
 class Machine:
     """Everything a machine file says: limits, default profile and period, tolerances.
 
+    ``extruder``: whether programs are read with the extruder axis E (``[machine]
+    extruder``, ``--extruder``; also ``settings.extruder``, where the interpreter reads it),
+    whose limits are ``limits.extruder`` (``[axis.e]``, else ``DEFAULT_EXTRUDER``).
     ``source`` is the file it came from (``None`` for the embedded defaults); ``rotary``
     holds the limits of the A, B and C axes that the file gave (also in
     ``limits.rotary``, where the planner reads them). ``settings`` is what programs are
@@ -210,11 +225,21 @@ class Machine:
     exact_stop: bool = False
     settings: Settings = DEFAULT_SETTINGS
     setup: dict = field(default_factory=dict)
+    extruder: bool = False
+
+    def __post_init__(self) -> None:
+        if self.settings.extruder != self.extruder:
+            object.__setattr__(self, "settings", replace(self.settings, extruder=self.extruder))
 
     def with_overrides(self, *, profile: str | None = None, period: float | None = None,
                        blend_tol: float | None = None, chord_tol: float | None = None,
-                       exact_stop: bool | None = None, **limits) -> "Machine":
+                       exact_stop: bool | None = None, extruder: bool | None = None,
+                       **limits) -> "Machine":
         """A copy with command-line values replacing the file's (``None`` keeps it)."""
+        if extruder is not None and extruder != self.extruder:
+            return replace(self, extruder=extruder).with_overrides(
+                profile=profile, period=period, blend_tol=blend_tol, chord_tol=chord_tol,
+                exact_stop=exact_stop, **limits)
         tolerances = self.tolerances
         if blend_tol is not None:
             tolerances = replace(tolerances, blend=blend_tol)
@@ -245,9 +270,13 @@ class Machine:
         lim = self.limits
         axes = {name: axis(a) for name, a in zip(LINEAR_AXES, lim.axes)}
         axes.update({name: axis(a) for name, a in self.rotary.items()})
+        machine = {"name": self.name, "profile": self.profile, "period": self.period}
+        if self.extruder:
+            machine["extruder"] = True
+            axes["e"] = axis(lim.extruder)
         return {
             "source": self.source,
-            "machine": {"name": self.name, "profile": self.profile, "period": self.period},
+            "machine": machine,
             "path": {"max_velocity": lim.feed, "max_acceleration": lim.accel,
                      "max_jerk": lim.jerk, "max_snap": lim.snap, "rapid_velocity": lim.rapid},
             "tolerance": {"blend": self.tolerances.blend, "chord": self.tolerances.chord},
@@ -280,7 +309,8 @@ _PATH_KEYS = {"max_velocity": "feed", "max_acceleration": "accel", "max_jerk": "
               "max_snap": "snap", "rapid_velocity": "rapid"}
 _AXIS_KEYS = {"max_velocity": "velocity", "max_acceleration": "acceleration",
               "max_jerk": "jerk", "max_snap": "snap", "rapid_velocity": "rapid"}
-_MACHINE_KEYS = ("name", "profile", "period")
+_MACHINE_KEYS = ("name", "profile", "period", "extruder")
+EXTRUDER_AXIS = "e"
 _TOLERANCE_KEYS = ("blend", "chord")
 _TABLES = ("machine", "path", "tolerance", "axis", "setup")
 
@@ -409,6 +439,11 @@ def parse_machine(text: str, filename: str = "<machine>") -> Machine:
         period = _number(machine_table["period"], "machine.period",
                          lambda c, m: fail(c, m, ("machine",), "period"))
 
+    extruder = machine_table.get("extruder", False)
+    if not isinstance(extruder, bool):
+        fail("E603", f"'machine.extruder' must be true or false, got {_toml_type(extruder)}",
+             ("machine",), "extruder")
+
     path_table = table("path", tuple(_PATH_KEYS))
     path_values = {}
     for key, attr in _PATH_KEYS.items():
@@ -423,9 +458,9 @@ def parse_machine(text: str, filename: str = "<machine>") -> Machine:
             tol_values[key] = _number(tol_table[key], f"tolerance.{key}",
                                       lambda c, m, key=key: fail(c, m, ("tolerance",), key))
 
-    axis_table = table("axis", LINEAR_AXES + ROTARY_AXES)
+    axis_table = table("axis", LINEAR_AXES + ROTARY_AXES + (EXTRUDER_AXIS,))
     axes: dict[str, AxisLimits] = {}
-    for axis_name in LINEAR_AXES + ROTARY_AXES:
+    for axis_name in LINEAR_AXES + ROTARY_AXES + (EXTRUDER_AXIS,):
         if axis_name not in axis_table:
             continue
         entry = axis_table[axis_name]
@@ -442,6 +477,9 @@ def parse_machine(text: str, filename: str = "<machine>") -> Machine:
             if key in entry:
                 values[attr] = _number(entry[key], f"axis.{axis_name}.{key}",
                                        lambda c, m, key=key, where=where: fail(c, m, where, key))
+        if axis_name == EXTRUDER_AXIS:  # what the file leaves out keeps its default
+            values = {f.name: getattr(DEFAULT_EXTRUDER, f.name) for f in fields(AxisLimits)
+                      if f.name != "rapid"} | values
         axes[axis_name] = AxisLimits(**values)
 
     setup_table = table("setup", SETUP_KEYS)
@@ -452,7 +490,8 @@ def parse_machine(text: str, filename: str = "<machine>") -> Machine:
 
     limits = DEFAULT_LIMITS.with_overrides(
         **path_values, axes=tuple(axes.get(a, UNLIMITED_AXIS) for a in LINEAR_AXES),
-        rotary=tuple(axes.get(a, UNLIMITED_AXIS) for a in ROTARY_AXES))
+        rotary=tuple(axes.get(a, UNLIMITED_AXIS) for a in ROTARY_AXES),
+        extruder=axes.get(EXTRUDER_AXIS, DEFAULT_EXTRUDER))
     return Machine(
         limits=limits,
         profile=profile,
@@ -463,6 +502,7 @@ def parse_machine(text: str, filename: str = "<machine>") -> Machine:
         source=filename,
         settings=settings,
         setup=dict(setup_table),
+        extruder=extruder,
     )
 
 

@@ -280,7 +280,8 @@ def segment_limits(seg, limits: Limits) -> Caps:
     own = getattr(seg, "caps", None)
     if own is not None:
         return own(limits)
-    if seg.__class__ is Line and seg.rotary is None and not limits.has_axis_limits:
+    if seg.__class__ is Line and seg.rotary is None and seg.extrude is None and \
+            not limits.has_axis_limits:
         memo = _LINE_CAPS.get(id(limits))
         if memo is None or memo[0] is not limits:
             memo = _LINE_CAPS[id(limits)] = (limits, {})

@@ -1,4 +1,5 @@
-"""Rotary axes A, B, C in the planner: their caps, their junction kicks, their positions.
+"""Rotary axes A, B, C and the extruder axis E in the planner: their caps, their junction
+kicks, their positions.
 
 What lives here: ``rotary_caps`` (the per-axis limits of A, B, C projected on a block),
 ``rotary_budgets`` (what a junction where a rotary axis's rate changes adds to the kick
@@ -37,10 +38,29 @@ run's caps give that share up, so there the limits keep their room
 (``kick_room=True``). Between pure-rotary moves the path itself turns in A, B, C space:
 the change of their unit directions counts against the path limits like a change of
 direction of X, Y, Z.
+
+The extruder axis E (mm) is an auxiliary axis of the same kind: on a line or an arc it
+moves as e(s) = e0 + r_e s, so ``rotary_caps`` projects its limits exactly as for A, B, C,
+a move of E alone is measured by |dE| (a pure move, like a pure-rotary one), and the
+samples carry it (``run_extrude``). Two things differ:
+
+* Blends (``planner.blend``) carry E too: a Bezier of the blend's degree whose control
+  values are spaced as the curve's own, so E and its first three derivatives in the path
+  parameter match the blocks at both ends and E reaches the blend's end at the block's E
+  there (``extruder_blend_caps`` bounds it). A blended corner therefore has no E kick.
+* Where E's rate steps at a junction (unblended corners, collinear lines with different
+  E per mm), stopping as A, B, C do would stop a print at every corner. The profiles on
+  either side move E by r_e times the path's acceleration, jerk and snap, at most
+  |r_e| times the path limits; what E's own limits leave above that is free for the kick
+  (``_extruder_room``): with the default limits (10000 mm/s^2, 1e6 mm/s^3, 1e9 mm/s^4)
+  and r_e = 0.05 mm/mm, almost all of them. Only where the profiles may take all of it
+  (a move of E alone, r_e = 1, with E's limits at or below the path's) does the junction
+  stop.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 
 import numpy as np
@@ -58,13 +78,33 @@ def _rate(seg) -> np.ndarray:
     return _ZERO3 if rate is None else rate
 
 
+def extrude_end_rate(seg, at_end: bool) -> float:
+    """dE/ds of ``seg`` at its end or start (0 where E stays; blends say it themselves)."""
+    own = getattr(seg, "extrude_end_rate", None)
+    if own is not None:
+        return own(at_end)
+    return seg.extrude_rate if getattr(seg, "extrude", None) is not None else 0.0
+
+
+def _pairs(segment, limits: Limits):
+    """(|rate|, AxisLimits) of every limited auxiliary axis ``segment`` moves."""
+    out = []
+    if getattr(segment, "rotary", None) is not None and limits.has_rotary_limits:
+        out += [(r, axis) for r, axis in zip(np.abs(segment.rotary_rate), limits.rotary)]
+    if getattr(segment, "extrude", None) is not None and limits.extruder.limited:
+        out.append((abs(segment.extrude_rate), limits.extruder))
+    return out
+
+
 def rotary_caps(caps, segment, limits: Limits):
-    """``caps`` lowered so that every rotary axis ``segment`` turns stays within its limits."""
-    if getattr(segment, "rotary", None) is None or not limits.has_rotary_limits:
+    """``caps`` lowered so that every rotary axis ``segment`` turns (and E, if it moves
+    it) stays within its limits."""
+    pairs = _pairs(segment, limits)
+    if not pairs:
         return caps
     rapid = getattr(segment, "rapid", False)
     feed, accel, jerk, snap = caps.feed, caps.accel, caps.jerk, caps.snap
-    for r, axis in zip(np.abs(segment.rotary_rate), limits.rotary):
+    for r, axis in pairs:
         if r <= _NEGLIGIBLE or not axis.limited:
             continue
         feed = min(feed, (axis.rapid_velocity if rapid else axis.velocity) / r)
@@ -85,21 +125,85 @@ def rotary_budgets(before, after, limits: Limits,
     with its acceleration and jerk limits, or with none (A = J = 0: stop) unless
     ``kick_room`` (see the module docstring).
     """
-    if getattr(before, "rotary", None) is None and getattr(after, "rotary", None) is None:
+    extrudes = getattr(before, "extrude", None) is not None or \
+        getattr(after, "extrude", None) is not None
+    if getattr(before, "rotary", None) is None and getattr(after, "rotary", None) is None \
+            and not extrudes:
         return []  # neither turns A, B, C: both rates are zero, neither move is pure-rotary
     r1, r2 = _rate(before), _rate(after)
     out = []
-    d1 = r1 if getattr(before, "pure_rotary", False) else _ZERO3
-    d2 = r2 if getattr(after, "pure_rotary", False) else _ZERO3
+    if extrudes:
+        r1 = np.append(r1, extrude_end_rate(before, True))
+        r2 = np.append(r2, extrude_end_rate(after, False))
+    zero = np.zeros(len(r1))
+    d1 = r1 if getattr(before, "pure_rotary", False) else zero
+    d2 = r2 if getattr(after, "pure_rotary", False) else zero
     turn = float(np.linalg.norm(d2 - d1))
     if turn > 0.0:
         out.append((turn, 0.0, limits.accel, limits.jerk, limits.snap))
     scale = _SAME_RATE * max(float(np.abs(r1).max()), float(np.abs(r2).max()))
-    for jump, axis in zip(np.abs(r2 - r1), limits.rotary):
+    jumps = np.abs(r2 - r1)
+    for jump, axis in zip(jumps, limits.rotary):
         if axis.limited and jump > scale:
             out.append((float(jump), 0.0, axis.acceleration, axis.jerk, axis.snap)
                        if kick_room else (float(jump), 0.0, 0.0, 0.0, axis.snap))
+    if extrudes and limits.extruder.limited and jumps[3] > scale:
+        room = _extruder_room(limits, max(abs(float(r1[3])), abs(float(r2[3]))))
+        out.append((float(jumps[3]), 0.0) + room if min(room) > 0.0 else
+                   (float(jumps[3]), 0.0, 0.0, 0.0, limits.extruder.snap))
     return out
+
+
+def _extruder_room(limits: Limits, rate: float) -> tuple[float, float, float]:
+    """E's acceleration, jerk and snap limits less what the profiles next to a junction
+    may give it there (``rate`` times the path limits, the most any block's caps allow)."""
+    e = limits.extruder
+    return (e.acceleration - rate * limits.accel, e.jerk - rate * limits.jerk,
+            e.snap - rate * limits.snap)
+
+
+def extruder_blend_caps(caps, bounds, limits: Limits):
+    """``caps`` of a blend lowered so that E stays within its limits on it.
+
+    ``bounds`` are the largest |dE/ds|, |d2E/ds2|, |d3E/ds3| and |d4E/ds4| over the blend
+    (m1 .. m4). By the chain rule (as for the path, ``planner.caps``), with the profile's
+    v, a, j, q within the caps, E's velocity, acceleration, jerk and snap are at most::
+
+        m1 v
+        m2 v^2 + m1 |a|
+        m3 v^3 + 3 m2 v |a| + m1 |j|
+        m4 v^4 + 6 m3 v^2 |a| + m2 (4 v |j| + 3 a^2) + m1 |q|
+
+    The tangential caps give the m1 terms at most half of E's acceleration and jerk and a
+    quarter of its snap; the feed (and, where 3 m2 a^2 would not fit in S / 8, the
+    acceleration) keeps the other terms within the other half (three quarters of S).
+    """
+    m1, m2, m3, m4 = bounds
+    e = limits.extruder
+    if not e.limited or (m1 <= _NEGLIGIBLE and m2 <= _NEGLIGIBLE):
+        return caps
+    A, J, S, V = e.acceleration, e.jerk, e.snap, e.velocity
+    feed, accel, jerk, snap = caps.feed, caps.accel, caps.jerk, caps.snap
+    if m1 > _NEGLIGIBLE:
+        feed = min(feed, V / m1)
+        accel = min(accel, 0.5 * A / m1)
+        jerk = min(jerk, 0.5 * J / m1)
+        snap = min(snap, 0.25 * S / m1)
+    if m2 > 0.0:
+        feed = min(feed, math.sqrt(0.5 * A / m2))
+        accel = min(accel, math.sqrt(S / (24.0 * m2)))  # 3 m2 a^2 <= S / 8
+    for _ in range(200):  # the feed's terms of the jerk and the snap
+        j_terms = m3 * feed ** 3 + 3.0 * m2 * feed * accel
+        s_terms = m4 * feed ** 4 + 6.0 * m3 * feed ** 2 * accel + \
+            m2 * (4.0 * feed * jerk + 3.0 * accel ** 2)
+        if j_terms <= 0.5 * J and s_terms <= 0.75 * S:
+            break
+        feed *= 0.9
+    else:
+        feed = 0.0
+    if (feed, accel, jerk, snap) == (caps.feed, caps.accel, caps.jerk, caps.snap):
+        return caps
+    return replace(caps, feed=feed, accel=accel, jerk=jerk, snap=snap)
 
 
 def _table(run, hold: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -148,3 +252,99 @@ def run_rotary(run, s: np.ndarray, hold: np.ndarray) -> np.ndarray:
     if np.any(at_end):
         out[at_end] = ends[-1]
     return out
+
+
+def run_extrude_end(run, hold: float) -> float:
+    """Where E is at the end of ``run``, having been at ``hold`` before it."""
+    for seg in reversed(run.segments):
+        extrude = getattr(seg, "extrude", None)
+        if extrude is not None:
+            return float(extrude[-1])
+    return hold
+
+
+def run_extrude(run, s: np.ndarray, hold: float) -> np.ndarray:
+    """E (mm), shape (n,), at run path parameters ``s`` (n,); ``s = length`` gives the end
+    exactly. ``hold`` is where E is before the run. Lines and arcs move it linearly,
+    blends along their own curve (their ``extrude_point``)."""
+    s = np.asarray(s, dtype=float)
+    segments = run.segments
+    if len(segments) == 1:
+        seg = segments[0]
+        if getattr(seg, "extrude", None) is None:
+            return np.full(s.shape, float(hold))
+        return seg.extrude_point(np.clip(s, 0.0, seg.length))
+    m = len(segments)
+    starts, ends = np.empty(m), np.empty(m)
+    here = float(hold)
+    curved = []
+    for i, seg in enumerate(segments):
+        extrude = getattr(seg, "extrude", None)
+        if extrude is None:
+            starts[i] = ends[i] = here
+        else:
+            starts[i], ends[i] = extrude[0], extrude[-1]
+            here = float(extrude[-1])
+            if len(extrude) > 2:  # a blend's control values
+                curved.append(i)
+    idx = np.minimum(np.searchsorted(run.ends, s, side="right"), m - 1)
+    lengths = np.diff(np.concatenate(([0.0], run.ends)))
+    first = np.concatenate(([0.0], run.ends[:-1]))
+    local = np.clip(s - first[idx], 0.0, lengths[idx])
+    u = np.clip(local / lengths[idx], 0.0, 1.0)
+    out = starts[idx] * (1.0 - u) + ends[idx] * u
+    for i in curved:
+        rows = idx == i
+        if rows.any():
+            out[rows] = segments[i].extrude_point(local[rows])
+    at_end = s >= run.length
+    if np.any(at_end):
+        out[at_end] = ends[-1]
+    return out
+
+
+# Parameters at which ``extrude_bounds`` measures a blend's E, and the margin it adds for
+# what falls between them (smooth ratios of polynomials of degree 7).
+_BOUND_POINTS = 1025
+_BOUND_MARGIN = 1.02
+
+
+def extrude_bounds(control: np.ndarray, extrude: np.ndarray) -> tuple[float, ...]:
+    """Largest |dE/ds|, |d2E/ds2|, |d3E/ds3|, |d4E/ds4| along a blend whose curve has
+    Bezier control points ``control`` (8, 3) and E the control values ``extrude`` (8,).
+
+    With sigma = |B'(u)| and its u-derivatives (sigma sigma' = B'.B'', sigma'^2 +
+    sigma sigma'' = B''.B'' + B'.B''', 3 sigma' sigma'' + sigma sigma''' = 3 B''.B''' +
+    B'.B''''), the inverse u(s) has u_s = 1/sigma, u_ss = -sigma'/sigma^3,
+    u_sss = (3 sigma'^2 - sigma sigma'')/sigma^5 and
+    u_ssss = (10 sigma sigma' sigma'' - sigma^2 sigma''' - 15 sigma'^3)/sigma^7, and
+    Faa di Bruno's formula gives E's derivatives in s from E(u)'s (``_chain``).
+    """
+    from .blend import _bernstein, _derivative_controls  # blend uses this module
+
+    u = np.linspace(0.0, 1.0, _BOUND_POINTS)
+    b1, b2, b3, b4 = (_bernstein(len(c) - 1, u) @ c for c in _derivative_controls(control))
+    e = (_bernstein(len(c) - 1, u) @ c for c in _derivative_controls(extrude[:, None]))
+    e1, e2, e3, e4 = (x[:, 0] for x in e)
+    derivs = _chain(b1, b2, b3, b4, e1, e2, e3, e4)
+    return tuple(_BOUND_MARGIN * float(np.abs(x).max()) for x in derivs)
+
+
+def _chain(b1, b2, b3, b4, e1, e2, e3, e4):
+    """dE/ds .. d4E/ds4 from the u-derivatives of the curve (b, (n, 3)) and of E (n,)."""
+    def dot(x, y):
+        return np.einsum("ij,ij->i", x, y)
+
+    sigma = np.sqrt(dot(b1, b1))
+    s1 = dot(b1, b2) / sigma
+    s2 = (dot(b2, b2) + dot(b1, b3) - s1 * s1) / sigma
+    s3 = (3.0 * dot(b2, b3) + dot(b1, b4) - 3.0 * s1 * s2) / sigma
+    u1 = 1.0 / sigma
+    u2 = -s1 / sigma ** 3
+    u3 = (3.0 * s1 * s1 - sigma * s2) / sigma ** 5
+    u4 = (10.0 * sigma * s1 * s2 - sigma * sigma * s3 - 15.0 * s1 ** 3) / sigma ** 7
+    return (e1 * u1,
+            e2 * u1 * u1 + e1 * u2,
+            e3 * u1 ** 3 + 3.0 * e2 * u1 * u2 + e1 * u3,
+            e4 * u1 ** 4 + 6.0 * e3 * u1 * u1 * u2 + e2 * (3.0 * u2 * u2 + 4.0 * u1 * u3)
+            + e1 * u4)

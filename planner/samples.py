@@ -28,6 +28,10 @@ class Samples:
         Positions of the rotary axes A, B, C in degrees, when they were asked for
         (``trajectory.sample_blocks(..., rotary=...)``). During a pure-rotary move the
         tangential values are per second along the rotary distance (deg/s, ...).
+    extrude : (n,) float or None
+        Position of the extruder axis E in mm, when it was asked for
+        (``trajectory.sample_blocks(..., extrude=...)``); during a move of E alone the
+        tangential values are E's (mm/s, ...).
     """
 
     t: np.ndarray
@@ -38,6 +42,7 @@ class Samples:
     snap: np.ndarray
     line: np.ndarray
     rotary: np.ndarray | None = None
+    extrude: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.t)
@@ -51,6 +56,10 @@ class Samples:
         if any(p.rotary is not None for p in parts):
             rotary = np.concatenate([p.rotary if p.rotary is not None else
                                      np.full((len(p), 3), np.nan) for p in parts])
+        extrude = None
+        if any(p.extrude is not None for p in parts):
+            extrude = np.concatenate([p.extrude if p.extrude is not None else
+                                      np.full(len(p), np.nan) for p in parts])
         return cls(*(np.concatenate([getattr(p, name) for p in parts])
                      for name in ("t", "position", "feed", "accel", "jerk", "snap", "line")),
-                   rotary)
+                   rotary, extrude)

@@ -26,7 +26,7 @@ from .caps import Caps
 from .limits import DEFAULT_CHORD_TOL, DEFAULT_PERIOD, Limits
 from .lookahead import lookahead
 from .path import Run
-from .rotary import run_rotary, run_rotary_end
+from .rotary import run_extrude, run_extrude_end, run_rotary, run_rotary_end
 from .samples import Samples
 
 @dataclass
@@ -144,14 +144,16 @@ _BATCH_ROWS = 32_768
 
 
 def sample(plan: Plan, period: float, chunk_rows: int = 262_144,
-           rotary: np.ndarray | None = None) -> Iterator[Samples]:
+           rotary: np.ndarray | None = None,
+           extrude: float | None = None) -> Iterator[Samples]:
     """Setpoints of a kept ``plan``; see ``sample_blocks``."""
-    return sample_blocks(plan.blocks, period, chunk_rows, rotary=rotary)
+    return sample_blocks(plan.blocks, period, chunk_rows, rotary=rotary, extrude=extrude)
 
 
 def sample_blocks(blocks: Iterable[Block], period: float, chunk_rows: int = 262_144,
                   summary: Summary | None = None,
-                  rotary: np.ndarray | None = None) -> Iterator[Samples]:
+                  rotary: np.ndarray | None = None,
+                  extrude: float | None = None) -> Iterator[Samples]:
     """Setpoints of ``blocks`` at ``t = k * period``, k = 0, 1, ..., in chunks of about
     ``chunk_rows`` rows, consuming the blocks lazily (memory stays bounded).
 
@@ -162,7 +164,8 @@ def sample_blocks(blocks: Iterable[Block], period: float, chunk_rows: int = 262_
     The blocks of a chunk are evaluated together (``_sample_pieces``): CAM blocks hold a
     few dozen rows each, so per-block numpy calls would set the rate. ``rotary``, if
     given, is where the rotary axes A, B, C start (degrees, (3,)): every chunk then
-    carries their positions too (``planner.rotary``).
+    carries their positions too (``planner.rotary``); ``extrude``, if given, is where the
+    extruder axis E starts (mm), and every chunk carries E.
     """
     if not period > 0.0:
         raise ValueError("period must be positive")
@@ -171,11 +174,15 @@ def sample_blocks(blocks: Iterable[Block], period: float, chunk_rows: int = 262_
     rows = 0
     hold = None if rotary is None else np.asarray(rotary, dtype=float)
     turns: list[np.ndarray] = []  # the rotary positions of the pending pieces
+    hold_e = None if extrude is None else float(extrude)
+    pushes: list[np.ndarray] = []  # E of the pending pieces
 
     def chunk() -> Samples:
         out = _sample_pieces(pending, period)
         if hold is not None:
             out.rotary = np.concatenate(turns)
+        if hold_e is not None:
+            out.extrude = np.concatenate(pushes)
         return out
 
     for block in blocks:
@@ -187,28 +194,41 @@ def sample_blocks(blocks: Iterable[Block], period: float, chunk_rows: int = 262_
             pending.append((block, lo, hi))
             if hold is not None:
                 turns.append(_rotary_of(block, np.arange(lo, hi), period, hold))
+            if hold_e is not None:
+                pushes.append(_axis_of(block, np.arange(lo, hi), period, hold_e, run_extrude))
             rows += hi - lo
             if rows >= chunk_rows:
                 yield chunk()
-                pending, rows, turns = [], 0, []
+                pending, rows, turns, pushes = [], 0, [], []
         if hold is not None and block.path is not None:
             hold = run_rotary_end(block.path, hold)
+        if hold_e is not None and block.path is not None:
+            hold_e = run_extrude_end(block.path, hold_e)
     k_end = _grid_index(summary.duration, period)
     end = _at_rest(np.array([k_end]), period, summary.final_position, summary.last_line)
     if hold is not None:
         end.rotary = hold[None, :].copy()
+    if hold_e is not None:
+        end.extrude = np.array([hold_e])
     yield Samples.concat([chunk(), end]) if pending else end
 
 
 def _rotary_of(block: Block, k: np.ndarray, period: float, hold: np.ndarray) -> np.ndarray:
     """Positions of the rotary axes, (n, 3) degrees, at grid points ``k`` of ``block``
     (the same times as the sampler's); ``hold`` is where they are when it starts."""
+    return _axis_of(block, k, period, hold, run_rotary)
+
+
+def _axis_of(block: Block, k: np.ndarray, period: float, hold, along) -> np.ndarray:
+    """Positions of auxiliary axes at grid points ``k`` of ``block`` (the same times as
+    the sampler's): ``along(run, s, hold)`` at the path parameters there (``hold`` where
+    they are when it starts, (3,) for A, B, C, a float for E)."""
     if block.profile is None or block.path is None:
-        return np.broadcast_to(hold, (len(k), 3)).copy()
+        return np.broadcast_to(hold, (len(k),) + np.shape(hold)).copy()
     k0 = int(k[0])
     tau = np.clip((k - k0) * period + (k0 * period - block.start), 0.0, block.duration)
     s = np.clip(block.profile.evaluate(tau)[0], 0.0, block.path.length)
-    return run_rotary(block.path, s, hold)
+    return along(block.path, s, hold)
 
 
 def _sample_pieces(pieces: list[tuple[Block, int, int]], period: float) -> Samples:

@@ -3,7 +3,11 @@ largest deviation of the sampled positions from the programmed path, and the lar
 per-axis acceleration, jerk and snap from finite differences of the sampled positions
 (default limits, smooth profile, 1 ms).
 
-    python bench/blend_table.py PROGRAM
+    python bench/blend_table.py PROGRAM [--extruder]
+
+``--extruder`` reads E words as the extruder axis (3-D printer programs) and also reports
+E's largest acceleration, jerk and snap from finite differences of its sampled positions,
+against its default limits (``planner.limits.DEFAULT_EXTRUDER``).
 
 The deviation is measured independently of the planner: the programmed lines and arcs are
 sampled every 0.002 mm into a k-d tree; for each row the segments of its 4 nearest samples
@@ -20,8 +24,10 @@ from planner.limits import DEFAULT_LIMITS as LIM
 from planner.trajectory import plan_blocks, sample_blocks
 
 path = sys.argv[1]
-segs = [s for s in gcode.parse_file(path).segments if isinstance(s, (Line, Arc))]
-allsegs = list(gcode.parse_file(path).segments)
+EXTRUDER = "--extruder" in sys.argv[2:]
+SETTINGS = gcode.Settings(extruder=EXTRUDER)
+allsegs = list(gcode.parse_file(path, SETTINGS).segments)
+segs = [s for s in allsegs if isinstance(s, (Line, Arc))]
 H = 0.002
 # dense samples of the programmed path -> candidate segments
 pts, ids = [], []
@@ -54,7 +60,14 @@ def measure(blend):
     blocks = list(plan_blocks(allsegs, LIM, "smooth", exact_stop=not blend))
     tplan = time.perf_counter() - t0
     dev = 0.0; amax = np.zeros(3); jmax = np.zeros(3); smax = np.zeros(3); tail = None; rows = 0
-    for chunk in sample_blocks(blocks, 0.001):
+    emax = np.zeros(4); etail = None
+    for chunk in sample_blocks(blocks, 0.001, extrude=0.0 if EXTRUDER else None):
+        if EXTRUDER:
+            e = chunk.extrude if etail is None else np.concatenate([etail, chunk.extrude])
+            for n in range(1, 5):
+                if len(e) > n:
+                    emax[n - 1] = max(emax[n - 1], float(np.abs(np.diff(e, n)).max()) / 1e-3 ** n)
+            etail = e[-4:]
         p = chunk.position
         rows += len(p)
         q = p if tail is None else np.vstack([tail, p])
@@ -78,10 +91,17 @@ def measure(blend):
                     exact[m] = np.minimum(exact[m], dist(segs[sid], p[m]))
             d = np.where(need, np.minimum(exact, d), d)
             dev = max(dev, float(d.max()))
-    return sum(b.duration for b in blocks[-1:]) + blocks[-1].start, dev, amax, jmax, smax, tplan, rows
+    return (sum(b.duration for b in blocks[-1:]) + blocks[-1].start, dev, amax, jmax, smax, tplan,
+            rows, emax)
 
-tb, dev, ab, jb, sb, pb, rows = measure(True)
-te, _, ae, je, se, pe, _ = measure(False)
+tb, dev, ab, jb, sb, pb, rows, eb = measure(True)
+te, _, ae, je, se, pe, _, ee = measure(False)
+extra = ""
+if EXTRUDER:
+    E = LIM.extruder
+    extra = (f"\te vel/accel/jerk/snap {eb[0]:.4g} {eb[1]:.4g} {eb[2]:.4g} {eb[3]:.4g} "
+             f"(exact {ee[0]:.4g} {ee[1]:.4g} {ee[2]:.4g} {ee[3]:.4g}; limits {E.velocity:g} "
+             f"{E.acceleration:g} {E.jerk:g} {E.snap:g})")
 print(f"{path.split('/')[-1]}\texact {te:.3f}\tblended {tb:.3f}\tspeedup {te/tb:.2f}\tdev {dev:.6f}\t"
       f"axis accel {ab.max():.1f} (exact {ae.max():.1f})\taxis jerk {jb.max():.0f} (exact {je.max():.0f})\t"
-      f"axis snap {sb.max():.7g} (exact {se.max():.7g})\trows {rows}\tplan {pb:.1f}s")
+      f"axis snap {sb.max():.7g} (exact {se.max():.7g})\trows {rows}\tplan {pb:.1f}s{extra}")

@@ -24,6 +24,8 @@ path               archetype      content
 ``/axes``          Scalars        on ``time``; three lines named ``x``, ``y``, ``z``: axis positions, mm
 ``/rotary``        Scalars        on ``time``, only for a program with rotary axes: one line per axis
                                   it uses (``a``, ``b``, ``c``), degrees
+``/extruder``      Scalars        on ``time``, only for a program that moves the extruder axis:
+                                  one line ``e``, mm
 ``/limits/<q>``    Scalars        only for the limits given, q in feed/accel/jerk/snap: the limit
                                   (and its negative, except for feed) logged at the first and last
                                   time stamp, so the plot draws it as a horizontal line
@@ -93,6 +95,7 @@ _QUANTITIES = (
 _AXIS_COLOURS = [(230, 70, 70), (70, 200, 70), (80, 130, 255)]  # x red, y green, z blue
 _ROTARY_COLOURS = [(240, 160, 40), (200, 90, 220), (60, 210, 210)]
 _ROTARY_NAMES = ["orange", "violet", "cyan"]
+_EXTRUDER_COLOUR = (230, 200, 60)
 #: Series colour of each profile family in comparisons.
 FAMILY_COLOURS = {"smooth": (255, 150, 30), "scurve": (70, 160, 255), "trapezoid": (120, 220, 110)}
 _LIMIT_COLOUR = (160, 160, 160)
@@ -295,7 +298,7 @@ def write_recording(
         horizontal lines in the matching plot.
     max_rate_hz : optional highest rate of the time-stamped entities, Hz; see module docstring.
     rotary : the rotary axes to plot (a string of ``a``, ``b``, ``c``; ``samples.rotary`` holds
-        their positions in degrees)
+        their positions in degrees), and ``e`` for the extruder axis (``samples.extrude``, mm)
 
     Raises
     ------
@@ -337,6 +340,12 @@ def write_recording(
         plots.append((f"Rotary axes (degrees): {names}", ["/rotary"], _value_range([angles])))
     else:
         rotary_index = []
+    extruder = "e" in rotary and samples.extrude is not None
+    if extruder:
+        e = np.asarray(samples.extrude, dtype=np.float64)
+        series.append(("/extruder", e[rows]))
+        plots.append((f"Extruder axis e (mm): {e.min():.4g} … {e.max():.4g}", ["/extruder"],
+                      _value_range([e])))
     series.append(("/axes", position[rows]))
     plots.append(("Axis position (mm): x red, y green, z blue", ["/axes"], _value_range([position])))
 
@@ -362,6 +371,9 @@ def write_recording(
         if rotary_index:
             rec.log("/rotary", rr.SeriesLines(names=["abc"[i] for i in rotary_index],
                                               colors=[_ROTARY_COLOURS[i] for i in rotary_index]),
+                    static=True)
+        if extruder:
+            rec.log("/extruder", rr.SeriesLines(names=["e"], colors=[_EXTRUDER_COLOUR]),
                     static=True)
 
         # exact integer nanoseconds: float seconds would be truncated, not rounded

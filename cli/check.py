@@ -295,20 +295,31 @@ class SetpointCheck:
         column_limits = {"feed": max(lim.feed, lim.rapid), "accel": lim.accel, "jerk": lim.jerk,
                          "snap": lim.snap}
         column_units = {"feed": "mm/s", "accel": "mm/s^2", "jerk": "mm/s^3", "snap": "mm/s^4"}
+        alone = self._e_alone(data)
+        e = lim.extruder
+        e_limits = {"feed": max(e.velocity, e.rapid_velocity), "accel": e.acceleration,
+                    "jerk": e.jerk, "snap": e.snap}
         for level, name in enumerate(TANGENTIAL, 1):
             if name not in data:
                 continue
-            values = data[name]
-            q = self.quantum.get(name, 0.0)
-            tol = q / 2 + 4 * _EPS * column_limits[name]
             limited = level <= top
-            self._update(f"{name} column", column_units[name], np.abs(values),
-                         column_limits[name] if limited else None, tol, data)
-            # continuity: one step of this column is at most the next limit times h
-            if level < len(TANGENTIAL) and level + 1 <= top:
-                next_limit = column_limits[TANGENTIAL[level]]
-                self._update(f"{name} column step", column_units[name], np.abs(np.diff(values)),
-                             next_limit * h, q + 8 * _EPS * column_limits[name], data)
+            # during a move of e alone its columns are e's, within e's limits
+            for part, limits, rows in (("", column_limits, ~alone), (" (e alone)", e_limits, alone)):
+                if part and not rows.any():
+                    continue
+                values = np.where(rows, data[name], 0.0)
+                q = self.quantum.get(name, 0.0)
+                tol = q / 2 + 4 * _EPS * limits[name]
+                self._update(f"{name} column{part}", column_units[name], np.abs(values),
+                             limits[name] if limited else None, tol, data)
+                # continuity: one step of this column is at most the next limit times h
+                if level < len(TANGENTIAL) and level + 1 <= top:
+                    next_limit = limits[TANGENTIAL[level]]
+                    # a step next to a row of a move of e alone is e's
+                    pair = alone[1:] | alone[:-1]
+                    steps = np.where(pair if part else ~pair, np.abs(np.diff(data[name])), 0.0)
+                    self._update(f"{name} column step{part}", column_units[name], steps,
+                                 next_limit * h, q + 8 * _EPS * limits[name], data)
         if "feed" in data:
             self._update("negative feed", "mm/s", np.maximum(-data["feed"], 0.0), 0.0,
                          self.quantum.get("feed", 0.0) / 2, data)
@@ -326,6 +337,21 @@ class SetpointCheck:
                     + self.quantum.get("feed", 0.0)
                 self._update("feed column vs positions", "mm/s", np.abs(speed - mean_feed), tol, 0.0,
                              data)
+
+    def _e_alone(self, data: dict[str, np.ndarray]) -> np.ndarray:
+        """Rows of a move of e alone: those next to a step in which e moves and x, y, z
+        (and a, b, c) do not (such a move starts and ends at rest, where the rows on
+        either side of the boundary are small in both moves)."""
+        n = len(data["t"])
+        alone = np.zeros(n, dtype=bool)
+        if EXTRUDER_AXIS not in data or n < 2:
+            return alone
+        step = np.diff(data[EXTRUDER_AXIS]) != 0.0  # between row i and i + 1
+        for axis in LINEAR_AXES + tuple(a for a in self.rotary if a != EXTRUDER_AXIS):
+            step &= np.diff(data[axis]) == 0.0
+        alone[:-1] |= step
+        alone[1:] |= step
+        return alone
 
     def result(self) -> list[Finding]:
         findings = list(self.findings.values())

@@ -96,7 +96,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from .limits import INF, Limits
-from .rotary import rotary_caps
+from .rotary import own_limits, rotary_caps
 
 _TANGENTIAL_SHARE = 0.5
 # Share of every snap limit kept free for junctions passed at speed (module docstring).
@@ -435,6 +435,7 @@ def rest_snap(segment, limits: Limits) -> float | None:
     keep free); None for other segments."""
     if getattr(segment, "kind", None) != "line":
         return None
+    limits = own_limits(segment, limits)  # a move of E alone: E's limits are its path's
     caps = _xyz_caps(segment, limits)
     if getattr(segment, "rotary", None) is not None or \
             getattr(segment, "extrude", None) is not None:
@@ -447,6 +448,7 @@ def segment_caps(segment, limits: Limits) -> Caps:
     machine's highest feed, then capped by its curvature, by the axis limits projected on
     its direction (see the module docstring) and by the limits of the rotary axes it turns
     (``planner.rotary``)."""
+    limits = own_limits(segment, limits)  # a move of E alone: E's limits are its path's
     caps = _xyz_caps(segment, reserved(limits))
     if getattr(segment, "rotary", None) is not None or \
             getattr(segment, "extrude", None) is not None:

@@ -42,8 +42,11 @@ direction of X, Y, Z.
 The extruder axis E (mm) is an auxiliary axis of the same kind: on a line or an arc it
 moves as e(s) = e0 + r_e s, so ``rotary_caps`` projects its limits exactly as for A, B, C,
 a move of E alone is measured by |dE| (a pure move, like a pure-rotary one), and the
-samples carry it (``run_extrude``). Two things differ:
+samples carry it (``run_extrude``). Three things differ:
 
+* A move of E alone (a retract or a prime: X, Y, Z and A, B, C still) runs within E's own
+  limits, which take the place of the path limits (``own_limits``): the tool stands
+  still, and the path limits are the tool's.
 * Blends (``planner.blend``) carry E too: a Bezier of the blend's degree whose control
   values are spaced as the curve's own, so E and its first three derivatives in the path
   parameter match the blocks at both ends and E reaches the blend's end at the block's E
@@ -53,19 +56,20 @@ samples carry it (``run_extrude``). Two things differ:
   either side move E by r_e times the path's acceleration, jerk and snap, at most
   |r_e| times the path limits; what E's own limits leave above that is free for the kick
   (``_extruder_room``): with the default limits (10000 mm/s^2, 1e6 mm/s^3, 1e9 mm/s^4)
-  and r_e = 0.05 mm/mm, almost all of them. Only where the profiles may take all of it
-  (a move of E alone, r_e = 1, with E's limits at or below the path's) does the junction
-  stop.
+  and r_e = 0.05 mm/mm, almost all of them. Where the profiles may take all of it (next
+  to a move of E alone, or with E's limits at or below r_e times the path's) the junction
+  stops.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import replace
 
 import numpy as np
 
-from .limits import Limits
+from .limits import UNLIMITED_AXIS, Limits
 
 _NEGLIGIBLE = 1e-12
 # A step of a rotary rate below this share of the rate is rounding (tangent moves).
@@ -156,10 +160,35 @@ def rotary_budgets(before, after, limits: Limits,
 
 def _extruder_room(limits: Limits, rate: float) -> tuple[float, float, float]:
     """E's acceleration, jerk and snap limits less what the profiles next to a junction
-    may give it there (``rate`` times the path limits, the most any block's caps allow)."""
+    may give it there (``rate`` times the path limits, the most any block's caps allow;
+    a move of E alone, ``rate`` 1, may use all of E's own)."""
     e = limits.extruder
+    if rate >= 1.0:
+        return (0.0, 0.0, 0.0)
     return (e.acceleration - rate * limits.accel, e.jerk - rate * limits.jerk,
             e.snap - rate * limits.snap)
+
+
+def own_limits(segment, limits: Limits) -> Limits:
+    """``limits``, but for a move of E alone (X, Y, Z and A, B, C still): then E's limits
+    take the place of the path limits (where E leaves one unlimited, the path's stays)."""
+    if getattr(segment, "extrude", None) is None or getattr(segment, "rotary", None) is not None \
+            or not getattr(segment, "pure_rotary", False):
+        return limits
+    return _extruder_path(limits)
+
+
+@functools.lru_cache(maxsize=8)
+def _extruder_path(limits: Limits) -> Limits:
+    e = limits.extruder
+
+    def pick(own: float, path: float) -> float:
+        return own if math.isfinite(own) else path
+
+    return replace(limits, feed=pick(e.velocity, limits.feed),
+                   rapid=pick(e.rapid_velocity, limits.rapid),
+                   accel=pick(e.acceleration, limits.accel), jerk=pick(e.jerk, limits.jerk),
+                   snap=pick(e.snap, limits.snap), axes=(UNLIMITED_AXIS,) * 3)
 
 
 def extruder_blend_caps(caps, bounds, limits: Limits):

@@ -442,3 +442,18 @@ def test_jounce_machine_prints_the_extruder_setting_and_e_limits():
     assert result.exit_code == 0
     assert "extruder = true" in result.stdout and "[axis.e]" in result.stdout
     assert "[axis.e]" not in run("machine").stdout
+
+
+def test_a_move_of_e_alone_runs_within_e_limits_not_the_path_limits():
+    # 1 mm of E at F1800 (30 mm/s), from rest to rest, with E's defaults A = 1e4, J = 1e6,
+    # S = 1e9: reaching 30 mm/s needs a peak acceleration ap with ap (ap/J + J/S) = 30,
+    # ap = 5000 (< A), in 30/ap + ap/J + J/S = 0.012 s, over 30 * 0.012 = 0.36 mm; the
+    # cruise covers the rest: T = 1/30 + 0.012 (the path limits, A = 1000, give 0.150 s).
+    planned = plan(_program("G1 E1 F1800\nM2\n").segments, Limits(), period=PERIOD)
+    assert planned.duration == pytest.approx(1 / 30 + 30 / 5000 + 5000 / 1e6 + 1e6 / 1e9,
+                                             rel=1e-9)
+    slow = AxisLimits(10.0, 200.0, 8000.0, 5e5)  # and E's limits where they are lower
+    planned = plan(_program("G1 E5 F1800\nM2\n").segments, Limits(extruder=slow),
+                   period=PERIOD)
+    assert planned.duration == pytest.approx(5 / 10 + 10 / 200 + 200 / 8000 + 8000 / 5e5,
+                                             rel=1e-9)

@@ -146,7 +146,9 @@ def segment_records(segments: Iterable) -> list[dict]:
     ``radius`` (mm); dwells ``seconds``; NURBS curves ``degree``, ``control_points``
     ([[x, y, z], ...] mm), ``weights`` and ``knots``; a move that turns rotary axes
     ``rotary`` ([[a, b, c] at the start, [a, b, c] at the end], degrees; its ``length`` and
-    ``feed`` are in degrees and deg/s when X, Y, Z stand still)."""
+    ``feed`` are in degrees and deg/s when X, Y, Z stand still); a move of the extruder
+    axis ``extrude`` ([E at the start, E at the end], mm; a move of E alone has its
+    ``length`` and ``feed`` in mm and mm/s of E)."""
     records = []
     for seg in segments:
         kind = segment_type(seg)
@@ -168,6 +170,8 @@ def segment_records(segments: Iterable) -> list[dict]:
                 record.update(plane=int(seg.plane), sweep=float(seg.sweep), radius=float(seg.radius))
             if getattr(seg, "rotary", None) is not None:
                 record["rotary"] = [_xyz(seg.rotary[0]), _xyz(seg.rotary[1])]
+            if getattr(seg, "extrude", None) is not None:
+                record["extrude"] = [float(seg.extrude[0]), float(seg.extrude[1])]
             curve = getattr(seg, "curve", None) if kind == "nurbs" else None
             if curve is not None:
                 record.update(degree=int(curve.degree),

@@ -457,3 +457,13 @@ def test_a_move_of_e_alone_runs_within_e_limits_not_the_path_limits():
                    period=PERIOD)
     assert planned.duration == pytest.approx(5 / 10 + 10 / 200 + 200 / 8000 + 8000 / 5e5,
                                              rel=1e-9)
+
+
+def test_segments_json_gives_each_move_of_e_its_ends(tmp_path):
+    program = tmp_path / "p.gcode"
+    program.write_text("G1 X10 E1 F600\nG1 E0.5 F1200\nM2\n")
+    result = run("segments", program, "--extruder", "--json")
+    assert result.exit_code == 0, result.output
+    records = json.loads(result.stdout)
+    assert [r.get("extrude") for r in records] == [[0.0, 1.0], [1.0, 0.5]]
+    assert records[1]["length"] == 0.5 and records[1]["feed"] == 20.0

@@ -292,10 +292,41 @@ class SetpointCheck:
                 self._update(f"{axis} {names[order]}", unit, np.abs(values), limit, allowance,
                              data)
 
+        self._columns(data, top)
+        if "feed" in data:
+            self._update("negative feed", "mm/s", np.maximum(-data["feed"], 0.0), 0.0,
+                         self.quantum.get("feed", 0.0) / 2, data)
+            if len(position) > 1:
+                speed = np.linalg.norm(np.diff(position, axis=0), axis=1) / h
+                if self.rotary:
+                    # X, Y, Z still: a pure-rotary move (or one of e alone), whose feed is
+                    # that of those axes; still within the rounding (an interpolation
+                    # between equal ends may round)
+                    turning = np.column_stack([data[a] for a in self.rotary])
+                    angular = np.linalg.norm(np.diff(turning, axis=0), axis=1) / h
+                    still = 2.0 * (qp + 8 * _EPS * self._pos_scale) / h
+                    speed = np.where(speed <= still, angular, speed)
+                mean_feed = 0.5 * (data["feed"][1:] + data["feed"][:-1])
+                # the trapezoid rule on the feed is exact where the acceleration is constant
+                # and off by at most A h / 4 where it steps
+                tol = lim.accel * h / 4 + (2 * qp + 8 * _EPS * self._pos_scale) / h \
+                    + self.quantum.get("feed", 0.0)
+                self._update("feed column vs positions", "mm/s", np.abs(speed - mean_feed), tol, 0.0,
+                             data)
+
+    def _columns(self, data: dict[str, np.ndarray], top: int, final: bool = False) -> None:
+        """The tangential columns against their limits and their continuity; during a move
+        of e alone (``_e_alone``) against e's. Which move the last row belongs to shows
+        only in the next chunk (which carries it): unless ``final``, it waits."""
+        h = self.period
+        lim = self.machine.limits
         column_limits = {"feed": max(lim.feed, lim.rapid), "accel": lim.accel, "jerk": lim.jerk,
                          "snap": lim.snap}
         column_units = {"feed": "mm/s", "accel": "mm/s^2", "jerk": "mm/s^3", "snap": "mm/s^4"}
         alone = self._e_alone(data)
+        judged = np.ones(len(alone), dtype=bool)
+        if EXTRUDER_AXIS in data and not final and len(judged):
+            judged[-1] = False
         e = lim.extruder
         e_limits = {"feed": max(e.velocity, e.rapid_velocity), "accel": e.acceleration,
                     "jerk": e.jerk, "snap": e.snap}
@@ -304,7 +335,8 @@ class SetpointCheck:
                 continue
             limited = level <= top
             # during a move of e alone its columns are e's, within e's limits
-            for part, limits, rows in (("", column_limits, ~alone), (" (e alone)", e_limits, alone)):
+            for part, limits, rows in (("", column_limits, ~alone & judged),
+                                       (" (e alone)", e_limits, alone & judged)):
                 if part and not rows.any():
                     continue
                 values = np.where(rows, data[name], 0.0)
@@ -317,26 +349,10 @@ class SetpointCheck:
                     next_limit = limits[TANGENTIAL[level]]
                     # a step next to a row of a move of e alone is e's
                     pair = alone[1:] | alone[:-1]
-                    steps = np.where(pair if part else ~pair, np.abs(np.diff(data[name])), 0.0)
+                    steps = np.where((pair if part else ~pair) & judged[1:],
+                                     np.abs(np.diff(data[name])), 0.0)
                     self._update(f"{name} column step{part}", column_units[name], steps,
                                  next_limit * h, q + 8 * _EPS * limits[name], data)
-        if "feed" in data:
-            self._update("negative feed", "mm/s", np.maximum(-data["feed"], 0.0), 0.0,
-                         self.quantum.get("feed", 0.0) / 2, data)
-            if len(position) > 1:
-                speed = np.linalg.norm(np.diff(position, axis=0), axis=1) / h
-                if self.rotary:
-                    # X, Y, Z still: a pure-rotary move, whose feed is angular
-                    turning = np.column_stack([data[a] for a in self.rotary])
-                    angular = np.linalg.norm(np.diff(turning, axis=0), axis=1) / h
-                    speed = np.where(speed == 0.0, angular, speed)
-                mean_feed = 0.5 * (data["feed"][1:] + data["feed"][:-1])
-                # the trapezoid rule on the feed is exact where the acceleration is constant
-                # and off by at most A h / 4 where it steps
-                tol = lim.accel * h / 4 + (2 * qp + 8 * _EPS * self._pos_scale) / h \
-                    + self.quantum.get("feed", 0.0)
-                self._update("feed column vs positions", "mm/s", np.abs(speed - mean_feed), tol, 0.0,
-                             data)
 
     def _e_alone(self, data: dict[str, np.ndarray]) -> np.ndarray:
         """Rows of a move of e alone: those next to a step in which e moves and x, y, z
@@ -348,12 +364,20 @@ class SetpointCheck:
             return alone
         step = np.diff(data[EXTRUDER_AXIS]) != 0.0  # between row i and i + 1
         for axis in LINEAR_AXES + tuple(a for a in self.rotary if a != EXTRUDER_AXIS):
-            step &= np.diff(data[axis]) == 0.0
+            # still: within the file's rounding and a few ulps (an interpolation
+            # between equal ends may round)
+            scale = self._pos_scale if axis in LINEAR_AXES else self._rot_scale
+            step &= np.abs(np.diff(data[axis])) <= self.quantum.get(axis, 0.0) + 8 * _EPS * scale
         alone[:-1] |= step
         alone[1:] |= step
         return alone
 
     def result(self) -> list[Finding]:
+        if self._carry is not None and self.period is not None and \
+                EXTRUDER_AXIS in self._carry:  # the last row, which waited for the next chunk
+            self._base = self.rows - len(self._carry["t"])
+            self._columns(self._carry, {"trapezoid": 2, "scurve": 3, "smooth": 4}[self.family],
+                          final=True)
         findings = list(self.findings.values())
         if self.nonfinite is not None:
             findings.insert(0, self.nonfinite)

@@ -467,3 +467,27 @@ def test_segments_json_gives_each_move_of_e_its_ends(tmp_path):
     records = json.loads(result.stdout)
     assert [r.get("extrude") for r in records] == [[0.0, 1.0], [1.0, 0.5]]
     assert records[1]["length"] == 0.5 and records[1]["feed"] == 20.0
+
+
+def test_check_judges_a_move_of_e_alone_that_starts_at_a_chunk_boundary():
+    from cli.check import SetpointCheck
+    from planner.limits import DEFAULT_MACHINE
+
+    samples, _ = _samples()
+    data = {"t": samples.t, "x": samples.position[:, 0], "y": samples.position[:, 1],
+            "z": samples.position[:, 2], "e": samples.extrude, "feed": samples.feed,
+            "accel": samples.accel, "jerk": samples.jerk, "snap": samples.snap,
+            "line": samples.line.astype(float)}
+    names = list(data)
+    # the first row of every move of E alone: where the tool stands and E starts
+    xyz_still = np.all(np.diff(samples.position, axis=0) == 0.0, axis=1)
+    starts = np.flatnonzero(xyz_still & (np.diff(samples.extrude) != 0.0))
+    starts = starts[np.r_[True, np.diff(starts) > 1]]
+    assert len(starts) >= 3  # the first prime, the retract, the prime
+    check = SetpointCheck(DEFAULT_MACHINE, names, {n: 0.0 for n in names})
+    edges = [0, *[int(k) + 1 for k in starts], len(samples)]  # each such row ends a chunk
+    for lo, hi in zip(edges, edges[1:]):
+        check.add({n: v[lo:hi] for n, v in data.items()})
+    findings = {f.quantity: f for f in check.result()}
+    assert not [f.quantity for f in findings.values() if f.violated]
+    assert findings["jerk column (e alone)"].largest == pytest.approx(DEFAULT_EXTRUDER.jerk)

@@ -334,7 +334,7 @@ def run_extrude(run, s: np.ndarray, hold: float) -> np.ndarray:
 
 # Parameters at which ``extrude_bounds`` measures a blend's E, and the margin it adds for
 # what falls between them (smooth ratios of polynomials of degree 7).
-_BOUND_POINTS = 1025
+_BOUND_POINTS = 513
 _BOUND_MARGIN = 1.02
 
 
@@ -347,16 +347,53 @@ def extrude_bounds(control: np.ndarray, extrude: np.ndarray) -> tuple[float, ...
     B'.B''''), the inverse u(s) has u_s = 1/sigma, u_ss = -sigma'/sigma^3,
     u_sss = (3 sigma'^2 - sigma sigma'')/sigma^5 and
     u_ssss = (10 sigma sigma' sigma'' - sigma^2 sigma''' - 15 sigma'^3)/sigma^7, and
-    Faa di Bruno's formula gives E's derivatives in s from E(u)'s (``_chain``).
+    Faa di Bruno's formula gives E's derivatives in s from E(u)'s (``_chain``). Sampled
+    on ``_BOUND_POINTS`` parameters, then twice on 33 between the neighbours of the
+    largest sample (near a reversal they peak sharply), as ``planner.blend._shape`` does;
+    ``_BOUND_MARGIN`` covers what falls between the samples.
     """
-    from .blend import _bernstein, _derivative_controls  # blend uses this module
+    from .blend import _derivative_controls  # blend uses this module
 
+    curve = _derivative_controls(control)
+    push = _derivative_controls(extrude[:, None])
     u = np.linspace(0.0, 1.0, _BOUND_POINTS)
-    b1, b2, b3, b4 = (_bernstein(len(c) - 1, u) @ c for c in _derivative_controls(control))
-    e = (_bernstein(len(c) - 1, u) @ c for c in _derivative_controls(extrude[:, None]))
-    e1, e2, e3, e4 = (x[:, 0] for x in e)
-    derivs = _chain(b1, b2, b3, b4, e1, e2, e3, e4)
-    return tuple(_BOUND_MARGIN * float(np.abs(x).max()) for x in derivs)
+    values = _derivatives_at(curve, push, _bound_bases())
+    out = []
+    for q in range(4):
+        v = np.abs(values[q])
+        i = int(v.argmax())
+        best = float(v[i])
+        lo, hi = u[max(i - 1, 0)], u[min(i + 1, len(u) - 1)]
+        for _ in range(2):
+            fine = np.linspace(lo, hi, 33)
+            w = np.abs(_derivatives_at(curve, push, _bases(fine))[q])
+            k = int(w.argmax())
+            best = max(best, float(w[k]))
+            step = (hi - lo) / 32.0
+            lo, hi = max(fine[k] - step, 0.0), min(fine[k] + step, 1.0)
+        out.append(_BOUND_MARGIN * best)
+    return tuple(out)
+
+
+def _bases(u: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Bernstein bases of degrees 6, 5, 4, 3 (a degree-7 curve's derivatives) at ``u``."""
+    from .blend import _bernstein
+
+    return tuple(_bernstein(n, u) for n in (6, 5, 4, 3))
+
+
+@functools.cache
+def _bound_bases() -> tuple[np.ndarray, ...]:
+    """``_bases`` at the ``_BOUND_POINTS`` parameters, built on first use."""
+    return _bases(np.linspace(0.0, 1.0, _BOUND_POINTS))
+
+
+def _derivatives_at(curve, push, bases):
+    """dE/ds .. d4E/ds4 where ``bases`` were evaluated, from the derivative control points
+    of the curve (``curve``) and of E (``push``)."""
+    b1, b2, b3, b4 = (basis @ c for basis, c in zip(bases, curve))
+    e1, e2, e3, e4 = ((basis @ c)[:, 0] for basis, c in zip(bases, push))
+    return _chain(b1, b2, b3, b4, e1, e2, e3, e4)
 
 
 def _chain(b1, b2, b3, b4, e1, e2, e3, e4):

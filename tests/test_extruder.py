@@ -491,3 +491,30 @@ def test_check_judges_a_move_of_e_alone_that_starts_at_a_chunk_boundary():
     findings = {f.quantity: f for f in check.result()}
     assert not [f.quantity for f in findings.values() if f.violated]
     assert findings["jerk column (e alone)"].largest == pytest.approx(DEFAULT_EXTRUDER.jerk)
+
+
+@pytest.mark.parametrize("seed", range(int(os.environ.get("JOUNCE_EXTRUDER_BLENDS", "4"))))
+def test_the_e_derivative_bounds_cover_a_dense_evaluation_of_random_blends(seed):
+    from planner.blend import _line_controls
+    from planner import rotary
+
+    rng = np.random.default_rng(seed)
+    for _ in range(25):
+        turn = rng.uniform(0.01, 3.1)
+        t_in, t_out = np.array([1.0, 0.0, 0.0]), np.array([np.cos(turn), np.sin(turn), 0.0])
+        d = rng.uniform(0.001, 2.0)
+        r_in, r_out = rng.uniform(-0.1, 0.1, 2)
+        control = _line_controls(np.zeros(3), t_in, t_out, d)
+        a = np.array([-1.0, -0.75, -0.5, -0.25, 0.0, 0.0, 0.0, 0.0]) * d
+        b = np.array([0.0, 0.0, 0.0, 0.0, 0.25, 0.5, 0.75, 1.0]) * d
+        extrude = 5.0 + r_in * a + r_out * b
+        bounds = extrude_bounds(control, extrude)
+        dense = rotary._BOUND_POINTS
+        try:
+            rotary._BOUND_POINTS, rotary._BOUND_MARGIN = 16385, 1.0
+            rotary._bound_bases.cache_clear()
+            exact = extrude_bounds(control, extrude)
+        finally:
+            rotary._BOUND_POINTS, rotary._BOUND_MARGIN = dense, 1.02
+            rotary._bound_bases.cache_clear()
+        assert all(x <= bound for x, bound in zip(exact, bounds)), (turn, d, r_in, r_out)

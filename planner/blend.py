@@ -773,13 +773,17 @@ def _corner(held: Line | Arc, held_cut: float, seg: Line | Arc, tol: float,
         length = float(np.linalg.norm(_LEN_BASIS @ derivs[0], axis=1) @ _LEN_WEIGHTS)
         lo_feed = min(segment_caps(held, limits).feed, segment_caps(seg, limits).feed)
     cap = _blend_caps(limits.rapid if rapid else min(feed, limits.feed), shape, limits)
-    e_control, rates = _extrude_controls(held, seg, d)
-    if e_control is not None:
-        xyz = control if not lines else _line_controls(held.end, t_in, t_out, d)
-        cap = extruder_blend_caps(cap, extrude_bounds(xyz, e_control), limits)
     if not _worth_blending(family, cap.feed, length, lo_feed, kink, held.length,
                            seg.length, limits):
         return None
+    e_control, rates = _extrude_controls(held, seg, d)
+    if e_control is not None:  # E's limits only lower the caps: asked where it may matter
+        xyz = control if not lines else _line_controls(held.end, t_in, t_out, d)
+        e_cap = extruder_blend_caps(cap, extrude_bounds(xyz, e_control), limits)
+        if e_cap.feed < cap.feed and not _worth_blending(
+                family, e_cap.feed, length, lo_feed, kink, held.length, seg.length, limits):
+            return None
+        cap = e_cap
     pieces = ((held, held.length - d, held.length), (seg, 0.0, d))
     if lines:
         ends = (t_in, t_out, _ZERO, _ZERO)

@@ -357,22 +357,21 @@ def extrude_bounds(control: np.ndarray, extrude: np.ndarray) -> tuple[float, ...
     curve = _derivative_controls(control)
     push = _derivative_controls(extrude[:, None])
     u = np.linspace(0.0, 1.0, _BOUND_POINTS)
-    values = _derivatives_at(curve, push, _bound_bases())
-    out = []
-    for q in range(4):
-        v = np.abs(values[q])
-        i = int(v.argmax())
-        best = float(v[i])
-        lo, hi = u[max(i - 1, 0)], u[min(i + 1, len(u) - 1)]
-        for _ in range(2):
-            fine = np.linspace(lo, hi, 33)
-            w = np.abs(_derivatives_at(curve, push, _bases(fine))[q])
-            k = int(w.argmax())
-            best = max(best, float(w[k]))
-            step = (hi - lo) / 32.0
-            lo, hi = max(fine[k] - step, 0.0), min(fine[k] + step, 1.0)
-        out.append(_BOUND_MARGIN * best)
-    return tuple(out)
+    values = np.abs(np.array(_derivatives_at(curve, push, _bound_bases())))  # (4, points)
+    i = values.argmax(axis=1)
+    best = values[np.arange(4), i]
+    lo, hi = u[np.maximum(i - 1, 0)], u[np.minimum(i + 1, len(u) - 1)]
+    steps = np.linspace(0.0, 1.0, 33)
+    for _ in range(2):  # the four peaks refined together: one evaluation of 4 x 33 points
+        fine = lo[:, None] + (hi - lo)[:, None] * steps  # (4, 33)
+        w = np.abs(np.array(_derivatives_at(curve, push, _bases(fine.ravel()))))
+        w = w.reshape(4, 4, 33)[np.arange(4), np.arange(4)]  # quantity q at its own grid
+        k = w.argmax(axis=1)
+        best = np.maximum(best, w[np.arange(4), k])
+        centre = fine[np.arange(4), k]
+        step = (hi - lo) / 32.0
+        lo, hi = np.maximum(centre - step, 0.0), np.minimum(centre + step, 1.0)
+    return tuple(float(_BOUND_MARGIN * b) for b in best)
 
 
 def _bases(u: np.ndarray) -> tuple[np.ndarray, ...]:

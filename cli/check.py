@@ -297,7 +297,8 @@ class SetpointCheck:
             self._update("negative feed", "mm/s", np.maximum(-data["feed"], 0.0), 0.0,
                          self.quantum.get("feed", 0.0) / 2, data)
             if len(position) > 1:
-                speed = np.linalg.norm(np.diff(position, axis=0), axis=1) / h
+                xyz_speed = np.linalg.norm(np.diff(position, axis=0), axis=1) / h
+                speed = xyz_speed
                 if self.rotary:
                     # X, Y, Z still: a pure-rotary move (or one of e alone), whose feed is
                     # that of those axes; still within the rounding (an interpolation
@@ -305,13 +306,26 @@ class SetpointCheck:
                     turning = np.column_stack([data[a] for a in self.rotary])
                     angular = np.linalg.norm(np.diff(turning, axis=0), axis=1) / h
                     still = 2.0 * (qp + 8 * _EPS * self._pos_scale) / h
-                    speed = np.where(speed <= still, angular, speed)
+                    speed = np.where(xyz_speed <= still, angular, xyz_speed)
                 mean_feed = 0.5 * (data["feed"][1:] + data["feed"][:-1])
                 # the trapezoid rule on the feed is exact where the acceleration is constant
-                # and off by at most A h / 4 where it steps
-                tol = lim.accel * h / 4 + (2 * qp + 8 * _EPS * self._pos_scale) / h \
+                # and off by at most A h / 4 where it steps (by up to 2 A: Delta a h / 8)
+                rounding = (2 * qp + 8 * _EPS * self._pos_scale) / h \
                     + self.quantum.get("feed", 0.0)
-                self._update("feed column vs positions", "mm/s", np.abs(speed - mean_feed), tol, 0.0,
+                deviation = np.abs(speed - mean_feed)
+                pair = np.zeros(len(deviation), dtype=bool)
+                if EXTRUDER_AXIS in data:
+                    # next to a move of e alone: the period may hold the end of one move
+                    # and the start of the other, whose path parameters add
+                    alone = self._e_alone(data)
+                    pair = alone[1:] | alone[:-1]
+                    pair[-1] = True  # the last step's move shows in the next chunk
+                    joined = np.minimum(deviation, np.abs(xyz_speed + angular - mean_feed))
+                    a_e = max(lim.accel, lim.extruder.acceleration)
+                    self._update("feed column vs positions (e alone)", "mm/s",
+                                 np.where(pair, joined, 0.0), a_e * h / 4 + rounding, 0.0, data)
+                self._update("feed column vs positions", "mm/s", np.where(pair, 0.0, deviation),
+                             lim.accel * h / 4 + rounding, 0.0,
                              data)
 
     def _columns(self, data: dict[str, np.ndarray], top: int, final: bool = False) -> None:

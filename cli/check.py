@@ -471,8 +471,9 @@ def render(path: Path, check: SetpointCheck, findings: list[Finding]) -> str:
 @machine_options
 @click.pass_context
 def check_command(ctx, setpoints, as_json, rtol, **options):
-    """Verify SETPOINTS (CSV or Parquet with at least t, x, y, z columns; feed, accel, jerk,
-    snap and line are used when present) against the limits.
+    """Verify SETPOINTS (CSV or Parquet with at least t, x, y, z columns; a, b, c, e, feed,
+    accel, jerk, snap and line are used when present) against the limits (e, the extruder
+    axis, against the machine file's [axis.e] or the default extruder limits).
 
     Checks the uniform time grid, per-axis and path velocity, acceleration and jerk from
     the positions, and the tangential columns with their continuity. Prints the largest

@@ -24,6 +24,9 @@ What is checked (``h`` the sampling period, the median time step of the first ch
   |snap| within their limits, their steps between rows within limit * h (continuity), and
   the feed against the speed the positions show (during a pure-rotary move, where X, Y, Z
   stand still, the feed is the speed of a, b, c (and e) together, as jounce plans it).
+  During a move of e alone (x, y, z, a, b, c still, e moving: a 3-D printer's retract)
+  the tangential columns are e's and are held against e's limits; in a period that holds
+  the end of one move and the start of the other, their speeds may add.
 
 A forward difference Delta^n p / h^n is an average of the n-th derivative over n
 periods (with a non-negative B-spline weight), so it never exceeds the derivative's

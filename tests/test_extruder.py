@@ -518,3 +518,23 @@ def test_the_e_derivative_bounds_cover_a_dense_evaluation_of_random_blends(seed)
             rotary._BOUND_POINTS, rotary._BOUND_MARGIN = dense, 1.02
             rotary._bound_bases.cache_clear()
         assert all(x <= bound for x, bound in zip(exact, bounds)), (turn, d, r_in, r_out)
+
+
+def test_e_limits_lower_the_caps_of_a_blend_and_hold_through_it():
+    # E at 1 mm per mm along the polygon, E's acceleration and jerk far below the path's
+    text = POLYGON.replace("E0.2", "E5").replace("E0.4", "E10").replace("E0.5", "E15") \
+        .replace("E0.8", "E20")
+    axis = AxisLimits(100.0, 100.0, 2000.0, 1e6)
+    limits = Limits(extruder=axis)
+    blocks = plan(_program(text).segments, limits, period=PERIOD).blocks
+    blends = [s for b in blocks for s in b.path.segments if isinstance(s, Blend)]
+    assert blends
+    for blend in blends:
+        free = Blend(blend.control, blend.corner, (blend._t_in, blend._t_out, blend._k_in,
+                                                   blend._k_out), blend.pieces, blend.feed,
+                     blend.line, shape=(blend.max_curvature, blend.max_curvature_rate,
+                                        blend.max_third, blend.max_fourth)).caps(limits)
+        held = blend.caps(limits)
+        assert held.accel < free.accel and held.jerk <= free.jerk
+    samples, _ = _samples(text, limits)
+    assert_e_within(samples, axis, "smooth", text)

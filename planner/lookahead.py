@@ -287,9 +287,10 @@ def _straight_snap(segments: list, limits: Limits) -> float | None:
 
 
 def _rest_snap(seg, limits: Limits) -> float | None:
-    """``caps.rest_snap(seg, limits)``: the path's snap limit itself for a line that turns
-    no rotary axis where no axis has limits (``path_caps`` of a straight segment)."""
-    if seg.__class__ is Line and seg.rotary is None and not limits.has_axis_limits:
+    """``caps.rest_snap(seg, limits)``: the path's snap limit itself for a line that moves
+    no rotary axis and no E where no axis has limits (``path_caps`` of a straight segment)."""
+    if seg.__class__ is Line and seg.rotary is None and seg.extrude is None and \
+            not limits.has_axis_limits:
         return limits.snap
     return rest_snap(seg, limits)
 
@@ -298,7 +299,7 @@ def segment_limits(seg, limits: Limits) -> Caps:
     """The caps of one segment: its own ``caps(limits)`` if it has one (blends, NURBS
     pieces), else ``planner.caps.segment_caps`` (lines and arcs).
 
-    Without per-axis limits the caps of a line or arc that turns no rotary axis are
+    Without per-axis limits the caps of a line or arc that moves no rotary axis and no E are
     ``path_caps`` of its feed (or the rapid rate), curvature and torsion alone: those are
     kept (``_LINE_CAPS``), a line's per feed, an arc's with its curvature and torsion (the
     trial runs of corner blending meet the pieces of one arc again and again)."""
@@ -306,7 +307,8 @@ def segment_limits(seg, limits: Limits) -> Caps:
     if own is not None:
         return own(limits)
     line = seg.__class__ is Line
-    if (line or isinstance(seg, Arc)) and seg.rotary is None and not limits.has_axis_limits:
+    if (line or isinstance(seg, Arc)) and seg.rotary is None and seg.extrude is None and \
+            not limits.has_axis_limits:
         memo = _LINE_CAPS.get(id(limits))
         if memo is None or memo[0] is not limits:
             memo = _LINE_CAPS[id(limits)] = (limits, {})

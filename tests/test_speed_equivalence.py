@@ -1004,3 +1004,28 @@ def test_a_kept_profile_is_planned_again_for_a_signed_zero_and_is_read_only():
     assert len(T._PROFILES) == 1
     other = T._profile("scurve", 2.5, 0.0, 3.0, c)  # the family is part of the key
     assert other.family == "scurve" and other is not first
+
+
+def test_planner_shortcuts_keep_the_plans_of_extruding_moves_bit_for_bit(monkeypatch):
+    from gcode import Settings
+    from planner.limits import AxisLimits
+
+    # extruding lines round corners, a retract and a prime (E alone), travel, an arc
+    text = "\n".join([
+        "G21 G90", "G92 E0", "M82", "G1 Z0.3 F3000", "G1 X0 Y0 F6000", "G1 E1 F1800",
+        "G1 X20 Y0 E1.8 F1200", "G1 X20 Y20 E2.6", "G1 X0 Y20 E3.0", "G1 X0 Y0 E3.4",
+        "G1 E2.4 F2400", "G1 X10 Y10 F6000", "G1 X10.5 Y10.2", "G1 X11 Y10", "G1 E3.4 F2400",
+        "G1 X15 Y10 E3.6 F900", "G2 X20 Y10 I2.5 J0 E3.9", "G1 X20 Y15 E4.1", "M2", ""])
+    segments = gcode.parse_text(text, settings=Settings(extruder=True)).segments
+    part = CORPUS / "cncjs_cncjs/examples/gcode/part.gcode"
+    if part.is_file():
+        segments += gcode.parse_text(part.read_text(), settings=Settings(extruder=True)) \
+            .segments[:400]
+    assert any(s.extrude is not None for s in segments)
+    cases = [(Limits(), "smooth"),
+             (Limits(extruder=AxisLimits(40.0, 2000.0, 1e5, 1e8)), "smooth"),
+             (Limits(extruder=AxisLimits(40.0, 2000.0, 1e5, 1e8)), "scurve")]
+    fast = [_plan_digest(segments, limits, family) for limits, family in cases]
+    assert all(count > 10 for _, count in fast)
+    _use_plain_planner(monkeypatch)
+    assert [_plan_digest(segments, limits, family) for limits, family in cases] == fast

@@ -64,18 +64,33 @@ of 1.1 to 5 (1.25 for the trapezoid).
 Snap (smooth family; ``split(..., snap=False)`` for the others, which do not limit it).
 With p3, p4 the curve's third and fourth arc-length derivatives (``_local``, from the
 u-derivatives through ``planner.caps.arc_length_derivatives``) the fourth time derivative
-is p1 q + p2 (4 v j + 3 a^2) + 6 p3 v^2 a + p4 v^4 (``planner.caps``). The limit curve also
-keeps |p4| v^4 within the feed share of ``PIECE_SNAP_SHARES`` (point by point), and each
-piece's caps keep the normal parts within what the tangential share leaves, with the
-piece's largest k, |p3| and |p4| (``planner.caps._snap_room``), all against the snap
-limits less ``KNOT_SNAP_SHARE``, which is kept for the knots: where a cubic is only C2,
-p3 jumps by D and the jerk by v^3 D, which the fourth differences of the sampled positions
-show as up to (2/3) v^3 |D| / T (``planner.junction``). A knot whose D would slow the feed
-below the limit curve becomes a cut between two pieces, so that only the junction there
-slows (``junction_feed`` counts the jump); at the knots left inside a piece the cap keeps
-(2/3) v^3 |D| / T within ``KNOT_SNAP_SHARE`` S. On the butterfly this costs the smooth
-family 28 % (17.52 s instead of 13.63 s from rest to rest) and bounds the sampled snap,
-3.4 S on the axes before.
+is p1 q + p2 (4 v j + 3 a^2) + 6 p3 v^2 a + p4 v^4 (``planner.caps``). Its part along the
+tangent is q - 6 k^2 v^2 a - 3 k k' v^4 (p1.p3 = -k^2 and p1.p4 = -3 k k', from
+p1.p1 = 1 and p1.p2 = 0); the rest, normal to it, is p2 (4 v j + 3 a^2) + 6 p3n v^2 a
++ p4n v^4 with p3n, p4n the normal parts of p3 and p4. The two are orthogonal, so the
+resultant is the root of the sum of their squares, each bounded by the triangle
+inequality (``_snap_terms``). The limit curve keeps |p4| v^4 within ``LIMIT_SNAP_SHARE``
+of the snap limits (point by point). A piece's caps then come from its samples, not its
+maxima: ``shape`` holds, for every interval between two consecutive samples, the larger
+of its ends' k, 3 k |k'|, |p3n| and |p4n| (every local maximum of each is a sample,
+refined), and ``_snap_split`` picks the tangential snap, acceleration and jerk caps so
+that the bound holds on every interval, with whichever share of the snap limit makes the
+piece's feed changes fastest, and with the acceleration a profile can have while its
+jerk is high (|a| <= A - j^2 / (2 Q)).
+
+Knots. Where a cubic is only C2, p3 jumps by D and the jerk by v^3 D, which the fourth
+differences of the sampled positions show as up to (2/3) v^3 |D| / T (``planner.junction``;
+knots within four periods of each other add up, ``_window_jumps``). Each piece keeps a
+share of the snap limits free for this (``snap_reserve``, ``_reserve``): what the jumps at
+its inner knots and at its two ends need at its feed cap, at most ``KNOT_SNAP_SHARE``, and
+``planner.caps.KINK_SNAP_SHARE`` at least at the curve's two ends; a piece with no knot
+keeps nothing. A knot whose D would slow the feed below the limit curve at
+``KNOT_SNAP_SHARE`` becomes a cut between two pieces, so that only the junction there slows
+(``junction_feed`` counts the jump, within the smaller reserve of the two pieces); at the
+knots left inside a piece the cap keeps (2/3) v^3 |D| / T within the reserve. On the
+butterfly (rest to rest, the embedded limits) the smooth family takes 15.93 s (13.63 s
+with the snap unbounded; 17.52 s with fixed shares of S and the pieces' maxima) and its
+sampled fourth differences stay within 0.91 S.
 
 A point where dC/du = 0 (a repeated control point at a curve end, as LinuxCNC's G5.2
 example writes) has unbounded curvature, so v_lim tends to 0 there (like s^(1/4) for a
@@ -97,19 +112,20 @@ import numpy as np
 
 from gcode.nurbs import Nurbs, geometry
 
-from .caps import (Caps,
-                   _snap_room,
-                   arc_length_derivatives, reserved)
+from . import transition
+from .caps import KINK_SNAP_SHARE, Caps, arc_length_derivatives
+from .junction import jump_of_third, kicks, turn_and_bend
 from .limits import INF, Limits
 
 DEFAULT_CHORD_TOL = 0.001
 SHARE = 0.5
 RATIO = 2.0
-# Share of every snap limit the pieces keep free for the jerk steps at their knots and
-# junctions (``planner.caps.reserved``; ``NurbsPiece.snap_reserve``).
+# Largest share of every snap limit a piece keeps free for the jerk steps at its knots
+# and junctions (``NurbsPiece.snap_reserve``, ``_reserve``).
 KNOT_SNAP_SHARE = 0.3
-# (tangential, feed) shares of the snap limits inside a piece (``planner.caps._snap_room``).
-PIECE_SNAP_SHARES = (0.5, 0.25)
+# Share of every snap limit the snap at constant feed, |p4| v^4, may take on the limit
+# curve (``_snap_admissible``): what is left goes to the profile's feed changes.
+LIMIT_SNAP_SHARE = 0.175
 # Sampling of each knot span (see the module docstring).
 MIN_SAMPLES = 64
 MAX_SAMPLES = 20_000
@@ -194,11 +210,10 @@ def _admissible(v, k, kp, kt, pairs, snap=None) -> np.ndarray:
 
 def _snap_admissible(v, m4, S: float) -> np.ndarray:
     """Where feed ``v`` keeps the snap at constant feed, |p4| v^4 with the local |p4|
-    ``m4``, within the feed share (``PIECE_SNAP_SHARES``) of the snap limit ``S`` (arrays):
-    ``planner.caps._snap_room``'s feed test, point by point; its acceleration test and the
-    acceleration and jerk it leaves come with the piece's bounds (``nurbs_caps``)."""
+    ``m4``, within ``LIMIT_SNAP_SHARE`` of the snap limit ``S`` (arrays); the profile's
+    share comes with the piece's caps (``nurbs_caps``)."""
     v2 = v * v
-    return m4 * v2 * v2 <= PIECE_SNAP_SHARES[1] * S
+    return m4 * v2 * v2 <= LIMIT_SNAP_SHARE * S
 
 
 def _highest(vmax, k, kp, kt, pairs, snap=None) -> np.ndarray:
@@ -238,7 +253,7 @@ def limit_from_geometry(k, kp, kt, feed: float, limits: Limits, period: float,
     """v_lim (mm/s) from curvature ``k`` (1/mm), |dk/ds| ``kp`` and |k tau| ``kt`` (1/mm^2),
     arrays of one shape, for a move programmed at ``feed`` mm/s (module docstring); with
     |p4| ``m4`` (1/mm^3) also the snap's feed test
-    (``_snap_admissible``) under the reserved snap limits of the path and every limited
+    (``_snap_admissible``) under the snap limits of the path and every limited
     axis."""
     k, kp, kt = (np.asarray(x, dtype=float) for x in (k, kp, kt))
     pairs, axis_feed, _ = _pairs(limits)
@@ -250,10 +265,8 @@ def limit_from_geometry(k, kp, kt, feed: float, limits: Limits, period: float,
 
 
 def _snap_budgets(limits: Limits) -> list[float]:
-    """The reserved snap limits (``planner.caps.reserved``) of the path and of every
-    limited axis, where finite."""
-    lim = reserved(limits, KNOT_SNAP_SHARE)
-    return [S for S in [lim.snap] + [axis.snap for axis in lim.axes if axis.limited]
+    """The snap limits of the path and of every limited axis, where finite."""
+    return [S for S in [limits.snap] + [axis.snap for axis in limits.axes if axis.limited]
             if math.isfinite(S)]
 
 
@@ -316,8 +329,13 @@ class NurbsPiece:
     knot_jump: float = 0.0
     knot_jump_axes: np.ndarray = field(default_factory=lambda: np.zeros(3))
     snap_limited: bool = True  # the smooth family: the snap bounds of ``nurbs_caps`` apply
+    # per interval between consecutive samples of the piece, the larger of its two ends'
+    # (k, 3 k |k'|, |p3 normal|, |p4 normal|), shape (m, 4) (``_snap_split``)
+    shape: np.ndarray | None = field(default=None, repr=False)
+    # share of every snap limit kept for the jerk steps at the piece's knots and ends
+    # (``planner.junction`` reads it; ``_reserve``)
+    snap_reserve: float = KNOT_SNAP_SHARE
     kind: str = field(default="nurbs", init=False)
-    snap_reserve: float = field(default=KNOT_SNAP_SHARE, init=False)
     rapid: bool = field(default=False, init=False)
     _caps: Caps | None = field(default=None, init=False, repr=False)
 
@@ -435,88 +453,176 @@ def nurbs_caps(piece: NurbsPiece, limits: Limits) -> Caps:
     When ``limits`` differ from those the piece was split with, the minimum of the limit
     curve is not known exactly and only the maxima bound the feed.
 
-    Snap (``_snap_caps``): the normal parts of d^4 C / dt^4 with the piece's bounds on
-    |p3| and |p4| fit under the (reserved) snap limits as on any curve
-    (``planner.caps._snap_room``), and at a knot inside the piece, where p3 jumps by D,
-    the jerk steps by v^3 D: the feed keeps (2/3) v^3 |D| / T within
-    ``KNOT_SNAP_SHARE`` of every snap limit (``planner.junction``'s snap kick).
+    Snap (smooth family): at the piece's inner knots, where p3 jumps by D, the jerk steps
+    by v^3 D, and the feed keeps (2/3) v^3 |D| / T within the piece's ``snap_reserve`` of
+    every snap limit (``planner.junction``'s snap kick); the snap of the profile on the
+    curve, tangential and normal, stays within the rest (``_snap_split``).
     """
     pairs, axis_feed, snap = _pairs(limits)
+    vc = _cap_feed(piece, limits, pairs, axis_feed)
+    if piece.snap_limited:
+        vc = min(vc, _knot_feed(piece, limits))
+    accel, jerk = _tangential_room(piece, vc, pairs)
+    if not piece.snap_limited:
+        return Caps(vc, accel, jerk, snap)
+    R = (1.0 - piece.snap_reserve) * snap
+    if not math.isfinite(R):
+        return Caps(vc, accel, jerk, snap)
+    shape = piece.shape if piece.shape is not None else _shape_bound(piece)
+    split = _snap_split(shape, vc, accel, jerk, R)
+    if split is None:
+        # only with other limits than the piece was split with (the limit curve keeps
+        # |p4| v^4 within LIMIT_SNAP_SHARE of S): the highest feed where something fits
+        lo, hi = 0.0, vc
+        while hi - lo > 1e-12 * hi:
+            mid = 0.5 * (lo + hi)
+            if _snap_split(shape, mid, *_tangential_room(piece, mid, pairs), R) is None:
+                hi = mid
+            else:
+                lo = mid
+        vc = lo
+        accel, jerk = _tangential_room(piece, vc, pairs)
+        split = _snap_split(shape, vc, accel, jerk, R) or (0.0, 0.0, SNAP_OFFERS[0] * R)
+    return Caps(vc, *split)
+
+
+def _cap_feed(piece: NurbsPiece, limits: Limits, pairs, axis_feed: float) -> float:
+    """The piece's feed cap before the snap: programmed and machine feed, chord error at
+    its largest curvature, its minimum of the limit curve, and half of A and J left
+    (``_highest``)."""
     K, Kp, Kt = piece.max_curvature, piece.max_curvature_rate, piece.max_curvature_torsion
     feed = min(piece.feed, limits.feed, axis_feed,
                float(chord_feed(np.array(K), piece.period, piece.chord_tol)))
     if limits == piece.limits:
         feed = min(feed, piece.min_limit * (1.0 - FEED_MARGIN))
-    rooms = []
-    if piece.snap_limited:
-        feed = min(feed, _knot_feed(piece, limits))
-        rooms = _snap_rooms(piece, limits)
-    arr = lambda x: np.array([x], dtype=float)  # noqa: E731
-    vc = float(_highest(arr(feed), arr(K), arr(Kp), arr(Kt), pairs)[0])
-    vc = _snap_feed(vc, rooms)
+    return float(_highest(_one(feed), _one(K), _one(Kp), _one(Kt), pairs)[0])
+
+
+def _one(x: float) -> np.ndarray:
+    return np.array([x], dtype=float)
+
+
+def _tangential_room(piece: NurbsPiece, vc: float, pairs) -> tuple[float, float]:
+    """Tangential acceleration and jerk left at ``vc`` by the normal parts with the piece's
+    largest k, |k'| and |k tau| (``_room``), the smallest over ``pairs``."""
+    K, Kp, Kt = piece.max_curvature, piece.max_curvature_rate, piece.max_curvature_torsion
     accel = jerk = INF
     for A, J in pairs:
-        a_t, j_t = _room(arr(vc), arr(K), arr(Kp), arr(Kt), A, J)
+        a_t, j_t = _room(_one(vc), _one(K), _one(Kp), _one(Kt), A, J)
         accel, jerk = min(accel, float(a_t[0])), min(jerk, float(j_t[0]))
-    for limit, _ in rooms:
-        a_s, j_s = limit(vc, accel)
-        accel, jerk = min(accel, a_s), min(jerk, j_s)
-    if not piece.snap_limited:
-        return Caps(vc, accel, jerk, snap)
-    snap = _pairs(reserved(limits, KNOT_SNAP_SHARE))[2]
-    return Caps(vc, accel, jerk, PIECE_SNAP_SHARES[0] * snap if rooms else snap)
+    return accel, jerk
+
+
+# Shares of the snap room R the tangential snap is offered (``_snap_split``), and the
+# feed change (a share of the cap) whose duration chooses among them.
+SNAP_OFFERS = (0.2, 0.35, 0.5, 0.65, 0.8, 0.9, 1.0)
+CHANGE_SHARE = 0.5
+_LAMBDA_ROUNDS = 24
+_JERK_BANDS = 4
+
+
+def _snap_terms(shape: np.ndarray, v: float) -> tuple[np.ndarray, ...]:
+    """Per row of ``shape``, the coefficients of the bounds on the two orthogonal parts of
+    the snap for a profile with feed <= ``v`` (module docstring)::
+
+        tangential  |q - 6 k^2 v^2 a - 3 k k' v^4|                <= |q| + 6 k^2 v^2 |a| + t4 v^4
+        normal      |p2 (4 v j + 3 a^2) + 6 p3n v^2 a + p4n v^4|  <= 4 k v |j| + 3 k a^2
+                                                                     + 6 n3 v^2 |a| + n4 v^4
+
+    (t4 = 3 k |k'|, n3 = |p3n|, n4 = |p4n|, the parts of p3 and p4 normal to the tangent):
+    (6 k^2 v^2, t4 v^4, 4 k v, 3 k, 6 n3 v^2, n4 v^4), each (1, 1, rows)."""
+    k, t4, n3, n4 = shape[:, 0], shape[:, 1], shape[:, 2], shape[:, 3]
+    v2 = v * v
+    v4 = v2 * v2
+    return tuple(x[None, None, :] for x in (6.0 * k * k * v2, t4 * v4, 4.0 * k * v, 3.0 * k,
+                                            6.0 * n3 * v2, n4 * v4))
+
+
+def _snap_split(shape: np.ndarray, v: float, accel: float, jerk: float,
+                R: float) -> tuple[float, float, float] | None:
+    """(A, J, Q): the tangential acceleration, jerk and snap caps at feed cap ``v`` that
+    keep the resultant snap, sqrt(tangential^2 + normal^2) (``_snap_terms``), within ``R``
+    on every row of the piece's ``shape``; None where nothing fits.
+
+    A profile that starts and ends with zero acceleration and jerk, with |q| <= Q, has
+    |a| <= A - j^2 / (2 Q) at every instant: its jerk needs |j| / Q to build up from zero
+    or to fall back to it, and the acceleration moves by at least j^2 / (2 Q) meanwhile,
+    on the side where it must still be within A. So with the jerk in the m-th of
+    ``_JERK_BANDS`` equal bands of [0, J], |a| is within A - (J (m - 1) / M)^2 / (2 Q) and
+    |j| within J m / M, and the bounds (which grow with |a| and |j|) take those.
+
+    For each offer Q = share R (``SNAP_OFFERS``) A and J are the largest common fraction
+    lam <= 1 of ``accel`` and ``jerk`` (what the acceleration and jerk limits leave) that
+    fits (bisection; every value kept is one that fits); of these, the caps with the
+    fastest feed change by ``CHANGE_SHARE`` v are taken. No share is fixed beforehand: a
+    straight stretch gives the snap all of R, a tight bend gives the acceleration and
+    jerk what they need there."""
+    c_ta, t_0, c_nj, c_na2, c_na, n_0 = _snap_terms(shape, v)
+    Q = np.array(SNAP_OFFERS)[:, None, None] * R
+    bands = np.arange(_JERK_BANDS, dtype=float)[None, :, None]
+    low, high = bands / _JERK_BANDS, (bands + 1.0) / _JERK_BANDS
+
+    def fits(lam):
+        lam = lam[:, None, None]
+        j = lam * jerk * high
+        a = np.maximum(lam * accel - (lam * jerk * low) ** 2 / (2.0 * Q), 0.0)
+        tangential = Q + c_ta * a + t_0
+        normal = c_nj * j + (c_na2 * a + c_na) * a + n_0
+        return (tangential * tangential + normal * normal <= R * R).all(axis=(1, 2))
+
+    lo = np.zeros(len(SNAP_OFFERS))
+    hi = np.ones_like(lo)
+    whole = fits(hi)
+    for _ in range(_LAMBDA_ROUNDS):
+        mid = 0.5 * (lo + hi)
+        good = fits(mid)
+        lo = np.where(good, mid, lo)
+        hi = np.where(good, hi, mid)
+    lam = np.where(whole, 1.0, lo)
+    lam[~fits(np.zeros_like(lo))] = 0.0
+    best = None
+    for share, x in zip(SNAP_OFFERS, lam):
+        if x <= 0.0:
+            continue
+        caps = (float(x) * accel, float(x) * jerk, share * R)
+        if v <= 0.0:
+            return caps
+        took = transition.feed_change.__wrapped__(3, *caps).time(CHANGE_SHARE * v)
+        if best is None or took < best[0]:
+            best = (took, caps)
+    return None if best is None else best[1]
+
+
+def _shape_bound(piece: NurbsPiece) -> np.ndarray:
+    """A one-row ``shape`` from the piece's maxima (|p3|, |p4| bound their normal parts),
+    for a piece made without its samples."""
+    K = piece.max_curvature
+    return np.array([[K, 3.0 * K * piece.max_curvature_rate, piece.max_third,
+                      piece.max_fourth]])
 
 
 def _knot_feed(piece: NurbsPiece, limits: Limits) -> float:
     """Highest feed at which the jerk steps at the piece's inner knots, v^3 D, show in the
-    fourth differences as at most ``KNOT_SNAP_SHARE`` of the path's and every limited
-    axis's snap limit (``_jump_feed``)."""
-    return _jump_feed(piece.knot_jump, piece.knot_jump_axes, limits, piece.period)
+    fourth differences as at most the piece's ``snap_reserve`` of the path's and every
+    limited axis's snap limit (``_jump_feed``)."""
+    return _jump_feed(piece.knot_jump, piece.knot_jump_axes, limits, piece.period,
+                      piece.snap_reserve)
 
 
-def _jump_feed(jump: float, jump_axes, limits: Limits, period: float) -> float:
-    """Highest feed v with (2/3) v^3 D / T <= ``KNOT_SNAP_SHARE`` S for a jump of p3 of
+def _jump_feed(jump: float, jump_axes, limits: Limits, period: float,
+               share: float = KNOT_SNAP_SHARE) -> float:
+    """Highest feed v with (2/3) v^3 D / T <= ``share`` S for a jump of p3 of
     length ``jump`` (components ``jump_axes``), against the path's and every limited
     axis's snap limit (``planner.junction``'s snap kick of a jerk step)."""
     feed = INF
     for d, S in [(jump, limits.snap)] + [(float(d_i), axis.snap) for d_i, axis
                                           in zip(jump_axes, limits.axes) if axis.limited]:
         if d > 0.0 and math.isfinite(S):
-            feed = min(feed, (KNOT_SNAP_SHARE * S * period / (_N3_PEAK * d)) ** (1.0 / 3.0))
+            feed = min(feed, (share * S * period / (_N3_PEAK * d)) ** (1.0 / 3.0))
     return feed
 
 
 _N3_PEAK = 2.0 / 3.0  # the cardinal cubic B-spline's peak (planner.junction.N3_PEAK)
-
-
-def _snap_rooms(piece: NurbsPiece, limits: Limits) -> list:
-    """``planner.caps._snap_room`` of the piece's (k, |p3|, |p4|) bounds under the reserved
-    snap limit of the path and of every limited axis (each axis's component of the snap is
-    at most the resultant), with the half of A each keeps as the acceleration threshold."""
-    shape = (piece.max_curvature, piece.max_third, piece.max_fourth)
-    lim = reserved(limits, KNOT_SNAP_SHARE)
-    rooms = []
-    for A, S in [(lim.accel, lim.snap)] + [(axis.acceleration, axis.snap) for axis in lim.axes
-                                           if axis.limited]:
-        room = _snap_room(shape, S, SHARE * A, PIECE_SNAP_SHARES)
-        if room is not None:
-            rooms.append(room)
-    return rooms
-
-
-def _snap_feed(feed: float, rooms: list) -> float:
-    """The highest feed <= ``feed`` that every snap room admits (each admits an interval
-    from 0: bisection to a relative 1e-12)."""
-    if all(ok(feed) for _, ok in rooms):
-        return feed
-    lo, hi = 0.0, feed
-    while hi - lo > 1e-12 * hi:
-        mid = 0.5 * (lo + hi)
-        if all(ok(mid) for _, ok in rooms):
-            lo = mid
-        else:
-            hi = mid
-    return lo
 
 
 def _third_fourth(curve, u: np.ndarray, left) -> tuple[np.ndarray, np.ndarray]:
@@ -771,6 +877,83 @@ def _sections(curve) -> list[tuple[float, float]]:
     return list(zip(cut[:-1], cut[1:]))
 
 
+def _shape_columns(points: _Points) -> np.ndarray:
+    """(k, 3 k |k'|, |p3 normal|, |p4 normal|) at every point, (n, 4): the tangential parts
+    of p3 and p4 are -k^2 and -3 k k' (differentiating p1.p1 = 1 and p1.p2 = 0), so the
+    normal parts have the lengths sqrt(|p3|^2 - k^4) and sqrt(|p4|^2 - 9 k^2 k'^2)."""
+    k, t4 = points.k, 3.0 * points.k * points.kp
+    n3 = np.sqrt(np.maximum(points.m3 * points.m3 - k ** 4, 0.0))
+    n4 = np.sqrt(np.maximum(points.m4 * points.m4 - t4 * t4, 0.0))
+    return np.column_stack([k, t4, n3, n4])
+
+
+def _interval_maxima(shape: np.ndarray, first: int, last: int) -> np.ndarray:
+    """Rows of ``shape`` for the intervals between consecutive points first..last, each
+    the larger of its two ends (every local maximum of each column is a point, refined:
+    ``_section_points``); rows that are not finite (dC/du = 0) are dropped."""
+    rows = shape[first:last + 1]
+    if len(rows) > 1:
+        rows = np.maximum(rows[1:], rows[:-1])
+    rows = rows[np.isfinite(rows).all(axis=1)]
+    return rows if len(rows) else np.zeros((1, 4))
+
+
+def _window_jumps(knots: np.ndarray, knot_s: np.ndarray, jumps: np.ndarray, u0: float,
+                  u1: float, window: float) -> tuple[float, np.ndarray]:
+    """The largest sum of |p3 jump| (and per axis) over the knots of [u0, u1] (its ends
+    included) within ``window`` of arc length around one inner knot: two jerk steps that
+    close show in one fourth difference together."""
+    inside = (knots >= u0) & (knots <= u1)
+    inner = np.flatnonzero((knots > u0) & (knots < u1))
+    if inner.size == 0:
+        return 0.0, np.zeros(3)
+    norms = np.linalg.norm(jumps, axis=1)
+    jump, axes = 0.0, np.zeros(3)
+    for i in inner:
+        near = inside & (np.abs(knot_s - knot_s[i]) <= window)
+        jump = max(jump, float(norms[near].sum()))
+        axes = np.maximum(axes, np.abs(jumps[near]).sum(axis=0))
+    return jump, axes
+
+
+def _reserve(pieces: list[NurbsPiece], limits: Limits) -> None:
+    """Each piece's ``snap_reserve``: the share of the snap limits its knot and junction
+    kicks take at its feed cap (before the snap bounds), at most ``KNOT_SNAP_SHARE``, and
+    that much at the curve's two ends (where it meets other blocks, as before).
+
+    At a knot inside the piece the kick (2/3) v^3 |D| / T is then within the reserve at
+    every feed up to the cap (``_knot_feed`` caps the feed where ``KNOT_SNAP_SHARE`` is
+    not enough); at the junction of two pieces ``planner.junction`` keeps the kick within
+    the smaller reserve, which, each covering its own cap, costs no feed below the lower
+    cap. The rest of every snap limit goes to the profile (``_snap_split``)."""
+    pairs, axis_feed, snap = _pairs(limits)
+    if not math.isfinite(snap) or not pieces:
+        return
+    budgets = [limits.snap] + [axis.snap for axis in limits.axes if axis.limited]
+    T = pieces[0].period
+    for i, piece in enumerate(pieces):
+        v = _cap_feed(piece, limits, pairs, axis_feed)
+        # where the curve meets another block, that block's own share (a line's, an arc's)
+        need = KINK_SNAP_SHARE if i == 0 or i == len(pieces) - 1 else 0.0
+        jumps = [piece.knot_jump] + [float(d) for d, axis in zip(piece.knot_jump_axes,
+                                                                 limits.axes) if axis.limited]
+        for d, S in zip(jumps, budgets):
+            need = max(need, _N3_PEAK * d * v ** 3 / (T * S))
+        for before, after in [(pieces[j], pieces[j + 1]) for j in (i - 1, i)
+                              if 0 <= j < len(pieces) - 1]:
+            turn, bend = turn_and_bend(before, after)
+            third = jump_of_third(before, after)
+            parts = [(turn, bend, third)]
+            parts += [(abs(t_i), abs(b_i), abs(d_i)) for t_i, b_i, d_i, axis
+                      in zip(turn, bend, third, limits.axes) if axis.limited]
+            for (t_n, b_n, d_n), S in zip(parts, budgets):
+                if np.ndim(t_n):
+                    t_n, b_n, d_n = (float(np.linalg.norm(x)) for x in (t_n, b_n, d_n))
+                need = max(need, kicks(t_n, b_n, v, T, d_n)[2] / S)
+        # a hair above the need: the junction's own root finding rounds down
+        piece.snap_reserve = min(KNOT_SNAP_SHARE, need * (1.0 + 1e-6))
+
+
 def split(segment: Nurbs, limits: Limits, period: float,
           chord_tol: float = DEFAULT_CHORD_TOL, ratio: float = RATIO,
           snap: bool = True) -> list[NurbsPiece]:
@@ -789,13 +972,16 @@ def split(segment: Nurbs, limits: Limits, period: float,
 
     pieces: list[NurbsPiece] = []
     previous_end = segment.start
+    window = 4.0 * period * min(feed, limits.feed)  # arc length of 4 periods at most
     for a, b in _sections(curve):
         pts = _section_points(curve, a, b, limit)
         m3, m4 = pts.m3, pts.m4
         knots, jumps = _knot_jumps(curve, a, b)
+        knot_s = curve.arc_length(knots) if knots.size else knots
         cuts = _cuts(pts, _chord_length(curve, pts.u), ratio,
                      _binding_knots(pts, knots, jumps, limits, period) if snap else None)
         ends = curve.arc_length(np.array([pts.u[last] for _, last in cuts]))
+        shape = _shape_columns(pts) if snap else None
         for (first, last), s1 in zip(cuts, ends):
             u0, u1 = float(pts.u[first]), float(pts.u[last])
             if u1 <= u0:
@@ -805,16 +991,17 @@ def split(segment: Nurbs, limits: Limits, period: float,
                    else curve.derivatives(np.array([u1]), 0, left=True)[0, 0])
             s0 = pieces[-1].s1 if pieces else 0.0
             s1 = curve.length if u1 >= curve.knots[-1] else float(s1)
-            inside = jumps[(knots > u0) & (knots < u1)]
+            jump, jump_axes = _window_jumps(knots, knot_s, jumps, u0, u1, window)
             pieces.append(NurbsPiece(
                 segment, u0, u1, s0, s1, previous_end, end,
                 float(pts.k[sl].max()), float(pts.kp[sl].max()), float(pts.kt[sl].max()),
                 float(pts.v[sl].min()), limits, period, chord_tol,
                 max_third=_finite_max(m3[sl]), max_fourth=_finite_max(m4[sl]),
-                knot_jump=_finite_max(np.linalg.norm(inside, axis=1)),
-                knot_jump_axes=np.abs(inside).max(axis=0) if len(inside) else np.zeros(3),
-                snap_limited=snap))
+                knot_jump=jump, knot_jump_axes=jump_axes, snap_limited=snap,
+                shape=_interval_maxima(shape, first, last) if snap else None))
             previous_end = end
+    if snap:
+        _reserve(pieces, limits)
     if pieces:
         pieces[-1].exact_stop = segment.exact_stop
     return pieces

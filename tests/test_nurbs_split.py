@@ -197,22 +197,29 @@ def test_junctions_inside_a_smooth_curve_are_tangent_and_curvature_continuous():
     from planner.nurbs import KNOT_SNAP_SHARE
 
     _, pieces = pieces_of("butterfly")
-    at_knots = 0
+    at_knots = binding = 0
     for a, b in zip(pieces[:-1], pieces[1:]):
         turn, bend = turn_and_bend(a, b)
         assert not turn.any() and not bend.any()
         # only the third derivative may jump (a cubic is C2 at a simple knot): the jerk
         # steps by v^3 |jump|, which shows as (2/3) v^3 |jump| / T in the fourth
-        # differences, kept within KNOT_SNAP_SHARE S
+        # differences, kept within the smaller snap reserve of the two pieces, which
+        # each cover the jump at their own feed cap up to KNOT_SNAP_SHARE
         jump = float(np.linalg.norm(b.third_vector(False) - a.third_vector(True)))
         v = junction_feed(a, b, LIMITS, PERIOD)
+        caps = min(a.caps(LIMITS).feed, b.caps(LIMITS).feed)
+        share = min(a.snap_reserve, b.snap_reserve)
         if jump < 1e-9:
-            assert v > FEED
-        else:
-            at_knots += 1
-            assert 2.0 / 3.0 * v ** 3 * jump / PERIOD == pytest.approx(
-                KNOT_SNAP_SHARE * LIMITS.snap, rel=1e-9)
-    assert at_knots > 10
+            assert v >= caps * (1 - 1e-9)
+            continue
+        at_knots += 1
+        kick = 2.0 / 3.0 * v ** 3 * jump / PERIOD
+        assert kick <= share * LIMITS.snap * (1 + 1e-9)
+        if v < caps:  # the junction binds: only where the reserve could not cover it
+            binding += 1
+            assert share == KNOT_SNAP_SHARE
+            assert kick == pytest.approx(KNOT_SNAP_SHARE * LIMITS.snap, rel=1e-9)
+    assert at_knots > 10 and binding > 5
 
 
 def test_a_corner_knot_is_a_junction_the_lookahead_slows_for():

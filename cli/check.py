@@ -13,17 +13,19 @@ What is checked (``h`` the sampling period, the median time step of the first ch
   columns): velocity, acceleration, jerk and snap from forward differences of the
   positions, Delta^n p / h^n (n = 1..4), against the machine file's axis limits; the path
   (resultant of x, y, z) speed, acceleration, jerk and snap likewise against the path
-  limits (speed against the larger of the feed limit and the rapid rate). The snap rows need positions
+  limits (speed against the larger of the feed limit and the rapid rate). Where no
+  machine file or option gives a limit, the embedded defaults apply, as for planning
+  (``planner.limits``): the path limits always, per-axis limits only where a machine file
+  sets them (the resultant bounds every axis's component). The snap rows need positions
   to many decimals: a fourth difference of values rounded to q may be off by 8 q, which
   is 8e-10 / h^4 = 800 mm/s^4 at jounce's 10 decimals and 1 kHz, but 8e6 mm/s^4 (more
-  than a typical snap limit) for positions written to 6 decimals. The path snap row is
-  reported but not held against the path snap limit: jounce's own plans pass unblended
-  kinks at a feed whose velocity step shows as up to 2 S in the fourth difference, and the
-  normal snap on NURBS pieces is not bounded yet (``planner.caps``);
+  than a typical snap limit) for positions written to 6 decimals;
 * when the file has them, the tangential columns: 0 <= feed <= limit, |accel|, |jerk|,
   |snap| within their limits, their steps between rows within limit * h (continuity), and
   the feed against the speed the positions show (during a pure-rotary move, where X, Y, Z
-  stand still, the feed is the angular speed of a, b, c together, as jounce plans it).
+  stand still, the feed is the angular speed of a, b, c together, as jounce plans it),
+  within ``_feed_gap`` (A h / 4; A h / 2 for the trapezoid family, whose acceleration
+  steps and which can stop at a corner between two samples).
 
 A forward difference Delta^n p / h^n is an average of the n-th derivative over n
 periods (with a non-negative B-spline weight), so it never exceeds the derivative's
@@ -274,10 +276,8 @@ class SetpointCheck:
                 axis_limit = getattr(lim.axes[i], names[order]) if limited else None
                 self._update(f"{axis} {names[order]}", units[order], np.abs(diff[:, i]), axis_limit,
                              allowance, data)
-            # the path snap is reported, not limited: see the module docstring
-            path_limited = limited and order < 4
             self._update(f"path {names[order]}", units[order], np.linalg.norm(diff, axis=1),
-                         path_limits[order] if path_limited else None, allowance * math.sqrt(3),
+                         path_limits[order] if limited else None, allowance * math.sqrt(3),
                          data)
             for axis in self.rotary:
                 values = np.diff(data[axis], n=order) / h ** order
@@ -317,10 +317,8 @@ class SetpointCheck:
                     angular = np.linalg.norm(np.diff(turning, axis=0), axis=1) / h
                     speed = np.where(speed == 0.0, angular, speed)
                 mean_feed = 0.5 * (data["feed"][1:] + data["feed"][:-1])
-                # the trapezoid rule on the feed is exact where the acceleration is constant
-                # and off by at most A h / 4 where it steps
-                tol = lim.accel * h / 4 + (2 * qp + 8 * _EPS * self._pos_scale) / h \
-                    + self.quantum.get("feed", 0.0)
+                tol = _feed_gap(self.family, lim.accel, h) \
+                    + (2 * qp + 8 * _EPS * self._pos_scale) / h + self.quantum.get("feed", 0.0)
                 self._update("feed column vs positions", "mm/s", np.abs(speed - mean_feed), tol, 0.0,
                              data)
 
@@ -329,6 +327,23 @@ class SetpointCheck:
         if self.nonfinite is not None:
             findings.insert(0, self.nonfinite)
         return findings
+
+
+def _feed_gap(family: str, accel: float, h: float) -> float:
+    """How far the mean of two consecutive feed values may lie from the chord speed
+    |p(t + h) - p(t)| / h of a correct trajectory with acceleration limit ``accel``.
+
+    The mean is the trapezoid rule for the path length over the period, exact where the
+    acceleration is constant. Where it steps by dA at tau into the period the feed has a
+    kink there and the rule is off by dA tau (h - tau) / (2 h) <= dA h / 8: A h / 4 for
+    a step from -A to +A. A trapezoid profile (acceleration steps) can also stop at a
+    corner between two samples: the feed falls to zero at tau and rises again, so the
+    mean is A tau / 2 + A (h - tau) / 2 = A h / 2 whatever tau, while the chord cuts the
+    corner, down to zero at a reversal (path length A (tau^2 + (h - tau)^2) / 2 each way
+    and back): the gap is then up to A h / 2. The S-curve and smooth families have a
+    continuous acceleration and stop with a feed of order J h^2 within the last period,
+    so A h / 4 covers them with room (their rule error is at most J h^2 / 12)."""
+    return accel * h / (2.0 if family == "trapezoid" else 4.0)
 
 
 def check_file(path: Path, machine: Machine, rtol: float = 1e-6) -> SetpointCheck:

@@ -115,7 +115,7 @@ BLEND_SHARE_JERK = 0.25
 # feed (|p4| v^4, the curvature's second derivative at speed) may take.
 BLEND_SHARE_SNAP = (0.25, 0.5)
 
-_TABLE = 128  # arc-length table intervals in u (cubic Hermite between them: ~1e-9 relative)
+_TABLE = 128  # arc-length table intervals in u (quintic Hermite between them, ``hermite_inverse``)
 _SEARCH_POINTS = 129  # points of the curve the d search measures
 _CHECK_POINTS = 1025  # points of the curve the final deviation check measures
 
@@ -144,6 +144,7 @@ _LEN_BASIS = _bernstein(6, _LEN_NODES)
 _EDGES, _NODES, _NODE_WEIGHTS = _gauss_nodes(_TABLE)
 _NODE_BASIS = _bernstein(6, _NODES)
 _EDGE_BASIS = _bernstein(6, _EDGES)
+_EDGE_BASIS_2 = _bernstein(5, _EDGES)
 _DENSE = np.linspace(0.0, 1.0, 513)
 _SEARCH_BASIS = _bernstein(7, np.linspace(0.0, 1.0, _SEARCH_POINTS))
 _CHECK_BASIS = _bernstein(7, np.linspace(0.0, 1.0, _CHECK_POINTS))
@@ -263,23 +264,32 @@ def _scaled_shape(turn: float, d: float) -> tuple[float, tuple[float, ...]]:
 
 
 def hermite_inverse(s: np.ndarray, k: np.ndarray, s0: np.ndarray, s1: np.ndarray,
-                    d0: np.ndarray, d1: np.ndarray, table: int) -> np.ndarray:
+                    d0: np.ndarray, d1: np.ndarray, table: int, e0: np.ndarray,
+                    e1: np.ndarray) -> np.ndarray:
     """u at arc length ``s`` in interval ``k`` of a ``table``-interval arc-length table.
 
-    ``s0, s1`` are the table's s at the interval's edges and ``d0, d1`` its ds/du there;
-    s(u) is their cubic Hermite interpolant, inverted by four clipped Newton steps. Shared
-    by ``Blend.parameter`` and the sampler's batched blends, so both give the same floats.
+    ``s0, s1`` are the table's s at the interval's edges, ``d0, d1`` its ds/du and
+    ``e0, e1`` its d2s/du2 there; s(u) is their quintic Hermite interpolant, inverted by
+    four clipped Newton steps. It matches s, ds/du and d2s/du2 at every edge, so u(s) is
+    C2 there: the path speed it gives, |dC/du| du/ds, is 1 to O(h^5) and its first two
+    derivatives in s are continuous and O(h^4) and O(h^3), where a cubic Hermite's second
+    derivative steps at every edge (O(h^2): a jerk of 3 v a d2(du/ds) that showed as
+    7e-4 J on a 13 mm blend, 128 intervals, at 160 mm/s). Shared by ``Blend.parameter``
+    and the sampler's batched blends, so both give the same floats.
     """
     h = 1.0 / table
     m0, m1 = d0 * h, d1 * h
-    # s(x) = s0 + m0 x + c2 x^2 + c3 x^3 for x in [0, 1] across the interval
-    c2 = 3.0 * (s1 - s0) - 2.0 * m0 - m1
-    c3 = 2.0 * (s0 - s1) + m0 + m1
+    n0, n1 = e0 * (h * h), e1 * (h * h)
     width = s1 - s0
+    # s(x) = s0 + m0 x + n0 / 2 x^2 + c3 x^3 + c4 x^4 + c5 x^5 for x in [0, 1]
+    c2 = 0.5 * n0
+    c3 = 10.0 * width - 6.0 * m0 - 4.0 * m1 - 1.5 * n0 + 0.5 * n1
+    c4 = -15.0 * width + 8.0 * m0 + 7.0 * m1 + 1.5 * n0 - n1
+    c5 = 6.0 * width - 3.0 * m0 - 3.0 * m1 - 0.5 * n0 + 0.5 * n1
     x = np.divide(s - s0, width, out=np.zeros_like(s), where=width > 0)
     for _ in range(4):
-        f = s0 + x * (m0 + x * (c2 + x * c3)) - s
-        slope = m0 + x * (2.0 * c2 + 3.0 * x * c3)
+        f = s0 + x * (m0 + x * (c2 + x * (c3 + x * (c4 + x * c5)))) - s
+        slope = m0 + x * (2.0 * c2 + x * (3.0 * c3 + x * (4.0 * c4 + 5.0 * x * c5)))
         x = np.clip(x - np.divide(f, slope, out=np.zeros_like(f), where=slope > 0), 0.0, 1.0)
     return (k + x) * h
 
@@ -329,23 +339,30 @@ class Blend:
         return _bernstein(len(ctrl) - 1, u) @ ctrl
 
     def _arc_table(self):
-        """s at the ``_TABLE`` + 1 edges in u and ds/du there, built when first sampled;
-        scaled (by ~1e-12) so that its last entry is ``length`` exactly."""
+        """s at the ``_TABLE`` + 1 edges in u, and ds/du and d2s/du2 there, built when
+        first sampled; s scaled (by ~1e-12) so that its last entry is ``length`` exactly."""
         if self._table is None:
             speed = np.linalg.norm(_NODE_BASIS @ self._derivs[0], axis=1)
             pieces = (speed * _NODE_WEIGHTS).reshape(_TABLE, -1).sum(axis=1)
             s_grid = np.concatenate(([0.0], np.cumsum(pieces)))
             s_grid *= self.length / s_grid[-1]
-            self._table = (s_grid, np.linalg.norm(_EDGE_BASIS @ self._derivs[0], axis=1))
+            d1, d2 = _EDGE_BASIS @ self._derivs[0], _EDGE_BASIS_2 @ self._derivs[1]
+            slope = np.linalg.norm(d1, axis=1)
+            # d2s/du2 = (C' . C'') / |C'|
+            bend = np.divide((d1 * d2).sum(axis=1), slope, out=np.zeros_like(slope),
+                             where=slope > 0)
+            self._table = (s_grid, slope, bend)
         return self._table
 
     def parameter(self, s: np.ndarray) -> np.ndarray:
-        """u(s): the cubic Hermite interpolant of s(u) through the table (exact arc length
-        and ds/du at each of its ``_TABLE`` + 1 edges), inverted by Newton's method."""
-        s_grid, ds_du = self._arc_table()
+        """u(s): the quintic Hermite interpolant of s(u) through the table (exact arc
+        length, ds/du and d2s/du2 at each of its ``_TABLE`` + 1 edges), inverted by
+        Newton's method."""
+        s_grid, ds_du, d2s = self._arc_table()
         s = np.clip(np.asarray(s, dtype=float), 0.0, self.length)
         k = np.clip(np.searchsorted(s_grid, s, side="right") - 1, 0, _TABLE - 1)
-        return hermite_inverse(s, k, s_grid[k], s_grid[k + 1], ds_du[k], ds_du[k + 1], _TABLE)
+        return hermite_inverse(s, k, s_grid[k], s_grid[k + 1], ds_du[k], ds_du[k + 1], _TABLE,
+                               d2s[k], d2s[k + 1])
 
     # -- the segment interface -------------------------------------------------------------
     def point(self, s: np.ndarray) -> np.ndarray:

@@ -431,8 +431,9 @@ def _blend_points(blends: list[Blend], which: np.ndarray, s: np.ndarray,
     with the control points is made per blend, as ``Blend._eval`` makes it.
     """
     tables = [b._arc_table() for b in blends]
-    grids = np.stack([grid for grid, _ in tables])
-    slopes = np.stack([slope for _, slope in tables])
+    grids = np.stack([grid for grid, _, _ in tables])
+    slopes = np.stack([slope for _, slope, _ in tables])
+    bends = np.stack([bend for _, _, bend in tables]).ravel()
     lengths = np.array([b.length for b in blends])[which]
     width_of_table = grids.shape[1]
     table = width_of_table - 1
@@ -442,7 +443,8 @@ def _blend_points(blends: list[Blend], which: np.ndarray, s: np.ndarray,
     base = which * width_of_table
     k = np.clip(_count_at_most(g, base, width_of_table, sq) - 1, 0, table - 1)
     flat = base + k
-    u = hermite_inverse(sq, k, g[flat], g[flat + 1], dg[flat], dg[flat + 1], table)[:, None]
+    u = hermite_inverse(sq, k, g[flat], g[flat + 1], dg[flat], dg[flat + 1], table,
+                        bends[flat], bends[flat + 1])[:, None]
     degree = len(blends[0].control) - 1
     i = np.arange(degree + 1)
     coef = np.array([math.comb(degree, c) for c in i], dtype=float)

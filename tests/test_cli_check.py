@@ -158,3 +158,61 @@ def test_a_file_without_the_time_and_position_columns_is_an_input_error(tmp_path
                                          ("1.2345E-06", 10), ("3e2", 0), ("0.1234567891", 10)])
 def test_decimal_places_are_read_from_plain_and_exponent_notation(cell, places):
     assert _decimals(cell) == places
+
+
+def test_the_path_snap_is_held_against_the_embedded_default_limit(part_csv, tmp_path):
+    f = findings(run("check", part_csv, "--json"))
+    # jounce's own plan keeps the resultant snap within S (planner.junction, planner.caps)
+    assert f["path snap"]["limit"] == 1e6 and not f["path snap"]["violated"]
+    assert f["path snap"]["largest"] > 0.99e6
+    # no machine file: no axis limits, as for the acceleration and jerk
+    assert f["x snap"]["limit"] is None and f["x acceleration"]["limit"] is None
+    row = 5000
+
+    def edit(lines):
+        cells = lines[row + 1].split(",")
+        cells[2] = f"{float(cells[2]) + 1e-6:.10f}"
+        lines[row + 1] = ",".join(cells)
+        return lines
+
+    f = findings(run("check", _rewrite(part_csv, tmp_path / "snap.csv", edit), "--json"))
+    # a 1e-6 mm step seen by the fourth difference: 6e-6 / h^4 = 6e6 mm/s^4
+    assert f["path snap"]["violated"]
+    assert f["path snap"]["largest"] == pytest.approx(6e6, rel=0.2)
+    assert not f["path acceleration"]["violated"]
+    # the family that does not limit the snap does not hold it
+    assert run("check", part_csv, "--profile", "scurve", "--json").exit_code == 0
+
+
+def _reversal_csv(path: Path, bump: float = 0.0) -> Path:
+    """A trapezoid stop at a reversal half-way between two samples: x = -A/2 (t - ts)^2,
+    feed A |t - ts|, tangential acceleration -A then +A, A = 1000, h = 1 ms, ts = 2.5 h.
+    The feed of rows 2 and 3 is A h / 2 each while the positions there are equal."""
+    A, h, ts = 1000.0, 1e-3, 2.5e-3
+    rows = ["t,x,y,z,feed,accel"]
+    for k in range(7):
+        t = k * h
+        feed = A * abs(t - ts) + (bump if k == 3 else 0.0)
+        rows.append(f"{t:.12f},{-0.5 * A * (t - ts) ** 2:.12f},0,0,{feed:.12f},"
+                    f"{-A if t < ts else A:.12f}")
+    path.write_text("\n".join(rows) + "\n")
+    return path
+
+
+def test_a_trapezoid_stop_at_a_corner_between_samples_is_within_the_feed_allowance(tmp_path):
+    # mean feed A h / 2 over the period of the stop, chord 0: the gap is A h / 2 = 0.5 mm/s,
+    # twice the A h / 4 that the trapezoid rule alone may be off by (cli.check._feed_gap)
+    result = run("check", _reversal_csv(tmp_path / "rev.csv"), "--profile", "trapezoid",
+                 "--json")
+    f = findings(result)
+    assert result.exit_code == 0, [q for q, v in f.items() if v["violated"]]
+    gap = f["feed column vs positions"]
+    assert gap["largest"] == pytest.approx(0.5, rel=1e-9)
+    assert gap["limit"] == pytest.approx(0.5, rel=1e-6)
+    # a feed column off by 0.1 mm/s more there is caught; the continuous families keep
+    # A h / 4
+    bumped = _reversal_csv(tmp_path / "bump.csv", bump=0.1)
+    assert findings(run("check", bumped, "--profile", "trapezoid", "--json"))[
+        "feed column vs positions"]["violated"]
+    smooth = findings(run("check", tmp_path / "rev.csv", "--profile", "scurve", "--json"))
+    assert smooth["feed column vs positions"]["violated"]

@@ -80,17 +80,21 @@ jerk is high (|a| <= A - j^2 / (2 Q)).
 
 Knots. Where a cubic is only C2, p3 jumps by D and the jerk by v^3 D, which the fourth
 differences of the sampled positions show as up to (2/3) v^3 |D| / T (``planner.junction``;
-knots within four periods of each other add up, ``_window_jumps``). Each piece keeps a
-share of the snap limits free for this (``snap_reserve``, ``_reserve``): what the jumps at
-its inner knots and at its two ends need at its feed cap, at most ``KNOT_SNAP_SHARE``, and
-``planner.caps.KINK_SNAP_SHARE`` at least at the curve's two ends; a piece with no knot
-keeps nothing. A knot whose D would slow the feed below the limit curve at
-``KNOT_SNAP_SHARE`` becomes a cut between two pieces, so that only the junction there slows
-(``junction_feed`` counts the jump, within the smaller reserve of the two pieces); at the
-knots left inside a piece the cap keeps (2/3) v^3 |D| / T within the reserve. On the
-butterfly (rest to rest, the embedded limits) the smooth family takes 15.93 s (13.63 s
-with the snap unbounded; 17.52 s with fixed shares of S and the pieces' maxima) and its
-sampled fourth differences stay within 0.91 S.
+knots within four periods of each other add up, ``_window_jumps``). A knot whose D would
+slow the feed below the limit curve at ``KNOT_SNAP_SHARE`` S becomes a cut between two
+pieces, so that only the junction there slows (``junction_feed`` counts the jump). Each
+piece keeps shares of the snap limits free (``_reserve``): ``knot_reserve`` on its whole
+length for the knots left inside it (what they need at its feed cap, at most
+``KNOT_SNAP_SHARE``; the cap keeps (2/3) v^3 |D| / T within it), and ``end_share`` within
+four periods of its ends for its junctions (what their kicks need, at most
+``END_SNAP_SHARE``): there every profile has zero acceleration and jerk, so the snap is
+little more than the tangential snap cap, which is offered only as much as leaves that
+share free. A junction may then take all that the snap near both pieces' ends leaves
+(``snap_reserve``, which ``planner.junction`` reads), usually more than the kick needs; a
+piece with no knot keeps nothing on its length. On the butterfly (rest to rest, the
+embedded limits) the smooth family takes 15.48 s (13.63 s with the snap unbounded;
+17.52 s with fixed shares of S and the pieces' maxima) and its sampled fourth
+differences stay within 0.91 S.
 
 A point where dC/du = 0 (a repeated control point at a curve end, as LinuxCNC's G5.2
 example writes) has unbounded curvature, so v_lim tends to 0 there (like s^(1/4) for a
@@ -123,6 +127,11 @@ RATIO = 2.0
 # Largest share of every snap limit a piece keeps free for the jerk steps at its knots
 # and junctions (``NurbsPiece.snap_reserve``, ``_reserve``).
 KNOT_SNAP_SHARE = 0.3
+# Largest share of every snap limit kept free near a piece's ends for its junctions'
+# kicks (``NurbsPiece.end_share``, ``_reserve``).
+END_SNAP_SHARE = 0.3
+# Kicks below this share of the snap limits come from jumps of rounding size (``_reserve``).
+_ROUNDING_SHARE = 1e-9
 # Share of every snap limit the snap at constant feed, |p4| v^4, may take on the limit
 # curve (``_snap_admissible``): what is left goes to the profile's feed changes.
 LIMIT_SNAP_SHARE = 0.175
@@ -332,8 +341,14 @@ class NurbsPiece:
     # per interval between consecutive samples of the piece, the larger of its two ends'
     # (k, 3 k |k'|, |p3 normal|, |p4 normal|), shape (m, 4) (``_snap_split``)
     shape: np.ndarray | None = field(default=None, repr=False)
-    # share of every snap limit kept for the jerk steps at the piece's knots and ends
-    # (``planner.junction`` reads it; ``_reserve``)
+    # the largest sum of |p3 jump| over the inner knots within four periods of either end
+    end_knot_jump: float = 0.0
+    # shares of every snap limit (``_reserve``): kept free on the whole piece for the jerk
+    # steps at its inner knots; kept free near its ends for the kicks of its junctions
+    # (the profile's tangential snap offers are held to it there); and what its junctions
+    # may take, read by ``planner.junction``
+    knot_reserve: float = KNOT_SNAP_SHARE
+    end_share: float = KNOT_SNAP_SHARE
     snap_reserve: float = KNOT_SNAP_SHARE
     kind: str = field(default="nurbs", init=False)
     rapid: bool = field(default=False, init=False)
@@ -454,9 +469,10 @@ def nurbs_caps(piece: NurbsPiece, limits: Limits) -> Caps:
     curve is not known exactly and only the maxima bound the feed.
 
     Snap (smooth family): at the piece's inner knots, where p3 jumps by D, the jerk steps
-    by v^3 D, and the feed keeps (2/3) v^3 |D| / T within the piece's ``snap_reserve`` of
+    by v^3 D, and the feed keeps (2/3) v^3 |D| / T within the piece's ``knot_reserve`` of
     every snap limit (``planner.junction``'s snap kick); the snap of the profile on the
-    curve, tangential and normal, stays within the rest (``_snap_split``).
+    curve, tangential and normal, stays within the rest (``_snap_split``), and near the
+    piece's ends within what its ``end_share`` leaves.
     """
     pairs, axis_feed, snap = _pairs(limits)
     vc = _cap_feed(piece, limits, pairs, axis_feed)
@@ -465,24 +481,30 @@ def nurbs_caps(piece: NurbsPiece, limits: Limits) -> Caps:
     accel, jerk = _tangential_room(piece, vc, pairs)
     if not piece.snap_limited:
         return Caps(vc, accel, jerk, snap)
-    R = (1.0 - piece.snap_reserve) * snap
+    R = (1.0 - piece.knot_reserve) * snap
     if not math.isfinite(R):
         return Caps(vc, accel, jerk, snap)
+    if limits != piece.limits:
+        # ``snap_reserve`` was fitted to the caps under the split's limits: under others
+        # only the knot reserve is known to be free everywhere on the piece
+        piece.snap_reserve = min(piece.snap_reserve, piece.knot_reserve)
     shape = piece.shape if piece.shape is not None else _shape_bound(piece)
-    split = _snap_split(shape, vc, accel, jerk, R)
+    ends = (piece.period, (1.0 - piece.end_share) * snap)
+    split = _snap_split(shape, vc, accel, jerk, R, ends)
     if split is None:
         # only with other limits than the piece was split with (the limit curve keeps
         # |p4| v^4 within LIMIT_SNAP_SHARE of S): the highest feed where something fits
         lo, hi = 0.0, vc
         while hi - lo > 1e-12 * hi:
             mid = 0.5 * (lo + hi)
-            if _snap_split(shape, mid, *_tangential_room(piece, mid, pairs), R) is None:
+            if _snap_split(shape, mid, *_tangential_room(piece, mid, pairs), R, ends) is None:
                 hi = mid
             else:
                 lo = mid
         vc = lo
         accel, jerk = _tangential_room(piece, vc, pairs)
-        split = _snap_split(shape, vc, accel, jerk, R) or (0.0, 0.0, SNAP_OFFERS[0] * R)
+        split = _snap_split(shape, vc, accel, jerk, R, ends) or \
+            (0.0, 0.0, SNAP_OFFERS[0] * R)
     return Caps(vc, *split)
 
 
@@ -538,8 +560,8 @@ def _snap_terms(shape: np.ndarray, v: float) -> tuple[np.ndarray, ...]:
                                             6.0 * n3 * v2, n4 * v4))
 
 
-def _snap_split(shape: np.ndarray, v: float, accel: float, jerk: float,
-                R: float) -> tuple[float, float, float] | None:
+def _snap_split(shape: np.ndarray, v: float, accel: float, jerk: float, R: float,
+                ends: tuple[float, float] | None = None) -> tuple[float, float, float] | None:
     """(A, J, Q): the tangential acceleration, jerk and snap caps at feed cap ``v`` that
     keep the resultant snap, sqrt(tangential^2 + normal^2) (``_snap_terms``), within ``R``
     on every row of the piece's ``shape``; None where nothing fits.
@@ -556,7 +578,8 @@ def _snap_split(shape: np.ndarray, v: float, accel: float, jerk: float,
     fits (bisection; every value kept is one that fits); of these, the caps with the
     fastest feed change by ``CHANGE_SHARE`` v are taken. No share is fixed beforehand: a
     straight stretch gives the snap all of R, a tight bend gives the acceleration and
-    jerk what they need there."""
+    jerk what they need there. ``ends`` (period T, room): only offers whose snap near a
+    run boundary (``_near_end_snap``) is within room are made, if any is."""
     c_ta, t_0, c_nj, c_na2, c_na, n_0 = _snap_terms(shape, v)
     Q = np.array(SNAP_OFFERS)[:, None, None] * R
     bands = np.arange(_JERK_BANDS, dtype=float)[None, :, None]
@@ -580,6 +603,12 @@ def _snap_split(shape: np.ndarray, v: float, accel: float, jerk: float,
         hi = np.where(good, hi, mid)
     lam = np.where(whole, 1.0, lo)
     lam[~fits(np.zeros_like(lo))] = 0.0
+    if ends is not None:
+        near = np.array([_near_end_snap(shape, v, share * R, ends[0]) for share in SNAP_OFFERS])
+        if (near <= ends[1]).any():
+            lam[near > ends[1]] = 0.0
+        else:
+            lam[1:] = 0.0  # the smallest offer leaves the most
     best = None
     for share, x in zip(SNAP_OFFERS, lam):
         if x <= 0.0:
@@ -593,6 +622,19 @@ def _snap_split(shape: np.ndarray, v: float, accel: float, jerk: float,
     return None if best is None else best[1]
 
 
+def _near_end_snap(shape: np.ndarray, v: float, Q: float, period: float) -> float:
+    """Bound on the snap within four periods of a run boundary of a piece of ``shape``
+    (feed <= ``v``, tangential snap <= ``Q``): a profile leaves and reaches a boundary
+    with zero acceleration and jerk, so there |j| <= 4 T Q and |a| <= 8 T^2 Q, which the
+    bounds of ``_snap_terms`` take (what the fourth differences spanning the boundary
+    see besides its kick)."""
+    c_ta, t_0, c_nj, c_na2, c_na, n_0 = (x[0, 0] for x in _snap_terms(shape, v))
+    j, a = 4.0 * period * Q, 8.0 * period * period * Q
+    tangential = Q + c_ta * a + t_0
+    normal = c_nj * j + (c_na2 * a + c_na) * a + n_0
+    return float(np.sqrt(tangential * tangential + normal * normal).max())
+
+
 def _shape_bound(piece: NurbsPiece) -> np.ndarray:
     """A one-row ``shape`` from the piece's maxima (|p3|, |p4| bound their normal parts),
     for a piece made without its samples."""
@@ -603,10 +645,10 @@ def _shape_bound(piece: NurbsPiece) -> np.ndarray:
 
 def _knot_feed(piece: NurbsPiece, limits: Limits) -> float:
     """Highest feed at which the jerk steps at the piece's inner knots, v^3 D, show in the
-    fourth differences as at most the piece's ``snap_reserve`` of the path's and every
+    fourth differences as at most the piece's ``knot_reserve`` of the path's and every
     limited axis's snap limit (``_jump_feed``)."""
     return _jump_feed(piece.knot_jump, piece.knot_jump_axes, limits, piece.period,
-                      piece.snap_reserve)
+                      piece.knot_reserve)
 
 
 def _jump_feed(jump: float, jump_axes, limits: Limits, period: float,
@@ -899,33 +941,48 @@ def _interval_maxima(shape: np.ndarray, first: int, last: int) -> np.ndarray:
 
 
 def _window_jumps(knots: np.ndarray, knot_s: np.ndarray, jumps: np.ndarray, u0: float,
-                  u1: float, window: float) -> tuple[float, np.ndarray]:
+                  u1: float, s0: float, s1: float,
+                  window: float) -> tuple[float, np.ndarray, float]:
     """The largest sum of |p3 jump| (and per axis) over the knots of [u0, u1] (its ends
     included) within ``window`` of arc length around one inner knot: two jerk steps that
-    close show in one fourth difference together."""
+    close show in one fourth difference together; and the largest sum of |p3 jump| over
+    the inner knots within ``window`` of either end (at arc lengths ``s0``, ``s1``)."""
     inside = (knots >= u0) & (knots <= u1)
     inner = np.flatnonzero((knots > u0) & (knots < u1))
     if inner.size == 0:
-        return 0.0, np.zeros(3)
+        return 0.0, np.zeros(3), 0.0
     norms = np.linalg.norm(jumps, axis=1)
     jump, axes = 0.0, np.zeros(3)
     for i in inner:
         near = inside & (np.abs(knot_s - knot_s[i]) <= window)
         jump = max(jump, float(norms[near].sum()))
         axes = np.maximum(axes, np.abs(jumps[near]).sum(axis=0))
-    return jump, axes
+    at_ends = max(float(norms[inner][np.abs(knot_s[inner] - end) <= window].sum())
+                  for end in (s0, s1))
+    return jump, axes, at_ends
 
 
 def _reserve(pieces: list[NurbsPiece], limits: Limits) -> None:
-    """Each piece's ``snap_reserve``: the share of the snap limits its knot and junction
-    kicks take at its feed cap (before the snap bounds), at most ``KNOT_SNAP_SHARE``, and
-    that much at the curve's two ends (where it meets other blocks, as before).
+    """Each piece's ``knot_reserve``, ``end_share`` and ``snap_reserve`` (shares of the snap
+    limits, against the smallest of the path's and the limited axes').
 
-    At a knot inside the piece the kick (2/3) v^3 |D| / T is then within the reserve at
-    every feed up to the cap (``_knot_feed`` caps the feed where ``KNOT_SNAP_SHARE`` is
-    not enough); at the junction of two pieces ``planner.junction`` keeps the kick within
-    the smaller reserve, which, each covering its own cap, costs no feed below the lower
-    cap. The rest of every snap limit goes to the profile (``_snap_split``)."""
+    ``knot_reserve``: what the kicks at its inner knots, (2/3) v^3 |D| / T, take at its
+    feed cap before the snap bounds (v0), at most ``KNOT_SNAP_SHARE``; ``_knot_feed``
+    caps the feed where that is not enough. The profile's snap stays within the rest on
+    the whole piece (``_snap_split``).
+
+    ``end_share``: what the kicks of its two junctions (``planner.junction.kicks``) need
+    at v0, at most ``END_SNAP_SHARE`` (at least ``planner.caps.KINK_SNAP_SHARE`` at the
+    curve's ends, which meet other blocks); the profile's tangential snap is offered only
+    as much as leaves it free within four periods of the piece's ends
+    (``_near_end_snap``), where every profile has zero acceleration and jerk.
+
+    ``snap_reserve``, what ``planner.junction`` lets a junction of the piece take: all
+    that the snap near its ends (``_near_end_snap`` with its caps) and the kicks of inner
+    knots within four periods of an end leave, so a junction's kick, within the smaller
+    of its two pieces', and the snap on either side stay within S together. Two pieces
+    with equal caps may share one run (``planner.lookahead``), crossing the junction at
+    speed with any acceleration and jerk: theirs is then at most their knot reserves."""
     pairs, axis_feed, snap = _pairs(limits)
     if not math.isfinite(snap) or not pieces:
         return
@@ -933,12 +990,10 @@ def _reserve(pieces: list[NurbsPiece], limits: Limits) -> None:
     T = pieces[0].period
     for i, piece in enumerate(pieces):
         v = _cap_feed(piece, limits, pairs, axis_feed)
-        # where the curve meets another block, that block's own share (a line's, an arc's)
-        need = KINK_SNAP_SHARE if i == 0 or i == len(pieces) - 1 else 0.0
         jumps = [piece.knot_jump] + [float(d) for d, axis in zip(piece.knot_jump_axes,
                                                                  limits.axes) if axis.limited]
-        for d, S in zip(jumps, budgets):
-            need = max(need, _N3_PEAK * d * v ** 3 / (T * S))
+        inner = max(_N3_PEAK * d * v ** 3 / (T * S) for d, S in zip(jumps, budgets))
+        ends = KINK_SNAP_SHARE if i == 0 or i == len(pieces) - 1 else 0.0
         for before, after in [(pieces[j], pieces[j + 1]) for j in (i - 1, i)
                               if 0 <= j < len(pieces) - 1]:
             turn, bend = turn_and_bend(before, after)
@@ -949,9 +1004,35 @@ def _reserve(pieces: list[NurbsPiece], limits: Limits) -> None:
             for (t_n, b_n, d_n), S in zip(parts, budgets):
                 if np.ndim(t_n):
                     t_n, b_n, d_n = (float(np.linalg.norm(x)) for x in (t_n, b_n, d_n))
-                need = max(need, kicks(t_n, b_n, v, T, d_n)[2] / S)
+                ends = max(ends, kicks(t_n, b_n, v, T, d_n)[2] / S)
         # a hair above the need: the junction's own root finding rounds down
-        piece.snap_reserve = min(KNOT_SNAP_SHARE, need * (1.0 + 1e-6))
+        piece.knot_reserve = min(KNOT_SNAP_SHARE, inner * (1.0 + 1e-6))
+        piece.end_share = min(END_SNAP_SHARE, ends * (1.0 + 1e-6))
+    caps = [piece.caps(limits) for piece in pieces]
+    # Pieces with equal caps may share one run: a real jump between them is then kept free
+    # on both pieces' whole length, as for an inner knot.
+    for i in range(len(pieces) - 1):
+        a, b = pieces[i], pieces[i + 1]
+        if caps[i] == caps[i + 1] and min(a.end_share, b.end_share) >= _ROUNDING_SHARE:
+            for j, piece in ((i, a), (i + 1, b)):
+                if piece.knot_reserve < piece.end_share:
+                    piece.knot_reserve = piece.end_share
+                    piece._caps = None
+                    caps[j] = piece.caps(limits)
+    for piece, c in zip(pieces, caps):
+        shape = piece.shape if piece.shape is not None else _shape_bound(piece)
+        near = min(_near_end_snap(shape, c.feed, c.snap, T), (1.0 - piece.knot_reserve) * snap)
+        kick = _N3_PEAK * piece.end_knot_jump * c.feed ** 3 / T
+        piece.snap_reserve = max(0.0, 1.0 - (near + kick) / snap) * (1.0 - 1e-9)
+    for (a, ca), (b, cb) in zip(zip(pieces, caps), zip(pieces[1:], caps[1:])):
+        if ca == cb:
+            share = min(a.knot_reserve, b.knot_reserve)
+            need = min(a.end_share, b.end_share)
+            if need < _ROUNDING_SHARE:
+                # a jump of rounding size (a cut inside a knot span): its kick, below
+                # 1e-9 S, may come on top of the snap without a stop there
+                share = max(share, need)
+            a.snap_reserve, b.snap_reserve = min(a.snap_reserve, share), min(b.snap_reserve, share)
 
 
 def split(segment: Nurbs, limits: Limits, period: float,
@@ -991,13 +1072,16 @@ def split(segment: Nurbs, limits: Limits, period: float,
                    else curve.derivatives(np.array([u1]), 0, left=True)[0, 0])
             s0 = pieces[-1].s1 if pieces else 0.0
             s1 = curve.length if u1 >= curve.knots[-1] else float(s1)
-            jump, jump_axes = _window_jumps(knots, knot_s, jumps, u0, u1, window)
+            jump, jump_axes, end_jump = _window_jumps(
+                knots, knot_s, jumps, u0, u1, float(curve.arc_length(np.array([u0]))[0]),
+                s1, window)
             pieces.append(NurbsPiece(
                 segment, u0, u1, s0, s1, previous_end, end,
                 float(pts.k[sl].max()), float(pts.kp[sl].max()), float(pts.kt[sl].max()),
                 float(pts.v[sl].min()), limits, period, chord_tol,
                 max_third=_finite_max(m3[sl]), max_fourth=_finite_max(m4[sl]),
-                knot_jump=jump, knot_jump_axes=jump_axes, snap_limited=snap,
+                knot_jump=jump, knot_jump_axes=jump_axes, end_knot_jump=end_jump,
+                snap_limited=snap,
                 shape=_interval_maxima(shape, first, last) if snap else None))
             previous_end = end
     if snap:

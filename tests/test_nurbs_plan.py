@@ -10,7 +10,7 @@ plans (F = 6000 mm/min, A = 1000, J = 30000, S = 1e6, 1 ms, chord 0.001 mm) took
 (the normal parts of the fourth derivative with the curve's p3 and p4, and the jerk steps
 at the knots, ``planner.nurbs``) with fixed shares of S and the pieces' maxima made the
 smooth family's 17.518 s; from the pieces' samples, with the tangential and normal parts
-apart and the knot reserve each piece needs, 15.931 s. The scurve and the trapezoid do
+apart and the knot and junction reserves each piece needs, 15.480 s. The scurve and the trapezoid do
 not limit the snap and keep theirs.
 """
 
@@ -35,7 +35,7 @@ SAMPLE = Path(__file__).resolve().parent.parent / "samples" / "butterfly_g06_2.n
 LIMITS = Limits(feed=10000 / 60, accel=1000.0, jerk=30000.0, snap=1e6)
 PERIOD, CHORD = 0.001, 0.001
 # cycle times measured when this was written (s); a change that loses more than 1 ms fails
-CYCLE = {"smooth": 15.9308, "scurve": 12.4389, "trapezoid": 11.1922}
+CYCLE = {"smooth": 15.4799, "scurve": 12.4389, "trapezoid": 11.1922}
 
 
 @pytest.fixture(scope="module")

@@ -83,8 +83,8 @@ def test_butterfly_with_axis_snap_limits_keeps_every_axis_within_its_own():
 def test_butterfly_cycle_time_improves_on_the_fixed_shares():
     [seg] = _curves(SAMPLES / "butterfly_g06_2.nc")
     plan = trajectory.plan([seg], DEFAULT, "smooth", period=T)
-    # 17.518 s with fixed shares of S from the pieces' maxima; 15.931 s measured
-    assert plan.duration <= 15.95
+    # 17.518 s with fixed shares of S from the pieces' maxima; 15.480 s measured
+    assert plan.duration <= 15.50
     assert plan.duration >= 13.6  # no faster than with the snap unbounded (13.633 s)
 
 
@@ -161,23 +161,32 @@ def test_a_profile_within_a_snap_cap_keeps_the_acceleration_below_its_cap_less_j
         assert np.max(np.abs(a) + j * j / (2 * Q)) <= A * (1 + 1e-9)
 
 
-def test_a_piece_without_knots_keeps_no_snap_reserve_and_the_ends_keep_the_kink_share():
+def test_pieces_keep_the_snap_reserves_their_knots_and_junctions_need():
     from planner.junction import jump_of_third
+    from planner.nurbs import END_SNAP_SHARE, _near_end_snap
 
     [seg] = _curves(SAMPLES / "butterfly_g06_2.nc")
     pieces = split(seg, DEFAULT, T)
-    assert max(p.snap_reserve for p in pieces) <= KNOT_SNAP_SHARE
-    assert pieces[0].snap_reserve >= 0.1 and pieces[-1].snap_reserve >= 0.1
+    S = DEFAULT.snap
+    assert pieces[0].end_share >= 0.1 and pieces[-1].end_share >= 0.1
     free = 0
-    for before, piece, after in zip(pieces, pieces[1:-1], pieces[2:]):
-        jumps = np.linalg.norm(jump_of_third(before, piece)) + \
-            np.linalg.norm(jump_of_third(piece, after))
-        # a cut inside a knot span leaves a jump of rounding (1e-15 1/mm^2)
-        if piece.knot_jump == 0.0 and jumps < 1e-9:
-            assert piece.snap_reserve < 1e-9
+    for i, piece in enumerate(pieces):
+        assert 0.0 <= piece.knot_reserve <= KNOT_SNAP_SHARE
+        assert 0.0 <= piece.end_share <= END_SNAP_SHARE
+        if piece.knot_jump == 0.0:
+            assert piece.knot_reserve == 0.0  # nothing kept on the piece's length
             free += 1
-        elif jumps > 1e-6:
-            assert piece.snap_reserve > 1e-6
+        # a junction's share and the snap near the piece's ends fit within S together
+        caps = piece.caps(DEFAULT)
+        near = _near_end_snap(piece.shape, caps.feed, caps.snap, T)
+        assert piece.snap_reserve * S + near <= S * (1 + 1e-12)
+        # the tangential snap offer leaves the end share free there
+        assert near <= (1.0 - piece.end_share) * S * (1 + 1e-12)
+        if 0 < i < len(pieces) - 1:
+            jumps = np.linalg.norm(jump_of_third(pieces[i - 1], piece)) + \
+                np.linalg.norm(jump_of_third(piece, pieces[i + 1]))
+            if jumps > 1e-6:
+                assert piece.end_share > 1e-6
     assert free > 20
 
 

@@ -194,7 +194,7 @@ def test_only_the_last_piece_carries_exact_stop():
 
 def test_junctions_inside_a_smooth_curve_are_tangent_and_curvature_continuous():
     from planner.junction import junction_feed, turn_and_bend
-    from planner.nurbs import KNOT_SNAP_SHARE
+    from planner.nurbs import END_SNAP_SHARE
 
     _, pieces = pieces_of("butterfly")
     at_knots = binding = 0
@@ -203,8 +203,9 @@ def test_junctions_inside_a_smooth_curve_are_tangent_and_curvature_continuous():
         assert not turn.any() and not bend.any()
         # only the third derivative may jump (a cubic is C2 at a simple knot): the jerk
         # steps by v^3 |jump|, which shows as (2/3) v^3 |jump| / T in the fourth
-        # differences, kept within the smaller snap reserve of the two pieces, which
-        # each cover the jump at their own feed cap up to KNOT_SNAP_SHARE
+        # differences, kept within the smaller snap reserve of the two pieces (what the
+        # snap near their ends leaves, at least the end share each keeps free for the
+        # jump at its own feed cap, up to END_SNAP_SHARE)
         jump = float(np.linalg.norm(b.third_vector(False) - a.third_vector(True)))
         v = junction_feed(a, b, LIMITS, PERIOD)
         caps = min(a.caps(LIMITS).feed, b.caps(LIMITS).feed)
@@ -215,10 +216,11 @@ def test_junctions_inside_a_smooth_curve_are_tangent_and_curvature_continuous():
         at_knots += 1
         kick = 2.0 / 3.0 * v ** 3 * jump / PERIOD
         assert kick <= share * LIMITS.snap * (1 + 1e-9)
-        if v < caps:  # the junction binds: only where the reserve could not cover it
+        assert share >= min(a.end_share, b.end_share) * (1 - 1e-6)
+        if v < caps:  # the junction binds: only where the end shares could not cover it
             binding += 1
-            assert share == KNOT_SNAP_SHARE
-            assert kick == pytest.approx(KNOT_SNAP_SHARE * LIMITS.snap, rel=1e-9)
+            assert min(a.end_share, b.end_share) == END_SNAP_SHARE
+            assert kick == pytest.approx(share * LIMITS.snap, rel=1e-9)
     assert at_knots > 10 and binding > 5
 
 

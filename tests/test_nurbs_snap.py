@@ -208,3 +208,15 @@ def test_shape_columns_are_the_normal_parts_of_p3_and_p4():
     assert np.allclose(shape[:, 0], k) and np.allclose(shape[:, 1], t4)
     assert np.allclose(shape[:, 2], n3, rtol=1e-6, atol=1e-9)
     assert np.allclose(shape[:, 3], n4, rtol=1e-6, atol=1e-9)
+
+
+def test_caps_under_other_limits_than_the_split_keep_only_the_knot_reserve_for_junctions():
+    [seg] = _curves(SAMPLES / "butterfly_g06_2.nc")
+    pieces = split(seg, DEFAULT, T)
+    fitted = [p.snap_reserve for p in pieces]
+    assert max(f - p.knot_reserve for f, p in zip(fitted, pieces)) > 0.1
+    for piece in pieces:
+        piece.caps(AXES)
+        # the junction share was fitted to the caps under DEFAULT: under AXES only what
+        # the whole piece keeps free is known to be free near its ends
+        assert piece.snap_reserve <= piece.knot_reserve

@@ -353,6 +353,8 @@ class NurbsPiece:
     kind: str = field(default="nurbs", init=False)
     rapid: bool = field(default=False, init=False)
     _caps: Caps | None = field(default=None, init=False, repr=False)
+    # the end geometry (``_end_geometry``) at the start and at the end, once evaluated
+    _ends: dict = field(default_factory=dict, init=False, repr=False)
 
     @property
     def feed(self) -> float | None:
@@ -409,6 +411,12 @@ class NurbsPiece:
         return g.curvature.reshape(shape)
 
     def _end_geometry(self, at_end: bool):
+        g = self._ends.get(at_end)
+        if g is None:
+            g = self._ends[at_end] = self._evaluate_end(at_end)
+        return g
+
+    def _evaluate_end(self, at_end: bool):
         u = self.u1 if at_end else self.u0
         # Where the curve is C2 in u (inside a knot span, or at a knot of multiplicity at
         # most degree - 2) both pieces meeting at u take the right-hand value, so that
@@ -962,6 +970,10 @@ def _window_jumps(knots: np.ndarray, knot_s: np.ndarray, jumps: np.ndarray, u0: 
     return jump, axes, at_ends
 
 
+def _norm(v: np.ndarray) -> float:
+    return math.sqrt(float(v.dot(v)))
+
+
 def _reserve(pieces: list[NurbsPiece], limits: Limits) -> None:
     """Each piece's ``knot_reserve``, ``end_share`` and ``snap_reserve`` (shares of the snap
     limits, against the smallest of the path's and the limited axes').
@@ -988,23 +1000,25 @@ def _reserve(pieces: list[NurbsPiece], limits: Limits) -> None:
         return
     budgets = [limits.snap] + [axis.snap for axis in limits.axes if axis.limited]
     T = pieces[0].period
+    # (turn, bend, p3 jump) of the path and of every limited axis, per junction
+    junctions = []
+    for before, after in zip(pieces[:-1], pieces[1:]):
+        turn, bend = turn_and_bend(before, after)
+        third = jump_of_third(before, after)
+        parts = [(_norm(turn), _norm(bend), _norm(third))]
+        parts += [(abs(float(t_i)), abs(float(b_i)), abs(float(d_i))) for t_i, b_i, d_i, axis
+                  in zip(turn, bend, third, limits.axes) if axis.limited]
+        junctions.append(parts)
     for i, piece in enumerate(pieces):
         v = _cap_feed(piece, limits, pairs, axis_feed)
         jumps = [piece.knot_jump] + [float(d) for d, axis in zip(piece.knot_jump_axes,
                                                                  limits.axes) if axis.limited]
         inner = max(_N3_PEAK * d * v ** 3 / (T * S) for d, S in zip(jumps, budgets))
         ends = KINK_SNAP_SHARE if i == 0 or i == len(pieces) - 1 else 0.0
-        for before, after in [(pieces[j], pieces[j + 1]) for j in (i - 1, i)
-                              if 0 <= j < len(pieces) - 1]:
-            turn, bend = turn_and_bend(before, after)
-            third = jump_of_third(before, after)
-            parts = [(turn, bend, third)]
-            parts += [(abs(t_i), abs(b_i), abs(d_i)) for t_i, b_i, d_i, axis
-                      in zip(turn, bend, third, limits.axes) if axis.limited]
-            for (t_n, b_n, d_n), S in zip(parts, budgets):
-                if np.ndim(t_n):
-                    t_n, b_n, d_n = (float(np.linalg.norm(x)) for x in (t_n, b_n, d_n))
-                ends = max(ends, kicks(t_n, b_n, v, T, d_n)[2] / S)
+        for j in (i - 1, i):
+            if 0 <= j < len(junctions):
+                for (t_n, b_n, d_n), S in zip(junctions[j], budgets):
+                    ends = max(ends, kicks(t_n, b_n, v, T, d_n)[2] / S)
         # a hair above the need: the junction's own root finding rounds down
         piece.knot_reserve = min(KNOT_SNAP_SHARE, inner * (1.0 + 1e-6))
         piece.end_share = min(END_SNAP_SHARE, ends * (1.0 + 1e-6))

@@ -9,8 +9,8 @@ What is checked (``h`` the sampling period, the median time step of the first ch
 
 * the time grid: every step equals ``h`` (within the time column's rounding); time
   increases;
-* per axis x, y, z (and a, b, c, the rotary axes in degrees, when the file has those
-  columns): velocity, acceleration, jerk and snap from forward differences of the
+* per axis x, y, z (and a, b, c, the rotary axes in degrees, and e, the extruder axis in
+  mm against the machine's [axis.e] limits, when the file has those columns): velocity, acceleration, jerk and snap from forward differences of the
   positions, Delta^n p / h^n (n = 1..4), against the machine file's axis limits; the path
   (resultant of x, y, z) speed, acceleration, jerk and snap likewise against the path
   limits (speed against the larger of the feed limit and the rapid rate). Where no
@@ -23,9 +23,12 @@ What is checked (``h`` the sampling period, the median time step of the first ch
 * when the file has them, the tangential columns: 0 <= feed <= limit, |accel|, |jerk|,
   |snap| within their limits, their steps between rows within limit * h (continuity), and
   the feed against the speed the positions show (during a pure-rotary move, where X, Y, Z
-  stand still, the feed is the angular speed of a, b, c together, as jounce plans it),
+  stand still, the feed is the speed of a, b, c (and e) together, as jounce plans it),
   within ``_feed_gap`` (A h / 4; A h / 2 for the trapezoid family, whose acceleration
   steps and which can stop at a corner between two samples).
+  During a move of e alone (x, y, z, a, b, c still, e moving: a 3-D printer's retract)
+  the tangential columns are e's and are held against e's limits; in a period that holds
+  the end of one move and the start of the other, their speeds may add.
 
 A forward difference Delta^n p / h^n is an average of the n-th derivative over n
 periods (with a non-negative B-spline weight), so it never exceeds the derivative's
@@ -52,7 +55,7 @@ from pathlib import Path
 import click
 import numpy as np
 
-from planner.limits import LINEAR_AXES, ROTARY_AXES, Machine
+from planner.limits import EXTRUDER_AXIS, LINEAR_AXES, ROTARY_AXES, Machine
 
 from .errors import EXIT_IO, EXIT_PROGRAM, Failure
 from .options import machine_options, pop_machine_options
@@ -60,6 +63,7 @@ from .output import format_of
 
 REQUIRED = ("t", "x", "y", "z")
 TANGENTIAL = ("feed", "accel", "jerk", "snap")
+_AUXILIARY = ROTARY_AXES + (EXTRUDER_AXIS,)  # the columns after z, when present
 _EPS = float(np.finfo(float).eps)
 _CARRY = 4  # rows kept from one chunk for the differences that reach into the next
 
@@ -177,7 +181,7 @@ class SetpointCheck:
         self._base = 0
         self._pos_scale = 0.0
         self._rot_scale = 0.0
-        self.rotary = [a for a in ROTARY_AXES if a in columns]
+        self.rotary = [a for a in _AUXILIARY if a in columns]
 
     # -- helpers
 
@@ -284,45 +288,113 @@ class SetpointCheck:
                 q = self.quantum.get(axis, 0.0)
                 allowance = (2 ** (order - 1) * q + 2 ** order * (
                     4 * _EPS * self._rot_scale + timing)) / h ** order
-                limit = getattr(lim.rotary[ROTARY_AXES.index(axis)], names[order]) \
-                    if limited else None
-                self._update(f"{axis} {names[order]}", units[order].replace("mm", "deg"),
-                             np.abs(values), limit, allowance, data)
+                limits = lim.extruder if axis == EXTRUDER_AXIS else \
+                    lim.rotary[ROTARY_AXES.index(axis)]
+                limit = getattr(limits, names[order]) if limited else None
+                unit = units[order] if axis == EXTRUDER_AXIS else units[order].replace("mm", "deg")
+                self._update(f"{axis} {names[order]}", unit, np.abs(values), limit, allowance,
+                             data)
 
-        column_limits = {"feed": max(lim.feed, lim.rapid), "accel": lim.accel, "jerk": lim.jerk,
-                         "snap": lim.snap}
-        column_units = {"feed": "mm/s", "accel": "mm/s^2", "jerk": "mm/s^3", "snap": "mm/s^4"}
-        for level, name in enumerate(TANGENTIAL, 1):
-            if name not in data:
-                continue
-            values = data[name]
-            q = self.quantum.get(name, 0.0)
-            tol = q / 2 + 4 * _EPS * column_limits[name]
-            limited = level <= top
-            self._update(f"{name} column", column_units[name], np.abs(values),
-                         column_limits[name] if limited else None, tol, data)
-            # continuity: one step of this column is at most the next limit times h
-            if level < len(TANGENTIAL) and level + 1 <= top:
-                next_limit = column_limits[TANGENTIAL[level]]
-                self._update(f"{name} column step", column_units[name], np.abs(np.diff(values)),
-                             next_limit * h, q + 8 * _EPS * column_limits[name], data)
+        self._columns(data, top)
         if "feed" in data:
             self._update("negative feed", "mm/s", np.maximum(-data["feed"], 0.0), 0.0,
                          self.quantum.get("feed", 0.0) / 2, data)
             if len(position) > 1:
-                speed = np.linalg.norm(np.diff(position, axis=0), axis=1) / h
+                xyz_speed = np.linalg.norm(np.diff(position, axis=0), axis=1) / h
+                speed = xyz_speed
                 if self.rotary:
-                    # X, Y, Z still: a pure-rotary move, whose feed is angular
+                    # X, Y, Z still: a pure-rotary move (or one of e alone), whose feed is
+                    # that of those axes; still within the rounding (an interpolation
+                    # between equal ends may round)
                     turning = np.column_stack([data[a] for a in self.rotary])
                     angular = np.linalg.norm(np.diff(turning, axis=0), axis=1) / h
-                    speed = np.where(speed == 0.0, angular, speed)
+                    still = 2.0 * (qp + 8 * _EPS * self._pos_scale) / h
+                    speed = np.where(xyz_speed <= still, angular, xyz_speed)
                 mean_feed = 0.5 * (data["feed"][1:] + data["feed"][:-1])
-                tol = _feed_gap(self.family, lim.accel, h) \
-                    + (2 * qp + 8 * _EPS * self._pos_scale) / h + self.quantum.get("feed", 0.0)
-                self._update("feed column vs positions", "mm/s", np.abs(speed - mean_feed), tol, 0.0,
+                # the trapezoid rule on the feed, and a stop at a corner (``_feed_gap``)
+                rounding = (2 * qp + 8 * _EPS * self._pos_scale) / h \
+                    + self.quantum.get("feed", 0.0)
+                deviation = np.abs(speed - mean_feed)
+                pair = np.zeros(len(deviation), dtype=bool)
+                if EXTRUDER_AXIS in data:
+                    # next to a move of e alone: the period may hold the end of one move
+                    # and the start of the other, whose path parameters add
+                    alone = self._e_alone(data)
+                    pair = alone[1:] | alone[:-1]
+                    pair[-1] = True  # the last step's move shows in the next chunk
+                    joined = np.minimum(deviation, np.abs(xyz_speed + angular - mean_feed))
+                    a_e = max(lim.accel, lim.extruder.acceleration)
+                    self._update("feed column vs positions (e alone)", "mm/s",
+                                 np.where(pair, joined, 0.0),
+                                 _feed_gap(self.family, a_e, h) + rounding, 0.0, data)
+                self._update("feed column vs positions", "mm/s", np.where(pair, 0.0, deviation),
+                             _feed_gap(self.family, lim.accel, h) + rounding, 0.0,
                              data)
 
+    def _columns(self, data: dict[str, np.ndarray], top: int, final: bool = False) -> None:
+        """The tangential columns against their limits and their continuity; during a move
+        of e alone (``_e_alone``) against e's. Which move the last row belongs to shows
+        only in the next chunk (which carries it): unless ``final``, it waits."""
+        h = self.period
+        lim = self.machine.limits
+        column_limits = {"feed": max(lim.feed, lim.rapid), "accel": lim.accel, "jerk": lim.jerk,
+                         "snap": lim.snap}
+        column_units = {"feed": "mm/s", "accel": "mm/s^2", "jerk": "mm/s^3", "snap": "mm/s^4"}
+        alone = self._e_alone(data)
+        judged = np.ones(len(alone), dtype=bool)
+        if EXTRUDER_AXIS in data and not final and len(judged):
+            judged[-1] = False
+        e = lim.extruder
+        e_limits = {"feed": max(e.velocity, e.rapid_velocity), "accel": e.acceleration,
+                    "jerk": e.jerk, "snap": e.snap}
+        for level, name in enumerate(TANGENTIAL, 1):
+            if name not in data:
+                continue
+            limited = level <= top
+            # during a move of e alone its columns are e's, within e's limits
+            for part, limits, rows in (("", column_limits, ~alone & judged),
+                                       (" (e alone)", e_limits, alone & judged)):
+                if part and not rows.any():
+                    continue
+                values = np.where(rows, data[name], 0.0)
+                q = self.quantum.get(name, 0.0)
+                tol = q / 2 + 4 * _EPS * limits[name]
+                self._update(f"{name} column{part}", column_units[name], np.abs(values),
+                             limits[name] if limited else None, tol, data)
+                # continuity: one step of this column is at most the next limit times h
+                if level < len(TANGENTIAL) and level + 1 <= top:
+                    next_limit = limits[TANGENTIAL[level]]
+                    # a step next to a row of a move of e alone is e's
+                    pair = alone[1:] | alone[:-1]
+                    steps = np.where((pair if part else ~pair) & judged[1:],
+                                     np.abs(np.diff(data[name])), 0.0)
+                    self._update(f"{name} column step{part}", column_units[name], steps,
+                                 next_limit * h, q + 8 * _EPS * limits[name], data)
+
+    def _e_alone(self, data: dict[str, np.ndarray]) -> np.ndarray:
+        """Rows of a move of e alone: those next to a step in which e moves and x, y, z
+        (and a, b, c) do not (such a move starts and ends at rest, where the rows on
+        either side of the boundary are small in both moves)."""
+        n = len(data["t"])
+        alone = np.zeros(n, dtype=bool)
+        if EXTRUDER_AXIS not in data or n < 2:
+            return alone
+        step = np.diff(data[EXTRUDER_AXIS]) != 0.0  # between row i and i + 1
+        for axis in LINEAR_AXES + tuple(a for a in self.rotary if a != EXTRUDER_AXIS):
+            # still: within the file's rounding and a few ulps (an interpolation
+            # between equal ends may round)
+            scale = self._pos_scale if axis in LINEAR_AXES else self._rot_scale
+            step &= np.abs(np.diff(data[axis])) <= self.quantum.get(axis, 0.0) + 8 * _EPS * scale
+        alone[:-1] |= step
+        alone[1:] |= step
+        return alone
+
     def result(self) -> list[Finding]:
+        if self._carry is not None and self.period is not None and \
+                EXTRUDER_AXIS in self._carry:  # the last row, which waited for the next chunk
+            self._base = self.rows - len(self._carry["t"])
+            self._columns(self._carry, {"trapezoid": 2, "scurve": 3, "smooth": 4}[self.family],
+                          final=True)
         findings = list(self.findings.values())
         if self.nonfinite is not None:
             findings.insert(0, self.nonfinite)
@@ -356,7 +428,7 @@ def check_file(path: Path, machine: Machine, rtol: float = 1e-6) -> SetpointChec
     if missing:
         raise Failure(f"{path}: no column{'s' if len(missing) > 1 else ''} {', '.join(missing)} "
                       f"(a setpoint file needs at least t, x, y, z; it has {', '.join(names)})", EXIT_IO)
-    wanted = [c for c in REQUIRED + ROTARY_AXES + TANGENTIAL + ("line",) if c in names]
+    wanted = [c for c in REQUIRED + _AUXILIARY + TANGENTIAL + ("line",) if c in names]
     check = SetpointCheck(machine, names, quantum, rtol)
     try:
         for batch in batches:
@@ -419,8 +491,9 @@ def render(path: Path, check: SetpointCheck, findings: list[Finding]) -> str:
 @machine_options
 @click.pass_context
 def check_command(ctx, setpoints, as_json, rtol, **options):
-    """Verify SETPOINTS (CSV or Parquet with at least t, x, y, z columns; feed, accel, jerk,
-    snap and line are used when present) against the limits.
+    """Verify SETPOINTS (CSV or Parquet with at least t, x, y, z columns; a, b, c, e, feed,
+    accel, jerk, snap and line are used when present) against the limits (e, the extruder
+    axis, against the machine file's [axis.e] or the default extruder limits).
 
     Checks the uniform time grid, per-axis and path velocity, acceleration and jerk from
     the positions, and the tangential columns with their continuity. Prints the largest

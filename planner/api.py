@@ -80,11 +80,14 @@ def setpoints(planned: Plan, period: float = DEFAULT_PERIOD) -> Samples:
 
     For long programs iterate ``planner.trajectory.sample(planned, period)`` instead: it
     yields chunks in bounded memory. If the program turns a rotary axis, ``rotary`` holds
-    A, B, C (degrees, (n, 3)).
+    A, B, C (degrees, (n, 3)); if it moves the extruder axis, ``extrude`` holds E (mm, (n,)).
     """
     turns = any(getattr(s, "rotary", None) is not None for b in planned.blocks
                 for s in b.segments)
-    return Samples.concat(list(_sample(planned, period, rotary=np.zeros(3) if turns else None)))
+    pushes = any(getattr(s, "extrude", None) is not None for b in planned.blocks
+                 for s in b.segments)
+    return Samples.concat(list(_sample(planned, period, rotary=np.zeros(3) if turns else None,
+                                       extrude=0.0 if pushes else None)))
 
 
 def segment_type(segment) -> str:
@@ -143,7 +146,9 @@ def segment_records(segments: Iterable) -> list[dict]:
     ``radius`` (mm); dwells ``seconds``; NURBS curves ``degree``, ``control_points``
     ([[x, y, z], ...] mm), ``weights`` and ``knots``; a move that turns rotary axes
     ``rotary`` ([[a, b, c] at the start, [a, b, c] at the end], degrees; its ``length`` and
-    ``feed`` are in degrees and deg/s when X, Y, Z stand still)."""
+    ``feed`` are in degrees and deg/s when X, Y, Z stand still); a move of the extruder
+    axis ``extrude`` ([E at the start, E at the end], mm; a move of E alone has its
+    ``length`` and ``feed`` in mm and mm/s of E)."""
     records = []
     for seg in segments:
         kind = segment_type(seg)
@@ -165,6 +170,8 @@ def segment_records(segments: Iterable) -> list[dict]:
                 record.update(plane=int(seg.plane), sweep=float(seg.sweep), radius=float(seg.radius))
             if getattr(seg, "rotary", None) is not None:
                 record["rotary"] = [_xyz(seg.rotary[0]), _xyz(seg.rotary[1])]
+            if getattr(seg, "extrude", None) is not None:
+                record["extrude"] = [float(seg.extrude[0]), float(seg.extrude[1])]
             curve = getattr(seg, "curve", None) if kind == "nurbs" else None
             if curve is not None:
                 record.update(degree=int(curve.degree),

@@ -41,8 +41,19 @@ Per-axis limits (V_i, A_i, J_i, S_i of axis i):
   ``|jerk_i| <= sqrt(rho^2 (|j| + w^2 v^3)^2 + 9 k^2 v^2 a^2)``, which bounds a, j and v
   just like the resultant above; the normal axis moves by (rise / length) s(t), exactly
   like a line. The worst angle is taken whether or not the arc passes it, so short arcs are
-  capped a little more than they need. A spiral's radius change is neglected, as in
-  ``gcode.segments.Arc.tangent``.
+  capped a little more than they need.
+* Slight spirals (an arc whose end radius r1 differs from its start radius r0, as the
+  interpreter accepts within LinuxCNC's tolerance, e.g. every arc of a program rounded to
+  four decimals) are sampled at radius R(s) = r0 + (r1 - r0) s / L. The n-th arc-length
+  derivative of an in-plane coordinate R cos(theta) is R w^n cos^(n) + n (dr / L)
+  w^(n-1) cos^(n-1) (R is linear in s): at most (r_max + n |dr| / |sweep|) w^n, against
+  the r w^n the circle's bounds use, and the extra term only trades between the cos and
+  sin parts. So every derivative of the sampled motion is at most
+  ``spiral_margin`` = (1 + |dr| / r_min) (1 + 8 |dr| / (r_min |sweep|)) times the
+  circle's bound (n <= 4, with a factor 2 to spare for that trade), and the caps are
+  those of the circle under every X, Y, Z limit and the programmed feed divided by it.
+  An inch-rounded half circle of R 2 in gains 0.05 %; without it the trapezoid's
+  positions accelerated at 1000.01 mm/s^2 against 1000 (``tests/test_spiral_arcs.py``).
 * Other curves (NURBS): every axis's component is at most the resultant, so the resultant
   bound above is applied with each axis's limits as well.
 
@@ -456,9 +467,39 @@ def segment_caps(segment, limits: Limits) -> Caps:
     return caps
 
 
+def spiral_margin(arc) -> float:
+    """lambda >= 1 such that an arc's caps computed with every X, Y, Z limit divided by
+    lambda hold on the slight spiral it really is (module docstring); 1.0 for a circle
+    or helix (start and end radii equal)."""
+    r0, r1 = arc.start_radius, arc.end_radius
+    dr = abs(r1 - r0)
+    if dr == 0.0 or arc.sweep == 0.0:
+        return 1.0
+    r = min(r0, r1)
+    if r <= 0.0:
+        return INF
+    return (1.0 + dr / r) * (1.0 + 8.0 * dr / (r * abs(arc.sweep)))
+
+
+def spiral_limits(limits: Limits, margin: float) -> Limits:
+    """``limits`` with the path's and the X, Y, Z axes' limits divided by ``margin``."""
+    if margin == 1.0:
+        return limits
+    axes = tuple(replace(axis, velocity=axis.velocity / margin,
+                         acceleration=axis.acceleration / margin,
+                         jerk=axis.jerk / margin, snap=axis.snap / margin,
+                         rapid=None if axis.rapid is None else axis.rapid / margin)
+                 for axis in limits.axes)
+    return replace(limits, feed=limits.feed / margin, rapid=limits.rapid / margin,
+                   accel=limits.accel / margin, jerk=limits.jerk / margin,
+                   snap=limits.snap / margin, axes=axes)
+
+
 def _xyz_caps(segment, limits: Limits) -> Caps:
+    margin = spiral_margin(segment) if getattr(segment, "kind", None) == "arc" else 1.0
+    limits = spiral_limits(limits, margin)
     rapid = getattr(segment, "rapid", False)
-    feed = limits.rapid if rapid else min(segment.feed, limits.feed)
+    feed = limits.rapid if rapid else min(segment.feed / margin, limits.feed)
     if not limits.has_axis_limits:
         return path_caps(feed, segment.max_curvature, segment.torsion, limits)
     kind = getattr(segment, "kind", None)

@@ -293,7 +293,9 @@ def _fill(pieces, period, t, position, feed, accel, jerk, snap, line) -> None:
         s, v, a, j, d = _evaluate_stacked(data, order, which, tau)
         lengths = np.array([b.path.length for b in blocks])
         s = np.clip(s, 0.0, lengths[which])
-        feed[rows], accel[rows], jerk[rows], snap[rows] = v, a, j, d
+        # The path speed is never negative; the last decimals of a profile's polynomial
+        # near its end can make it -1e-14 mm/s.
+        feed[rows], accel[rows], jerk[rows], snap[rows] = np.maximum(v, 0.0), a, j, d
         _positions(blocks, which, rows, s, counts[idx], position, line)
 
 

@@ -145,6 +145,10 @@ _EDGES, _NODES, _NODE_WEIGHTS = _gauss_nodes(_TABLE)
 _NODE_BASIS = _bernstein(6, _NODES)
 _EDGE_BASIS = _bernstein(6, _EDGES)
 _DENSE = np.linspace(0.0, 1.0, 513)
+# The derivatives' bases (degrees 6, 5, 4, 3) on the dense grid, and the finer grid's
+# shares of its interval.
+_DENSE_BASES = {(6, 5, 4, 3): [_bernstein(n, _DENSE) for n in (6, 5, 4, 3)]}
+_FINE = np.linspace(0.0, 1.0, 33)
 _SEARCH_BASIS = _bernstein(7, np.linspace(0.0, 1.0, _SEARCH_POINTS))
 _CHECK_BASIS = _bernstein(7, np.linspace(0.0, 1.0, _CHECK_POINTS))
 
@@ -158,13 +162,18 @@ def _derivative_controls(control: np.ndarray) -> list[np.ndarray]:
     return out
 
 
-def _shape_at(derivs, u: np.ndarray) -> tuple[np.ndarray, ...]:
+def _shape_at(derivs, u: np.ndarray, bases=None) -> tuple[np.ndarray, ...]:
     """Curvature, normal third derivative, |d^3 p / ds^3| and |d^4 p / ds^4| (see
     ``_shape``) at parameters ``u`` (..., m) of the curves whose derivative control points
-    are ``derivs`` (each (..., n, 3))."""
-    if u.ndim == 1:  # one grid for all curves: one matrix product
-        d1, d2, d3, d4 = (np.moveaxis(np.tensordot(_bernstein(c.shape[-2] - 1, u), c,
-                                                   axes=([1], [-2])), 0, -2) for c in derivs)
+    are ``derivs`` (each (..., n, 3)); ``bases``: the Bernstein bases of the four degrees at
+    ``u`` if known (``_DENSE_BASES``)."""
+    if bases is None:
+        bases = [_bernstein(c.shape[-2] - 1, u) for c in derivs] if u.ndim == 1 else None
+    if u.ndim == 1 and derivs[0].ndim == 2:  # one curve: tensordot's own matrix product
+        d1, d2, d3, d4 = (np.dot(b, c) for b, c in zip(bases, derivs))
+    elif u.ndim == 1:  # one grid for all curves: one matrix product
+        d1, d2, d3, d4 = (np.moveaxis(np.tensordot(b, c, axes=([1], [-2])), 0, -2)
+                          for b, c in zip(bases, derivs))
     else:
         d1, d2, d3, d4 = (np.einsum("...mk,...kc->...mc", _bernstein(c.shape[-2] - 1, u), c)
                           for c in derivs)
@@ -183,26 +192,30 @@ def _shape(derivs) -> tuple[np.ndarray, ...]:
 
     Sampled on 513 points, then twice on 33 points between the neighbours of the largest
     sample (the rate of a nearly reversing corner peaks sharply); 1 % covers what falls
-    between the samples of these smooth polynomial ratios.
+    between the samples of these smooth polynomial ratios. The four quantities' finer
+    grids are evaluated together, side by side (each point's values do not depend on the
+    points beside it).
     """
     batch = derivs[0].shape[:-2]
-    values = _shape_at(derivs, _DENSE)
+    degrees = tuple(c.shape[-2] - 1 for c in derivs)
+    values = _shape_at(derivs, _DENSE, _DENSE_BASES.get(degrees))
     u = np.broadcast_to(_DENSE, batch + _DENSE.shape)
-    out = []
+    best = [values[q].max(axis=-1) for q in range(4)]
+    lo, hi = [], []
     for q in range(4):
-        best = values[q].max(axis=-1)
         i = values[q].argmax(axis=-1)[..., None]
-        lo = np.take_along_axis(u, np.maximum(i - 1, 0), -1)[..., 0]
-        hi = np.take_along_axis(u, np.minimum(i + 1, u.shape[-1] - 1), -1)[..., 0]
-        for _ in range(2):
-            fine = lo[..., None] + (hi - lo)[..., None] * np.linspace(0.0, 1.0, 33)
-            v = _shape_at(derivs, fine)[q]
-            best = np.maximum(best, v.max(axis=-1))
-            centre = np.take_along_axis(fine, v.argmax(axis=-1)[..., None], -1)[..., 0]
-            step = (hi - lo) / 32.0
-            lo, hi = np.maximum(centre - step, 0.0), np.minimum(centre + step, 1.0)
-        out.append(1.01 * best)
-    return tuple(out)
+        lo.append(np.take_along_axis(u, np.maximum(i - 1, 0), -1)[..., 0])
+        hi.append(np.take_along_axis(u, np.minimum(i + 1, u.shape[-1] - 1), -1)[..., 0])
+    for _ in range(2):
+        fine = [a[..., None] + (b - a)[..., None] * _FINE for a, b in zip(lo, hi)]
+        together = _shape_at(derivs, np.concatenate(fine, axis=-1))
+        for q in range(4):
+            v = together[q][..., q * _FINE.size:(q + 1) * _FINE.size]
+            best[q] = np.maximum(best[q], v.max(axis=-1))
+            centre = np.take_along_axis(fine[q], v.argmax(axis=-1)[..., None], -1)[..., 0]
+            step = (hi[q] - lo[q]) / 32.0
+            lo[q], hi[q] = np.maximum(centre - step, 0.0), np.minimum(centre + step, 1.0)
+    return tuple(1.01 * b for b in best)
 
 
 def _line_controls(corner, t_in, t_out, d: float) -> np.ndarray:

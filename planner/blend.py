@@ -502,6 +502,23 @@ def _deviation(points: np.ndarray, pieces) -> float:
     return float(np.max(near))
 
 
+def _within(points: np.ndarray, pieces, tol: float) -> bool:
+    """``_deviation(points, pieces) <= tol``, measuring each point against no more pieces
+    than it takes: the lines first (exact and cheap), then an arc only at the points that
+    no piece before it brought within ``tol``. Each point's distance to a piece is
+    computed on its own (the same floats on any subset of the points), so this is the
+    very comparison; a NaN fails it, as it fails ``_deviation``'s."""
+    left = points
+    for piece in sorted(pieces, key=lambda piece: not isinstance(piece[0], Line)):
+        near = _distance_to_piece(left, *piece)
+        if np.isnan(near).any():
+            return False
+        left = left[near > tol]
+        if not len(left):
+            return True
+    return False
+
+
 # --------------------------------------------------------------------------- corners
 
 def blend_distance(t_in: np.ndarray, t_out: np.ndarray, tol: float, len_in: float,
@@ -530,11 +547,11 @@ def _arc_distance(a: Line | Arc, b: Line | Arc, tol: float) -> float:
         if isinstance(seg, Arc):
             d_max = min(d_max, ARC_TURN * seg.length / abs(seg.sweep))
 
-    def deviation(d: float) -> float:
+    def fits(d: float) -> bool:
         pieces = ((a, a.length - d, a.length), (b, 0.0, d))
-        return _deviation(_SEARCH_BASIS @ _arc_controls(a, b, d), pieces)
+        return _within(_SEARCH_BASIS @ _arc_controls(a, b, d), pieces, tol)
 
-    if deviation(d_max) <= tol:
+    if fits(d_max):
         return d_max
     # The deviation grows like d at a kink and like d^2 at a tangent curvature jump:
     # bisect log d between a fitting lo and a failing hi.
@@ -542,7 +559,7 @@ def _arc_distance(a: Line | Arc, b: Line | Arc, tol: float) -> float:
     d = d_max
     for _ in range(60):
         d *= 0.25
-        if deviation(d) <= tol:
+        if fits(d):
             lo = d
             break
         hi = d
@@ -550,7 +567,7 @@ def _arc_distance(a: Line | Arc, b: Line | Arc, tol: float) -> float:
         return 0.0
     while hi > 1.01 * lo:
         mid = math.sqrt(lo * hi)
-        lo, hi = (mid, hi) if deviation(mid) <= tol else (lo, mid)
+        lo, hi = (mid, hi) if fits(mid) else (lo, mid)
     return lo
 
 
@@ -748,7 +765,7 @@ def _corner(held: Line | Arc, held_cut: float, seg: Line | Arc, tol: float,
         ends = (t0, end_tangent(after, False), k0, curvature_vector(after, False))
         blend = Blend(control, held.end, ends, pieces, feed, seg.line,
                       blend_tol=held.blend_tol, shape=shape)
-        if blend.deviation() > tol:
+        if not _within(_CHECK_BASIS @ blend.control, pieces, tol):
             return None
     blend._caps = (limits, cap)
     # Next to an arc the estimate is not enough: the arc's cap may lie far below the

@@ -127,6 +127,9 @@ _HARD = 4.0  # a window this many times over the budget ends the doubling
 _BEYOND = 8  # ends tried past the longest run the bisection finds ...
 _LONG = 32  # ... if it has at least this many chords
 _TABLED = (4, 8, 16, 32)  # window sizes fitted for _BLOCK starts at once (``_Runs``)
+# ... and the sizes between the first two that one search fits together (``_longest_in``;
+# longer runs of sizes cost more to table than the searches that need them)
+_BETWEEN = {(5, 6, 7)}
 _BLOCK = 256
 _CORNER = 1.0
 
@@ -308,7 +311,7 @@ class _Runs:
             reach[~ok] = -1
             self.stretch[plane] = reach
         self.count = count
-        self.table: dict = {}  # (plane, size, block) -> _Fits of _BLOCK starts
+        self.table: dict = {}  # (plane, sizes, block) -> _Fits of _BLOCK starts
 
     def candidates(self, slow: np.ndarray | None = None) -> np.ndarray:
         """Start vertices at which some plane's screen passes, ascending; with ``slow``
@@ -329,24 +332,36 @@ class _Runs:
     def _batch(self, start: int, sizes, plane: int, centre):
         """Deviations (K,) of the windows of ``sizes`` chords from ``start``, and a
         function of k giving window k's ``Fit``."""
+        offset = start % _BLOCK
         if centre is None and all(size in _TABLED for size in sizes):
-            tables = [self._tabled(plane, size, start) for size in sizes]
-            offset = start % _BLOCK
+            tables = [self._tabled(plane, (size,), start) for size in sizes]
             return (np.array([t.deviation[offset] for t in tables]),
                     lambda k: tables[k].fit(offset))
+        if centre is None and tuple(int(s) for s in sizes) in _BETWEEN:
+            table = self._tabled(plane, tuple(int(s) for s in sizes), start)
+            rows = len(table.deviation) // len(sizes)
+            return (table.deviation[offset::rows],
+                    lambda k: table.fit(k * rows + offset))
         sizes = np.asarray(sizes, dtype=int)
         fits = _Fits(self.points, np.full(len(sizes), start), sizes, plane, centre)
         return fits.deviation, fits.fit
 
-    def _tabled(self, plane: int, size: int, start: int) -> _Fits:
-        """The windows of ``size`` chords from the ``_BLOCK`` starts around ``start``,
-        fitted at once (the short windows of the doubling, where most searches end)."""
+    def _tabled(self, plane: int, sizes: tuple, start: int) -> _Fits:
+        """The windows of each of ``sizes`` chords from the ``_BLOCK`` starts around
+        ``start``, fitted at once (the short windows of the doubling, where most searches
+        end, and the sizes between them): row k * n + i is size k from the block's start
+        i (n starts). The windows of one call share its width (that of its longest), which
+        the sums along a window depend on to rounding, so a table holds the sizes one
+        search fits together and gives each window the very floats of fitting them from
+        its start alone."""
         block = start // _BLOCK
-        key = (plane, size, block)
+        key = (plane, sizes, block)
         fits = self.table.get(key)
         if fits is None:
-            starts = np.arange(block * _BLOCK, min((block + 1) * _BLOCK, self.count - size + 1))
-            fits = _Fits(self.points, starts, np.full(len(starts), size), plane, None)
+            starts = np.arange(block * _BLOCK,
+                               min((block + 1) * _BLOCK, self.count - min(sizes) + 1))
+            fits = _Fits(self.points, np.tile(starts, len(sizes)),
+                         np.repeat(np.array(sizes, dtype=int), len(starts)), plane, None)
             self.table[key] = fits
         return fits
 

@@ -487,14 +487,41 @@ def _distance_to_piece(points: np.ndarray, seg: Line | Arc, s0: float, s1: float
     delta = np.remainder(alpha - (theta0 + w * mid) + math.pi, 2.0 * math.pi) - math.pi
     s = np.clip(mid + delta / w, s0, s1)
     if seg.rise != 0.0:
-        for _ in range(3):
-            c, c1, c2, _ = _arc_derivatives(seg, s)
-            off = points - c
-            slope = -(off * c1).sum(axis=1)
-            curve = (c1 * c1).sum(axis=1) - (off * c2).sum(axis=1)
-            s = np.clip(s - np.divide(slope, curve, out=np.zeros_like(s), where=curve > 0),
-                        s0, s1)
+        s = _helix_nearest(points, seg, s, s0, s1, theta0)
     return np.linalg.norm(points - seg.point(s), axis=1)
+
+
+def _helix_nearest(points: np.ndarray, seg: Arc, s: np.ndarray, s0: float, s1: float,
+                   theta0: float) -> np.ndarray:
+    """Three Newton steps from ``s`` towards the arc lengths of the points of the helix
+    ``seg`` nearest to ``points``, clipped to [s0, s1]: the first and second derivatives
+    of ``_arc_derivatives`` (the very operations, on the helix's constants found once),
+    without its third."""
+    p, q, n = seg.axes
+    L, sweep = seg.length, seg.sweep
+    w, h = sweep / L, seg.rise / L
+    r0 = seg.start_radius
+    dr_total = seg.end_radius - r0
+    dr = dr_total / L
+    normal = np.zeros(3)
+    normal[n] = 1.0
+    rise = h * normal
+    e_r = np.zeros(s.shape + (3,))
+    e_t = np.zeros(s.shape + (3,))
+    for _ in range(3):
+        theta = theta0 + sweep * s / L
+        r = (r0 + dr_total * s / L)[..., None]
+        cos, sin = np.cos(theta), np.sin(theta)
+        e_r[..., p], e_r[..., q] = cos, sin
+        e_t[..., p], e_t[..., q] = -sin, cos
+        c1 = dr * e_r + r * w * e_t + rise
+        c2 = 2.0 * dr * w * e_t - r * w * w * e_r
+        off = points - seg.point(s)
+        slope = -(off * c1).sum(axis=1)
+        curve = (c1 * c1).sum(axis=1) - (off * c2).sum(axis=1)
+        s = np.clip(s - np.divide(slope, curve, out=np.zeros_like(s), where=curve > 0),
+                    s0, s1)
+    return s
 
 
 def _deviation(points: np.ndarray, pieces) -> float:

@@ -134,8 +134,24 @@ _BLOCK = 256
 _CORNER = 1.0
 
 
+class KeptCaps:
+    """An arc whose ``planner.caps.segment_caps`` are kept per limits, as its own ``caps``
+    (which ``planner.lookahead.segment_limits`` takes): the planner asks for them at every
+    run it tries (``planner.blend`` runs a corner next to an arc both ways, and the next
+    corner again) and in its lookahead, and they are a pure function of the arc and the
+    limits, so a repeat is the very same ``Caps``."""
+
+    def caps(self, limits):
+        kept = self.__dict__.get("_kept_caps")
+        if kept is None or kept[0] is not limits:
+            from .caps import segment_caps  # caps imports the blend, which imports this
+
+            kept = self.__dict__["_kept_caps"] = (limits, segment_caps(self, limits))
+        return kept[1]
+
+
 @dataclass(frozen=True)
-class ArcFit(Arc):
+class ArcFit(KeptCaps, Arc):
     """An arc fitted through a run of programmed lines; ``fit_deviation`` (mm) bounds its
     distance from them (module docstring)."""
 
@@ -502,14 +518,13 @@ def _worth(lines: list[Line], arc: ArcFit, tol: float, limits) -> bool:
     (``planner.blend``). Where they would not, the arc gains nothing and its blends
     (next to an arc they cost the planner several times a line's) cost planning time."""
     from .blend import _merged  # blend runs this module
-    from .caps import segment_caps
 
     merged = [seg for seg, _ in _merged(lines, tol)]
     if len(merged) < 2:
         return False
     feed = min(arc.feed, limits.feed)
     points = np.array([merged[0].start] + [seg.end for seg in merged])
-    goal = 0.9 * min(feed, segment_caps(arc, limits).feed)
+    goal = 0.9 * min(feed, arc.caps(limits).feed)
     return float(_corner_caps(points, feed, tol, limits).min()) < goal
 
 

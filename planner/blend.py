@@ -76,6 +76,7 @@ from __future__ import annotations
 
 import functools
 import math
+from dataclasses import dataclass
 from math import comb
 from pathlib import Path
 from typing import Iterable, Iterator
@@ -85,7 +86,7 @@ import numpy as np
 from gcode.segments import Arc, Dwell, Line
 
 from . import _ORDER, profile_duration, reach, transition
-from .arcfit import fit_arcs
+from .arcfit import KeptCaps, fit_arcs
 from .caps import Caps, arc_length_derivatives, curve_caps, segment_caps
 from .junction import TANGENT_TOL, curvature_vector, end_tangent, junction_feed
 from .limits import Limits
@@ -648,8 +649,14 @@ def _trim(seg: Line | Arc, start_cut: float, end_cut: float) -> Line | Arc | Non
     center = seg.center.copy()
     center[seg.axes[2]] = start[seg.axes[2]]
     sweep = seg.sweep * (L - start_cut - end_cut) / L
-    return Arc(start, end, center, seg.plane, sweep, seg.feed, seg.line,
-               exact_stop=seg.exact_stop, blend_tol=seg.blend_tol)
+    return ArcPiece(start, end, center, seg.plane, sweep, seg.feed, seg.line,
+                    exact_stop=seg.exact_stop, blend_tol=seg.blend_tol)
+
+
+@dataclass(frozen=True)
+class ArcPiece(KeptCaps, Arc):
+    """What a corner's blends leave of an arc: an ``Arc`` that keeps its caps
+    (``planner.arcfit.KeptCaps``)."""
 
 
 def _blend_caps(feed: float, shape, limits: Limits) -> Caps:
@@ -657,6 +664,11 @@ def _blend_caps(feed: float, shape, limits: Limits) -> Caps:
     kappa, rate, m3, m4 = shape
     return curve_caps(feed, kappa, rate, limits, BLEND_SHARE_ACCEL, BLEND_SHARE_JERK, m3, m4,
                       BLEND_SHARE_SNAP)
+
+
+def _segment_caps(seg, limits: Limits) -> Caps:
+    """``segment_caps``, kept by the arcs that keep theirs (``KeptCaps``)."""
+    return seg.caps(limits) if isinstance(seg, KeptCaps) else segment_caps(seg, limits)
 
 
 def _feed(seg, limits: Limits) -> float:
@@ -770,7 +782,7 @@ def _corner(held: Line | Arc, held_cut: float, seg: Line | Arc, tol: float,
         derivs = _derivative_controls(control)
         shape = tuple(float(x) for x in _shape(derivs))
         length = float(np.linalg.norm(_LEN_BASIS @ derivs[0], axis=1) @ _LEN_WEIGHTS)
-        lo_feed = min(segment_caps(held, limits).feed, segment_caps(seg, limits).feed)
+        lo_feed = min(_segment_caps(held, limits).feed, _segment_caps(seg, limits).feed)
     cap = _blend_caps(limits.rapid if rapid else min(feed, limits.feed), shape, limits)
     if not _worth_blending(family, cap.feed, length, lo_feed, kink, held.length,
                            seg.length, limits):

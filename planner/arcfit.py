@@ -327,7 +327,8 @@ class _Runs:
             reach[~ok] = -1
             self.stretch[plane] = reach
         self.count = count
-        self.table: dict = {}  # (plane, sizes, block) -> _Fits of _BLOCK starts
+        self.table: dict = {}  # (plane, sizes, block) -> (starts, their _Fits)
+        self.wanted: np.ndarray | None = None  # the starts searched, once known
 
     def candidates(self, slow: np.ndarray | None = None) -> np.ndarray:
         """Start vertices at which some plane's screen passes, ascending; with ``slow``
@@ -343,43 +344,57 @@ class _Runs:
                 after = np.searchsorted(slow, start, side="right")
                 first = np.append(slow, np.iinfo(np.int64).max)[after]
                 ok |= (reach >= 0) & (first < reach)
-        return np.flatnonzero(ok)
+        self.wanted = np.flatnonzero(ok)
+        return self.wanted
 
     def _batch(self, start: int, sizes, plane: int, centre):
         """Deviations (K,) of the windows of ``sizes`` chords from ``start``, and a
         function of k giving window k's ``Fit``."""
-        offset = start % _BLOCK
         if centre is None and all(size in _TABLED for size in sizes):
-            tables = [self._tabled(plane, (size,), start) for size in sizes]
-            return (np.array([t.deviation[offset] for t in tables]),
-                    lambda k: tables[k].fit(offset))
-        if centre is None and tuple(int(s) for s in sizes) in _BETWEEN:
-            table = self._tabled(plane, tuple(int(s) for s in sizes), start)
-            rows = len(table.deviation) // len(sizes)
-            return (table.deviation[offset::rows],
-                    lambda k: table.fit(k * rows + offset))
+            found = [self._tabled(plane, (size,), start) for size in sizes]
+            return (np.array([fits.deviation[row] for fits, row in found]),
+                    lambda k: found[k][0].fit(found[k][1]))
+        key = tuple(int(size) for size in sizes)
+        if centre is None and key in _BETWEEN:
+            fits, row = self._tabled(plane, key, start)
+            rows = row + len(fits.deviation) // len(key) * np.arange(len(key))
+            return fits.deviation[rows], lambda k: fits.fit(int(rows[k]))
         sizes = np.asarray(sizes, dtype=int)
         fits = _Fits(self.points, np.full(len(sizes), start), sizes, plane, centre)
         return fits.deviation, fits.fit
 
-    def _tabled(self, plane: int, sizes: tuple, start: int) -> _Fits:
-        """The windows of each of ``sizes`` chords from the ``_BLOCK`` starts around
-        ``start``, fitted at once (the short windows of the doubling, where most searches
-        end, and the sizes between them): row k * n + i is size k from the block's start
-        i (n starts). The windows of one call share its width (that of its longest), which
-        the sums along a window depend on to rounding, so a table holds the sizes one
-        search fits together and gives each window the very floats of fitting them from
-        its start alone."""
+    def _tabled(self, plane: int, sizes: tuple, start: int) -> tuple[_Fits, int]:
+        """The windows of each of ``sizes`` chords from the search's starts in the
+        ``_BLOCK`` vertices around ``start`` (``candidates``, where the plane's stretch
+        holds the longest), fitted at once (the short windows of the doubling, where most
+        searches end, and the sizes between them), and the row of ``start``'s first: row
+        k * n + i is size k from the table's start i (n starts). The windows of one call
+        share its width (that of its longest), which the sums along a window depend on to
+        rounding, so a table holds the sizes one search fits together and gives each
+        window the very floats of fitting them from its start alone (as a start the table
+        does not hold is)."""
         block = start // _BLOCK
         key = (plane, sizes, block)
-        fits = self.table.get(key)
-        if fits is None:
-            starts = np.arange(block * _BLOCK,
-                               min((block + 1) * _BLOCK, self.count - min(sizes) + 1))
+        kept = self.table.get(key)
+        if kept is None:
+            lo, hi = block * _BLOCK, min((block + 1) * _BLOCK, self.count - min(sizes) + 1)
+            if self.wanted is None:
+                starts = np.arange(lo, hi)
+            else:
+                starts = self.wanted[np.searchsorted(self.wanted, lo):
+                                     np.searchsorted(self.wanted, hi)]
+                reach = self.stretch[plane][starts]
+                top = np.minimum(np.minimum(reach, self.count), starts + MAX_CHORDS) - starts
+                starts = starts[(reach >= 0) & (top >= max(sizes))]
             fits = _Fits(self.points, np.tile(starts, len(sizes)),
                          np.repeat(np.array(sizes, dtype=int), len(starts)), plane, None)
-            self.table[key] = fits
-        return fits
+            kept = self.table[key] = (starts, fits)
+        starts, fits = kept
+        i = int(np.searchsorted(starts, start))
+        if i == len(starts) or starts[i] != start:
+            return _Fits(self.points, np.full(len(sizes), start), np.array(sizes, dtype=int),
+                         plane, None), 0
+        return fits, i
 
     def _top(self, start: int, last: int, plane: int) -> int:
         reach = self.stretch.get(plane)

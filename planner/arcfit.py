@@ -215,7 +215,8 @@ class _Fits:
             mx, my = 0.5 * (ap + bp), 0.5 * (aq + bq)
             ex, ey = bp - ap, bq - aq
             half2 = 0.25 * (ex * ex + ey * ey)  # |a - m|^2
-            ux, uy = -ey / np.sqrt(4.0 * half2), ex / np.sqrt(4.0 * half2)
+            span = np.sqrt(4.0 * half2)  # |b - a|
+            ux, uy = -ey / span, ex / span
             if centre is not None:
                 # c = m + t u on the line a + s w (w = centre - a): (m - a + t u) x w = 0.
                 wx, wy = centre[p] - ap, centre[q] - aq
@@ -459,7 +460,10 @@ class _Runs:
         # fits among up to 16 sizes at a time.
         lo, hi = good[0], bad if bad is not None and bad > good[0] else None
         while hi is not None and hi - lo > 1:
-            between = np.unique(np.linspace(lo + 1, hi - 1, min(hi - lo - 1, 16)).astype(int))
+            if hi - lo - 1 <= 16:  # np.linspace's values here: the integers themselves
+                between = np.arange(lo + 1, hi)
+            else:
+                between = np.unique(np.linspace(lo + 1, hi - 1, 16).astype(int))
             deviation, fit = self._batch(start, between, plane, centre)
             passing = np.flatnonzero(deviation <= budget)
             if len(passing) == 0:

@@ -197,26 +197,22 @@ def _shape(derivs) -> tuple[np.ndarray, ...]:
     grids are evaluated together, side by side (each point's values do not depend on the
     points beside it).
     """
-    batch = derivs[0].shape[:-2]
     degrees = tuple(c.shape[-2] - 1 for c in derivs)
-    values = _shape_at(derivs, _DENSE, _DENSE_BASES.get(degrees))
-    u = np.broadcast_to(_DENSE, batch + _DENSE.shape)
-    best = [values[q].max(axis=-1) for q in range(4)]
-    lo, hi = [], []
-    for q in range(4):
-        i = values[q].argmax(axis=-1)[..., None]
-        lo.append(np.take_along_axis(u, np.maximum(i - 1, 0), -1)[..., 0])
-        hi.append(np.take_along_axis(u, np.minimum(i + 1, u.shape[-1] - 1), -1)[..., 0])
+    values = np.stack(_shape_at(derivs, _DENSE, _DENSE_BASES.get(degrees)), axis=-2)
+    best = values.max(axis=-1)  # (..., 4): the four quantities side by side
+    i = values.argmax(axis=-1)
+    lo, hi = _DENSE[np.maximum(i - 1, 0)], _DENSE[np.minimum(i + 1, _DENSE.size - 1)]
     for _ in range(2):
-        fine = [a[..., None] + (b - a)[..., None] * _FINE for a, b in zip(lo, hi)]
-        together = _shape_at(derivs, np.concatenate(fine, axis=-1))
-        for q in range(4):
-            v = together[q][..., q * _FINE.size:(q + 1) * _FINE.size]
-            best[q] = np.maximum(best[q], v.max(axis=-1))
-            centre = np.take_along_axis(fine[q], v.argmax(axis=-1)[..., None], -1)[..., 0]
-            step = (hi[q] - lo[q]) / 32.0
-            lo[q], hi[q] = np.maximum(centre - step, 0.0), np.minimum(centre + step, 1.0)
-    return tuple(1.01 * b for b in best)
+        fine = lo[..., None] + (hi - lo)[..., None] * _FINE  # (..., 4, 33)
+        together = _shape_at(derivs, fine.reshape(fine.shape[:-2] + (-1,)))
+        # quantity q at its own grid: block q of the 4 x 33 points
+        blocks = np.stack(together, axis=-2).reshape(fine.shape[:-1] + fine.shape[-2:])
+        v = np.moveaxis(np.diagonal(blocks, axis1=-3, axis2=-2), -1, -2)
+        best = np.maximum(best, v.max(axis=-1))
+        centre = np.take_along_axis(fine, v.argmax(axis=-1)[..., None], -1)[..., 0]
+        step = (hi - lo) / 32.0
+        lo, hi = np.maximum(centre - step, 0.0), np.minimum(centre + step, 1.0)
+    return tuple(1.01 * best[..., q] for q in range(4))
 
 
 def _line_controls(corner, t_in, t_out, d: float) -> np.ndarray:

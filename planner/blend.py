@@ -454,7 +454,41 @@ def _local(seg: Line | Arc, s: float):
         direction = (seg.end - seg.start) / seg.length
         zero = np.zeros(3)
         return seg.point(np.array([s]))[0], direction, zero, zero
-    return tuple(x[0] for x in _arc_derivatives(seg, np.array([s])))
+    return _arc_local(seg, s)
+
+
+def _arc_local(arc: Arc, s: float):
+    """``_arc_derivatives`` (and ``Arc.point``) at one arc length, in floats: the very
+    operations, element by element, without numpy's per-call cost on 1-element arrays."""
+    p, q, n = arc.axes
+    L, sweep = arc.length, arc.sweep
+    w, h = sweep / L, arc.rise / L
+    r0, r1 = arc.start_radius, arc.end_radius
+    dr = (r1 - r0) / L
+    theta0 = math.atan2(arc.start[q] - arc.center[q], arc.start[p] - arc.center[p])
+    # the frame, as ``_arc_frame`` has it
+    theta = theta0 + sweep * s / L
+    r = r0 + (r1 - r0) * s / L
+    cos, sin = float(np.cos(theta)), float(np.sin(theta))
+    e_r, e_t, unit = [0.0] * 3, [0.0] * 3, [0.0] * 3
+    e_r[p], e_r[q] = cos, sin
+    e_t[p], e_t[q] = -sin, cos
+    unit[n] = 1.0
+    rw, w3 = r * w, w**3
+    d1 = np.array([dr * e_r[k] + rw * e_t[k] + h * unit[k] for k in range(3)])
+    d2 = np.array([2.0 * dr * w * e_t[k] - rw * w * e_r[k] for k in range(3)])
+    d3 = np.array([-3.0 * dr * w * w * e_r[k] - r * w3 * e_t[k] for k in range(3)])
+    # the position, as ``Arc.point`` has it
+    if s >= L:
+        return arc.end.astype(float), d1, d2, d3
+    u = s / L if L > 0 else 0.0
+    angle = theta0 + sweep * u
+    radius = r0 + (r1 - r0) * u
+    position = np.empty(3)
+    position[p] = arc.center[p] + radius * float(np.cos(angle))
+    position[q] = arc.center[q] + radius * float(np.sin(angle))
+    position[n] = arc.start[n] * (1.0 - u) + arc.end[n] * u
+    return position, d1, d2, d3
 
 
 def _end_controls(position, d1, d2, d3, lam: float) -> list[np.ndarray]:

@@ -256,3 +256,18 @@ def test_fitted_arcs_and_arc_pieces_keep_their_segment_caps_per_limits():
             assert first == segment_caps(seg, limits)
             assert seg.caps(limits) is first  # kept
     assert arc.caps(Limits()).accel != arc.caps(Limits(accel=50.0, jerk=500.0)).accel
+
+
+def test_arc_local_is_arc_derivatives_at_one_point():
+    rng = np.random.default_rng(8)
+    for k in range(500):
+        plane = int(rng.choice([17, 18, 19]))
+        arc = _arc(rng.normal(size=3), 10.0 ** rng.uniform(-1, 2), rng.uniform(-3, 3),
+                   rng.uniform(-6, 6), rng.choice([0.0, rng.normal(0.0, 2.0)]), plane)
+        if k % 4 == 0:  # a spiral
+            arc = Arc(arc.start, arc.end * 1.01, arc.center, plane, arc.sweep, 50.0, 1)
+        for s in (rng.uniform(0.0, arc.length), 0.0, arc.length, 0.5 * arc.length):
+            got = B._arc_local(arc, s)
+            want = [x[0] for x in B._arc_derivatives(arc, np.array([s]))]
+            assert all(g.shape == (3,) and g.tobytes() == x.tobytes()
+                       for g, x in zip(got, want)), (k, s)

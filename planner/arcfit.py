@@ -79,9 +79,12 @@ times the budget) end the doubling (before one, short windows of noisy vertices 
 no arc going one way round while longer ones do). Between the longest fitting size and
 the next failing one the longest fitting size is found 16 sizes at a time, then on runs of
 at least ``_LONG`` (32) chords the next ``_BEYOND`` (8) ends are tried too (the arc goes
-through its end vertex exactly, so a noisy one can end a run early). The windows of 4-32
-chords are fitted for ``_BLOCK`` (256) starts at once, the others for one start and all
-its candidate ends at once (``_Fits``). Where the arc before ends at the start, an arc
+through its end vertex exactly, so a noisy one can end a run early). The windows of 4, 8,
+16 and 32 chords, and those of 5-7 (between the first two), are fitted for the searched
+starts of ``_BLOCK`` (256) vertices at once, the others for one start and all its candidate
+ends at once (``_Fits``); a window's numbers do not depend on the starts fitted beside it,
+only on the sizes fitted with it (the sums along a window run over the longest's width), so
+each table holds the sizes of one call of the search. Where the arc before ends at the start, an arc
 leaving along its tangent is searched first (arcs of one circle then meet without a kink).
 A fitted run is replaced by its arc and the search goes on from its last vertex; a run
 too straight or not worth fitting keeps its lines and the search goes on after it;

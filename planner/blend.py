@@ -517,22 +517,42 @@ def _distance_to_piece(points: np.ndarray, seg: Line | Arc, s0: float, s1: float
     alpha = np.arctan2(points[:, q] - seg.center[q], points[:, p] - seg.center[p])
     delta = np.remainder(alpha - (theta0 + w * mid) + math.pi, 2.0 * math.pi) - math.pi
     s = np.clip(mid + delta / w, s0, s1)
+    radii = seg.start_radius, seg.end_radius
     if seg.rise != 0.0:
-        s = _helix_nearest(points, seg, s, s0, s1, theta0)
-    return np.linalg.norm(points - seg.point(s), axis=1)
+        s = _helix_nearest(points, seg, s, s0, s1, theta0, radii)
+    return np.linalg.norm(points - _arc_point(seg, s, theta0, radii), axis=1)
+
+
+def _arc_point(arc: Arc, s: np.ndarray, theta0: float, radii: tuple[float, float]
+               ) -> np.ndarray:
+    """``arc.point(s)`` (the same operations) given its start angle and its start and
+    end radii, which ``Arc.point`` finds again on every call."""
+    p, q, n = arc.axes
+    L = arc.length
+    u = s / L if L > 0 else np.zeros_like(s)
+    theta = theta0 + arc.sweep * u
+    r = radii[0] + (radii[1] - radii[0]) * u
+    out = np.empty(s.shape + (3,))
+    out[..., p] = arc.center[p] + r * np.cos(theta)
+    out[..., q] = arc.center[q] + r * np.sin(theta)
+    out[..., n] = arc.start[n] * (1.0 - u) + arc.end[n] * u
+    at_end = s >= L
+    if at_end.any():
+        out[at_end] = arc.end
+    return out
 
 
 def _helix_nearest(points: np.ndarray, seg: Arc, s: np.ndarray, s0: float, s1: float,
-                   theta0: float) -> np.ndarray:
+                   theta0: float, radii: tuple[float, float]) -> np.ndarray:
     """Three Newton steps from ``s`` towards the arc lengths of the points of the helix
     ``seg`` nearest to ``points``, clipped to [s0, s1]: the first and second derivatives
-    of ``_arc_derivatives`` (the very operations, on the helix's constants found once),
-    without its third."""
+    of ``_arc_derivatives`` (the very operations, on the helix's constants found once:
+    start angle ``theta0``, start and end radii ``radii``), without its third."""
     p, q, n = seg.axes
     L, sweep = seg.length, seg.sweep
     w, h = sweep / L, seg.rise / L
-    r0 = seg.start_radius
-    dr_total = seg.end_radius - r0
+    r0 = radii[0]
+    dr_total = radii[1] - r0
     dr = dr_total / L
     normal = np.zeros(3)
     normal[n] = 1.0
@@ -547,7 +567,7 @@ def _helix_nearest(points: np.ndarray, seg: Arc, s: np.ndarray, s0: float, s1: f
         e_t[..., p], e_t[..., q] = -sin, cos
         c1 = dr * e_r + r * w * e_t + rise
         c2 = 2.0 * dr * w * e_t - r * w * w * e_r
-        off = points - seg.point(s)
+        off = points - _arc_point(seg, s, theta0, radii)
         slope = -(off * c1).sum(axis=1)
         curve = (c1 * c1).sum(axis=1) - (off * c2).sum(axis=1)
         s = np.clip(s - np.divide(slope, curve, out=np.zeros_like(s), where=curve > 0),

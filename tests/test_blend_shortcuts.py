@@ -191,10 +191,13 @@ def test_helix_nearest_takes_the_plain_newton_steps():
         s = rng.uniform(s0, s1, 40)
         p, q, _ = arc.axes
         theta0 = math.atan2(arc.start[q] - arc.center[q], arc.start[p] - arc.center[p])
-        got = B._helix_nearest(points, arc, s, s0, s1, theta0)
+        radii = (arc.start_radius, arc.end_radius)
+        got = B._helix_nearest(points, arc, s, s0, s1, theta0, radii)
         want = _plain_helix_newton(points, arc, s, s0, s1)
         assert got.tobytes() == want.tobytes(), k
         assert np.all((s0 <= got) & (got <= s1))
+        at = np.concatenate([got, [0.0, arc.length, 2.0 * arc.length]])
+        assert B._arc_point(arc, at, theta0, radii).tobytes() == arc.point(at).tobytes()
 
 
 def _points(rng, count: int) -> np.ndarray:

@@ -417,56 +417,32 @@ def line_blend(corner, t_in, t_out, d: float, feed, line: int, rapid: bool = Fal
 
 # ------------------------------------------------------------------ programmed geometry
 
-def _arc_frame(arc: Arc, s: np.ndarray):
-    """Radial and angular unit vectors, radius and angle at arc lengths ``s`` of ``arc``."""
-    p, q, _ = arc.axes
-    L = arc.length
-    theta0 = math.atan2(arc.start[q] - arc.center[q], arc.start[p] - arc.center[p])
-    theta = theta0 + arc.sweep * s / L
-    r = arc.start_radius + (arc.end_radius - arc.start_radius) * s / L
-    e_r = np.zeros(np.shape(s) + (3,))
-    e_t = np.zeros(np.shape(s) + (3,))
-    e_r[..., p], e_r[..., q] = np.cos(theta), np.sin(theta)
-    e_t[..., p], e_t[..., q] = -np.sin(theta), np.cos(theta)
-    return e_r, e_t, r
-
-
-def _arc_derivatives(arc: Arc, s: np.ndarray):
-    """Position and its first three derivatives in s on ``arc`` (module docstring)."""
-    s = np.asarray(s, dtype=float)
-    L = arc.length
-    w, h = arc.sweep / L, arc.rise / L
-    dr = (arc.end_radius - arc.start_radius) / L
-    e_r, e_t, r = _arc_frame(arc, s)
-    r = r[..., None]
-    n = np.zeros(3)
-    n[arc.axes[2]] = 1.0
-    position = arc.point(s)
-    d1 = dr * e_r + r * w * e_t + h * n
-    d2 = 2.0 * dr * w * e_t - r * w * w * e_r
-    d3 = -3.0 * dr * w * w * e_r - r * w**3 * e_t
-    return position, d1, d2, d3
-
-
 def _local(seg: Line | Arc, s: float):
-    """(position, first, second, third derivative in arc length) of ``seg`` at ``s``."""
+    """(position, first, second, third derivative in arc length) of ``seg`` at ``s``, each
+    a list of three floats (``Line.point``'s and ``_arc_local``'s operations)."""
     if isinstance(seg, Line):
-        direction = (seg.end - seg.start) / seg.length
-        zero = np.zeros(3)
-        return seg.point(np.array([s]))[0], direction, zero, zero
-    return _arc_local(seg, s)
+        L = seg.length
+        start, end = seg.start.tolist(), seg.end.tolist()
+        if L == 0.0 or seg.pure_rotary:
+            position = seg.point(np.array([s]))[0].tolist()
+        else:
+            u = s / L
+            position = [x * (1.0 - u) + y * u for x, y in zip(start, end)]
+        return position, [(y - x) / L for x, y in zip(start, end)], [0.0] * 3, [0.0] * 3
+    return tuple(x.tolist() for x in _arc_local(seg, s))
 
 
 def _arc_local(arc: Arc, s: float):
-    """``_arc_derivatives`` (and ``Arc.point``) at one arc length, in floats: the very
-    operations, element by element, without numpy's per-call cost on 1-element arrays."""
+    """Position and its first three derivatives in s (module docstring) at one arc length
+    of ``arc``, in floats: the operations of evaluating them on arrays (the frame e_r, e_t
+    at theta0 + sweep s / L, the position as ``Arc.point`` has it), element by element,
+    without numpy's per-call cost on 1-element arrays."""
     p, q, n = arc.axes
     L, sweep = arc.length, arc.sweep
     w, h = sweep / L, arc.rise / L
     r0, r1 = arc.start_radius, arc.end_radius
     dr = (r1 - r0) / L
     theta0 = math.atan2(arc.start[q] - arc.center[q], arc.start[p] - arc.center[p])
-    # the frame, as ``_arc_frame`` has it
     theta = theta0 + sweep * s / L
     r = r0 + (r1 - r0) * s / L
     cos, sin = float(np.cos(theta)), float(np.sin(theta))
@@ -491,12 +467,18 @@ def _arc_local(arc: Arc, s: float):
     return position, d1, d2, d3
 
 
-def _end_controls(position, d1, d2, d3, lam: float) -> list[np.ndarray]:
+def _end_controls(position, d1, d2, d3, lam: float) -> list[list[float]]:
     """Four control points matching position and three derivatives (scaled by ``lam``:
-    positive at u = 0, negative at u = 1), from the end inwards."""
-    p1 = position + lam / 7.0 * d1
-    p2 = 2.0 * p1 - position + lam * lam / 42.0 * d2
-    p3 = 3.0 * p2 - 3.0 * p1 + position + lam**3 / 210.0 * d3
+    positive at u = 0, negative at u = 1), from the end inwards; in floats, coordinate by
+    coordinate (the operations of the vector formulas)::
+
+        p1 = p0 + lam / 7 d1,  p2 = 2 p1 - p0 + lam^2 / 42 d2,
+        p3 = 3 p2 - 3 p1 + p0 + lam^3 / 210 d3
+    """
+    c1, c2, c3 = lam / 7.0, lam * lam / 42.0, lam**3 / 210.0
+    p1 = [x + c1 * y for x, y in zip(position, d1)]
+    p2 = [2.0 * a - x + c2 * y for a, x, y in zip(p1, position, d2)]
+    p3 = [3.0 * b - 3.0 * a + x + c3 * y for b, a, x, y in zip(p2, p1, position, d3)]
     return [position, p1, p2, p3]
 
 
@@ -545,9 +527,9 @@ def _arc_point(arc: Arc, s: np.ndarray, theta0: float, radii: tuple[float, float
 def _helix_nearest(points: np.ndarray, seg: Arc, s: np.ndarray, s0: float, s1: float,
                    theta0: float, radii: tuple[float, float]) -> np.ndarray:
     """Three Newton steps from ``s`` towards the arc lengths of the points of the helix
-    ``seg`` nearest to ``points``, clipped to [s0, s1]: the first and second derivatives
-    of ``_arc_derivatives`` (the very operations, on the helix's constants found once:
-    start angle ``theta0``, start and end radii ``radii``), without its third."""
+    ``seg`` nearest to ``points``, clipped to [s0, s1], with the first and second
+    derivatives of the module docstring (the helix's constants found once: start angle
+    ``theta0``, start and end radii ``radii``)."""
     p, q, n = seg.axes
     L, sweep = seg.length, seg.sweep
     w, h = sweep / L, seg.rise / L

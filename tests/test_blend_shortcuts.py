@@ -4,8 +4,8 @@
   dense grid's bases once): the same bounds as refining each quantity on its own.
 * ``blend._within`` decides ``_deviation(points, pieces) <= tol`` measuring a point
   against an arc only where no line piece already brought it within the tolerance.
-* ``blend._helix_nearest`` is the helix Newton step of ``_arc_derivatives``, its
-  constants found once.
+* ``blend._helix_nearest`` is the plain helix Newton step, its constants found once,
+  and ``blend._arc_local`` the plain arc derivatives at one point, in floats.
 * ``arcfit._Runs`` fits the short windows of a block of starts at once (the sizes one
   search fits together): each window's deviation and fit are those of fitting it from its
   start alone.
@@ -167,9 +167,41 @@ def test_within_fails_a_nan_as_the_deviation_does():
     assert not B._within(points, pieces, 1.0)
 
 
+def _plain_arc_frame(arc: Arc, s: np.ndarray):
+    """Radial and angular unit vectors, radius and angle at arc lengths ``s`` of ``arc``."""
+    p, q, _ = arc.axes
+    L = arc.length
+    theta0 = math.atan2(arc.start[q] - arc.center[q], arc.start[p] - arc.center[p])
+    theta = theta0 + arc.sweep * s / L
+    r = arc.start_radius + (arc.end_radius - arc.start_radius) * s / L
+    e_r = np.zeros(np.shape(s) + (3,))
+    e_t = np.zeros(np.shape(s) + (3,))
+    e_r[..., p], e_r[..., q] = np.cos(theta), np.sin(theta)
+    e_t[..., p], e_t[..., q] = -np.sin(theta), np.cos(theta)
+    return e_r, e_t, r
+
+
+def _plain_arc_derivatives(arc: Arc, s: np.ndarray):
+    """Position and its first three derivatives in s on ``arc`` (``planner.blend``'s module
+    docstring), on arrays: the plain code ``_arc_local`` and ``_helix_nearest`` replace."""
+    s = np.asarray(s, dtype=float)
+    L = arc.length
+    w, h = arc.sweep / L, arc.rise / L
+    dr = (arc.end_radius - arc.start_radius) / L
+    e_r, e_t, r = _plain_arc_frame(arc, s)
+    r = r[..., None]
+    n = np.zeros(3)
+    n[arc.axes[2]] = 1.0
+    position = arc.point(s)
+    d1 = dr * e_r + r * w * e_t + h * n
+    d2 = 2.0 * dr * w * e_t - r * w * w * e_r
+    d3 = -3.0 * dr * w * w * e_r - r * w**3 * e_t
+    return position, d1, d2, d3
+
+
 def _plain_helix_newton(points, seg, s, s0, s1):
     for _ in range(3):
-        c, c1, c2, _ = B._arc_derivatives(seg, s)
+        c, c1, c2, _ = _plain_arc_derivatives(seg, s)
         off = points - c
         slope = -(off * c1).sum(axis=1)
         curve = (c1 * c1).sum(axis=1) - (off * c2).sum(axis=1)
@@ -261,6 +293,39 @@ def test_fitted_arcs_and_arc_pieces_keep_their_segment_caps_per_limits():
     assert arc.caps(Limits()).accel != arc.caps(Limits(accel=50.0, jerk=500.0)).accel
 
 
+def _plain_arc_controls(a, b, d):
+    """``_arc_controls`` as it was: the end controls from arrays."""
+    def local(seg, s):
+        if isinstance(seg, Line):
+            zero = np.zeros(3)
+            return (seg.point(np.array([s]))[0], (seg.end - seg.start) / seg.length, zero,
+                    zero)
+        return tuple(x[0] for x in _plain_arc_derivatives(seg, np.array([s])))
+
+    def ends(position, d1, d2, d3, lam):
+        p1 = position + lam / 7.0 * d1
+        p2 = 2.0 * p1 - position + lam * lam / 42.0 * d2
+        p3 = 3.0 * p2 - 3.0 * p1 + position + lam**3 / 210.0 * d3
+        return [position, p1, p2, p3]
+
+    lam = 1.75 * d
+    head = ends(*local(a, a.length - d), lam)
+    tail = ends(*local(b, d), -lam)
+    return np.array(head + tail[::-1])
+
+
+def test_arc_controls_are_those_of_the_vector_formulas():
+    rng = np.random.default_rng(13)
+    for k in range(300):
+        held, seg, d = _random_corner(rng)
+        got = B._arc_controls(held, seg, d)
+        assert got.shape == (8, 3) and got.dtype == np.float64
+        assert got.tobytes() == _plain_arc_controls(held, seg, d).tobytes(), k
+        # the curve starts and ends on the pieces it replaces
+        assert np.allclose(got[0], held.point(np.array([held.length - d]))[0], atol=1e-9)
+        assert np.allclose(got[-1], seg.point(np.array([d]))[0], atol=1e-9)
+
+
 def test_arc_local_is_arc_derivatives_at_one_point():
     rng = np.random.default_rng(8)
     for k in range(500):
@@ -271,6 +336,16 @@ def test_arc_local_is_arc_derivatives_at_one_point():
             arc = Arc(arc.start, arc.end * 1.01, arc.center, plane, arc.sweep, 50.0, 1)
         for s in (rng.uniform(0.0, arc.length), 0.0, arc.length, 0.5 * arc.length):
             got = B._arc_local(arc, s)
-            want = [x[0] for x in B._arc_derivatives(arc, np.array([s]))]
+            want = [x[0] for x in _plain_arc_derivatives(arc, np.array([s]))]
             assert all(g.shape == (3,) and g.tobytes() == x.tobytes()
                        for g, x in zip(got, want)), (k, s)
+        # and they are the arc's: unit tangent, and the central differences of the point
+        s, h = 0.5 * arc.length, 1e-4 * arc.length
+        position, d1, d2, _ = B._arc_local(arc, s)
+        near = arc.point(np.array([s - h, s, s + h]))
+        assert np.allclose(position, near[1], rtol=0.0, atol=1e-12 * (1.0 + abs(near).max()))
+        if k % 4:  # a helix or circle: s is its arc length (a spiral's is nominal)
+            assert np.linalg.norm(d1) == pytest.approx(1.0, rel=1e-9)
+        assert np.allclose(d1, (near[2] - near[0]) / (2.0 * h), atol=1e-6)
+        assert np.allclose(d2, (near[2] - 2.0 * near[1] + near[0]) / h**2,
+                           atol=1e-4 * (1.0 + np.linalg.norm(d2)))

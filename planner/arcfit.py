@@ -79,9 +79,12 @@ times the budget) end the doubling (before one, short windows of noisy vertices 
 no arc going one way round while longer ones do). Between the longest fitting size and
 the next failing one the longest fitting size is found 16 sizes at a time, then on runs of
 at least ``_LONG`` (32) chords the next ``_BEYOND`` (8) ends are tried too (the arc goes
-through its end vertex exactly, so a noisy one can end a run early). The windows of 4-32
-chords are fitted for ``_BLOCK`` (256) starts at once, the others for one start and all
-its candidate ends at once (``_Fits``). Where the arc before ends at the start, an arc
+through its end vertex exactly, so a noisy one can end a run early). The windows of 4, 8,
+16 and 32 chords, and those of 5-7 (between the first two), are fitted for the searched
+starts of ``_BLOCK`` (256) vertices at once, the others for one start and all its candidate
+ends at once (``_Fits``); a window's numbers do not depend on the starts fitted beside it,
+only on the sizes fitted with it (the sums along a window run over the longest's width), so
+each table holds the sizes of one call of the search. Where the arc before ends at the start, an arc
 leaving along its tangent is searched first (arcs of one circle then meet without a kink).
 A fitted run is replaced by its arc and the search goes on from its last vertex; a run
 too straight or not worth fitting keeps its lines and the search goes on after it;
@@ -127,12 +130,31 @@ _HARD = 4.0  # a window this many times over the budget ends the doubling
 _BEYOND = 8  # ends tried past the longest run the bisection finds ...
 _LONG = 32  # ... if it has at least this many chords
 _TABLED = (4, 8, 16, 32)  # window sizes fitted for _BLOCK starts at once (``_Runs``)
+# ... and the sizes between the first two that one search fits together (``_longest_in``;
+# longer runs of sizes cost more to table than the searches that need them)
+_BETWEEN = {(5, 6, 7)}
 _BLOCK = 256
 _CORNER = 1.0
 
 
+class KeptCaps:
+    """An arc whose ``planner.caps.segment_caps`` are kept per limits, as its own ``caps``
+    (which ``planner.lookahead.segment_limits`` takes): the planner asks for them at every
+    run it tries (``planner.blend`` runs a corner next to an arc both ways, and the next
+    corner again) and in its lookahead, and they are a pure function of the arc and the
+    limits, so a repeat is the very same ``Caps``."""
+
+    def caps(self, limits):
+        kept = self.__dict__.get("_kept_caps")
+        if kept is None or kept[0] is not limits:
+            from .caps import segment_caps  # caps imports the blend, which imports this
+
+            kept = self.__dict__["_kept_caps"] = (limits, segment_caps(self, limits))
+        return kept[1]
+
+
 @dataclass(frozen=True)
-class ArcFit(Arc):
+class ArcFit(KeptCaps, Arc):
     """An arc fitted through a run of programmed lines; ``fit_deviation`` (mm) bounds its
     distance from them (module docstring)."""
 
@@ -196,7 +218,8 @@ class _Fits:
             mx, my = 0.5 * (ap + bp), 0.5 * (aq + bq)
             ex, ey = bp - ap, bq - aq
             half2 = 0.25 * (ex * ex + ey * ey)  # |a - m|^2
-            ux, uy = -ey / np.sqrt(4.0 * half2), ex / np.sqrt(4.0 * half2)
+            span = np.sqrt(4.0 * half2)  # |b - a|
+            ux, uy = -ey / span, ex / span
             if centre is not None:
                 # c = m + t u on the line a + s w (w = centre - a): (m - a + t u) x w = 0.
                 wx, wy = centre[p] - ap, centre[q] - aq
@@ -308,7 +331,8 @@ class _Runs:
             reach[~ok] = -1
             self.stretch[plane] = reach
         self.count = count
-        self.table: dict = {}  # (plane, size, block) -> _Fits of _BLOCK starts
+        self.table: dict = {}  # (plane, sizes, block) -> (starts, their _Fits)
+        self.wanted: np.ndarray | None = None  # the starts searched, once known
 
     def candidates(self, slow: np.ndarray | None = None) -> np.ndarray:
         """Start vertices at which some plane's screen passes, ascending; with ``slow``
@@ -324,31 +348,57 @@ class _Runs:
                 after = np.searchsorted(slow, start, side="right")
                 first = np.append(slow, np.iinfo(np.int64).max)[after]
                 ok |= (reach >= 0) & (first < reach)
-        return np.flatnonzero(ok)
+        self.wanted = np.flatnonzero(ok)
+        return self.wanted
 
     def _batch(self, start: int, sizes, plane: int, centre):
         """Deviations (K,) of the windows of ``sizes`` chords from ``start``, and a
         function of k giving window k's ``Fit``."""
         if centre is None and all(size in _TABLED for size in sizes):
-            tables = [self._tabled(plane, size, start) for size in sizes]
-            offset = start % _BLOCK
-            return (np.array([t.deviation[offset] for t in tables]),
-                    lambda k: tables[k].fit(offset))
+            found = [self._tabled(plane, (size,), start) for size in sizes]
+            return (np.array([fits.deviation[row] for fits, row in found]),
+                    lambda k: found[k][0].fit(found[k][1]))
+        key = tuple(int(size) for size in sizes)
+        if centre is None and key in _BETWEEN:
+            fits, row = self._tabled(plane, key, start)
+            rows = row + len(fits.deviation) // len(key) * np.arange(len(key))
+            return fits.deviation[rows], lambda k: fits.fit(int(rows[k]))
         sizes = np.asarray(sizes, dtype=int)
         fits = _Fits(self.points, np.full(len(sizes), start), sizes, plane, centre)
         return fits.deviation, fits.fit
 
-    def _tabled(self, plane: int, size: int, start: int) -> _Fits:
-        """The windows of ``size`` chords from the ``_BLOCK`` starts around ``start``,
-        fitted at once (the short windows of the doubling, where most searches end)."""
+    def _tabled(self, plane: int, sizes: tuple, start: int) -> tuple[_Fits, int]:
+        """The windows of each of ``sizes`` chords from the search's starts in the
+        ``_BLOCK`` vertices around ``start`` (``candidates``, where the plane's stretch
+        holds the longest), fitted at once (the short windows of the doubling, where most
+        searches end, and the sizes between them), and the row of ``start``'s first: row
+        k * n + i is size k from the table's start i (n starts). The windows of one call
+        share its width (that of its longest), which the sums along a window depend on to
+        rounding, so a table holds the sizes one search fits together and gives each
+        window the very floats of fitting them from its start alone (as a start the table
+        does not hold is)."""
         block = start // _BLOCK
-        key = (plane, size, block)
-        fits = self.table.get(key)
-        if fits is None:
-            starts = np.arange(block * _BLOCK, min((block + 1) * _BLOCK, self.count - size + 1))
-            fits = _Fits(self.points, starts, np.full(len(starts), size), plane, None)
-            self.table[key] = fits
-        return fits
+        key = (plane, sizes, block)
+        kept = self.table.get(key)
+        if kept is None:
+            lo, hi = block * _BLOCK, min((block + 1) * _BLOCK, self.count - min(sizes) + 1)
+            if self.wanted is None:
+                starts = np.arange(lo, hi)
+            else:
+                starts = self.wanted[np.searchsorted(self.wanted, lo):
+                                     np.searchsorted(self.wanted, hi)]
+                reach = self.stretch[plane][starts]
+                top = np.minimum(np.minimum(reach, self.count), starts + MAX_CHORDS) - starts
+                starts = starts[(reach >= 0) & (top >= max(sizes))]
+            fits = _Fits(self.points, np.tile(starts, len(sizes)),
+                         np.repeat(np.array(sizes, dtype=int), len(starts)), plane, None)
+            kept = self.table[key] = (starts, fits)
+        starts, fits = kept
+        i = int(np.searchsorted(starts, start))
+        if i == len(starts) or starts[i] != start:
+            return _Fits(self.points, np.full(len(sizes), start), np.array(sizes, dtype=int),
+                         plane, None), 0
+        return fits, i
 
     def _top(self, start: int, last: int, plane: int) -> int:
         reach = self.stretch.get(plane)
@@ -413,7 +463,10 @@ class _Runs:
         # fits among up to 16 sizes at a time.
         lo, hi = good[0], bad if bad is not None and bad > good[0] else None
         while hi is not None and hi - lo > 1:
-            between = np.unique(np.linspace(lo + 1, hi - 1, min(hi - lo - 1, 16)).astype(int))
+            if hi - lo - 1 <= 16:  # np.linspace's values here: the integers themselves
+                between = np.arange(lo + 1, hi)
+            else:
+                between = np.unique(np.linspace(lo + 1, hi - 1, 16).astype(int))
             deviation, fit = self._batch(start, between, plane, centre)
             passing = np.flatnonzero(deviation <= budget)
             if len(passing) == 0:
@@ -487,14 +540,13 @@ def _worth(lines: list[Line], arc: ArcFit, tol: float, limits) -> bool:
     (``planner.blend``). Where they would not, the arc gains nothing and its blends
     (next to an arc they cost the planner several times a line's) cost planning time."""
     from .blend import _merged  # blend runs this module
-    from .caps import segment_caps
 
     merged = [seg for seg, _ in _merged(lines, tol)]
     if len(merged) < 2:
         return False
     feed = min(arc.feed, limits.feed)
     points = np.array([merged[0].start] + [seg.end for seg in merged])
-    goal = 0.9 * min(feed, segment_caps(arc, limits).feed)
+    goal = 0.9 * min(feed, arc.caps(limits).feed)
     return float(_corner_caps(points, feed, tol, limits).min()) < goal
 
 

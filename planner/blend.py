@@ -82,6 +82,7 @@ from __future__ import annotations
 
 import functools
 import math
+from dataclasses import dataclass
 from math import comb
 from pathlib import Path
 from typing import Iterable, Iterator
@@ -91,7 +92,7 @@ import numpy as np
 from gcode.segments import Arc, Dwell, Line
 
 from . import _ORDER, profile_duration, reach, transition
-from .arcfit import fit_arcs
+from .arcfit import KeptCaps, fit_arcs
 from .caps import Caps, arc_length_derivatives, curve_caps, segment_caps
 from .junction import TANGENT_TOL, curvature_vector, end_tangent, junction_feed
 from .limits import Limits
@@ -122,7 +123,7 @@ BLEND_SHARE_JERK = 0.25
 # feed (|p4| v^4, the curvature's second derivative at speed) may take.
 BLEND_SHARE_SNAP = (0.25, 0.5)
 
-_TABLE = 128  # arc-length table intervals in u (cubic Hermite between them: ~1e-9 relative)
+_TABLE = 128  # arc-length table intervals in u (quintic Hermite between them, ``hermite_inverse``)
 _SEARCH_POINTS = 129  # points of the curve the d search measures
 _CHECK_POINTS = 1025  # points of the curve the final deviation check measures
 
@@ -151,7 +152,12 @@ _LEN_BASIS = _bernstein(6, _LEN_NODES)
 _EDGES, _NODES, _NODE_WEIGHTS = _gauss_nodes(_TABLE)
 _NODE_BASIS = _bernstein(6, _NODES)
 _EDGE_BASIS = _bernstein(6, _EDGES)
+_EDGE_BASIS_2 = _bernstein(5, _EDGES)
 _DENSE = np.linspace(0.0, 1.0, 513)
+# The derivatives' bases (degrees 6, 5, 4, 3) on the dense grid, and the finer grid's
+# shares of its interval.
+_DENSE_BASES = {(6, 5, 4, 3): [_bernstein(n, _DENSE) for n in (6, 5, 4, 3)]}
+_FINE = np.linspace(0.0, 1.0, 33)
 _SEARCH_BASIS = _bernstein(7, np.linspace(0.0, 1.0, _SEARCH_POINTS))
 _CHECK_BASIS = _bernstein(7, np.linspace(0.0, 1.0, _CHECK_POINTS))
 
@@ -165,13 +171,18 @@ def _derivative_controls(control: np.ndarray) -> list[np.ndarray]:
     return out
 
 
-def _shape_at(derivs, u: np.ndarray) -> tuple[np.ndarray, ...]:
+def _shape_at(derivs, u: np.ndarray, bases=None) -> tuple[np.ndarray, ...]:
     """Curvature, normal third derivative, |d^3 p / ds^3| and |d^4 p / ds^4| (see
     ``_shape``) at parameters ``u`` (..., m) of the curves whose derivative control points
-    are ``derivs`` (each (..., n, 3))."""
-    if u.ndim == 1:  # one grid for all curves: one matrix product
-        d1, d2, d3, d4 = (np.moveaxis(np.tensordot(_bernstein(c.shape[-2] - 1, u), c,
-                                                   axes=([1], [-2])), 0, -2) for c in derivs)
+    are ``derivs`` (each (..., n, 3)); ``bases``: the Bernstein bases of the four degrees at
+    ``u`` if known (``_DENSE_BASES``)."""
+    if bases is None:
+        bases = [_bernstein(c.shape[-2] - 1, u) for c in derivs] if u.ndim == 1 else None
+    if u.ndim == 1 and derivs[0].ndim == 2:  # one curve: tensordot's own matrix product
+        d1, d2, d3, d4 = (np.dot(b, c) for b, c in zip(bases, derivs))
+    elif u.ndim == 1:  # one grid for all curves: one matrix product
+        d1, d2, d3, d4 = (np.moveaxis(np.tensordot(b, c, axes=([1], [-2])), 0, -2)
+                          for b, c in zip(bases, derivs))
     else:
         d1, d2, d3, d4 = (np.einsum("...mk,...kc->...mc", _bernstein(c.shape[-2] - 1, u), c)
                           for c in derivs)
@@ -190,26 +201,26 @@ def _shape(derivs) -> tuple[np.ndarray, ...]:
 
     Sampled on 513 points, then twice on 33 points between the neighbours of the largest
     sample (the rate of a nearly reversing corner peaks sharply); 1 % covers what falls
-    between the samples of these smooth polynomial ratios.
+    between the samples of these smooth polynomial ratios. The four quantities' finer
+    grids are evaluated together, side by side (each point's values do not depend on the
+    points beside it).
     """
-    batch = derivs[0].shape[:-2]
-    values = _shape_at(derivs, _DENSE)
-    u = np.broadcast_to(_DENSE, batch + _DENSE.shape)
-    out = []
-    for q in range(4):
-        best = values[q].max(axis=-1)
-        i = values[q].argmax(axis=-1)[..., None]
-        lo = np.take_along_axis(u, np.maximum(i - 1, 0), -1)[..., 0]
-        hi = np.take_along_axis(u, np.minimum(i + 1, u.shape[-1] - 1), -1)[..., 0]
-        for _ in range(2):
-            fine = lo[..., None] + (hi - lo)[..., None] * np.linspace(0.0, 1.0, 33)
-            v = _shape_at(derivs, fine)[q]
-            best = np.maximum(best, v.max(axis=-1))
-            centre = np.take_along_axis(fine, v.argmax(axis=-1)[..., None], -1)[..., 0]
-            step = (hi - lo) / 32.0
-            lo, hi = np.maximum(centre - step, 0.0), np.minimum(centre + step, 1.0)
-        out.append(1.01 * best)
-    return tuple(out)
+    degrees = tuple(c.shape[-2] - 1 for c in derivs)
+    values = np.stack(_shape_at(derivs, _DENSE, _DENSE_BASES.get(degrees)), axis=-2)
+    best = values.max(axis=-1)  # (..., 4): the four quantities side by side
+    i = values.argmax(axis=-1)
+    lo, hi = _DENSE[np.maximum(i - 1, 0)], _DENSE[np.minimum(i + 1, _DENSE.size - 1)]
+    for _ in range(2):
+        fine = lo[..., None] + (hi - lo)[..., None] * _FINE  # (..., 4, 33)
+        together = _shape_at(derivs, fine.reshape(fine.shape[:-2] + (-1,)))
+        # quantity q at its own grid: block q of the 4 x 33 points
+        blocks = np.stack(together, axis=-2).reshape(fine.shape[:-1] + fine.shape[-2:])
+        v = np.moveaxis(np.diagonal(blocks, axis1=-3, axis2=-2), -1, -2)
+        best = np.maximum(best, v.max(axis=-1))
+        centre = np.take_along_axis(fine, v.argmax(axis=-1)[..., None], -1)[..., 0]
+        step = (hi - lo) / 32.0
+        lo, hi = np.maximum(centre - step, 0.0), np.minimum(centre + step, 1.0)
+    return tuple(1.01 * best[..., q] for q in range(4))
 
 
 def _line_controls(corner, t_in, t_out, d: float) -> np.ndarray:
@@ -270,23 +281,32 @@ def _scaled_shape(turn: float, d: float) -> tuple[float, tuple[float, ...]]:
 
 
 def hermite_inverse(s: np.ndarray, k: np.ndarray, s0: np.ndarray, s1: np.ndarray,
-                    d0: np.ndarray, d1: np.ndarray, table: int) -> np.ndarray:
+                    d0: np.ndarray, d1: np.ndarray, table: int, e0: np.ndarray,
+                    e1: np.ndarray) -> np.ndarray:
     """u at arc length ``s`` in interval ``k`` of a ``table``-interval arc-length table.
 
-    ``s0, s1`` are the table's s at the interval's edges and ``d0, d1`` its ds/du there;
-    s(u) is their cubic Hermite interpolant, inverted by four clipped Newton steps. Shared
-    by ``Blend.parameter`` and the sampler's batched blends, so both give the same floats.
+    ``s0, s1`` are the table's s at the interval's edges, ``d0, d1`` its ds/du and
+    ``e0, e1`` its d2s/du2 there; s(u) is their quintic Hermite interpolant, inverted by
+    four clipped Newton steps. It matches s, ds/du and d2s/du2 at every edge, so u(s) is
+    C2 there: the path speed it gives, |dC/du| du/ds, is 1 to O(h^5) and its first two
+    derivatives in s are continuous and O(h^4) and O(h^3), where a cubic Hermite's second
+    derivative steps at every edge (O(h^2): a jerk of 3 v a d2(du/ds) that showed as
+    7e-4 J on a 13 mm blend, 128 intervals, at 160 mm/s). Shared by ``Blend.parameter``
+    and the sampler's batched blends, so both give the same floats.
     """
     h = 1.0 / table
     m0, m1 = d0 * h, d1 * h
-    # s(x) = s0 + m0 x + c2 x^2 + c3 x^3 for x in [0, 1] across the interval
-    c2 = 3.0 * (s1 - s0) - 2.0 * m0 - m1
-    c3 = 2.0 * (s0 - s1) + m0 + m1
+    n0, n1 = e0 * (h * h), e1 * (h * h)
     width = s1 - s0
+    # s(x) = s0 + m0 x + n0 / 2 x^2 + c3 x^3 + c4 x^4 + c5 x^5 for x in [0, 1]
+    c2 = 0.5 * n0
+    c3 = 10.0 * width - 6.0 * m0 - 4.0 * m1 - 1.5 * n0 + 0.5 * n1
+    c4 = -15.0 * width + 8.0 * m0 + 7.0 * m1 + 1.5 * n0 - n1
+    c5 = 6.0 * width - 3.0 * m0 - 3.0 * m1 - 0.5 * n0 + 0.5 * n1
     x = np.divide(s - s0, width, out=np.zeros_like(s), where=width > 0)
     for _ in range(4):
-        f = s0 + x * (m0 + x * (c2 + x * c3)) - s
-        slope = m0 + x * (2.0 * c2 + 3.0 * x * c3)
+        f = s0 + x * (m0 + x * (c2 + x * (c3 + x * (c4 + x * c5)))) - s
+        slope = m0 + x * (2.0 * c2 + x * (3.0 * c3 + x * (4.0 * c4 + 5.0 * x * c5)))
         x = np.clip(x - np.divide(f, slope, out=np.zeros_like(f), where=slope > 0), 0.0, 1.0)
     return (k + x) * h
 
@@ -341,23 +361,30 @@ class Blend:
         return _bernstein(len(ctrl) - 1, u) @ ctrl
 
     def _arc_table(self):
-        """s at the ``_TABLE`` + 1 edges in u and ds/du there, built when first sampled;
-        scaled (by ~1e-12) so that its last entry is ``length`` exactly."""
+        """s at the ``_TABLE`` + 1 edges in u, and ds/du and d2s/du2 there, built when
+        first sampled; s scaled (by ~1e-12) so that its last entry is ``length`` exactly."""
         if self._table is None:
             speed = np.linalg.norm(_NODE_BASIS @ self._derivs[0], axis=1)
             pieces = (speed * _NODE_WEIGHTS).reshape(_TABLE, -1).sum(axis=1)
             s_grid = np.concatenate(([0.0], np.cumsum(pieces)))
             s_grid *= self.length / s_grid[-1]
-            self._table = (s_grid, np.linalg.norm(_EDGE_BASIS @ self._derivs[0], axis=1))
+            d1, d2 = _EDGE_BASIS @ self._derivs[0], _EDGE_BASIS_2 @ self._derivs[1]
+            slope = np.linalg.norm(d1, axis=1)
+            # d2s/du2 = (C' . C'') / |C'|
+            bend = np.divide((d1 * d2).sum(axis=1), slope, out=np.zeros_like(slope),
+                             where=slope > 0)
+            self._table = (s_grid, slope, bend)
         return self._table
 
     def parameter(self, s: np.ndarray) -> np.ndarray:
-        """u(s): the cubic Hermite interpolant of s(u) through the table (exact arc length
-        and ds/du at each of its ``_TABLE`` + 1 edges), inverted by Newton's method."""
-        s_grid, ds_du = self._arc_table()
+        """u(s): the quintic Hermite interpolant of s(u) through the table (exact arc
+        length, ds/du and d2s/du2 at each of its ``_TABLE`` + 1 edges), inverted by
+        Newton's method."""
+        s_grid, ds_du, d2s = self._arc_table()
         s = np.clip(np.asarray(s, dtype=float), 0.0, self.length)
         k = np.clip(np.searchsorted(s_grid, s, side="right") - 1, 0, _TABLE - 1)
-        return hermite_inverse(s, k, s_grid[k], s_grid[k + 1], ds_du[k], ds_du[k + 1], _TABLE)
+        return hermite_inverse(s, k, s_grid[k], s_grid[k + 1], ds_du[k], ds_du[k + 1], _TABLE,
+                               d2s[k], d2s[k + 1])
 
     # -- the segment interface -------------------------------------------------------------
     def point(self, s: np.ndarray) -> np.ndarray:
@@ -435,52 +462,68 @@ def line_blend(corner, t_in, t_out, d: float, feed, line: int, rapid: bool = Fal
 
 # ------------------------------------------------------------------ programmed geometry
 
-def _arc_frame(arc: Arc, s: np.ndarray):
-    """Radial and angular unit vectors, radius and angle at arc lengths ``s`` of ``arc``."""
-    p, q, _ = arc.axes
-    L = arc.length
+def _local(seg: Line | Arc, s: float):
+    """(position, first, second, third derivative in arc length) of ``seg`` at ``s``, each
+    a list of three floats (``Line.point``'s and ``_arc_local``'s operations)."""
+    if isinstance(seg, Line):
+        L = seg.length
+        start, end = seg.start.tolist(), seg.end.tolist()
+        if L == 0.0 or seg.pure_rotary:
+            position = seg.point(np.array([s]))[0].tolist()
+        else:
+            u = s / L
+            position = [x * (1.0 - u) + y * u for x, y in zip(start, end)]
+        return position, [(y - x) / L for x, y in zip(start, end)], [0.0] * 3, [0.0] * 3
+    return tuple(x.tolist() for x in _arc_local(seg, s))
+
+
+def _arc_local(arc: Arc, s: float):
+    """Position and its first three derivatives in s (module docstring) at one arc length
+    of ``arc``, in floats: the operations of evaluating them on arrays (the frame e_r, e_t
+    at theta0 + sweep s / L, the position as ``Arc.point`` has it), element by element,
+    without numpy's per-call cost on 1-element arrays."""
+    p, q, n = arc.axes
+    L, sweep = arc.length, arc.sweep
+    w, h = sweep / L, arc.rise / L
+    r0, r1 = arc.start_radius, arc.end_radius
+    dr = (r1 - r0) / L
     theta0 = math.atan2(arc.start[q] - arc.center[q], arc.start[p] - arc.center[p])
-    theta = theta0 + arc.sweep * s / L
-    r = arc.start_radius + (arc.end_radius - arc.start_radius) * s / L
-    e_r = np.zeros(np.shape(s) + (3,))
-    e_t = np.zeros(np.shape(s) + (3,))
-    e_r[..., p], e_r[..., q] = np.cos(theta), np.sin(theta)
-    e_t[..., p], e_t[..., q] = -np.sin(theta), np.cos(theta)
-    return e_r, e_t, r
-
-
-def _arc_derivatives(arc: Arc, s: np.ndarray):
-    """Position and its first three derivatives in s on ``arc`` (module docstring)."""
-    s = np.asarray(s, dtype=float)
-    L = arc.length
-    w, h = arc.sweep / L, arc.rise / L
-    dr = (arc.end_radius - arc.start_radius) / L
-    e_r, e_t, r = _arc_frame(arc, s)
-    r = r[..., None]
-    n = np.zeros(3)
-    n[arc.axes[2]] = 1.0
-    position = arc.point(s)
-    d1 = dr * e_r + r * w * e_t + h * n
-    d2 = 2.0 * dr * w * e_t - r * w * w * e_r
-    d3 = -3.0 * dr * w * w * e_r - r * w**3 * e_t
+    theta = theta0 + sweep * s / L
+    r = r0 + (r1 - r0) * s / L
+    cos, sin = float(np.cos(theta)), float(np.sin(theta))
+    e_r, e_t, unit = [0.0] * 3, [0.0] * 3, [0.0] * 3
+    e_r[p], e_r[q] = cos, sin
+    e_t[p], e_t[q] = -sin, cos
+    unit[n] = 1.0
+    rw, w3 = r * w, w**3
+    d1 = np.array([dr * e_r[k] + rw * e_t[k] + h * unit[k] for k in range(3)])
+    d2 = np.array([2.0 * dr * w * e_t[k] - rw * w * e_r[k] for k in range(3)])
+    d3 = np.array([-3.0 * dr * w * w * e_r[k] - r * w3 * e_t[k] for k in range(3)])
+    # the position, as ``Arc.point`` has it
+    if s >= L:
+        return arc.end.astype(float), d1, d2, d3
+    u = s / L if L > 0 else 0.0
+    angle = theta0 + sweep * u
+    radius = r0 + (r1 - r0) * u
+    position = np.empty(3)
+    position[p] = arc.center[p] + radius * float(np.cos(angle))
+    position[q] = arc.center[q] + radius * float(np.sin(angle))
+    position[n] = arc.start[n] * (1.0 - u) + arc.end[n] * u
     return position, d1, d2, d3
 
 
-def _local(seg: Line | Arc, s: float):
-    """(position, first, second, third derivative in arc length) of ``seg`` at ``s``."""
-    if isinstance(seg, Line):
-        direction = (seg.end - seg.start) / seg.length
-        zero = np.zeros(3)
-        return seg.point(np.array([s]))[0], direction, zero, zero
-    return tuple(x[0] for x in _arc_derivatives(seg, np.array([s])))
-
-
-def _end_controls(position, d1, d2, d3, lam: float) -> list[np.ndarray]:
+def _end_controls(position, d1, d2, d3, lam: float) -> list[list[float]]:
     """Four control points matching position and three derivatives (scaled by ``lam``:
-    positive at u = 0, negative at u = 1), from the end inwards."""
-    p1 = position + lam / 7.0 * d1
-    p2 = 2.0 * p1 - position + lam * lam / 42.0 * d2
-    p3 = 3.0 * p2 - 3.0 * p1 + position + lam**3 / 210.0 * d3
+    positive at u = 0, negative at u = 1), from the end inwards; in floats, coordinate by
+    coordinate (the operations of the vector formulas)::
+
+        p1 = p0 + lam / 7 d1,  p2 = 2 p1 - p0 + lam^2 / 42 d2,
+        p3 = 3 p2 - 3 p1 + p0 + lam^3 / 210 d3
+    """
+    c1, c2, c3 = lam / 7.0, lam * lam / 42.0, lam**3 / 210.0
+    p1 = [x + c1 * y for x, y in zip(position, d1)]
+    p2 = [2.0 * a - x + c2 * y for a, x, y in zip(p1, position, d2)]
+    p3 = [3.0 * b - 3.0 * a + x + c3 * y for b, a, x, y in zip(p2, p1, position, d3)]
     return [position, p1, p2, p3]
 
 
@@ -501,20 +544,84 @@ def _distance_to_piece(points: np.ndarray, seg: Line | Arc, s0: float, s1: float
     alpha = np.arctan2(points[:, q] - seg.center[q], points[:, p] - seg.center[p])
     delta = np.remainder(alpha - (theta0 + w * mid) + math.pi, 2.0 * math.pi) - math.pi
     s = np.clip(mid + delta / w, s0, s1)
+    radii = seg.start_radius, seg.end_radius
     if seg.rise != 0.0:
-        for _ in range(3):
-            c, c1, c2, _ = _arc_derivatives(seg, s)
-            off = points - c
-            slope = -(off * c1).sum(axis=1)
-            curve = (c1 * c1).sum(axis=1) - (off * c2).sum(axis=1)
-            s = np.clip(s - np.divide(slope, curve, out=np.zeros_like(s), where=curve > 0),
-                        s0, s1)
-    return np.linalg.norm(points - seg.point(s), axis=1)
+        s = _helix_nearest(points, seg, s, s0, s1, theta0, radii)
+    return np.linalg.norm(points - _arc_point(seg, s, theta0, radii), axis=1)
+
+
+def _arc_point(arc: Arc, s: np.ndarray, theta0: float, radii: tuple[float, float]
+               ) -> np.ndarray:
+    """``arc.point(s)`` (the same operations) given its start angle and its start and
+    end radii, which ``Arc.point`` finds again on every call."""
+    p, q, n = arc.axes
+    L = arc.length
+    u = s / L if L > 0 else np.zeros_like(s)
+    theta = theta0 + arc.sweep * u
+    r = radii[0] + (radii[1] - radii[0]) * u
+    out = np.empty(s.shape + (3,))
+    out[..., p] = arc.center[p] + r * np.cos(theta)
+    out[..., q] = arc.center[q] + r * np.sin(theta)
+    out[..., n] = arc.start[n] * (1.0 - u) + arc.end[n] * u
+    at_end = s >= L
+    if at_end.any():
+        out[at_end] = arc.end
+    return out
+
+
+def _helix_nearest(points: np.ndarray, seg: Arc, s: np.ndarray, s0: float, s1: float,
+                   theta0: float, radii: tuple[float, float]) -> np.ndarray:
+    """Three Newton steps from ``s`` towards the arc lengths of the points of the helix
+    ``seg`` nearest to ``points``, clipped to [s0, s1], with the first and second
+    derivatives of the module docstring (the helix's constants found once: start angle
+    ``theta0``, start and end radii ``radii``)."""
+    p, q, n = seg.axes
+    L, sweep = seg.length, seg.sweep
+    w, h = sweep / L, seg.rise / L
+    r0 = radii[0]
+    dr_total = radii[1] - r0
+    dr = dr_total / L
+    normal = np.zeros(3)
+    normal[n] = 1.0
+    rise = h * normal
+    e_r = np.zeros(s.shape + (3,))
+    e_t = np.zeros(s.shape + (3,))
+    for _ in range(3):
+        theta = theta0 + sweep * s / L
+        r = (r0 + dr_total * s / L)[..., None]
+        cos, sin = np.cos(theta), np.sin(theta)
+        e_r[..., p], e_r[..., q] = cos, sin
+        e_t[..., p], e_t[..., q] = -sin, cos
+        c1 = dr * e_r + r * w * e_t + rise
+        c2 = 2.0 * dr * w * e_t - r * w * w * e_r
+        off = points - _arc_point(seg, s, theta0, radii)
+        slope = -(off * c1).sum(axis=1)
+        curve = (c1 * c1).sum(axis=1) - (off * c2).sum(axis=1)
+        s = np.clip(s - np.divide(slope, curve, out=np.zeros_like(s), where=curve > 0),
+                    s0, s1)
+    return s
 
 
 def _deviation(points: np.ndarray, pieces) -> float:
     near = np.min([_distance_to_piece(points, *piece) for piece in pieces], axis=0)
     return float(np.max(near))
+
+
+def _within(points: np.ndarray, pieces, tol: float) -> bool:
+    """``_deviation(points, pieces) <= tol``, measuring each point against no more pieces
+    than it takes: the lines first (exact and cheap), then an arc only at the points that
+    no piece before it brought within ``tol``. Each point's distance to a piece is
+    computed on its own (the same floats on any subset of the points), so this is the
+    very comparison; a NaN fails it, as it fails ``_deviation``'s."""
+    left = points
+    for piece in sorted(pieces, key=lambda piece: not isinstance(piece[0], Line)):
+        near = _distance_to_piece(left, *piece)
+        if np.isnan(near).any():
+            return False
+        left = left[near > tol]
+        if not len(left):
+            return True
+    return False
 
 
 # --------------------------------------------------------------------------- corners
@@ -545,11 +652,11 @@ def _arc_distance(a: Line | Arc, b: Line | Arc, tol: float) -> float:
         if isinstance(seg, Arc):
             d_max = min(d_max, ARC_TURN * seg.length / abs(seg.sweep))
 
-    def deviation(d: float) -> float:
+    def fits(d: float) -> bool:
         pieces = ((a, a.length - d, a.length), (b, 0.0, d))
-        return _deviation(_SEARCH_BASIS @ _arc_controls(a, b, d), pieces)
+        return _within(_SEARCH_BASIS @ _arc_controls(a, b, d), pieces, tol)
 
-    if deviation(d_max) <= tol:
+    if fits(d_max):
         return d_max
     # The deviation grows like d at a kink and like d^2 at a tangent curvature jump:
     # bisect log d between a fitting lo and a failing hi.
@@ -557,7 +664,7 @@ def _arc_distance(a: Line | Arc, b: Line | Arc, tol: float) -> float:
     d = d_max
     for _ in range(60):
         d *= 0.25
-        if deviation(d) <= tol:
+        if fits(d):
             lo = d
             break
         hi = d
@@ -565,7 +672,7 @@ def _arc_distance(a: Line | Arc, b: Line | Arc, tol: float) -> float:
         return 0.0
     while hi > 1.01 * lo:
         mid = math.sqrt(lo * hi)
-        lo, hi = (mid, hi) if deviation(mid) <= tol else (lo, mid)
+        lo, hi = (mid, hi) if fits(mid) else (lo, mid)
     return lo
 
 
@@ -620,8 +727,14 @@ def _trim(seg: Line | Arc, start_cut: float, end_cut: float) -> Line | Arc | Non
     center = seg.center.copy()
     center[seg.axes[2]] = start[seg.axes[2]]
     sweep = seg.sweep * (L - start_cut - end_cut) / L
-    return Arc(start, end, center, seg.plane, sweep, seg.feed, seg.line,
-               exact_stop=seg.exact_stop, blend_tol=seg.blend_tol, extrude=extrude)
+    return ArcPiece(start, end, center, seg.plane, sweep, seg.feed, seg.line,
+                    exact_stop=seg.exact_stop, blend_tol=seg.blend_tol, extrude=extrude)
+
+
+@dataclass(frozen=True)
+class ArcPiece(KeptCaps, Arc):
+    """What a corner's blends leave of an arc: an ``Arc`` that keeps its caps
+    (``planner.arcfit.KeptCaps``)."""
 
 
 def _trimmed_extrude(seg: Line | Arc, start_cut: float, end_cut: float):
@@ -658,6 +771,11 @@ def _blend_caps(feed: float, shape, limits: Limits) -> Caps:
     kappa, rate, m3, m4 = shape
     return curve_caps(feed, kappa, rate, limits, BLEND_SHARE_ACCEL, BLEND_SHARE_JERK, m3, m4,
                       BLEND_SHARE_SNAP)
+
+
+def _segment_caps(seg, limits: Limits) -> Caps:
+    """``segment_caps``, kept by the arcs that keep theirs (``KeptCaps``)."""
+    return seg.caps(limits) if isinstance(seg, KeptCaps) else segment_caps(seg, limits)
 
 
 def _feed(seg, limits: Limits) -> float:
@@ -771,7 +889,7 @@ def _corner(held: Line | Arc, held_cut: float, seg: Line | Arc, tol: float,
         derivs = _derivative_controls(control)
         shape = tuple(float(x) for x in _shape(derivs))
         length = float(np.linalg.norm(_LEN_BASIS @ derivs[0], axis=1) @ _LEN_WEIGHTS)
-        lo_feed = min(segment_caps(held, limits).feed, segment_caps(seg, limits).feed)
+        lo_feed = min(_segment_caps(held, limits).feed, _segment_caps(seg, limits).feed)
     cap = _blend_caps(limits.rapid if rapid else min(feed, limits.feed), shape, limits)
     if not _worth_blending(family, cap.feed, length, lo_feed, kink, held.length,
                            seg.length, limits):
@@ -803,7 +921,7 @@ def _corner(held: Line | Arc, held_cut: float, seg: Line | Arc, tol: float,
         blend = Blend(control, held.end, ends, pieces, feed, seg.line,
                       blend_tol=held.blend_tol, shape=shape, extrude=e_control,
                       rates=rates or (0.0, 0.0))
-        if blend.deviation() > tol:
+        if not _within(_CHECK_BASIS @ blend.control, pieces, tol):
             return None
     blend._caps = (limits, cap)
     # Next to an arc the estimate is not enough: the arc's cap may lie far below the

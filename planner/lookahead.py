@@ -61,7 +61,7 @@ from gcode.segments import Arc, Dwell, Line
 from . import _ORDER, reach, transition
 from .blend import DEFAULT_BLEND_TOL, Blend, blend_corners
 from .limits import DEFAULT_CHORD_TOL
-from .caps import Caps, rest_snap, segment_caps
+from .caps import Caps, rest_snap, segment_caps, spiral_margin
 from .junction import end_tangent, junction_feed, run_kicks_fit, turn_and_bend
 from .limits import Limits
 from .nurbs import NurbsPiece
@@ -300,9 +300,10 @@ def segment_limits(seg, limits: Limits) -> Caps:
     pieces), else ``planner.caps.segment_caps`` (lines and arcs).
 
     Without per-axis limits the caps of a line or arc that moves no rotary axis and no E are
-    ``path_caps`` of its feed (or the rapid rate), curvature and torsion alone: those are
-    kept (``_LINE_CAPS``), a line's per feed, an arc's with its curvature and torsion (the
-    trial runs of corner blending meet the pieces of one arc again and again)."""
+    ``path_caps`` of its feed (or the rapid rate), curvature, torsion and (arcs)
+    ``spiral_margin`` alone: those are kept (``_LINE_CAPS``), a line's per feed, an arc's
+    with the other three (the trial runs of corner blending meet the pieces of one arc
+    again and again)."""
     own = getattr(seg, "caps", None)
     if own is not None:
         return own(limits)
@@ -315,7 +316,8 @@ def segment_limits(seg, limits: Limits) -> Caps:
             if len(_LINE_CAPS) > 8:
                 _LINE_CAPS.clear()
                 _LINE_CAPS[id(limits)] = memo
-        key = (seg.rapid, seg.feed) if line else (seg.feed, seg.max_curvature, seg.torsion)
+        key = (seg.rapid, seg.feed) if line else \
+            (seg.feed, seg.max_curvature, seg.torsion, spiral_margin(seg))
         caps = memo[1].get(key)
         if caps is None:
             if len(memo[1]) >= _CAPS_KEPT:
@@ -326,8 +328,8 @@ def segment_limits(seg, limits: Limits) -> Caps:
 
 
 # ``segment_caps`` of plain lines by limits and (rapid, feed), of plain arcs by (feed,
-# curvature, torsion), at most ``_CAPS_KEPT`` per limits; each entry holds its limits,
-# so an id reused by other limits is seen.
+# curvature, torsion, spiral margin), at most ``_CAPS_KEPT`` per limits; each entry holds
+# its limits, so an id reused by other limits is seen.
 _LINE_CAPS: dict[int, tuple[Limits, dict]] = {}
 _CAPS_KEPT = 4096
 

@@ -1029,3 +1029,20 @@ def test_planner_shortcuts_keep_the_plans_of_extruding_moves_bit_for_bit(monkeyp
     assert all(count > 10 for _, count in fast)
     _use_plain_planner(monkeypatch)
     assert [_plan_digest(segments, limits, family) for limits, family in cases] == fast
+
+
+def test_planner_shortcuts_keep_the_plans_of_slight_spirals_bit_for_bit(monkeypatch):
+    # arcs rounded to four decimals (end radius a little off the start radius) and their
+    # blends: the kept arc caps must tell one spiral margin from another
+    text = "\n".join(["G21 G90 G64 P0.01 F1200", "G1 X0 Y0", "G2 X2.0003 Y0 I1 J0",
+                      "G1 X4 Y0", "G3 X6 Y0.0004 I1 J0", "G2 X8 Y0 I1.0002 J0",
+                      "G1 X8 Y-3", "G2 X8.0001 Y-5 I0 J-1", "G1 X0 Y-5", "M2", ""])
+    segments = gcode.parse_text(text).segments
+    from planner.caps import spiral_margin
+
+    assert len({spiral_margin(s) for s in segments if s.kind == "arc"}) >= 3
+    cases = [(Limits(), family) for family in ("smooth", "scurve", "trapezoid")]
+    fast = [_plan_digest(segments, limits, family) for limits, family in cases]
+    assert all(count > 5 for _, count in fast)
+    _use_plain_planner(monkeypatch)
+    assert [_plan_digest(segments, limits, family) for limits, family in cases] == fast

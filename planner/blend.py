@@ -82,7 +82,7 @@ from __future__ import annotations
 
 import functools
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from math import comb
 from pathlib import Path
 from typing import Iterable, Iterator
@@ -933,6 +933,9 @@ def _corner(held: Line | Arc, held_cut: float, seg: Line | Arc, tol: float,
                    if x is not None]
         with_blend = _local_time([*prefix, *blended], limits, period, family)
         without = _local_time([*prefix, rest, seg], limits, period, family)
+        if _stop_tested(kink, feed_in, feed_out):  # unblended, it may stop instead
+            without = min(without, _local_time([*prefix, rest], limits, period, family)
+                          + _local_time([seg], limits, period, family))
         # Undoing the previous blend too: tried next to arcs (between lines alone the
         # two blends of a short block were never found to lose together).
         if undone is not None and (not lines or isinstance(undone[0], Arc)) and \
@@ -942,6 +945,47 @@ def _corner(held: Line | Arc, held_cut: float, seg: Line | Arc, tol: float,
         if with_blend > without:
             return None
     return blend, d
+
+
+# A corner left unblended but passed below this share of the lower of its two feeds is
+# weighed against stopping there (``_stop_is_faster``).
+STOP_TEST_SHARE = 0.05
+
+
+def _stop_is_faster(before: Line | Arc, after: Line | Arc, limits: Limits, period: float,
+                    family: str) -> bool:
+    """Whether stopping where ``before`` meets ``after`` runs the two faster, from rest to
+    rest, than passing the junction at its feed (``_local_time`` both ways).
+
+    A junction passed at speed keeps the snap reserve on both blocks (``caps.reserved``)
+    and joins them into one run; a corner passed at a few mm/s or less can lose more
+    by that than its feed gains (on random line chains up to 0.4 %), so such corners are
+    run both ways and stopped where that is faster. Asked only where the junction feed
+    lies below ``STOP_TEST_SHARE`` of the lower feed (and above the lookahead's
+    ``PRACTICAL_STOP``, below which the lookahead stops anyway)."""
+    kink = junction_feed(before, after, limits, period, family)
+    if not _stop_tested(kink, _feed(before, limits), _feed(after, limits)):
+        return False
+    passing = _local_time([before, after], limits, period, family)
+    stopping = _local_time([before], limits, period, family) + \
+        _local_time([after], limits, period, family)
+    return stopping < passing
+
+
+def _stop_tested(kink: float, feed_in: float, feed_out: float) -> bool:
+    """Whether a junction passed at ``kink`` between blocks of these feeds is weighed
+    against stopping there."""
+    from .lookahead import PRACTICAL_STOP  # the lookahead blends through this module
+
+    return PRACTICAL_STOP <= kink < STOP_TEST_SHARE * min(feed_in, feed_out)
+
+
+def _stopped(seg: Line | Arc) -> Line | Arc:
+    """``seg`` with an exact stop at its end."""
+    if isinstance(seg, Line):
+        return Line(seg.start, seg.end, seg.feed, seg.line, rapid=seg.rapid, exact_stop=True,
+                    blend_tol=seg.blend_tol, rotary=seg.rotary, extrude=seg.extrude)
+    return replace(seg, exact_stop=True)
 
 
 # ------------------------------------------------------------------------ CAM noise
@@ -1047,11 +1091,12 @@ def blend_corners(segments: Iterable[Line | Arc | Dwell], limits: Limits, period
             held, held_cut, held_dev = seg, 0.0, dev
             continue
         made = None
-        if (isinstance(held, (Line, Arc)) and isinstance(seg, (Line, Arc))
-                and not held.exact_stop
-                and _rapid(held) == _rapid(seg)
-                and held.rotary is None and seg.rotary is None  # rotary: exact corner
-                and not held.pure_rotary and not seg.pure_rotary):  # moves of E alone
+        corner = (isinstance(held, (Line, Arc)) and isinstance(seg, (Line, Arc))
+                  and not held.exact_stop
+                  and _rapid(held) == _rapid(seg)
+                  and held.rotary is None and seg.rotary is None  # rotary: exact corner
+                  and not held.pure_rotary and not seg.pure_rotary)  # moves of E alone
+        if corner:
             tol = (held.blend_tol or default_tol) - max(held_dev, dev)
             if tol > 0.0:
                 made = _corner(held, held_cut, seg, tol, limits, period, family, prefix,
@@ -1069,6 +1114,8 @@ def blend_corners(segments: Iterable[Line | Arc | Dwell], limits: Limits, period
             undone = (rest,) if rest is not None else None
         else:
             if rest is not None:
+                if corner and _stop_is_faster(rest, seg, limits, period, family):
+                    rest = _stopped(rest)
                 yield rest
             prefix, undone = (), None
         held, held_cut, held_dev = seg, (d if made is not None else 0.0), dev

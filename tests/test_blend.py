@@ -226,3 +226,30 @@ def test_axis_jerk_is_continuous_through_blends_halving_the_period_halves_its_st
         jerk = np.diff(p, 3, axis=0) / period**3
         steps.append(np.max(np.abs(np.diff(jerk, axis=0))))
     assert steps[1] < 0.75 * steps[0]
+
+
+# Six lines (random, rounded): the 1.6 degree corner at line 4 cannot be blended within
+# 0.00127 mm at a useful feed, and its junction feed is low; passed at it, the lines around
+# it keep the snap reserve, and the program ran 1.0039 times its exact-stop time.
+SLOW_KINK = """\
+G21 G90 G64 P0.00127 F3600
+G1 X2.5578 Y1.4101
+G1 X0.3072 Y3.7551
+G1 X-15.3926 Y12.2089
+G1 X-21.7428 Y15.4057
+G1 X-18.5451 Y93.7350
+G1 X-20.7489 Y105.1948
+M2
+"""
+
+
+def test_a_corner_passed_slower_than_stopping_is_stopped():
+    segments = gcode.parse_text(SLOW_KINK).segments
+    limits = Limits()
+    planned = plan(segments, limits, "smooth")
+    stopped = plan(segments, limits, "smooth", exact_stop=True)
+    assert planned.duration <= stopped.duration
+    assert planned.duration == pytest.approx(2.81556, abs=1e-5)
+    kink = [b for b in planned.blocks if b.line == 4]
+    assert len(kink) == 1 and kink[0].segment.exact_stop
+    assert kink[0].profile.evaluate(kink[0].duration)[1] == 0.0

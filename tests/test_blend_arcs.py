@@ -229,10 +229,11 @@ def test_axis_jerk_is_continuous_through_arc_blends():
 
 # Blended against exact stop on random chains. Profiles keep 0.1 S free for the junctions
 # they pass at speed (``planner.caps.reserved``) and a straight line from rest to rest gets
-# it back; a corner passed at a few 1e-3 mm/s (above ``lookahead.PRACTICAL_STOP``) keeps
-# the reserve on its neighbours, and the blend decisions do not weigh that: the worst
-# measured (seeds 1-20, 55) is 1.0018 (``SHORT_ARC_CHAIN``).
-NEVER_SLOWER = 1.0025
+# it back; a corner passed at a few mm/s or less is therefore weighed against stopping
+# there (``blend._stop_is_faster``), and so is a blend next to an arc. Before that the
+# worst measured (seeds 1-20, 55) was 1.0018 (``SHORT_ARC_CHAIN``); now none is slower
+# (to the rounding of the durations' sums).
+NEVER_SLOWER = 1.0 + 1e-12
 
 
 def random_chain(rng, n: int) -> tuple[str, float]:

@@ -21,6 +21,7 @@ from planner.caps import arc_length_derivatives
 from planner.limits import AxisLimits, Limits
 from planner.nurbs import (KNOT_SNAP_SHARE, _shape_columns, _snap_split, _snap_terms,
                            split)
+from test_nurbs_split import planned_arc_length
 
 SAMPLES = Path(__file__).resolve().parent.parent / "samples"
 PROGRAMS = Path("/work/shared/reference/nurbs/programs")
@@ -38,18 +39,6 @@ def _curves(path: Path) -> list[Nurbs]:
     return [s for s in gcode.parse_file(path).segments if isinstance(s, Nurbs)]
 
 
-def _planned_s(plan, t: np.ndarray) -> np.ndarray:
-    starts = np.array([b.start for b in plan.blocks])
-    index = np.clip(np.searchsorted(starts, t, side="right") - 1, 0, len(plan.blocks) - 1)
-    out = np.empty(t.shape)
-    for i in np.unique(index):
-        block, mask = plan.blocks[i], index == i
-        tau = np.clip(t[mask] - block.start, 0.0, block.duration)
-        out[mask] = block.path.first.s0 + np.clip(block.profile.evaluate(tau)[0], 0.0,
-                                                  block.path.length)
-    return out
-
-
 def _worst_differences(seg: Nurbs, limits: Limits, phases=PHASES):
     """Largest |Delta^4 p| / T^4 over the limit, per axis (against min(axis, path)) and
     for the resultant, over grids shifted by ``phases`` periods; and the plan."""
@@ -58,7 +47,7 @@ def _worst_differences(seg: Nurbs, limits: Limits, phases=PHASES):
     axis_limits = np.array([min(limits.snap, a.snap) for a in limits.axes])
     for phase in phases:
         t = (np.arange(-4, int(plan.duration / T) + 6) + phase) * T
-        p = seg.curve.points(seg.curve.solve(_planned_s(plan, t)))
+        p = seg.curve.points(seg.curve.solve(planned_arc_length(plan, t)))
         d4 = np.diff(p, 4, axis=0) / T ** 4
         axis_ratio = max(axis_ratio, float((np.abs(d4) / axis_limits).max()))
         resultant_ratio = max(resultant_ratio,

@@ -11,6 +11,7 @@ Profile API (mm, s throughout):
 
 from __future__ import annotations
 
+import math
 from functools import lru_cache
 
 from planner import scurve, smooth, trapezoid, transition
@@ -58,6 +59,32 @@ def profile_duration(family, length, v0, v1, vmax, amax, jmax=None, smax=None):
     (nor running its checker): for decisions that compare the times of candidate plans."""
     module, extra = _family(family, jmax, smax)
     return module.duration(length, v0, v1, vmax, amax, *extra)
+
+
+def _kept(solve, size: int):
+    """``solve`` (``plan_profile`` or ``profile_duration``) called as ``kept(family, length,
+    v0, v1, caps)`` with the caps' feed, acceleration, jerk and snap, and kept by those
+    arguments for repeats, at most ``size`` at a time (then all forgotten at once; the
+    dict is ``kept.memo``). A solve is a pure function of the floats, so a repeat is the
+    very same result. A signed zero is solved, not looked up: ``-0.0 == 0.0`` as a key,
+    but not in the result."""
+    memo: dict = {}
+    copysign = math.copysign
+
+    def kept(family, length, v0, v1, c):
+        if copysign(1.0, length) < 0.0 or copysign(1.0, v0) < 0.0 or copysign(1.0, v1) < 0.0:
+            return solve(family, length, v0, v1, c.feed, c.accel, c.jerk, c.snap)
+        key = (family, length, v0, v1, c.feed, c.accel, c.jerk, c.snap)
+        found = memo.get(key)
+        if found is None:
+            found = solve(family, length, v0, v1, c.feed, c.accel, c.jerk, c.snap)
+            if len(memo) >= size:
+                memo.clear()
+            memo[key] = found
+        return found
+
+    kept.memo = memo
+    return kept
 
 
 def _family(family, jmax, smax):

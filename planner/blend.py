@@ -91,7 +91,7 @@ import numpy as np
 
 from gcode.segments import Arc, Dwell, Line
 
-from . import _ORDER, profile_duration, reach, transition
+from . import _ORDER, _kept, profile_duration, reach, transition
 from .arcfit import KeptCaps, fit_arcs
 from .caps import Caps, arc_length_derivatives, curve_caps, segment_caps
 from .junction import TANGENT_TOL, curvature_vector, end_tangent, junction_feed
@@ -831,24 +831,9 @@ def _local_time(segments: list, limits: Limits, period: float, family: str) -> f
 
 # ``profile_duration`` (``plan_profile(...).duration`` without the profile) by its
 # arguments: the two ways round a corner share the runs before it, and the next corner's
-# prefix ran in this one's (about one call in six repeats). A pure function of the
-# floats, so a repeat is the very same float.
-_DURATIONS: dict = {}
-_DURATIONS_MAX = 4096
-
-
-def _duration(family: str, length: float, v0: float, v1: float, c: Caps) -> float:
-    if math.copysign(1.0, v0) < 0.0 or math.copysign(1.0, v1) < 0.0:
-        # -0.0 == 0.0 as a key: a signed zero is planned, not looked up
-        return profile_duration(family, length, v0, v1, c.feed, c.accel, c.jerk, c.snap)
-    key = (family, length, v0, v1, c.feed, c.accel, c.jerk, c.snap)
-    found = _DURATIONS.get(key)
-    if found is None:
-        found = profile_duration(family, length, v0, v1, c.feed, c.accel, c.jerk, c.snap)
-        if len(_DURATIONS) >= _DURATIONS_MAX:
-            _DURATIONS.clear()
-        _DURATIONS[key] = found
-    return found
+# prefix ran in this one's (about one call in six repeats).
+_duration = _kept(profile_duration, 4096)
+_DURATIONS = _duration.memo
 
 
 def _corner(held: Line | Arc, held_cut: float, seg: Line | Arc, tol: float,

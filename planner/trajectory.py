@@ -20,7 +20,7 @@ import numpy as np
 
 from gcode.segments import Arc, Dwell, Line
 
-from . import plan_profile
+from . import _kept, plan_profile
 from .blend import DEFAULT_BLEND_TOL, Blend, hermite_inverse
 from .caps import Caps
 from .limits import DEFAULT_CHORD_TOL, DEFAULT_PERIOD, Limits
@@ -91,26 +91,9 @@ def plan_blocks(segments: Iterable[Line | Arc | Dwell], limits: Limits, family: 
 
 # Profiles by their arguments: blocks of one length between the same feeds repeat (a
 # pattern cut again and again: four blocks in five of tiger.nc stopped at every end). A
-# ``Profile`` is immutable and a pure function of the arguments, so a repeat may be the
-# very same object.
-_PROFILES: dict[tuple, object] = {}
-_PROFILES_KEPT = 8192  # about 10 MB
-
-
-def _profile(family: str, length: float, v0: float, v1: float, c: Caps):
-    """``plan_profile(family, length, v0, v1, *c)``, kept for repeats (a signed zero is
-    planned, not looked up: ``-0.0 == 0.0`` as a key, but not in the profile)."""
-    if math.copysign(1.0, length) < 0.0 or math.copysign(1.0, v0) < 0.0 or \
-            math.copysign(1.0, v1) < 0.0:
-        return plan_profile(family, length, v0, v1, c.feed, c.accel, c.jerk, c.snap)
-    key = (family, length, v0, v1, c.feed, c.accel, c.jerk, c.snap)
-    found = _PROFILES.get(key)
-    if found is None:
-        found = plan_profile(family, length, v0, v1, c.feed, c.accel, c.jerk, c.snap)
-        if len(_PROFILES) >= _PROFILES_KEPT:
-            _PROFILES.clear()
-        _PROFILES[key] = found
-    return found
+# ``Profile`` is immutable, so a repeat may be the very same object. About 10 MB.
+_profile = _kept(plan_profile, 8192)
+_PROFILES = _profile.memo
 
 
 @dataclass

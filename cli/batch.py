@@ -31,7 +31,8 @@ from typing import Callable
 from planner.limits import Machine
 
 from .errors import EXIT_INTERRUPTED, EXIT_IO, EXIT_PROGRAM, Failure
-from .output import atomic_output, partial_files, write_csv, write_parquet
+from .output import (HAND_OVER_CHUNKS, atomic_output, partial_files, write_csv,
+                     write_csv_file, write_parquet)
 
 
 @dataclass
@@ -138,9 +139,9 @@ def run_job(job: Job, progress: Callable[[int, int], None] | None = None) -> Out
                     tmp = stack.enter_context(atomic_output(job.output))
                     if job.fmt == "parquet":
                         outcome.rows = write_parquet(tmp, chunks(), rotary)
-                    else:
-                        with open(tmp, "wb") as stream:
-                            outcome.rows = write_csv(stream, chunks(), rotary)
+                    else:  # a second process formats a long file's text, beside a lone job
+                        outcome.rows = write_csv_file(tmp, chunks(), rotary,
+                                                      None if _IN_JOB else HAND_OVER_CHUNKS)
                     outcome.outputs.append(str(job.output))
                 if job.rrd is not None:
                     from .rerun_log import write_recording

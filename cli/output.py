@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import contextlib
 import functools
+import itertools
 import os
 import queue
 import tempfile
@@ -342,12 +343,138 @@ def write_csv(stream: BinaryIO, chunks: Iterable[Samples], rotary: str = "") -> 
     """Write a header and every chunk's rows to ``stream``; return the row count.
     ``rotary``: the rotary axes whose columns to write (see ``columns``)."""
     stream.write((",".join(columns(rotary)) + "\n").encode())
+    return _write_behind(chunks, _csv_writer(stream, rotary))
 
+
+def _csv_writer(stream: BinaryIO, rotary: str) -> Callable[[Samples], None]:
     def write(chunk: Samples) -> None:
         for text in csv_rows(chunk, rotary):
             stream.write(text)
 
-    return _write_behind(chunks, write)
+    return write
+
+
+# Chunks a CSV file's first rows take before the rest is formatted in a second process
+# (``write_csv_file``).
+HAND_OVER_CHUNKS = 1
+
+
+def write_csv_file(path: str | Path, chunks: Iterable[Samples], rotary: str = "",
+                   hand_over: int | None = HAND_OVER_CHUNKS) -> int:
+    """``write_csv`` to a new file ``path``; return the row count.
+
+    Formatting CSV text holds the interpreter lock for most of its time, so on the writer
+    thread of ``write_csv`` it hardly overlaps planning and sampling. Past its first
+    ``hand_over`` chunks (None: never) the file is therefore written by a second process
+    (``_csv_process``): the chunks' arrays go to it through a queue, it formats them and
+    appends them to the file, on the machine's other core. A short program (262 s of
+    motion or less at 1 ms with the default chunk) never starts it. The bytes are the
+    same either way.
+    """
+    chunks = iter(chunks)
+    with open(path, "wb") as stream:
+        stream.write((",".join(columns(rotary)) + "\n").encode())
+        rows = _write_behind(itertools.islice(chunks, hand_over) if hand_over is not None
+                             else chunks, _csv_writer(stream, rotary))
+        following = next(chunks, None) if hand_over is not None else None
+    if following is None:
+        return rows
+    return rows + _csv_process(path, itertools.chain([following], chunks), rotary)
+
+
+def _csv_process(path: str | Path, chunks: Iterator[Samples], rotary: str) -> int:
+    """Append the CSV rows of ``chunks`` to the file ``path`` from a second process (started
+    from the forkserver, as ``jounce plan``'s batch workers are); return the row count.
+
+    At most ``_DEPTH`` chunks wait in its queue (the feeder thread of
+    ``multiprocessing.Queue`` sends them while this process samples the next). An error of
+    the writer process is raised here; if it dies, a ``RuntimeError`` is; an error or
+    interrupt here stops it and leaves the file to its caller (``atomic_output``)."""
+    import multiprocessing
+
+    context = multiprocessing.get_context("forkserver")
+    tasks = context.Queue(maxsize=_DEPTH)
+    results = context.Queue()
+    writer = context.Process(target=_append_csv, args=(str(path), rotary, tasks, results),
+                             name="jounce-csv-writer", daemon=True)
+    writer.start()
+
+    def hand(item) -> bool:  # False: the writer has ended (its outcome says why)
+        while writer.is_alive():
+            try:
+                tasks.put(item, timeout=0.5)
+                return True
+            except queue.Full:
+                pass
+        return False
+
+    rows = 0
+    try:
+        for chunk in chunks:
+            if not hand(chunk):
+                break
+            rows += len(chunk)
+        else:
+            hand(None)
+        outcome = None
+        while outcome is None:
+            try:
+                outcome = results.get(timeout=0.5)
+            except queue.Empty:
+                if not writer.is_alive():
+                    try:  # it may have reported just before it ended
+                        outcome = results.get(timeout=0.5)
+                    except queue.Empty:
+                        outcome = ("died", writer.exitcode)
+        writer.join()
+    except BaseException:
+        writer.terminate()
+        writer.join()
+        raise
+    finally:
+        tasks.cancel_join_thread()  # chunks never taken are dropped, not waited for
+        tasks.close()
+        results.close()
+    kind, value = outcome
+    if kind == "error":
+        raise value
+    if kind == "died":
+        raise RuntimeError(f"the CSV writer process ended with exit code {value}")
+    if value != rows:
+        raise RuntimeError(f"the CSV writer process wrote {value} rows of {rows}")
+    return rows
+
+
+def _append_csv(path: str, rotary: str, tasks, results) -> None:
+    """The CSV writer process: append the rows of every chunk from ``tasks`` until
+    ``None``; report ``("done", rows)`` or ``("error", exception)`` to ``results``."""
+    import signal
+
+    # Ctrl-C reaches the whole process group: the main process decides, and stops this one.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    import multiprocessing
+
+    main = multiprocessing.parent_process()
+    rows = 0
+    try:
+        with open(path, "ab") as stream:
+            write = _csv_writer(stream, rotary)
+            while True:
+                try:
+                    chunk = tasks.get(timeout=1.0)
+                except queue.Empty:
+                    if main is not None and not main.is_alive():
+                        return  # the main process is gone: nobody waits for the file
+                    continue
+                if chunk is None:
+                    break
+                write(chunk)
+                rows += len(chunk)
+    except Exception as error:  # noqa: BLE001 -- raised again in the main process
+        results.put(("error", error))
+        return
+    results.put(("done", rows))
 
 
 def _raw_table(chunk: Samples, rotary: str = ""):

@@ -1,0 +1,175 @@
+"""A long CSV file's text formatted in a second process (``cli.output.write_csv_file``):
+the same bytes as on the writer thread, the process started only past the hand-over,
+its errors raised in the main process, and nothing left running after an error or an
+interrupt."""
+
+from __future__ import annotations
+
+import io
+import multiprocessing
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from cli.main import EXIT_INTERRUPTED, jounce
+from cli.output import columns, write_csv, write_csv_file
+from planner.samples import Samples
+from test_output_formats import nasty_chunk
+
+WRITER = "jounce-csv-writer"
+EXE = Path(sys.executable).with_name("jounce")
+
+
+def _chunks(count: int, rows: int = 1000):
+    for i in range(count):
+        k = np.arange(i * rows, (i + 1) * rows)
+        x = np.sin(k * 1e-3) * 10.0
+        yield Samples(k * 1e-3, np.column_stack([x, -x, x / 3.0]), x, 2 * x, 3 * x, 4 * x, k)
+
+
+def _writers() -> list[multiprocessing.Process]:
+    return [p for p in multiprocessing.active_children() if p.name == WRITER]
+
+
+def _thread_bytes(chunks, rotary: str = "") -> bytes:
+    out = io.BytesIO()
+    write_csv(out, iter(chunks), rotary)
+    return out.getvalue()
+
+
+@pytest.mark.parametrize("hand_over", [None, 0, 1, 3, 10])
+def test_the_file_has_the_same_bytes_whoever_formats_it(tmp_path, hand_over):
+    rng = np.random.default_rng(11)
+    chunks = [nasty_chunk(rng, n, rotary=True) for n in (4097, 1, 8192, 3000, 17)]
+    target = tmp_path / "out.csv"
+    assert write_csv_file(target, iter(chunks), "ac", hand_over) == 4097 + 1 + 8192 + 3000 + 17
+    got = target.read_bytes()
+    assert got == _thread_bytes(chunks, "ac")
+    assert got.startswith((",".join(columns("ac")) + "\n").encode())
+    assert got.count(b"\n") == 1 + 4097 + 1 + 8192 + 3000 + 17
+    assert _writers() == []
+
+
+def test_the_writer_process_starts_only_past_the_first_chunk(tmp_path):
+    seen = []
+
+    def watched(count):
+        for chunk in _chunks(count):
+            seen.append(len(_writers()))
+            yield chunk
+
+    write_csv_file(tmp_path / "short.csv", watched(1))
+    assert seen == [0]
+    seen.clear()
+    write_csv_file(tmp_path / "long.csv", watched(4))
+    # chunk 0 on the thread, chunk 1 read before the process starts, then it runs
+    assert seen == [0, 0, 1, 1]
+    assert _writers() == []
+    assert (tmp_path / "long.csv").read_bytes() == _thread_bytes(_chunks(4))
+
+
+def test_an_error_of_the_writer_process_is_raised_in_the_main_process(tmp_path):
+    def broken():
+        yield from _chunks(2)
+        bad = next(_chunks(1))
+        bad.line = np.array(["x"] * len(bad.t))  # no integer: the line column cannot be written
+        yield bad
+        yield from _chunks(50)
+
+    with pytest.raises(ValueError, match="invalid literal"):
+        write_csv_file(tmp_path / "out.csv", broken(), hand_over=1)
+    assert _writers() == []
+
+
+def test_a_writer_process_that_dies_is_reported(tmp_path):
+    def killing():
+        for i, chunk in enumerate(_chunks(40)):
+            if i == 3:
+                for writer in _writers():
+                    writer.kill()
+                    writer.join()
+            yield chunk
+
+    with pytest.raises(RuntimeError, match=r"CSV writer process ended with exit code -9"):
+        write_csv_file(tmp_path / "out.csv", killing(), hand_over=1)
+    assert _writers() == []
+
+
+def test_an_interrupt_while_making_chunks_stops_the_writer_process(tmp_path):
+    def interrupted():
+        yield from _chunks(4)
+        assert len(_writers()) == 1
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        write_csv_file(tmp_path / "out.csv", interrupted(), hand_over=1)
+    assert _writers() == []
+
+
+def _long_program(path: Path, seconds: int = 300) -> Path:
+    # one slow move: `seconds` s of motion, more rows than one chunk at 1 ms
+    path.write_text(f"G21 G90\nG1 X{seconds} F60\nM2\n")
+    return path
+
+
+def test_jounce_plan_writes_a_long_file_through_the_process_as_it_writes_stdout(tmp_path):
+    program = _long_program(tmp_path / "slow.ngc")
+    target = tmp_path / "slow.csv"
+    runner = CliRunner()
+    made = runner.invoke(jounce, ["plan", str(program), "-q", "-o", str(target)],
+                         catch_exceptions=False)
+    assert made.exit_code == 0, made.output
+    shown = runner.invoke(jounce, ["plan", str(program), "-q", "-o", "-"], catch_exceptions=False)
+    assert shown.exit_code == 0
+    text = target.read_bytes()
+    assert text == shown.stdout_bytes
+    rows = text.rstrip(b"\n").split(b"\n")
+    assert len(rows) - 1 > 262_144  # past the first chunk: the second process wrote the rest
+    last = rows[-1].split(b",")
+    assert last[1] == b"300" and last[4] == b"0"  # at X300, at rest
+    assert _writers() == []
+
+
+def _descendants(pid: int) -> list[str]:
+    out = []
+    for child in subprocess.run(["pgrep", "-P", str(pid)], capture_output=True,
+                                text=True).stdout.split():
+        out += [child, *_descendants(int(child))]
+    return out
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
+def test_a_signal_while_the_process_writes_leaves_no_file_and_no_process(tmp_path, sig):
+    if not EXE.exists():
+        pytest.skip("console script not installed next to the interpreter")
+    program = _long_program(tmp_path / "slow.ngc", seconds=3000)
+    target = tmp_path / "slow.csv"
+    proc = subprocess.Popen([str(EXE), "plan", str(program), "-q", "-o", str(target)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    parts = []
+    deadline = time.monotonic() + 60
+    # wait until the writer process has appended to the temporary file
+    while time.monotonic() < deadline and proc.poll() is None:
+        parts = [p for p in tmp_path.iterdir() if p.name.endswith(".part")]
+        if parts and parts[0].stat().st_size > 40_000_000:
+            break
+        time.sleep(0.05)
+    children = _descendants(proc.pid)  # the forkserver and the writer it forked
+    proc.send_signal(sig)
+    _, err = proc.communicate(timeout=60)
+    if proc.returncode == 0:
+        pytest.skip("the run finished before the signal")
+    assert proc.returncode == EXIT_INTERRUPTED, err.decode()
+    assert b"Traceback" not in err and b"interrupted" in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["slow.ngc"]
+    # they end with the command
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline and any(Path(f"/proc/{c}").exists() for c in children):
+        time.sleep(0.05)
+    assert len(children) >= 2 and not any(Path(f"/proc/{c}").exists() for c in children)

@@ -33,6 +33,7 @@ from planner.limits import Machine
 from .errors import EXIT_INTERRUPTED, EXIT_IO, EXIT_PROGRAM, Failure
 from .output import (HAND_OVER_CHUNKS, atomic_output, partial_files, write_csv,
                      write_csv_file, write_parquet)
+from .stages import prepared_elsewhere
 
 
 @dataclass
@@ -111,8 +112,16 @@ def run_job(job: Job, progress: Callable[[int, int], None] | None = None) -> Out
         # not grow with its length. Its cycle time is known only at the end, so the
         # progress bar follows the source line being sampled.
         summary = Summary()
-        blocks = plan_blocks(reader.segments(), machine.limits, machine.profile,
-                             **machine.planning())
+        # A long program is read (and its first planning stages run) in a second process
+        # beside a lone job: ``cli.stages``.
+        elsewhere = None if _IN_JOB else prepared_elsewhere(
+            job.program, machine.settings, machine.limits, machine.profile, machine.planning())
+        if elsewhere is not None:
+            blocks = plan_blocks(elsewhere, machine.limits, machine.profile, prepared=True,
+                                 **machine.planning())
+        else:
+            blocks = plan_blocks(reader.segments(), machine.limits, machine.profile,
+                                 **machine.planning())
         keep = [] if job.rrd is not None else None
         total_lines = _count_lines(job.program) if progress is not None else 0
 
@@ -158,7 +167,10 @@ def run_job(job: Job, progress: Callable[[int, int], None] | None = None) -> Out
             raise  # stdout's reader went away: the command ends quietly
         except OSError as error:
             raise Failure(f"cannot write output: {error.strerror or error}", EXIT_IO) from error
-        outcome.warnings = list(reader.warnings)
+        finally:
+            if elsewhere is not None:
+                elsewhere.close()
+        outcome.warnings = list(elsewhere.warnings if elsewhere is not None else reader.warnings)
         outcome.blocks, outcome.moves = summary.blocks, summary.moves
         outcome.duration, outcome.peak_feed = summary.duration, summary.peak_feed
         outcome.ok = True

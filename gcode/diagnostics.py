@@ -152,6 +152,10 @@ class GCodeError(Exception):
             text += f" (and {more} more)"
         super().__init__(text)
 
+    def __reduce__(self):
+        # made again from its diagnostics (it crosses to the main process of ``jounce plan``)
+        return type(self), (self.diagnostics,)
+
 
 def make(file: str, line: int, col: int, code: str, message: str, source: str,
          severity: str = "error") -> Diagnostic:

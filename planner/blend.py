@@ -1046,11 +1046,21 @@ def _merged(segments: Iterable, default_tol: float) -> Iterator[tuple[object, fl
         yield flush()
 
 
+def merge_noise(segments: Iterable, limits: Limits,
+                default_tol: float = DEFAULT_BLEND_TOL) -> Iterator[tuple[object, float]]:
+    """``(segment, deviation)``: ``segments`` with runs of lines on one arc fitted
+    (``arcfit.fit_arcs``) and CAM noise merged (``_merged``), each with its largest
+    distance from the programmed path: the stages of ``blend_corners`` that depend on the
+    segments alone."""
+    return _merged(fit_arcs(segments, default_tol, limits), default_tol)
+
+
 def blend_corners(segments: Iterable[Line | Arc | Dwell], limits: Limits, period: float,
                   default_tol: float = DEFAULT_BLEND_TOL, family: str = "smooth",
-                  exact_stop: bool = False) -> Iterator[Line | Arc | Dwell | Blend]:
+                  exact_stop: bool = False,
+                  merged: bool = False) -> Iterator[Line | Arc | Dwell | Blend]:
     """Stream ``segments`` with CAM noise merged and every blendable corner replaced by a
-    ``Blend``.
+    ``Blend``. ``merged``: ``segments`` are already ``merge_noise``'s pairs.
 
     A corner is blended when both sides are lines or arcs of the same kind (feed moves or
     two rapids) that turn no rotary axis, the incoming one is in G64 mode (not G61) and not ``exact_stop``, the
@@ -1071,7 +1081,7 @@ def blend_corners(segments: Iterable[Line | Arc | Dwell], limits: Limits, period
     # them if it does (that block with its end uncut).
     prefix: tuple = ()
     undone: tuple | None = None
-    for seg, dev in _merged(fit_arcs(segments, default_tol, limits), default_tol):
+    for seg, dev in segments if merged else merge_noise(segments, limits, default_tol):
         if held is None:
             held, held_cut, held_dev = seg, 0.0, dev
             continue

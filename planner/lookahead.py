@@ -59,7 +59,7 @@ import numpy as np
 from gcode.segments import Arc, Dwell, Line
 
 from . import _ORDER, reach, transition
-from .blend import DEFAULT_BLEND_TOL, Blend, blend_corners
+from .blend import DEFAULT_BLEND_TOL, Blend, blend_corners, merge_noise
 from .limits import DEFAULT_CHORD_TOL
 from .caps import Caps, rest_snap, segment_caps, spiral_margin
 from .junction import end_tangent, junction_feed, run_kicks_fit, turn_and_bend
@@ -428,10 +428,25 @@ def _split_curves(segments, limits: Limits, period: float, chord_tol: float,
             yield seg
 
 
+def prepare(segments: Iterable[Line | Arc | Dwell], limits: Limits, family: str,
+            period: float, exact_stop: bool = False, blend: bool = True,
+            blend_tol: float = DEFAULT_BLEND_TOL,
+            chord_tol: float = DEFAULT_CHORD_TOL) -> Iterator:
+    """The first stages of ``lookahead`` (same arguments), which depend on the segments
+    alone: NURBS curves split into pieces and, where corners are blended, lines fitted
+    to arcs and CAM noise merged (``blend.merge_noise``, whose pairs it then streams).
+    ``lookahead(prepare(...), ..., prepared=True)`` is ``lookahead(...)``; ``jounce plan``
+    runs these stages in a second process (``cli.stages``)."""
+    segments = _split_curves(segments, limits, period, chord_tol, family)
+    if blend and not exact_stop:
+        return merge_noise(segments, limits, blend_tol)
+    return segments
+
+
 def lookahead(segments: Iterable[Line | Arc | Dwell], limits: Limits, family: str,
               period: float, exact_stop: bool = False, blend: bool = True,
-              blend_tol: float = DEFAULT_BLEND_TOL,
-              chord_tol: float = DEFAULT_CHORD_TOL) -> Iterator[tuple[Unit, float, float]]:
+              blend_tol: float = DEFAULT_BLEND_TOL, chord_tol: float = DEFAULT_CHORD_TOL,
+              prepared: bool = False) -> Iterator[tuple[Unit, float, float]]:
     """Stream ``(unit, v_in, v_out)`` for every run and dwell of ``segments``, in order.
 
     ``exact_stop`` stops at every segment end (as G61 does for the segments it covers); a
@@ -439,10 +454,13 @@ def lookahead(segments: Iterable[Line | Arc | Dwell], limits: Limits, family: st
     ``blend`` replaces G64 corners by transition curves within the program's G64 P
     tolerance, else ``blend_tol`` mm (``planner.blend``). NURBS curves are planned on the
     curve, piece by piece, with ``chord_tol`` mm of chord error allowed per period.
+    ``prepared``: ``segments`` are what ``prepare`` made of them, with the same arguments.
     """
-    segments = _split_curves(segments, limits, period, chord_tol, family)
+    if not prepared:
+        segments = prepare(segments, limits, family, period, exact_stop, blend, blend_tol,
+                           chord_tol)
     if blend and not exact_stop:
-        segments = blend_corners(segments, limits, period, blend_tol, family)
+        segments = blend_corners(segments, limits, period, blend_tol, family, merged=True)
     queue = _Queue(family)
     for unit in _units(segments, limits, family, period, exact_stop):
         yield from queue.push(unit)

@@ -72,12 +72,13 @@ class Plan:
 def plan_blocks(segments: Iterable[Line | Arc | Dwell], limits: Limits, family: str = "smooth",
                 *, period: float = DEFAULT_PERIOD, exact_stop: bool = False,
                 blend: bool = True, blend_tol: float = DEFAULT_BLEND_TOL,
-                chord_tol: float = DEFAULT_CHORD_TOL) -> Iterator[Block]:
+                chord_tol: float = DEFAULT_CHORD_TOL, prepared: bool = False) -> Iterator[Block]:
     """Stream the timed blocks of ``segments``: corner blending and lookahead, then one
-    profile per run (see ``planner.lookahead.lookahead`` for the options)."""
+    profile per run (see ``planner.lookahead.lookahead`` for the options; ``prepared``:
+    ``segments`` come from ``planner.lookahead.prepare``)."""
     t = 0.0
     for unit, v0, v1 in lookahead(segments, limits, family, period, exact_stop, blend,
-                                  blend_tol, chord_tol):
+                                  blend_tol, chord_tol, prepared):
         if unit.dwell is not None:
             yield Block([unit.dwell], None, None, t, unit.dwell.seconds)
             t += unit.dwell.seconds

@@ -5,10 +5,12 @@ makes of a program (read, interpreted, NURBS split, lines fitted to arcs, CAM no
 merged) from a second process started from the forkserver, so that on a machine with two
 cores those stages run beside the corner blending, lookahead and sampling of the main
 process. The stages depend on the segments alone, so the plan is the same either way
-(bit for bit: the items cross as pickles of the very floats).
+(bit for bit: the items cross as pickles of the very floats). The corners' candidate
+blends (``planner.blend.corner_candidates``) are found by whichever process has time:
+here while the main process is behind, else by the main process itself.
 What does not: planning itself, or writing.
 
-A long CAM program spends about a quarter of its planning time in those stages.
+A long CAM program spends about half of its planning time in those stages.
 A short program is read in the main process: starting the second one (about 0.3 s) would
 cost it more than it gains (``ELSEWHERE_BYTES``).
 """
@@ -24,7 +26,7 @@ from typing import Iterator
 # Programs of at least this size (bytes, about 10,000 lines) are read in a second process.
 ELSEWHERE_BYTES = 256 * 1024
 # Items per message, and messages waiting, at most (memory stays bounded).
-_BATCH = 256
+_BATCH = 64
 _DEPTH = 8
 
 
@@ -105,7 +107,12 @@ def _prepare(program: str, settings, limits, family: str, planning: dict, items)
     batch: list = []
     try:
         with gcode.open_program(program, settings) as reader:
-            for item in prepare(reader.segments(), limits, family, **planning):
+            # Corners' candidates are found here while the main process is behind (two
+            # batches or more wait for it), else left to it: the two share that work.
+            def now() -> bool:
+                return items.qsize() >= 2
+
+            for item in prepare(reader.segments(), limits, family, now=now, **planning):
                 batch.append(item)
                 if len(batch) >= _BATCH:
                     items.put(("items", batch))

@@ -146,7 +146,7 @@ class KeptCaps:
 
     def caps(self, limits):
         kept = self.__dict__.get("_kept_caps")
-        if kept is None or kept[0] is not limits:
+        if kept is None or (kept[0] is not limits and kept[0] != limits):
             from .caps import segment_caps  # caps imports the blend, which imports this
 
             kept = self.__dict__["_kept_caps"] = (limits, segment_caps(self, limits))

@@ -85,7 +85,7 @@ import math
 from dataclasses import dataclass, replace
 from math import comb
 from pathlib import Path
-from typing import Iterable, Iterator
+from typing import Callable, Iterable, Iterator
 
 import numpy as np
 
@@ -417,7 +417,7 @@ class Blend:
     def caps(self, limits: Limits) -> Caps:
         """Caps for the lookahead (``planner.caps.curve_caps`` with the blend's shares;
         E's limits where it moves E, ``planner.rotary.extruder_blend_caps``)."""
-        if self._caps is None or self._caps[0] is not limits:
+        if self._caps is None or (self._caps[0] is not limits and self._caps[0] != limits):
             feed = limits.rapid if self.rapid else min(self.feed, limits.feed)
             caps = _blend_caps(feed, (self.max_curvature, self.max_curvature_rate,
                                       self.max_third, self.max_fourth), limits)
@@ -836,19 +836,30 @@ _duration = _kept(profile_duration, 4096)
 _DURATIONS = _duration.memo
 
 
-def _corner(held: Line | Arc, held_cut: float, seg: Line | Arc, tol: float,
-            limits: Limits, period: float, family: str, prefix: tuple = (),
-            undone: tuple | None = None) -> tuple[Blend, float] | bool | None:
-    """The blend between ``held`` (its start already cut by ``held_cut``) and ``seg``, and
-    the length d it takes from each, or None where the corner is better left alone.
+@dataclass(frozen=True)
+class _Candidate:
+    """What ``_corner`` decides from the two blocks alone (``_candidate``): the blend of
+    the corner between them, before their neighbours and cuts are weighed."""
 
-    ``prefix``: the blend at the start of ``held`` and the block before it (still to be
-    emitted), if any; ``undone``: what replaces ``prefix`` if that blend is undone (the
-    block before, its end uncut). Next to a short block or an arc the choice is made by
-    running the prefix, ``held`` and ``seg`` from rest to rest (``_local_time``): with
-    this blend, without it, and (given ``undone``, next to arcs) without either blend,
-    since the two blends of a short arc can lose together what each alone gains. False:
-    leave this corner and undo the previous blend."""
+    kink: float  # the junction feed unblended
+    d: float  # the length the blend takes from each block
+    lines: bool  # between two lines
+    length: float  # the blend's arc length
+    shape: tuple  # ``_shape``'s bounds
+    cap: Caps  # the blend's caps (E's included)
+    lo_feed: float  # the lower of the blocks' feeds (their caps next to an arc)
+    control: np.ndarray | None  # the Bezier control points next to an arc
+    e_control: np.ndarray | None
+    rates: tuple | None
+
+
+def _candidate(held: Line | Arc, seg: Line | Arc, tol: float, limits: Limits,
+               period: float, family: str) -> _Candidate | None:
+    """The blend of the corner from ``held`` to ``seg`` (both uncut) within ``tol``, or
+    None where the corner is left alone whatever its neighbours: it limits neither feed,
+    it is a reversal, no blend fits, or the blend loses against passing it unblended
+    (``_worth_blending``); next to an arc, also where the blend leaves the tolerance.
+    Depends on the two blocks alone, so it is asked for ahead (``corner_candidates``)."""
     feed_in, feed_out = _feed(held, limits), _feed(seg, limits)
     kink = junction_feed(held, seg, limits, period, family)
     if kink >= min(feed_in, feed_out):
@@ -860,6 +871,7 @@ def _corner(held: Line | Arc, held_cut: float, seg: Line | Arc, tol: float,
     lines = isinstance(held, Line) and isinstance(seg, Line)
     rapid = _rapid(held)
     feed = None if rapid else min(held.feed, seg.feed)
+    control = None
     if lines:
         d = blend_distance(t_in, t_out, tol, held.length, seg.length)
         if d <= 0.0:
@@ -887,6 +899,78 @@ def _corner(held: Line | Arc, held_cut: float, seg: Line | Arc, tol: float,
                 family, e_cap.feed, length, lo_feed, kink, held.length, seg.length, limits):
             return None
         cap = e_cap
+    if not lines:
+        pieces = ((held, held.length - d, held.length), (seg, 0.0, d))
+        if not _within(_CHECK_BASIS @ np.asarray(control, dtype=float), pieces, tol):
+            return None
+    return _Candidate(kink, d, lines, length, shape, cap, lo_feed, control, e_control, rates)
+
+
+# ``corner_candidates``' markers: no candidate is asked for (not a corner, or no tolerance
+# left), or it is to be asked for by ``blend_corners`` itself. Singletons that stay
+# themselves through a pickle (the triples cross processes).
+UNASKED = False
+LATER = True
+
+
+def corner_candidates(pairs: Iterable[tuple[object, float]], limits: Limits, period: float,
+                      default_tol: float = DEFAULT_BLEND_TOL, family: str = "smooth",
+                      now: Callable[[], bool] | None = None) -> Iterator[tuple]:
+    """``(segment, deviation, candidate)`` for ``merge_noise``'s pairs: the candidate is
+    ``_candidate`` of the corner from the segment before (None: left alone), or
+    ``UNASKED`` where ``blend_corners`` asks for none. Depends on the segments alone.
+    ``now``: asked at each corner whether to find its candidate here (else ``LATER``:
+    ``blend_corners`` finds it), so that two processes can share the work."""
+    held = None
+    held_dev = 0.0
+    for seg, dev in pairs:
+        candidate = UNASKED
+        if held is not None and _is_corner(held, seg):
+            tol = _corner_tol(held, held_dev, dev, default_tol)
+            if tol > 0.0:
+                candidate = _candidate(held, seg, tol, limits, period, family) \
+                    if now is None or now() else LATER
+        yield seg, dev, candidate
+        held, held_dev = seg, dev
+
+
+def _corner_tol(held, held_dev: float, dev: float, default_tol: float) -> float:
+    """What is left of the corner's tolerance once the merged lines' deviations are taken."""
+    return (held.blend_tol or default_tol) - max(held_dev, dev)
+
+
+def _is_corner(held, seg) -> bool:
+    """Whether ``blend_corners`` weighs a blend where ``held`` meets ``seg``."""
+    return (isinstance(held, (Line, Arc)) and isinstance(seg, (Line, Arc))
+            and not held.exact_stop
+            and _rapid(held) == _rapid(seg)
+            and held.rotary is None and seg.rotary is None  # rotary: exact corner
+            and not held.pure_rotary and not seg.pure_rotary)  # moves of E alone
+
+
+def _corner(held: Line | Arc, held_cut: float, seg: Line | Arc, candidate: _Candidate | None,
+            limits: Limits, period: float, family: str, prefix: tuple = (),
+            undone: tuple | None = None) -> tuple[Blend, float] | bool | None:
+    """The blend between ``held`` (its start already cut by ``held_cut``) and ``seg``, and
+    the length d it takes from each, or None where the corner is better left alone;
+    ``candidate`` is ``_candidate(held, seg, ...)``.
+
+    ``prefix``: the blend at the start of ``held`` and the block before it (still to be
+    emitted), if any; ``undone``: what replaces ``prefix`` if that blend is undone (the
+    block before, its end uncut). Next to a short block or an arc the choice is made by
+    running the prefix, ``held`` and ``seg`` from rest to rest (``_local_time``): with
+    this blend, without it, and (given ``undone``, next to arcs) without either blend,
+    since the two blends of a short arc can lose together what each alone gains. False:
+    leave this corner and undo the previous blend."""
+    if candidate is None:
+        return None
+    kink, d, lines, shape, cap = candidate.kink, candidate.d, candidate.lines, \
+        candidate.shape, candidate.cap
+    lo_feed, e_control, rates = candidate.lo_feed, candidate.e_control, candidate.rates
+    feed_in, feed_out = _feed(held, limits), _feed(seg, limits)
+    t_in, t_out = end_tangent(held, True), end_tangent(seg, False)
+    rapid = _rapid(held)
+    feed = None if rapid else min(held.feed, seg.feed)
     pieces = ((held, held.length - d, held.length), (seg, 0.0, d))
     if lines:
         ends = (t_in, t_out, _ZERO, _ZERO)
@@ -903,11 +987,9 @@ def _corner(held: Line | Arc, held_cut: float, seg: Line | Arc, tol: float,
             t0, k0 = end_tangent(rest, False), curvature_vector(rest, False)
         after = _trimmed(seg, d, 0.0)
         ends = (t0, end_tangent(after, False), k0, curvature_vector(after, False))
-        blend = Blend(control, held.end, ends, pieces, feed, seg.line,
+        blend = Blend(candidate.control, held.end, ends, pieces, feed, seg.line,
                       blend_tol=held.blend_tol, shape=shape, extrude=e_control,
                       rates=rates or (0.0, 0.0))
-        if not _within(_CHECK_BASIS @ blend.control, pieces, tol):
-            return None
     blend._caps = (limits, cap)
     # Next to an arc the estimate is not enough: the arc's cap may lie far below the
     # line's feed (the tool then slows on the line, which the estimate, made at the
@@ -1060,7 +1142,7 @@ def blend_corners(segments: Iterable[Line | Arc | Dwell], limits: Limits, period
                   exact_stop: bool = False,
                   merged: bool = False) -> Iterator[Line | Arc | Dwell | Blend]:
     """Stream ``segments`` with CAM noise merged and every blendable corner replaced by a
-    ``Blend``. ``merged``: ``segments`` are already ``merge_noise``'s pairs.
+    ``Blend``. ``merged``: ``segments`` are already ``corner_candidates``' triples.
 
     A corner is blended when both sides are lines or arcs of the same kind (feed moves or
     two rapids) that turn no rotary axis, the incoming one is in G64 mode (not G61) and not ``exact_stop``, the
@@ -1075,27 +1157,27 @@ def blend_corners(segments: Iterable[Line | Arc | Dwell], limits: Limits, period
         return
     held = None  # the segment waiting for its successor
     held_cut = 0.0  # how much of ``held`` a blend at its start already took
-    held_dev = 0.0  # how far ``held`` lies from the programmed path (merged lines)
     # The blend at the start of ``held`` and the piece of the block before it, held back
     # until the next corner is decided (which may undo that blend), and what replaces
     # them if it does (that block with its end uncut).
     prefix: tuple = ()
     undone: tuple | None = None
-    for seg, dev in segments if merged else merge_noise(segments, limits, default_tol):
+    if not merged:
+        segments = corner_candidates(merge_noise(segments, limits, default_tol), limits,
+                                     period, default_tol, family)
+    held_dev = 0.0  # how far ``held`` lies from the programmed path (merged lines)
+    for seg, dev, candidate in segments:
         if held is None:
             held, held_cut, held_dev = seg, 0.0, dev
             continue
         made = None
-        corner = (isinstance(held, (Line, Arc)) and isinstance(seg, (Line, Arc))
-                  and not held.exact_stop
-                  and _rapid(held) == _rapid(seg)
-                  and held.rotary is None and seg.rotary is None  # rotary: exact corner
-                  and not held.pure_rotary and not seg.pure_rotary)  # moves of E alone
-        if corner:
-            tol = (held.blend_tol or default_tol) - max(held_dev, dev)
-            if tol > 0.0:
-                made = _corner(held, held_cut, seg, tol, limits, period, family, prefix,
-                               undone)
+        corner = _is_corner(held, seg)
+        if candidate is LATER:
+            candidate = _candidate(held, seg, _corner_tol(held, held_dev, dev, default_tol),
+                                   limits, period, family)
+        if candidate is not UNASKED:
+            made = _corner(held, held_cut, seg, candidate, limits, period, family, prefix,
+                           undone)
         if made is False:  # the previous blend is undone, this corner left alone
             yield from undone
             held_cut, made = 0.0, None

@@ -59,7 +59,7 @@ import numpy as np
 from gcode.segments import Arc, Dwell, Line
 
 from . import _ORDER, reach, transition
-from .blend import DEFAULT_BLEND_TOL, Blend, blend_corners, merge_noise
+from .blend import DEFAULT_BLEND_TOL, Blend, blend_corners, corner_candidates, merge_noise
 from .limits import DEFAULT_CHORD_TOL
 from .caps import Caps, rest_snap, segment_caps, spiral_margin
 from .junction import end_tangent, junction_feed, run_kicks_fit, turn_and_bend
@@ -430,16 +430,20 @@ def _split_curves(segments, limits: Limits, period: float, chord_tol: float,
 
 def prepare(segments: Iterable[Line | Arc | Dwell], limits: Limits, family: str,
             period: float, exact_stop: bool = False, blend: bool = True,
-            blend_tol: float = DEFAULT_BLEND_TOL,
-            chord_tol: float = DEFAULT_CHORD_TOL) -> Iterator:
+            blend_tol: float = DEFAULT_BLEND_TOL, chord_tol: float = DEFAULT_CHORD_TOL,
+            now=None) -> Iterator:
     """The first stages of ``lookahead`` (same arguments), which depend on the segments
     alone: NURBS curves split into pieces and, where corners are blended, lines fitted
-    to arcs and CAM noise merged (``blend.merge_noise``, whose pairs it then streams).
+    to arcs, CAM noise merged (``blend.merge_noise``) and each corner's blend as the two
+    blocks alone decide it (``blend.corner_candidates``, whose triples it then streams).
     ``lookahead(prepare(...), ..., prepared=True)`` is ``lookahead(...)``; ``jounce plan``
-    runs these stages in a second process (``cli.stages``)."""
+    runs these stages in a second process (``cli.stages``), which finds a corner's
+    candidate only where ``now()`` says so (the rest are found by the lookahead's
+    ``blend_corners``)."""
     segments = _split_curves(segments, limits, period, chord_tol, family)
     if blend and not exact_stop:
-        return merge_noise(segments, limits, blend_tol)
+        return corner_candidates(merge_noise(segments, limits, blend_tol), limits, period,
+                                 blend_tol, family, now)
     return segments
 
 

@@ -460,7 +460,7 @@ class NurbsPiece:
 
     def caps(self, limits: Limits) -> Caps:
         """``nurbs_caps(self, limits)``, kept for the last limits asked for."""
-        if self._caps is None or self._caps[0] is not limits:
+        if self._caps is None or (self._caps[0] is not limits and self._caps[0] != limits):
             self._caps = (limits, nurbs_caps(self, limits))
         return self._caps[1]
 

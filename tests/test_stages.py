@@ -4,20 +4,24 @@ are in one process; nothing left running after an error or an interrupt."""
 
 from __future__ import annotations
 
+import math
 import multiprocessing
+import pickle
 import signal
 import subprocess
 import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 from click.testing import CliRunner
 
 import cli.stages as stages
 import gcode
 from cli.main import EXIT_INTERRUPTED, EXIT_PROGRAM, jounce
-from planner.limits import Machine
+from planner.blend import LATER, _Candidate
+from planner.limits import Limits, Machine
 from planner.lookahead import lookahead, prepare
 from planner.trajectory import plan_blocks
 
@@ -58,15 +62,60 @@ def _programs(tmp_path: Path, corpus: bool = False) -> list[Path]:
     return list(dict.fromkeys(found))
 
 
-def test_prepare_then_lookahead_is_the_lookahead(tmp_path):
+def _alternate():
+    state = [False]
+
+    def now() -> bool:
+        state[0] = not state[0]
+        return state[0]
+
+    return now
+
+
+@pytest.mark.parametrize("policy", ["all ahead", "none ahead", "every other"])
+def test_prepare_then_lookahead_is_the_lookahead(tmp_path, policy):
+    """Whichever corners' candidates ``prepare`` finds ahead (the rest are found by the
+    lookahead itself), and across a pickle of what it made, the plan is the same."""
     machine = Machine()
+    now = {"all ahead": None, "none ahead": lambda: False, "every other": _alternate()}[policy]
     for program in _programs(tmp_path, corpus=True):
         segments = list(gcode.parse_file(program).segments)
         args = (machine.limits, "smooth", machine.period)
         whole = list(lookahead(iter(segments), *args))
-        staged = list(lookahead(prepare(iter(segments), *args), *args, prepared=True))
+        items = pickle.loads(pickle.dumps(list(prepare(iter(segments), *args, now=now))))
+        staged = list(lookahead(iter(items), *args, prepared=True))
         assert [(u.length, v0, v1) for u, v0, v1 in staged] == \
             [(u.length, v0, v1) for u, v0, v1 in whole], program.name
+        if program.name == "cam.ngc":
+            marks = [c for _, _, c in items if c is LATER or isinstance(c, _Candidate)]
+            assert len(marks) > 100
+            later = sum(c is LATER for c in marks)
+            assert later == {"all ahead": 0, "none ahead": len(marks)}.get(policy, later)
+            assert 0 < later < len(marks) or policy != "every other"
+
+
+def test_an_arc_keeps_its_caps_across_a_pickle(monkeypatch):
+    """The caps an arc keeps (``KeptCaps``) are kept for limits equal to those they were
+    made for, so a fitted arc made in the second process does not compute them again."""
+    import planner.caps
+    from planner.arcfit import ArcFit
+
+    machine = Machine()
+    arc = ArcFit(start=np.array([1.0, 0.0, 0.0]), end=np.array([0.0, 1.0, 0.0]),
+                 center=np.array([0.0, 0.0, 0.0]), sweep=math.pi / 2, plane=17, feed=20.0,
+                 line=3)
+    caps = arc.caps(machine.limits)
+    copy = pickle.loads(pickle.dumps((arc, machine.limits)))
+
+    def never(*args):
+        raise AssertionError("segment_caps asked again")
+
+    monkeypatch.setattr(planner.caps, "segment_caps", never)
+    assert copy[0].caps(machine.limits) == caps  # equal limits, another object
+    assert copy[0].caps(copy[1]) == caps
+    assert Limits(accel=500.0) != machine.limits
+    with pytest.raises(AssertionError, match="asked again"):
+        copy[0].caps(Limits(accel=500.0))
 
 
 def test_the_plan_from_the_second_process_is_the_plan_of_one_process(tmp_path):

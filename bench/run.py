@@ -298,6 +298,9 @@ class TimedOut(Exception):
 # ru_maxrss also counts the memory of the process it was forked from (Linux carries the
 # old address space's high-water mark over exec), so measuring straight from this
 # process, which may hold a few hundred MB by then, would overstate the peak.
+# ``jounce plan`` runs up to two more processes beside its own (``cli.stages``, the CSV
+# writer of ``cli.output``), so the watcher also polls the resident memory of the whole
+# process tree every 0.1 s and reports its largest sum ("tree_kib").
 _WATCHER = r"""
 import json, os, signal, subprocess, sys, time
 report, command = sys.argv[1], sys.argv[2:]
@@ -309,21 +312,45 @@ def stop(signum, frame):
     stopped = True
     child.terminate()
 signal.signal(signal.SIGTERM, stop)
+page_kib = os.sysconf("SC_PAGE_SIZE") // 1024
+def tree_kib(root):
+    parents, rss = {}, {}
+    for name in os.listdir("/proc"):
+        if not name.isdigit():
+            continue
+        try:
+            with open(f"/proc/{name}/stat") as f:
+                fields = f.read().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        parents[int(name)] = int(fields[1])
+        rss[int(name)] = int(fields[21]) * page_kib
+    total, todo = 0, [root]
+    while todo:
+        pid = todo.pop()
+        total += rss.get(pid, 0)
+        todo += [p for p, parent in parents.items() if parent == pid]
+    return total
+peak = 0
 while True:
     try:
-        _, status, usage = os.wait4(child.pid, 0)
-        break
+        pid, status, usage = os.wait4(child.pid, os.WNOHANG)
     except InterruptedError:
         continue
+    if pid:
+        break
+    peak = max(peak, tree_kib(child.pid))
+    time.sleep(0.1)
 with open(report, "w") as out:
     json.dump({"wall": time.perf_counter() - t0, "code": os.waitstatus_to_exitcode(status),
-               "maxrss_kib": usage.ru_maxrss, "stopped": stopped}, out)
+               "maxrss_kib": usage.ru_maxrss, "tree_kib": peak, "stopped": stopped}, out)
 """
 
 
 def run_cli(args: list[str], stderr_path: Path, timeout: float | None = None
             ) -> tuple[float, int, float, str]:
-    """Run ``jounce`` with ``args``; (wall s, exit code, max RSS MB, stderr text).
+    """Run ``jounce`` with ``args``; (wall s, exit code, max RSS MB of all its processes
+    together, stderr text).
 
     The wall time is taken around the command alone (by the watcher). With ``timeout``
     the run is stopped (SIGTERM, which the command line cleans up after) once it has
@@ -341,7 +368,8 @@ def run_cli(args: list[str], stderr_path: Path, timeout: float | None = None
             proc.wait()
         waited = time.perf_counter() - t0
     result = json.loads(report.read_text())
-    rss = result["maxrss_kib"] / 1024.0  # ru_maxrss is KiB on Linux
+    # the largest sum over its processes, at least the main process's own peak (KiB)
+    rss = max(result["maxrss_kib"], result["tree_kib"]) / 1024.0
     if result["stopped"]:
         raise TimedOut(waited, rss)
     text = stderr_path.read_text(errors="replace")
@@ -430,6 +458,21 @@ def _bench_plan(bench: Bench, name: str, path: Path, info: dict, peers: bool) ->
         bench.row(name, "plan (plan_blocks, smooth, lookahead)", "blocks/s").values.append(len(blocks) / dt)
         bench.row(name, "plan, per segment", "segments/s").values.append(len(segments) / dt)
         bench.log(f"{name}: plan repeat {rep + 1}/{args.plan_repeat}: {len(blocks)} blocks in {dt:.2f} s")
+        bench.checkpoint()
+    try:
+        from cli.stages import PreparedElsewhere
+    except ImportError:  # an older revision (--rev) reads in one process only
+        PreparedElsewhere = None
+    for rep in range(args.plan_repeat if PreparedElsewhere is not None else 0):
+        _clear()
+        # as ``jounce plan`` does for a long program: read, fitted and noise-merged in a
+        # second process, the corners' candidates shared (parsing included)
+        dt, staged = _timed(lambda: sum(1 for _ in plan_blocks(
+            PreparedElsewhere(path, machine.settings, machine.limits, "smooth",
+                              machine.planning()),
+            machine.limits, "smooth", prepared=True, **machine.planning())))
+        bench.row(name, "parse + plan, two processes (cli.stages)", "blocks/s").values.append(staged / dt)
+        bench.log(f"{name}: two-process plan repeat {rep + 1}/{args.plan_repeat}: {staged} blocks in {dt:.2f} s")
         bench.checkpoint()
     moves = [b for b in blocks if b.profile is not None]
     duration = blocks[-1].start + blocks[-1].duration if blocks else 0.0

@@ -428,8 +428,7 @@ def _csv_process(path: str | Path, chunks: Iterator[Samples], rotary: str) -> in
                         outcome = ("died", writer.exitcode)
         writer.join()
     except BaseException:
-        writer.terminate()
-        writer.join()
+        stop_process(writer)
         raise
     finally:
         tasks.cancel_join_thread()  # chunks never taken are dropped, not waited for
@@ -445,14 +444,33 @@ def _csv_process(path: str | Path, chunks: Iterator[Samples], rotary: str) -> in
     return rows
 
 
+def stop_process(process, grace: float = 5.0) -> None:
+    """Stop a helper process: SIGTERM, then SIGKILL if it has not ended within ``grace`` s."""
+    if process.is_alive():
+        process.terminate()
+        process.join(grace)
+        if process.is_alive():
+            process.kill()
+    process.join()
+
+
+def as_helper_process() -> None:
+    """Signals in a helper process of ``jounce plan`` (the CSV writer, ``cli.stages``'s
+    reader): Ctrl-C reaches the whole process group, and the main process decides and
+    stops the helper with SIGTERM, which ends it at once. The forkserver it comes from may
+    have been started while the main process held SIGTERM back (``cli.batch``), and the
+    mask is inherited: it is lifted here."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGTERM})
+
+
 def _append_csv(path: str, rotary: str, tasks, results) -> None:
     """The CSV writer process: append the rows of every chunk from ``tasks`` until
     ``None``; report ``("done", rows)`` or ``("error", exception)`` to ``results``."""
-    import signal
-
-    # Ctrl-C reaches the whole process group: the main process decides, and stops this one.
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    as_helper_process()
     import multiprocessing
 
     main = multiprocessing.parent_process()

@@ -23,6 +23,8 @@ import queue
 from pathlib import Path
 from typing import Iterator
 
+from .output import stop_process
+
 # Programs of at least this size (bytes, about 10,000 lines) are read in a second process.
 ELSEWHERE_BYTES = 256 * 1024
 # Items per message, and messages waiting, at most (memory stays bounded).
@@ -77,9 +79,7 @@ class PreparedElsewhere:
                             f"the reading process ended with exit code {self._process.exitcode}")
 
     def close(self) -> None:
-        if self._process.is_alive():
-            self._process.terminate()
-        self._process.join()
+        stop_process(self._process)
         self._items.close()
 
 
@@ -96,14 +96,12 @@ def prepared_elsewhere(program: Path, settings, limits, family: str, planning: d
 def _prepare(program: str, settings, limits, family: str, planning: dict, items) -> None:
     """The second process: stream ``prepare``'s items to ``items`` in batches, then
     ``("end", warnings)``, or the batch before an error and ``("error", exception)``."""
-    import signal
-
     import gcode
     from planner.lookahead import prepare
 
-    # Ctrl-C reaches the whole process group: the main process decides, and stops this one.
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    from .output import as_helper_process
+
+    as_helper_process()
     batch: list = []
     try:
         with gcode.open_program(program, settings) as reader:

@@ -173,3 +173,49 @@ def test_a_signal_while_the_process_writes_leaves_no_file_and_no_process(tmp_pat
     while time.monotonic() < deadline and any(Path(f"/proc/{c}").exists() for c in children):
         time.sleep(0.05)
     assert len(children) >= 2 and not any(Path(f"/proc/{c}").exists() for c in children)
+
+
+_BLOCKED_SIGTERM = r"""
+import signal, sys
+import numpy as np
+sys.path[:0] = [sys.argv[1], sys.argv[2]]
+from cli.output import write_csv_file
+from cli.stages import PreparedElsewhere
+from planner.limits import Machine
+from planner.samples import Samples
+
+if __name__ == "__main__":
+    # as cli.batch does while it starts its workers: the forkserver starts now, with
+    # SIGTERM held back, and every process it forks inherits that mask
+    signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGTERM})
+
+    def interrupted():
+        for i in range(4):
+            k = np.arange(i * 1000, (i + 1) * 1000)
+            x = np.sin(k * 1e-3)
+            yield Samples(k * 1e-3, np.column_stack([x, x, x]), x, x, x, x, k)
+        raise KeyboardInterrupt
+
+    try:
+        write_csv_file(sys.argv[3] + "/out.csv", interrupted(), hand_over=1)
+    except KeyboardInterrupt:
+        print("writer stopped")
+    m = Machine()
+    far = PreparedElsewhere(sys.argv[4], m.settings, m.limits, m.profile, m.planning())
+    next(iter(far))
+    far.close()
+    print("reader stopped", far._process.exitcode)
+"""
+
+
+def test_helper_processes_stop_even_if_the_forkserver_started_with_sigterm_held_back(tmp_path):
+    program = tmp_path / "long.ngc"
+    program.write_text("G21 G61 F600\n" + "".join(f"G1 X{i % 2} Y{(i // 2) % 2}\n"
+                                                   for i in range(1, 200_000)) + "M2\n")
+    here = Path(__file__).resolve().parent
+    done = subprocess.run([sys.executable, "-c", _BLOCKED_SIGTERM, str(here.parent), str(here),
+                           str(tmp_path), str(program)], capture_output=True, text=True,
+                          timeout=120)
+    assert done.returncode == 0, done.stderr
+    # stopped by SIGTERM (exit code -15), not by the SIGKILL of the 5 s grace
+    assert done.stdout.split("\n")[:2] == ["writer stopped", "reader stopped -15"], done.stderr

@@ -185,9 +185,18 @@ from planner.limits import Machine
 from planner.samples import Samples
 
 if __name__ == "__main__":
-    # as cli.batch does while it starts its workers: the forkserver starts now, with
-    # SIGTERM held back, and every process it forks inherits that mask
-    signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGTERM})
+    # a batch with two workers first: cli.batch holds SIGINT and SIGTERM back while it
+    # starts them, so the forkserver starts with that mask, and every process it forks
+    # later inherits it
+    from click.testing import CliRunner
+    from cli.main import jounce
+
+    for name in "ab":
+        with open(f"{sys.argv[3]}/{name}.ngc", "w") as f:
+            f.write("G1 X1 F600\nM2\n")
+    batch = CliRunner().invoke(jounce, ["plan", f"{sys.argv[3]}/a.ngc", f"{sys.argv[3]}/b.ngc",
+                                        "-j", "2", "-q", "--out-dir", f"{sys.argv[3]}/out"])
+    print("batch", batch.exit_code)
 
     def interrupted():
         for i in range(4):
@@ -218,4 +227,5 @@ def test_helper_processes_stop_even_if_the_forkserver_started_with_sigterm_held_
                           timeout=120)
     assert done.returncode == 0, done.stderr
     # stopped by SIGTERM (exit code -15), not by the SIGKILL of the 5 s grace
-    assert done.stdout.split("\n")[:2] == ["writer stopped", "reader stopped -15"], done.stderr
+    assert done.stdout.split("\n")[:3] == ["batch 0", "writer stopped", "reader stopped -15"], \
+        done.stderr

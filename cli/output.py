@@ -382,18 +382,25 @@ def write_csv_file(path: str | Path, chunks: Iterable[Samples], rotary: str = ""
     return rows + _csv_process(path, itertools.chain([following], chunks), rotary)
 
 
+# The writer process takes a chunk in slices of this many rows (2.4 MB without rotary axes),
+# at most this many waiting.
+_SLICE_ROWS = 32_768
+_SLICES_WAITING = 8
+
+
 def _csv_process(path: str | Path, chunks: Iterator[Samples], rotary: str) -> int:
     """Append the CSV rows of ``chunks`` to the file ``path`` from a second process (started
     from the forkserver, as ``jounce plan``'s batch workers are); return the row count.
 
-    At most ``_DEPTH`` chunks wait in its queue (the feeder thread of
-    ``multiprocessing.Queue`` sends them while this process samples the next). An error of
+    The chunks go in slices of ``_SLICE_ROWS`` rows, at most ``_SLICES_WAITING`` of them in
+    its queue (the feeder thread of ``multiprocessing.Queue`` sends them while this
+    process samples the next). An error of
     the writer process is raised here; if it dies, a ``RuntimeError`` is; an error or
     interrupt here stops it and leaves the file to its caller (``atomic_output``)."""
     import multiprocessing
 
     context = multiprocessing.get_context("forkserver")
-    tasks = context.Queue(maxsize=_DEPTH)
+    tasks = context.Queue(maxsize=_SLICES_WAITING)
     results = context.Queue()
     writer = context.Process(target=_append_csv, args=(str(path), rotary, tasks, results),
                              name="jounce-csv-writer", daemon=True)
@@ -411,7 +418,9 @@ def _csv_process(path: str | Path, chunks: Iterator[Samples], rotary: str) -> in
     rows = 0
     try:
         for chunk in chunks:
-            if not hand(chunk):
+            # in slices: the pickles in flight, and the writer's copies, stay small
+            if not all(hand(chunk.rows(lo, lo + _SLICE_ROWS))
+                       for lo in range(0, len(chunk), _SLICE_ROWS)):
                 break
             rows += len(chunk)
         else:

@@ -47,6 +47,14 @@ class Samples:
     def __len__(self) -> int:
         return len(self.t)
 
+    def rows(self, lo: int, hi: int) -> "Samples":
+        """Rows ``lo`` to ``hi`` (views of this record's arrays)."""
+        cut = slice(lo, hi)
+        return Samples(self.t[cut], self.position[cut], self.feed[cut], self.accel[cut],
+                       self.jerk[cut], self.snap[cut], self.line[cut],
+                       None if self.rotary is None else self.rotary[cut],
+                       None if self.extrude is None else self.extrude[cut])
+
     @classmethod
     def concat(cls, parts: list["Samples"]) -> "Samples":
         """One record holding the rows of ``parts`` in order."""

@@ -136,12 +136,21 @@ def test_jounce_plan_writes_a_long_file_through_the_process_as_it_writes_stdout(
     assert _writers() == []
 
 
-def _descendants(pid: int) -> list[str]:
+def descendants(pid: int) -> list[str]:
+    """The pids of ``pid``'s children, theirs, and so on."""
     out = []
     for child in subprocess.run(["pgrep", "-P", str(pid)], capture_output=True,
                                 text=True).stdout.split():
-        out += [child, *_descendants(int(child))]
+        out += [child, *descendants(int(child))]
     return out
+
+
+def assert_ended(pids: list[str], at_least: int) -> None:
+    """That ``pids`` (at least ``at_least`` of them) all end within 10 s."""
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline and any(Path(f"/proc/{c}").exists() for c in pids):
+        time.sleep(0.05)
+    assert len(pids) >= at_least and not any(Path(f"/proc/{c}").exists() for c in pids)
 
 
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
@@ -160,19 +169,21 @@ def test_a_signal_while_the_process_writes_leaves_no_file_and_no_process(tmp_pat
         if parts and parts[0].stat().st_size > 40_000_000:
             break
         time.sleep(0.05)
-    children = _descendants(proc.pid)  # the forkserver and the writer it forked
+    # the forkserver and the writer it forked end with the command
+    interrupt(proc, sig, descendants(proc.pid), 2, tmp_path, ["slow.ngc"])
+
+
+def interrupt(proc, sig, children: list[str], at_least: int, folder: Path, left: list[str]):
+    """Send ``sig`` to a running ``jounce plan``: it exits 130 without a traceback, leaves
+    only ``left`` in ``folder``, and its ``children`` (at least ``at_least``) end too."""
     proc.send_signal(sig)
     _, err = proc.communicate(timeout=60)
     if proc.returncode == 0:
         pytest.skip("the run finished before the signal")
     assert proc.returncode == EXIT_INTERRUPTED, err.decode()
     assert b"Traceback" not in err and b"interrupted" in err
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["slow.ngc"]
-    # they end with the command
-    deadline = time.monotonic() + 10
-    while time.monotonic() < deadline and any(Path(f"/proc/{c}").exists() for c in children):
-        time.sleep(0.05)
-    assert len(children) >= 2 and not any(Path(f"/proc/{c}").exists() for c in children)
+    assert sorted(p.name for p in folder.iterdir()) == left
+    assert_ended(children, at_least)
 
 
 _BLOCKED_SIGTERM = r"""

@@ -19,11 +19,12 @@ from click.testing import CliRunner
 
 import cli.stages as stages
 import gcode
-from cli.main import EXIT_INTERRUPTED, EXIT_PROGRAM, jounce
+from cli.main import EXIT_PROGRAM, jounce
 from planner.blend import LATER, _Candidate
 from planner.limits import Limits, Machine
 from planner.lookahead import lookahead, prepare
 from planner.trajectory import plan_blocks
+from test_csv_process import descendants, interrupt
 
 CORPUS = Path(__file__).resolve().parents[2] / "shared" / "corpus"
 SAMPLES = Path(__file__).resolve().parents[1] / "samples"
@@ -190,14 +191,6 @@ def test_a_reading_process_that_dies_is_reported(tmp_path):
     assert not far._process.is_alive()
 
 
-def _descendants(pid: int) -> list[str]:
-    out = []
-    for child in subprocess.run(["pgrep", "-P", str(pid)], capture_output=True,
-                                text=True).stdout.split():
-        out += [child, *_descendants(int(child))]
-    return out
-
-
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
 def test_a_signal_while_both_processes_run_leaves_no_file_and_no_process(tmp_path, sig):
     if not EXE.exists():
@@ -213,18 +206,8 @@ def test_a_signal_while_both_processes_run_leaves_no_file_and_no_process(tmp_pat
     children: list[str] = []
     while time.monotonic() < deadline and proc.poll() is None:
         # the forkserver, the reader and the CSV writer
-        children = _descendants(proc.pid)
+        children = descendants(proc.pid)
         if len(children) >= 3:
             break
         time.sleep(0.05)
-    proc.send_signal(sig)
-    _, err = proc.communicate(timeout=60)
-    if proc.returncode == 0:
-        pytest.skip("the run finished before the signal")
-    assert proc.returncode == EXIT_INTERRUPTED, err.decode()
-    assert b"Traceback" not in err and b"interrupted" in err
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["slow.ngc"]
-    deadline = time.monotonic() + 10
-    while time.monotonic() < deadline and any(Path(f"/proc/{c}").exists() for c in children):
-        time.sleep(0.05)
-    assert len(children) >= 3 and not any(Path(f"/proc/{c}").exists() for c in children)
+    interrupt(proc, sig, children, 3, tmp_path, ["slow.ngc"])

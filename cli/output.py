@@ -394,9 +394,9 @@ def _csv_process(path: str | Path, chunks: Iterator[Samples], rotary: str) -> in
 
     The chunks go in slices of ``_SLICE_ROWS`` rows, at most ``_SLICES_WAITING`` of them in
     its queue (the feeder thread of ``multiprocessing.Queue`` sends them while this
-    process samples the next). An error of
-    the writer process is raised here; if it dies, a ``RuntimeError`` is; an error or
-    interrupt here stops it and leaves the file to its caller (``atomic_output``)."""
+    process samples the next). An error of the writer process is raised here; if it dies,
+    a ``RuntimeError`` is; an error or interrupt here stops it and leaves the file to its
+    caller (``atomic_output``)."""
     import multiprocessing
 
     context = multiprocessing.get_context("forkserver")

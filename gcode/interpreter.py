@@ -1344,7 +1344,7 @@ class Interpreter:
         rotary = self._rotary(abc)
         e = self._end_extruder(block) if self.extruder else self.e
         still = math.dist(self.xyz, xyz) < XYZ_MOVES
-        extrude = self._extrude(block, e, still, rotary) if e != self.e else None
+        extrude = self._extrude(block, e, still, rotary)
         if motion == 0:
             seg = Line(self.position, end, None, block.line, True, self.exact_stop,
                        self.blend_tol, rotary, extrude)

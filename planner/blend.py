@@ -95,6 +95,7 @@ from . import _ORDER, _kept, profile_duration, reach, transition
 from .arcfit import KeptCaps, fit_arcs
 from .caps import Caps, arc_length_derivatives, curve_caps, segment_caps
 from .junction import TANGENT_TOL, curvature_vector, end_tangent, junction_feed
+from .kernel import kernel, piece as kernel_piece
 from .limits import Limits
 from .rotary import extrude_bounds, extrude_end_rate, extruder_blend_caps
 
@@ -221,6 +222,14 @@ def _shape(derivs) -> tuple[np.ndarray, ...]:
         step = (hi - lo) / 32.0
         lo, hi = np.maximum(centre - step, 0.0), np.minimum(centre + step, 1.0)
     return tuple(1.01 * best[..., q] for q in range(4))
+
+
+def _curve_shape(control: np.ndarray) -> tuple[float, ...]:
+    """``_shape`` of the one degree-7 curve of ``control`` (8, 3), as floats; the compiled
+    kernel's ``shape`` where it is there (``planner.kernel``)."""
+    if kernel is not None:
+        return kernel.shape(np.ascontiguousarray(control, dtype=float))
+    return tuple(float(x) for x in _shape(_derivative_controls(control)))
 
 
 def _line_controls(corner, t_in, t_out, d: float) -> np.ndarray:
@@ -612,7 +621,11 @@ def _within(points: np.ndarray, pieces, tol: float) -> bool:
     than it takes: the lines first (exact and cheap), then an arc only at the points that
     no piece before it brought within ``tol``. Each point's distance to a piece is
     computed on its own (the same floats on any subset of the points), so this is the
-    very comparison; a NaN fails it, as it fails ``_deviation``'s."""
+    very comparison; a NaN fails it, as it fails ``_deviation``'s. The compiled kernel's
+    ``within`` where it is there (``planner.kernel``)."""
+    if kernel is not None:
+        return kernel.within(np.ascontiguousarray(points, dtype=float),
+                             [kernel_piece(*p) for p in pieces], tol)
     left = points
     for piece in sorted(pieces, key=lambda piece: not isinstance(piece[0], Line)):
         near = _distance_to_piece(left, *piece)
@@ -883,9 +896,9 @@ def _candidate(held: Line | Arc, seg: Line | Arc, tol: float, limits: Limits,
         if d <= 0.0:
             return None
         control = _arc_controls(held, seg, d)
-        derivs = _derivative_controls(control)
-        shape = tuple(float(x) for x in _shape(derivs))
-        length = float(np.linalg.norm(_LEN_BASIS @ derivs[0], axis=1) @ _LEN_WEIGHTS)
+        shape = _curve_shape(control)
+        first = 7.0 * (control[1:] - control[:-1])  # ``_derivative_controls``' first
+        length = float(np.linalg.norm(_LEN_BASIS @ first, axis=1) @ _LEN_WEIGHTS)
         lo_feed = min(_segment_caps(held, limits).feed, _segment_caps(seg, limits).feed)
     cap = _blend_caps(limits.rapid if rapid else min(feed, limits.feed), shape, limits)
     if not _worth_blending(family, cap.feed, length, lo_feed, kink, held.length,

@@ -1,0 +1,49 @@
+"""The compiled kernel, or None: ``planner/_kernel.c`` built at install (optional, see
+pyproject.toml), unless ``JOUNCE_KERNEL=numpy`` asks for the numpy code alone.
+
+What lives here: the choice, and ``piece``, the tuple ``_kernel.within`` reads for a piece
+of programmed path. What does not: the numeric functions (each in the module of its numpy
+twin, which calls the kernel where it is there: ``planner.blend._within`` and ``_shape``,
+``planner.arcfit._Fits``).
+
+The kernel and numpy follow the same formulas in the same order and agree to rounding;
+where a program's plan hangs on a comparison at the last bit (a fit exactly at its
+budget, a blend exactly at its tolerance), the two can choose differently.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+from gcode.segments import Line
+
+if os.environ.get("JOUNCE_KERNEL", "").lower() == "numpy":
+    kernel = None
+else:
+    try:
+        from . import _kernel as kernel
+    except ImportError:  # built without a C compiler: numpy alone
+        kernel = None
+
+
+def name() -> str:
+    """Which code plans: "compiled" or "numpy"."""
+    return "compiled" if kernel is not None else "numpy"
+
+
+def piece(seg, s0: float, s1: float) -> tuple:
+    """``seg`` (a ``Line`` or ``Arc``) between arc lengths s0 < s1 as ``_kernel.within``
+    reads it: (0.0, a, b) for a line from a to b, else (1.0, p, q, n, centre p and q,
+    length, sweep, start angle, start and end radius, rise, the normal coordinates of
+    start and end, the end point, s0, s1), the quantities of
+    ``planner.blend._distance_to_piece``."""
+    if isinstance(seg, Line):
+        a, b = seg.point([s0, s1]).tolist()
+        return (0.0, *a, *b)
+    p, q, n = seg.axes
+    theta0 = math.atan2(seg.start[q] - seg.center[q], seg.start[p] - seg.center[p])
+    end = seg.end.tolist()
+    return (1.0, float(p), float(q), float(n), float(seg.center[p]), float(seg.center[q]),
+            seg.length, seg.sweep, theta0, seg.start_radius, seg.end_radius, seg.rise,
+            float(seg.start[n]), float(seg.end[n]), *end, float(s0), float(s1))

@@ -1,0 +1,161 @@
+"""The compiled kernel (planner/_kernel.c) against its numpy twins.
+
+Each kernel function follows its twin's formulas in the same order; numpy's sums, matrix
+products and transcendental functions round differently, so the two agree to rounding,
+not bit for bit. Checked here on seeded random inputs (corners of lines, arcs and
+helices, degree-7 curves, windows of vertices on noisy circles) and on whole plans of the
+samples and corpus programs: the same blocks, their times and feeds within 1e-12.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import shutil
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gcode.segments import Arc, Line
+from planner import api
+from planner import blend as B
+from planner import kernel as K
+from planner.trajectory import plan_blocks
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from test_speed_equivalence import _plan_programs, _segments  # noqa: E402
+
+needs_kernel = pytest.mark.skipif(K.kernel is None, reason="the compiled kernel is not built "
+                                "here (JOUNCE_KERNEL=numpy, or no C compiler at install)")
+
+
+def test_the_kernel_is_built_wherever_a_c_compiler_is_there():
+    # pyproject.toml builds it as optional: an install without a compiler still works.
+    # Where one is there, a kernel missing is a broken build, not a choice.
+    if os.environ.get("JOUNCE_KERNEL", "").lower() == "numpy":
+        pytest.skip("JOUNCE_KERNEL=numpy")
+    if shutil.which("cc") is None and shutil.which("gcc") is None:
+        pytest.skip("no C compiler on this machine")
+    assert K.name() == "compiled"
+    assert Path(K.kernel.__file__).name.startswith("_kernel")
+
+
+def _arc(rng, start: np.ndarray, helix: bool) -> Arc:
+    centre = start + np.r_[rng.uniform(-5.0, 5.0, 2), 0.0]
+    sweep = float(rng.uniform(-2.0, 2.0))
+    r = math.hypot(*(start - centre)[:2])
+    angle = math.atan2(start[1] - centre[1], start[0] - centre[0]) + sweep
+    end = np.array([centre[0] + r * math.cos(angle), centre[1] + r * math.sin(angle),
+                    start[2] + (float(rng.uniform(-1.0, 1.0)) if helix else 0.0)])
+    return Arc(start, end, centre, 17, sweep, 10.0, 1)
+
+
+def _corner(rng, trial: int):
+    """A random corner next to an arc or helix, its blend distance d and tolerance."""
+    a = _arc(rng, rng.uniform(-10.0, 10.0, 3), helix=trial % 2 == 0)
+    b = Line(a.end, a.end + rng.uniform(-5.0, 5.0, 3), 10.0, 2) if trial % 3 else \
+        _arc(rng, a.end, helix=True)
+    d = float(rng.uniform(0.01, 0.45)) * min(a.length, b.length)
+    return a, b, d, float(10.0 ** rng.uniform(-3.0, -1.0))
+
+
+@needs_kernel
+@pytest.mark.parametrize("seed", range(3))
+def test_within_decides_as_numpy_does_on_random_corners_next_to_arcs(seed, monkeypatch):
+    rng = np.random.default_rng(seed)
+    decided = {True: 0, False: 0}
+    for trial in range(400):
+        a, b, d, tol = _corner(rng, trial)
+        pieces = ((a, a.length - d, a.length), (b, 0.0, d))
+        points = B._CHECK_BASIS @ B._arc_controls(a, b, d)
+        compiled = B._within(points, pieces, tol)
+        with monkeypatch.context() as m:
+            m.setattr(B, "kernel", None)
+            plain = B._within(points, pieces, tol)
+        deviation = B._deviation(points, pieces)
+        # the one place the two may part: a deviation at the tolerance to rounding
+        if abs(deviation - tol) > 1e-12 * tol:
+            assert compiled == plain == (deviation <= tol), (trial, deviation, tol)
+        decided[compiled] += 1
+    assert decided[True] > 40 and decided[False] > 40  # both answers are exercised
+
+
+@needs_kernel
+def test_within_takes_the_lines_first_and_fails_on_nan():
+    line = Line(np.array([0.0, 0.0, 0.0]), np.array([10.0, 0.0, 0.0]), 10.0, 1)
+    on = np.array([[1.0, 0.0, 0.0], [2.0, 0.005, 0.0]])
+    assert K.kernel.within(on, [K.piece(line, 0.0, 10.0)], 0.01) is True
+    # 0.02 off the line: beyond 0.01, within 0.03
+    off = np.array([[1.0, 0.0, 0.0], [2.0, 0.02, 0.0]])
+    assert K.kernel.within(off, [K.piece(line, 0.0, 10.0)], 0.01) is False
+    assert K.kernel.within(off, [K.piece(line, 0.0, 10.0)], 0.03) is True
+    # beyond the piece's end the distance is to its end point: (12, 0) is 2 from (10, 0)
+    assert K.kernel.within(np.array([[12.0, 0.0, 0.0]]), [K.piece(line, 0.0, 10.0)], 1.9) \
+        is False
+    assert K.kernel.within(np.array([[12.0, 0.0, 0.0]]), [K.piece(line, 0.0, 10.0)], 2.1) \
+        is True
+    nan = np.array([[1.0, 0.0, 0.0], [math.nan, 0.0, 0.0]])
+    assert K.kernel.within(nan, [K.piece(line, 0.0, 10.0)], 1.0) is False
+    assert K.kernel.within(on, [], 1.0) is False  # no piece: as numpy's ``_within``
+    with pytest.raises(TypeError, match="contiguous array of 'd'"):
+        K.kernel.within(on.astype(np.float32), [K.piece(line, 0.0, 10.0)], 0.01)
+
+
+@needs_kernel
+def test_within_measures_a_helix_as_numpy_does_point_by_point():
+    rng = np.random.default_rng(11)
+    for trial in range(50):
+        arc = _arc(rng, rng.uniform(-10.0, 10.0, 3), helix=True)
+        s0, s1 = 0.2 * arc.length, 0.7 * arc.length
+        points = arc.point(rng.uniform(0.0, arc.length, 64)) + rng.normal(0.0, 0.05, (64, 3))
+        distance = B._distance_to_piece(points, arc, s0, s1)
+        for point, near in zip(points, distance):
+            # each point is within its distance (to rounding) and not within 0.999 of it
+            one = point[None, :]
+            assert K.kernel.within(one, [K.piece(arc, s0, s1)], near * (1 + 1e-9) + 1e-15)
+            assert not K.kernel.within(one, [K.piece(arc, s0, s1)], near * 0.999)
+
+
+@pytest.mark.parametrize("seed", range(2))
+@needs_kernel
+def test_shape_is_numpys_shape_to_rounding_on_random_curves(seed):
+    rng = np.random.default_rng(100 + seed)
+    for trial in range(200):
+        a, b, d, _ = _corner(rng, trial)
+        control = B._arc_controls(a, b, d)
+        compiled = K.kernel.shape(control)
+        plain = tuple(float(x) for x in B._shape(B._derivative_controls(control)))
+        assert len(compiled) == 4
+        np.testing.assert_allclose(compiled, plain, rtol=1e-12, atol=0.0)
+    # a straight curve: no curvature, no third or fourth derivative
+    line = np.linspace([0.0, 0.0, 0.0], [7.0, 0.0, 0.0], 8)
+    assert K.kernel.shape(line) == (0.0, 0.0, 0.0, 0.0)
+    with pytest.raises(ValueError, match="8 points"):
+        K.kernel.shape(np.zeros((7, 3)))
+
+
+def _blocks(segments, limits, planning):
+    return [(b.start, b.duration, b.v0, b.v1, len(b.segments), b.caps)
+            for b in plan_blocks(segments, limits, "smooth", **planning)]
+
+
+@pytest.mark.parametrize("path", _plan_programs(), ids=lambda p: p.name)
+@needs_kernel
+def test_plans_with_the_kernel_are_numpys_plans_to_rounding(path, monkeypatch):
+    machine = api.machine(None)
+    segments = _segments(path)
+    compiled = _blocks(segments, machine.limits, machine.planning())
+    with monkeypatch.context() as m:
+        m.setattr(B, "kernel", None)
+        plain = _blocks(segments, machine.limits, machine.planning())
+    assert len(compiled) == len(plain) > 0
+    for x, y in zip(compiled, plain):
+        assert x[4] == y[4]  # the same segments in each block
+        np.testing.assert_allclose(x[:4], y[:4], rtol=1e-12, atol=1e-12)
+        assert (x[5] is None) == (y[5] is None)  # a dwell has no caps
+        if x[5] is not None:
+            np.testing.assert_allclose([x[5].feed, x[5].accel, x[5].jerk, x[5].snap],
+                                       [y[5].feed, y[5].accel, y[5].jerk, y[5].snap],
+                                       rtol=1e-12)

@@ -27,6 +27,9 @@
 
 /* ------------------------------------------------------------------ buffers */
 
+/* ``obj``'s buffer, C-contiguous, of items ``itemsize`` bytes whose type code (the last
+ * character of the buffer's format, after any byte-order mark) is one of ``format``'s:
+ * "d" for float64, "lq" for int64 (numpy says "l" where a C long has 64 bits). */
 static int
 get_buffer(PyObject *obj, Py_buffer *view, const char *format, Py_ssize_t itemsize,
            int writable, const char *name)
@@ -34,10 +37,12 @@ get_buffer(PyObject *obj, Py_buffer *view, const char *format, Py_ssize_t itemsi
     int flags = PyBUF_C_CONTIGUOUS | PyBUF_FORMAT | (writable ? PyBUF_WRITABLE : 0);
     if (PyObject_GetBuffer(obj, view, flags) < 0)
         return -1;
-    if (view->itemsize != itemsize || view->format == NULL ||
-        strchr(view->format, format[0]) == NULL) {
-        PyErr_Format(PyExc_TypeError, "%s: expected a contiguous array of '%s', got '%s'",
-                     name, format, view->format ? view->format : "?");
+    size_t length = view->format ? strlen(view->format) : 0;
+    char code = length ? view->format[length - 1] : '\0';
+    if (view->itemsize != itemsize || code == '\0' || strchr(format, code) == NULL) {
+        PyErr_Format(PyExc_TypeError, "%s: expected a contiguous array of '%s' (%s), got '%s'",
+                     name, format, format[0] == 'd' ? "float64" : "int64",
+                     view->format ? view->format : "?");
         PyBuffer_Release(view);
         return -1;
     }
@@ -493,18 +498,250 @@ shape(PyObject *module, PyObject *arg)
                          1.01 * best[3]);
 }
 
+/* ------------------------------------------------------------------ fit_windows */
+
+/* np.maximum: a NaN wins */
+static double
+maximum(double a, double b)
+{
+    return (a >= b || isnan(a)) ? a : b;
+}
+
+/* What every window of one fit_windows call shares: the plane's axes, the centre line's
+ * point (the ``centre`` variant) and planner.arcfit's bounds. */
+typedef struct {
+    int p, q, n, has_centre;
+    double centre_p, centre_q, max_turn, max_sweep, max_radius;
+} FitSpec;
+
+enum { FIT_OUTPUTS = 6 };
+
+/* planner.arcfit._Fits for one window: vertices start .. start + size of points (m, 3),
+ * an index past the last point taken as the last (numpy's clipping); ``scratch`` holds
+ * 5 (size + 1) doubles. out: deviation (inf where no arc), residual, sweep, radius, cx,
+ * cy. The sums run along this window's own vertices, in order. */
+static void
+fit_window(const double *points, Py_ssize_t m, Py_ssize_t start, Py_ssize_t size,
+           const FitSpec *spec, double *scratch, double out[FIT_OUTPUTS])
+{
+    Py_ssize_t w = size + 1;
+    double *px = scratch, *py = px + w, *pn = py + w, *d = pn + w, *step = d + w;
+    for (Py_ssize_t j = 0; j <= size; j++) {
+        Py_ssize_t i = start + j < m - 1 ? start + j : m - 1;
+        px[j] = points[3 * i + spec->p];
+        py[j] = points[3 * i + spec->q];
+        pn[j] = points[3 * i + spec->n];
+    }
+    double ap = px[0], aq = py[0], an = pn[0], bp = px[size], bq = py[size], bn = pn[size];
+    double mx = 0.5 * (ap + bp), my = 0.5 * (aq + bq);
+    double ex = bp - ap, ey = bq - aq;
+    double half2 = 0.25 * (ex * ex + ey * ey); /* |a - m|^2 */
+    double span = sqrt(4.0 * half2);
+    double ux = -ey / span, uy = ex / span;
+    double t;
+    if (spec->has_centre) {
+        /* c = m + t u on the line a + s w (w = centre - a) */
+        double wx = spec->centre_p - ap, wy = spec->centre_q - aq;
+        double cross = ux * wy - uy * wx;
+        t = -((mx - ap) * wy - (my - aq) * wx) / cross;
+        if (!(fabs(cross) > 1e-12 * hypot(wx, wy)))
+            t = NAN;
+    }
+    else {
+        /* least squares in t on the bisector, then one Gauss-Newton step */
+        double num = 0.0, den = 0.0;
+        for (Py_ssize_t j = 0; j <= size; j++) {
+            double x = px[j] - mx, y = py[j] - my;
+            double g = 2.0 * (x * ux + y * uy);
+            num += g * (x * x + y * y - half2);
+            den += g * g;
+        }
+        t = num / den;
+        double tux = t * ux, tuy = t * uy, r = sqrt(half2 + t * t), tr = t / r;
+        double dd = 0.0, dr = 0.0;
+        for (Py_ssize_t j = 0; j <= size; j++) {
+            double dx = (px[j] - mx) - tux, dy = (py[j] - my) - tuy;
+            double dj = hypot(dx, dy);
+            double df = -(dx * ux + dy * uy) / dj - tr;
+            dd += df * df;
+            dr += df * (dj - r);
+        }
+        t = t - (dd > 0.0 ? dr / dd : 0.0);
+    }
+    double r = sqrt(half2 + t * t);
+    double cx = mx + t * ux, cy = my + t * uy;
+    double before = 0.0;
+    for (Py_ssize_t j = 0; j <= size; j++) {
+        double dx = px[j] - cx, dy = py[j] - cy;
+        double angle = atan2(dy, dx);
+        d[j] = hypot(dx, dy);
+        if (j > 0)
+            step[j] = remainder_floor(angle - before + M_PI, 2.0 * M_PI) - M_PI;
+        before = angle;
+    }
+    double sign = size >= 1 && step[1] > 0.0 ? 1.0 : -1.0;
+    double sweep = 0.0;
+    int one_way = 1;
+    for (Py_ssize_t j = 1; j <= size; j++) {
+        double turn = step[j] * sign;
+        one_way = one_way && turn > 0.0 && turn <= spec->max_turn;
+        sweep += step[j];
+    }
+    /* Both maxima start at 0, as numpy's take the zeros beyond a shorter window's end
+     * (and the ends' eps): the deviation the same wherever the window is ok (every
+     * chord's bound is positive there), the residual always. */
+    double cumulative = 0.0, before_eps = 0.0, residual = 0.0, deviation = 0.0;
+    for (Py_ssize_t j = 0; j <= size; j++) {
+        if (j > 0)
+            cumulative += step[j];
+        double share = cumulative / sweep;
+        double normal = pn[j] - (an * (1.0 - share) + bn * share);
+        /* the ends lie on the arc by construction */
+        double eps = j == 0 || j == size ? 0.0 : hypot(d[j] - r, normal);
+        residual = maximum(residual, eps);
+        if (j > 0) {
+            double h = 0.5 * (step[j] * sign);
+            double chord = r * (1.0 - cos(h)) + r * pow(h, 3.0) / 12.0 +
+                           maximum(before_eps, eps);
+            deviation = maximum(deviation, chord);
+        }
+        before_eps = eps;
+    }
+    int ok = half2 > 0.0 && isfinite(t) && r < spec->max_radius && one_way &&
+             fabs(sweep) <= spec->max_sweep && isfinite(deviation);
+    out[0] = ok ? deviation : INFINITY;
+    out[1] = residual;
+    out[2] = sweep;
+    out[3] = r;
+    out[4] = cx;
+    out[5] = cy;
+}
+
+static int
+axis_arg(PyObject *obj, int *axis)
+{
+    long value = PyLong_AsLong(obj);
+    if (value == -1 && PyErr_Occurred())
+        return -1;
+    if (value < 0 || value > 2) {
+        PyErr_SetString(PyExc_ValueError, "a plane's axes are 0, 1 or 2");
+        return -1;
+    }
+    *axis = (int)value;
+    return 0;
+}
+
+PyDoc_STRVAR(fit_windows_doc,
+"fit_windows(points, starts, sizes, p, q, n, centre, max_turn, max_sweep, max_radius,\n"
+"            out) -> None\n\n"
+"planner.arcfit._Fits: the arc through each window k of vertices\n"
+"points[starts[k]:starts[k] + sizes[k] + 1] in the plane of axes p, q (normal n), its\n"
+"centre on the bisector of the window's ends, or with ``centre`` (cp, cq) on the line\n"
+"through the first vertex and that in-plane point. ``points`` (m, 3) float64, ``starts``\n"
+"and ``sizes`` (K,) int64, ``out`` (6, K) float64, written: the deviation bound (inf\n"
+"where no arc goes round one way within max_turn per chord, max_sweep and\n"
+"max_radius), the largest vertex residual, the signed sweep, the radius and the\n"
+"centre's p and q. Each window is fitted over its own vertices alone; numpy sums over\n"
+"the longest window's width, so the two agree to rounding, not bit for bit.");
+
+static PyObject *
+fit_windows(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
+{
+    if (nargs != 11) {
+        PyErr_SetString(PyExc_TypeError, "fit_windows(points, starts, sizes, p, q, n, centre, "
+                                         "max_turn, max_sweep, max_radius, out)");
+        return NULL;
+    }
+    FitSpec spec = {0};
+    double bounds[3];
+    if (axis_arg(args[3], &spec.p) < 0 || axis_arg(args[4], &spec.q) < 0 ||
+        axis_arg(args[5], &spec.n) < 0)
+        return NULL;
+    spec.has_centre = args[6] != Py_None;
+    if (spec.has_centre) {
+        double centre[2];
+        if (tuple_floats(args[6], centre, 2) < 0)
+            return NULL;
+        spec.centre_p = centre[0];
+        spec.centre_q = centre[1];
+    }
+    for (int k = 0; k < 3; k++) {
+        bounds[k] = PyFloat_AsDouble(args[7 + k]);
+        if (bounds[k] == -1.0 && PyErr_Occurred())
+            return NULL;
+    }
+    spec.max_turn = bounds[0];
+    spec.max_sweep = bounds[1];
+    spec.max_radius = bounds[2];
+    Py_buffer views[4];
+    const char *formats[4] = {"d", "lq", "lq", "d"};
+    const char *names[4] = {"points", "starts", "sizes", "out"};
+    const int slots[4] = {0, 1, 2, 10};
+    for (int k = 0; k < 4; k++) {
+        if (get_buffer(args[slots[k]], &views[k], formats[k], 8, k == 3, names[k]) < 0) {
+            while (k-- > 0)
+                PyBuffer_Release(&views[k]);
+            return NULL;
+        }
+    }
+    const double *points = views[0].buf;
+    const int64_t *starts = views[1].buf, *sizes = views[2].buf;
+    double *out = views[3].buf;
+    Py_ssize_t m = items(&views[0]) / 3, count = items(&views[1]);
+    Py_ssize_t widest = 0;
+    const char *error = NULL;
+    if (items(&views[0]) != 3 * m)
+        error = "points: (m, 3)";
+    else if (items(&views[2]) != count)
+        error = "starts and sizes: one size for each start";
+    else if (items(&views[3]) != FIT_OUTPUTS * count)
+        error = "out: (6, K) for K windows";
+    for (Py_ssize_t k = 0; k < count && error == NULL; k++) {
+        if (starts[k] < 0 || starts[k] >= m)
+            error = "starts: vertex indices of points";
+        else if (sizes[k] < 0)
+            error = "sizes: chords, at least 0";
+        else if (sizes[k] > widest)
+            widest = (Py_ssize_t)sizes[k];
+    }
+    double *scratch = NULL;
+    PyObject *result = NULL;
+    if (error != NULL) {
+        PyErr_SetString(PyExc_ValueError, error);
+        goto done;
+    }
+    scratch = PyMem_Malloc(5 * (widest + 1) * sizeof(double));
+    if (scratch == NULL) {
+        PyErr_NoMemory();
+        goto done;
+    }
+    for (Py_ssize_t k = 0; k < count; k++) {
+        double one[FIT_OUTPUTS];
+        fit_window(points, m, (Py_ssize_t)starts[k], (Py_ssize_t)sizes[k], &spec, scratch, one);
+        for (int i = 0; i < FIT_OUTPUTS; i++)
+            out[i * count + k] = one[i];
+    }
+    result = Py_NewRef(Py_None);
+done:
+    PyMem_Free(scratch);
+    for (int k = 0; k < 4; k++)
+        PyBuffer_Release(&views[k]);
+    return result;
+}
+
 /* ------------------------------------------------------------------ module */
 
 static PyMethodDef methods[] = {
     {"within", (PyCFunction)(void (*)(void))within, METH_FASTCALL, within_doc},
     {"shape", (PyCFunction)shape, METH_O, shape_doc},
+    {"fit_windows", (PyCFunction)(void (*)(void))fit_windows, METH_FASTCALL, fit_windows_doc},
     {NULL, NULL, 0, NULL},
 };
 
 static struct PyModuleDef kernel_module = {
     PyModuleDef_HEAD_INIT, "_kernel",
     "The planner's compiled kernel (planner/_kernel.c); planner.kernel chooses it or numpy.",
-    -1, methods,
+    -1, methods, NULL, NULL, NULL, NULL,
 };
 
 PyMODINIT_FUNC

@@ -110,6 +110,8 @@ import numpy as np
 
 from gcode.segments import PLANES, Arc, Line
 
+from .kernel import kernel
+
 #: Share of the tolerance the fitted arc may lie from the programmed lines.
 FIT_SHARE = 0.5
 #: Share of the tolerance below which an arc's own sagitta counts as straight (the
@@ -198,14 +200,29 @@ def fit_window(points: np.ndarray, plane: int,
 
 class _Fits:
     """``fit_window`` for the windows ``points[i:i + k + 1]`` of every (i, k) in
-    ``starts`` and ``sizes`` (K,) at once: each quantity is a (K, W + 1) array over the
-    longest window, masked beyond each window's end. ``deviation`` (K,) is d_fit, inf
-    where there is no arc."""
+    ``starts`` and ``sizes`` (K,) at once: ``deviation`` (K,) is d_fit (inf where there is
+    no arc), ``residual`` the largest vertex residual eps, ``sweep``, ``radius``, ``cx``
+    and ``cy`` the centre's in-plane coordinates, ``start`` (K, 3) the first vertices.
+
+    The compiled kernel's ``fit_windows`` where it is there (``planner.kernel``): each
+    window on its own, its sums along its own vertices. Else numpy: each quantity a
+    (K, W + 1) array over the longest window, masked beyond each window's end, its sums
+    over that width (which they depend on to rounding). The two agree to rounding."""
 
     def __init__(self, points: np.ndarray, starts: np.ndarray, sizes: np.ndarray, plane: int,
                  centre: np.ndarray | None):
         p, q, n = PLANES[plane]
         self.plane = plane
+        self.start = points[starts]
+        if kernel is not None:
+            fitted = np.empty((6, len(sizes)))
+            kernel.fit_windows(np.ascontiguousarray(points, dtype=float),
+                               np.ascontiguousarray(starts, dtype=np.int64),
+                               np.ascontiguousarray(sizes, dtype=np.int64), p, q, n,
+                               None if centre is None else (float(centre[p]), float(centre[q])),
+                               MAX_TURN, MAX_SWEEP, MAX_RADIUS, fitted)
+            self.deviation, self.residual, self.sweep, self.radius, self.cx, self.cy = fitted
+            return
         rows = np.arange(len(sizes))
         j = np.arange(int(sizes.max()) + 1)
         inside = j <= sizes[:, None]
@@ -268,7 +285,6 @@ class _Fits:
         self.deviation = np.where(ok, deviation, np.inf)
         self.residual = eps.max(1)
         self.sweep, self.radius, self.cx, self.cy = sweep, r, cx, cy
-        self.start = points[starts]
 
     def fit(self, k: int) -> Fit | None:
         """The ``Fit`` of window k, or None."""

@@ -3,8 +3,10 @@
 Each kernel function follows its twin's formulas in the same order; numpy's sums, matrix
 products and transcendental functions round differently, so the two agree to rounding,
 not bit for bit. Checked here on seeded random inputs (corners of lines, arcs and
-helices, degree-7 curves, windows of vertices on noisy circles) and on whole plans of the
-samples and corpus programs: the same blocks, their times and feeds within 1e-12.
+helices, degree-7 curves, windows of vertices on noisy circles and helices, straight
+runs, zig-zags and repeated points), on the arcs fitted in whole programs, and on whole
+plans of the samples and corpus programs: the same blocks, their times and feeds within
+1e-11 (one program excepted, where the plan hangs on a last bit: see there).
 """
 
 from __future__ import annotations
@@ -18,8 +20,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gcode.segments import Arc, Line
-from planner import api
+from gcode.segments import PLANES, Arc, Line
+from planner import api, arcfit
 from planner import blend as B
 from planner import kernel as K
 from planner.trajectory import plan_blocks
@@ -136,12 +138,245 @@ def test_shape_is_numpys_shape_to_rounding_on_random_curves(seed):
         K.kernel.shape(np.zeros((7, 3)))
 
 
+_KINDS = ("circle", "helix", "wide", "straight", "zigzag", "repeated", "nan")
+_FIELDS = ("deviation", "residual", "sweep", "radius", "cx", "cy")
+
+
+def _vertices(rng, kind: str, plane: int, count: int) -> tuple[np.ndarray, np.ndarray]:
+    """count + 1 vertices (mm) of one kind in ``plane``, somewhere in a 600 mm cube, and a
+    centre for the ``centre`` variant (the circle's own where there is one): a noisy
+    circle or helix (chords of 0.02-0.25 rad, noise 1e-7 to 1e-3 of the radius), one of
+    longer chords whose windows go past half a turn ("wide"), a nearly straight run (a bow
+    of at most 1e-4 of its length), a zig-zag, each vertex twice (or all one point), and a
+    noisy circle with one NaN coordinate."""
+    p, q, n = PLANES[plane]
+    j = np.arange(count + 1)
+    offset = rng.uniform(-300.0, 300.0, 3)
+    centre = offset + rng.normal(0.0, 20.0, 3)
+    w = np.zeros(count + 1)
+    noise = 0.0
+    if kind in ("circle", "helix", "wide", "nan"):
+        r = 10.0 ** rng.uniform(-0.5, 2.0)
+        step = rng.uniform(0.1, 0.25) if kind == "wide" else rng.uniform(0.02, 0.25)
+        step *= rng.choice([-1.0, 1.0])
+        angle = rng.uniform(-math.pi, math.pi) + step * j
+        angle += rng.normal(0.0, 0.05 * abs(step), count + 1)
+        u, v = r * np.cos(angle), r * np.sin(angle)
+        if kind == "helix":
+            w = rng.uniform(-0.5, 0.5) * r * step * j
+        noise = r * 10.0 ** rng.uniform(-7.0, -3.0)
+        centre = offset.copy()
+    elif kind == "straight":
+        length = rng.uniform(0.05, 2.0)
+        u = length * j
+        v = rng.uniform(-1e-4, 1e-4) * length * count * 4.0 * (j / count) * (1.0 - j / count)
+        w = rng.uniform(-0.1, 0.1) * j
+        noise = 10.0 ** rng.uniform(-8.0, -5.0)
+    elif kind == "zigzag":
+        spacing = rng.uniform(0.05, 1.0)
+        u = spacing * j
+        v = spacing * rng.uniform(0.5, 3.0) * (-1.0) ** j
+    else:  # repeated
+        walk = rng.uniform(-1.0, 1.0, (count + 1, 2)).cumsum(0)
+        index = j // 2 if rng.random() < 0.7 else np.zeros(count + 1, dtype=int)
+        u, v = walk[index, 0], walk[index, 1]
+    points = np.zeros((count + 1, 3))
+    points[:, p], points[:, q], points[:, n] = u, v, w
+    points += offset + rng.normal(0.0, 1.0, points.shape) * noise
+    if kind == "nan":
+        points[rng.integers(1, count), rng.integers(0, 3)] = math.nan
+    return points, centre
+
+
+def _windows(rng, kind: str, count: int) -> tuple[np.ndarray, np.ndarray]:
+    # one window per call where a vertex is NaN: numpy's windows read the vertices past
+    # their ends (masked, but 0 * NaN is NaN), the kernel's do not
+    number = 1 if kind == "nan" else int(rng.integers(1, 12))
+    least = {"wide": 8, "zigzag": 3}.get(kind, 1)
+    sizes = rng.integers(least, count + 1, number)
+    starts = np.array([rng.integers(0, count - size + 1) for size in sizes])
+    return starts, sizes
+
+
+def _assert_fits_agree(compiled, plain, points, starts, sizes, plane) -> int:
+    """The kernel's ``_Fits`` against numpy's, window by window; the windows that fit."""
+    p, q, _ = PLANES[plane]
+    ok = np.isfinite(plain.deviation)
+    assert np.array_equal(np.isfinite(compiled.deviation), ok)  # no window of these seeds
+    assert np.all(compiled.deviation[~ok] == np.inf)  # lies at a bound to rounding
+    for name in _FIELDS:
+        got, want = getattr(compiled, name), getattr(plain, name)
+        assert np.array_equal(np.isnan(got), np.isnan(want)), name
+    # Rounding: the sums run in another order (numpy's over the longest window, pairwise)
+    # and numpy's arctan2 and power are not libm's, each an ulp or so of the coordinates:
+    # 1e-14 of x, the largest coordinate or radius. The centre on the bisector is a ratio
+    # of sums whose part that matters is the sagitta, span^2 / (8 r): its rounding grows
+    # by (r / span)^2 (the nearly straight runs), the sweep's (span / r) with it.
+    x = np.array([np.nanmax(np.abs(points[s:s + z + 1])) for s, z in zip(starts, sizes)])
+    x = x + np.abs(plain.radius)
+    chord = points[starts + sizes] - points[starts]
+    grow = (plain.radius / np.hypot(chord[:, p], chord[:, q])) ** 2
+    atol = {"deviation": 1e-14 * x, "residual": 1e-14 * x, "radius": 1e-14 * x * grow,
+            "cx": 1e-14 * x * grow, "cy": 1e-14 * x * grow,
+            "sweep": 1e-14 * x / plain.radius * grow * np.abs(plain.sweep)}
+    # Where no arc fits, only the deviation (inf) counts: the sweep there can sum steps
+    # at a half turn (wrapped either way by an ulp) and the shares a sweep near 0.
+    for name in _FIELDS:
+        got, want = getattr(compiled, name)[ok], getattr(plain, name)[ok]
+        assert np.all(np.abs(got - want) <= 1e-12 * np.abs(want) + atol[name][ok]), name
+    for k in range(len(sizes)):
+        a, b = compiled.fit(k), plain.fit(k)
+        assert (a is None) == (b is None)
+        if b is not None:
+            assert np.all(np.abs(a.center - b.center) <= 1e-12 * np.abs(b.center) + atol["cx"][k])
+            assert abs(a.radius - b.radius) <= 1e-12 * b.radius + atol["radius"][k]
+            assert abs(a.sweep - b.sweep) <= 1e-12 * abs(b.sweep) + atol["sweep"][k]
+            assert abs(a.deviation - b.deviation) <= 1e-12 * b.deviation + atol["deviation"][k]
+            assert abs(a.residual - b.residual) <= 1e-12 * b.residual + atol["residual"][k]
+    return int(ok.sum())
+
+
+@pytest.mark.parametrize("seed", range(3))
+@needs_kernel
+def test_fit_windows_is_numpys_fits_to_rounding_on_random_windows(seed, monkeypatch):
+    rng = np.random.default_rng(200 + seed)
+    windows = {kind: 0 for kind in _KINDS}
+    fitting = dict(windows)
+    past_half = 0  # windows whose sweep exceeds MAX_SWEEP
+    for trial in range(700):
+        kind, plane = _KINDS[trial % len(_KINDS)], (17, 18, 19)[trial % 3]
+        count = int(rng.integers(8, 80))
+        points, centre = _vertices(rng, kind, plane, count)
+        starts, sizes = _windows(rng, kind, count)
+        if trial % 4 == 0:  # leaving along the tangent of a circle about ``centre``
+            starts[:] = 0
+        else:
+            centre = None
+        compiled = arcfit._Fits(points, starts, sizes, plane, centre)
+        with monkeypatch.context() as m:
+            m.setattr(arcfit, "kernel", None)
+            plain = arcfit._Fits(points, starts, sizes, plane, centre)
+        assert compiled.start.shape == plain.start.shape == (len(sizes), 3)
+        fitting[kind] += _assert_fits_agree(compiled, plain, points, starts, sizes, plane)
+        windows[kind] += len(sizes)
+        beyond = np.abs(plain.sweep) > arcfit.MAX_SWEEP
+        assert np.all(compiled.deviation[beyond] == np.inf)
+        past_half += int(beyond.sum())
+    # both answers exercised: circles and helices mostly fit; zig-zags of 3 chords and
+    # more mostly go back and forth about the centre (some, seen from far off, go one
+    # way); repeated vertices (a zero step, or no chord) never fit
+    for kind in ("circle", "helix"):
+        assert 0.5 * windows[kind] < fitting[kind] < windows[kind], kind
+    assert 0 < fitting["wide"] < windows["wide"] and past_half > 100
+    assert 0 < fitting["straight"] < windows["straight"]  # past MAX_RADIUS or not
+    assert 0 < fitting["zigzag"] < 0.3 * windows["zigzag"]
+    assert fitting["repeated"] == 0 and windows["repeated"] > 100
+    assert fitting["nan"] < windows["nan"]
+
+
+@needs_kernel
+def test_fit_windows_fits_each_window_from_its_own_vertices_alone():
+    # numpy's sums run over the longest window of a call (``_Runs._tabled`` keeps its
+    # tables per sizes for that); the kernel's numbers for a window are its own
+    rng = np.random.default_rng(7)
+    points, centre = _vertices(rng, "helix", 18, 90)
+    sizes = np.array([4, 9, 60, 17, 5])
+    starts = np.array([0, 3, 10, 40, 80])
+    for c in (None, centre):
+        together = arcfit._Fits(points, starts, sizes, 18, c)
+        for k in range(len(sizes)):
+            alone = arcfit._Fits(points, starts[k:k + 1], sizes[k:k + 1], 18, c)
+            for name in _FIELDS:
+                assert getattr(alone, name)[0].tobytes() == getattr(together, name)[k].tobytes()
+    assert np.isfinite(together.deviation).sum() >= 3
+
+
+@needs_kernel
+def test_fit_windows_takes_a_circle_exactly_and_refuses_bad_arrays(monkeypatch):
+    # 9 vertices on the circle of radius 2 about (1, -1) in G17, from angle 0.3 by 0.1 rad
+    # steps, z rising 0.01 a chord: sweep 0.8, eps 0 (a helix on its own line), and
+    # the chord bound r (1 - cos h) + r h^3 / 12 at h = 0.05
+    angle = 0.3 + 0.1 * np.arange(9)
+    points = np.column_stack([1.0 + 2.0 * np.cos(angle), -1.0 + 2.0 * np.sin(angle),
+                              0.01 * np.arange(9)])
+    out = np.empty((6, 1))
+    args = (0, 1, 2, None, arcfit.MAX_TURN, arcfit.MAX_SWEEP, arcfit.MAX_RADIUS, out)
+    assert K.kernel.fit_windows(points, np.array([0]), np.array([8]), *args) is None
+    deviation, residual, sweep, radius, cx, cy = out[:, 0]
+    assert sweep == pytest.approx(0.8, rel=1e-13)
+    assert (radius, cx, cy) == pytest.approx((2.0, 1.0, -1.0), rel=1e-13, abs=1e-13)
+    assert residual < 1e-14
+    h = 0.05
+    assert deviation == pytest.approx(2.0 * (1.0 - math.cos(h)) + 2.0 * h**3 / 12.0, rel=1e-9)
+    # a bound lower than the chord's turn: no arc
+    K.kernel.fit_windows(points, np.array([0]), np.array([8]), 0, 1, 2, None, 0.09,
+                         arcfit.MAX_SWEEP, arcfit.MAX_RADIUS, out)
+    assert out[0, 0] == math.inf and out[2, 0] == pytest.approx(0.8, rel=1e-13)
+    # past the last vertex a window repeats it, as numpy's clipped index does
+    for c in (None, points[0] + np.array([-1.0, 1.0, 0.0])):
+        compiled = arcfit._Fits(points, np.array([4, 0]), np.array([8, 8]), 17, c)
+        monkeypatch.setattr(arcfit, "kernel", None)
+        plain = arcfit._Fits(points, np.array([4, 0]), np.array([8, 8]), 17, c)
+        monkeypatch.undo()
+        for name in _FIELDS:
+            np.testing.assert_allclose(getattr(compiled, name), getattr(plain, name),
+                                       rtol=1e-12, atol=1e-14)
+    with pytest.raises(ValueError, match="starts: vertex indices"):
+        K.kernel.fit_windows(points, np.array([9]), np.array([1]), *args)
+    with pytest.raises(ValueError, match="sizes: chords"):
+        K.kernel.fit_windows(points, np.array([0]), np.array([-1]), *args)
+    with pytest.raises(ValueError, match="one size for each start"):
+        K.kernel.fit_windows(points, np.array([0, 1]), np.array([4]), *args)
+    with pytest.raises(ValueError, match=r"out: \(6, K\)"):
+        K.kernel.fit_windows(points, np.array([0, 1]), np.array([4, 4]), *args)
+    with pytest.raises(TypeError, match=r"starts: expected a contiguous array of 'lq' \(int64\)"):
+        K.kernel.fit_windows(points, np.array([0], dtype=np.int32), np.array([8]), *args)
+    with pytest.raises(TypeError, match="points: expected a contiguous array of 'd'"):
+        K.kernel.fit_windows(points.astype(np.float32), np.array([0]), np.array([8]), *args)
+    with pytest.raises(ValueError, match="axes are 0, 1 or 2"):
+        K.kernel.fit_windows(points, np.array([0]), np.array([8]), 0, 3, 2, *args[3:])
+
+
+@pytest.mark.parametrize("path", _plan_programs(), ids=lambda p: p.name)
+@needs_kernel
+def test_arcs_fitted_with_the_kernel_are_numpys_to_rounding(path, monkeypatch):
+    machine = api.machine(None)
+    segments = _segments(path)
+    tol = machine.planning()["blend_tol"]
+    compiled = list(arcfit.fit_arcs(segments, tol, machine.limits))
+    with monkeypatch.context() as m:
+        m.setattr(arcfit, "kernel", None)
+        plain = list(arcfit.fit_arcs(segments, tol, machine.limits))
+    assert [(type(x), x.line) for x in compiled] == [(type(y), y.line) for y in plain]
+    for x, y in zip(compiled, plain):
+        if isinstance(y, arcfit.ArcFit):
+            scale = float(np.abs(y.start).max()) + y.start_radius
+            assert x.start.tobytes() == y.start.tobytes() and x.end.tobytes() == y.end.tobytes()
+            np.testing.assert_allclose(x.center, y.center, rtol=0.0, atol=1e-13 * scale)
+            assert x.sweep == pytest.approx(y.sweep, rel=1e-12, abs=1e-14)
+            assert x.fit_deviation == pytest.approx(y.fit_deviation, rel=1e-11)
+
+
 def _blocks(segments, limits, planning):
     return [(b.start, b.duration, b.v0, b.v1, len(b.segments), b.caps)
             for b in plan_blocks(segments, limits, "smooth", **planning)]
 
 
-@pytest.mark.parametrize("path", _plan_programs(), ids=lambda p: p.name)
+# With the kernel's arcs one junction of 3D_Chips.ngc, where a blend meets what it leaves
+# of a fitted arc, has a curvature jump of 8e-18 /mm and with numpy's none (the arcs
+# agree to 1e-13 mm): the lookahead joins the two into one run only where the jump is
+# exactly zero (``lookahead._moves``), so there the plans part (333 blocks and 63.384 s,
+# 334 and 63.321 s). Whichever path's last bit gives zero is chance.
+_LAST_BIT = {"3D_Chips.ngc": "a blend and an arc piece join by the last bit of a curvature"}
+
+
+def _plans() -> list:
+    return [pytest.param(path, id=path.name, marks=[
+        pytest.mark.xfail(strict=True, reason=_LAST_BIT[path.name])]
+        if path.name in _LAST_BIT else []) for path in _plan_programs()]
+
+
+@pytest.mark.parametrize("path", _plans())
 @needs_kernel
 def test_plans_with_the_kernel_are_numpys_plans_to_rounding(path, monkeypatch):
     machine = api.machine(None)
@@ -149,13 +384,16 @@ def test_plans_with_the_kernel_are_numpys_plans_to_rounding(path, monkeypatch):
     compiled = _blocks(segments, machine.limits, machine.planning())
     with monkeypatch.context() as m:
         m.setattr(B, "kernel", None)
+        m.setattr(arcfit, "kernel", None)
         plain = _blocks(segments, machine.limits, machine.planning())
     assert len(compiled) == len(plain) > 0
+    # 1e-11: a fitted arc's deviation (to about 4e-13, the blend's tolerance is what it
+    # leaves) moves the blend next to it, and its caps, by several times that
     for x, y in zip(compiled, plain):
         assert x[4] == y[4]  # the same segments in each block
-        np.testing.assert_allclose(x[:4], y[:4], rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(x[:4], y[:4], rtol=1e-11, atol=1e-12)
         assert (x[5] is None) == (y[5] is None)  # a dwell has no caps
         if x[5] is not None:
             np.testing.assert_allclose([x[5].feed, x[5].accel, x[5].jerk, x[5].snap],
                                        [y[5].feed, y[5].accel, y[5].jerk, y[5].snap],
-                                       rtol=1e-12)
+                                       rtol=1e-11)

@@ -641,8 +641,10 @@ PyDoc_STRVAR(fit_windows_doc,
 "and ``sizes`` (K,) int64, ``out`` (6, K) float64, written: the deviation bound (inf\n"
 "where no arc goes round one way within max_turn per chord, max_sweep and\n"
 "max_radius), the largest vertex residual, the signed sweep, the radius and the\n"
-"centre's p and q. Each window is fitted over its own vertices alone; numpy sums over\n"
-"the longest window's width, so the two agree to rounding, not bit for bit.");
+"centre's p and q; NaN and inf flow through as in numpy. A window past the last vertex\n"
+"repeats it (numpy's clipped index). Each window is fitted over its own vertices alone,\n"
+"its sums in order; numpy sums over the longest window's width (pairwise) and its\n"
+"arctan2 and power may round otherwise, so the two agree to rounding, not bit for bit.");
 
 static PyObject *
 fit_windows(PyObject *module, PyObject *const *args, Py_ssize_t nargs)

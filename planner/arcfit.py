@@ -82,14 +82,16 @@ at least ``_LONG`` (32) chords the next ``_BEYOND`` (8) ends are tried too (the 
 through its end vertex exactly, so a noisy one can end a run early). The windows of 4, 8,
 16 and 32 chords, and those of 5-7 (between the first two), are fitted for the searched
 starts of ``_BLOCK`` (256) vertices at once, the others for one start and all its candidate
-ends at once (``_Fits``); a window's numbers do not depend on the starts fitted beside it,
-only on the sizes fitted with it (the sums along a window run over the longest's width), so
-each table holds the sizes of one call of the search. Where the arc before ends at the start, an arc
-leaving along its tangent is searched first (arcs of one circle then meet without a kink).
-A fitted run is replaced by its arc and the search goes on from its last vertex; a run
-too straight or not worth fitting keeps its lines and the search goes on after it;
-elsewhere the next line is passed on. The fitted arc reports the source line of its first
-programmed line.
+ends at once (``_Fits``: the compiled kernel's ``fit_windows`` where it is built, else
+numpy). With numpy a window's numbers do not depend on the starts fitted beside it, only
+on the sizes fitted with it (the sums along a window run over the longest's width), so
+each table holds the sizes of one call of the search; the kernel fits each window over its
+own vertices alone, so there they depend on nothing else. The two agree to rounding.
+Where the arc before ends at the start, an arc leaving along its tangent is searched first
+(arcs of one circle then meet without a kink). A fitted run is replaced by its arc and the
+search goes on from its last vertex; a run too straight or not worth fitting keeps its
+lines and the search goes on after it; elsewhere the next line is passed on. The fitted
+arc reports the source line of its first programmed line.
 
 Worth it. With the machine's limits, a run is searched only near a corner whose two-line
 blend (estimated from ``planner.blend``'s shape table, ``_corner_caps``) would hold the
@@ -388,11 +390,12 @@ class _Runs:
         ``_BLOCK`` vertices around ``start`` (``candidates``, where the plane's stretch
         holds the longest), fitted at once (the short windows of the doubling, where most
         searches end, and the sizes between them), and the row of ``start``'s first: row
-        k * n + i is size k from the table's start i (n starts). The windows of one call
-        share its width (that of its longest), which the sums along a window depend on to
-        rounding, so a table holds the sizes one search fits together and gives each
-        window the very floats of fitting them from its start alone (as a start the table
-        does not hold is)."""
+        k * n + i is size k from the table's start i (n starts). With numpy the windows of
+        one call share its width (that of its longest), which the sums along a window
+        depend on to rounding, so a table holds the sizes one search fits together and
+        gives each window the very floats of fitting them from its start alone (as a start
+        the table does not hold is). The kernel's floats for a window are its own, whatever
+        is fitted beside it: there the tables give them too."""
         block = start // _BLOCK
         key = (plane, sizes, block)
         kept = self.table.get(key)

@@ -139,7 +139,11 @@ def _random_corner(rng):
     return held, seg, d
 
 
-def test_within_is_the_comparison_of_the_deviation_with_the_tolerance():
+def test_within_is_the_comparison_of_the_deviation_with_the_tolerance(monkeypatch):
+    # numpy's ``_within``: the very floats of ``_deviation``. The compiled kernel's agrees
+    # to rounding, so at a tolerance of the deviation itself it may part from it
+    # (tests/test_kernel.py).
+    monkeypatch.setattr(B, "kernel", None)
     rng = np.random.default_rng(11)
     decided = {True: 0, False: 0}
     for k in range(300):

@@ -493,11 +493,473 @@ shape(PyObject *module, PyObject *arg)
                          1.01 * best[3]);
 }
 
+/* ------------------------------------------------------------------ feed changes */
+
+/* planner.transition for order 3 (the smooth family's _SnapLimited model): reach, the
+ * peak-feed solve and a profile's duration. Scalar arithmetic in Python's order, with
+ * Python's float power (pow) and math.sqrt / math.cbrt (sqrt, cbrt): the very floats of
+ * the Python code, which the tests check bit for bit. Where Python raises (bad input, an
+ * infeasible block) these return None and the caller runs the Python code, which raises. */
+
+static double feasibility_tol = 1e-12, boundary_ulps = 4.0 * 0x1p-52;
+static int max_iter = 200;
+
+typedef struct {
+    double A, J, S, c, jerk_accel, dv_jerk, dv_accel, rise_accel;
+} Snap;
+
+static void
+snap_model(Snap *m, double A, double J, double S)
+{
+    m->A = A;
+    m->J = J;
+    m->S = S;
+    double c = J / S;
+    m->c = c;
+    double jerk_accel = J * c;
+    m->jerk_accel = jerk_accel;
+    if (jerk_accel < A) {
+        m->rise_accel = A / J + c;
+        m->dv_jerk = 2.0 * jerk_accel * c;
+    }
+    else {
+        m->rise_accel = 2.0 * sqrt(A / S);
+        m->dv_jerk = INFINITY;
+    }
+    m->dv_accel = A * m->rise_accel;
+}
+
+static double
+snap_time(const Snap *m, double dv)
+{
+    if (dv >= m->dv_accel)
+        return dv / m->A + m->rise_accel;
+    if (dv >= m->dv_jerk) {
+        double c = m->c;
+        return c + sqrt(c * c + 4.0 * dv / m->J);
+    }
+    return 4.0 * cbrt(dv / (2.0 * m->S));
+}
+
+static void
+snap_time_slope(const Snap *m, double dv, double *T, double *slope)
+{
+    if (dv >= m->dv_accel) {
+        *T = dv / m->A + m->rise_accel;
+        *slope = 1.0 / m->A;
+        return;
+    }
+    if (dv >= m->dv_jerk) {
+        double c = m->c;
+        double r = sqrt(c * c + 4.0 * dv / m->J);
+        *T = c + r;
+        *slope = 2.0 / (m->J * r);
+        return;
+    }
+    *T = 4.0 * cbrt(dv / (2.0 * m->S));
+    *slope = dv > 0.0 ? *T / (3.0 * dv) : INFINITY;
+}
+
+static double
+change_distance(const Snap *m, double v_low, double dv)
+{
+    return (v_low + 0.5 * dv) * snap_time(m, dv);
+}
+
+/* Python's min(a, b) and max(a, b): the first unless the second is strictly beyond it */
+static double
+py_min(double a, double b)
+{
+    return b < a ? b : a;
+}
+
+static double
+py_max(double a, double b)
+{
+    return b > a ? b : a;
+}
+
+typedef void (*Slope)(const void *context, double x, double *f, double *df);
+
+/* transition._solve_increasing */
+static double
+solve_increasing(Slope fun, const void *context, double lo, double hi, double goal)
+{
+    double x = hi;
+    double step_before = hi - lo, step = hi - lo;
+    double tol_f = 4e-16 * goal;
+    for (int i = 0; i < max_iter; i++) {
+        double f, df, xn = 0.0;
+        fun(context, x, &f, &df);
+        f -= goal;
+        if (f > 0.0)
+            hi = x;
+        else if (f < 0.0)
+            lo = x;
+        if (-tol_f <= f && f <= tol_f)
+            return x;
+        int newton = 0;
+        if (0.0 < df && df < INFINITY) {
+            xn = x - f / df;
+            newton = lo < xn && xn < hi && fabs(xn - x) < 0.5 * fabs(step_before);
+        }
+        if (!newton)
+            xn = 0.5 * (lo + hi);
+        step_before = step;
+        step = xn - x;
+        if (newton && fabs(step) <= 1e-8 * fabs(xn))
+            return xn;
+        if (hi - lo <= 1e-15 * hi)
+            return xn;
+        x = xn;
+    }
+    return x;
+}
+
+typedef struct {
+    const Snap *m;
+    double v0, v_high, gap;
+} Rise;
+
+static void
+rise_slope(const void *context, double w, double *f, double *df)
+{
+    /* reach_excess's distance_slope, in w = cbrt(dv) */
+    const Rise *r = context;
+    double dv = w * w * w;
+    double T, dT;
+    snap_time_slope(r->m, dv, &T, &dT);
+    *f = (r->v0 + 0.5 * dv) * T;
+    *df = (0.5 * T + (r->v0 + 0.5 * dv) * dT) * 3.0 * w * w;
+}
+
+/* transition.reach_excess, order 3 */
+static double
+reach_excess(const Snap *m, double length, double v0, double dv_max)
+{
+    double A = m->A, dv_accel = m->dv_accel;
+    if (dv_accel < dv_max && change_distance(m, v0, dv_accel) <= length) {
+        double rise = m->rise_accel;
+        double b = v0 / A + 0.5 * rise;
+        double c = length - v0 * rise;
+        if (c <= 0.0)
+            return 0.0;
+        return 2.0 * c / (b + sqrt(b * b + 2.0 * c / A));
+    }
+    double lo = 0.0, hi = py_min(dv_max, dv_accel), b = m->dv_jerk;
+    if (lo < b && b < hi) {
+        if (change_distance(m, v0, b) <= length)
+            lo = b;
+        else
+            hi = b;
+    }
+    Rise rise = {m, v0, 0.0, 0.0};
+    return pow(solve_increasing(rise_slope, &rise, cbrt(lo), cbrt(hi), length), 3.0);
+}
+
+/* transition.reach */
+static double
+reach(const Snap *m, double length, double v0, double vmax)
+{
+    double dv_max = vmax - v0;
+    if (dv_max <= 0.0)
+        return vmax;
+    if (change_distance(m, v0, dv_max) <= length)
+        return vmax;
+    if (length <= 0.0)
+        return v0;
+    return v0 + reach_excess(m, length, v0, dv_max);
+}
+
+/* transition.accel_reached_excess */
+static double
+accel_reached_excess(double A, double rise, double length, double v_high, double v_low)
+{
+    double gap = v_high - v_low;
+    double d0 = (v_high - 0.5 * gap) * (gap / A + rise) + v_high * rise;
+    double c = length - d0;
+    if (c <= 0.0)
+        return 0.0;
+    double b = 2.0 * v_high / A + rise;
+    return 2.0 * c / (b + sqrt(b * b + 4.0 * c / A));
+}
+
+static double
+peak_distance(const Rise *r, double x)
+{
+    return (r->v_high + 0.5 * x) * snap_time(r->m, x) +
+           (r->v_high + 0.5 * (x - r->gap)) * snap_time(r->m, x + r->gap);
+}
+
+static void
+peak_slope(const void *context, double w, double *f, double *df)
+{
+    /* peak_excess's distance_slope, in w = x^(1/3) */
+    const Rise *r = context;
+    double x = pow(w, 3.0);
+    double t1, d1, t2, d2;
+    snap_time_slope(r->m, x, &t1, &d1);
+    snap_time_slope(r->m, x + r->gap, &t2, &d2);
+    double m1 = r->v_high + 0.5 * x;
+    double m2 = m1 - 0.5 * r->gap;
+    *f = m1 * t1 + m2 * t2;
+    *df = (0.5 * (t1 + t2) + m1 * d1 + m2 * d2) * 3.0 * pow(w, 2.0);
+}
+
+/* transition.peak_excess, order 3 */
+static double
+peak_excess(const Snap *m, double length, double v_high, double v_low, double x_max)
+{
+    Rise r = {m, 0.0, v_high, v_high - v_low};
+    double gap = r.gap, dv_accel = m->dv_accel;
+    double lo = 0.0, hi = x_max;
+    if (dv_accel < x_max) {
+        if (peak_distance(&r, dv_accel) <= length)
+            return accel_reached_excess(m->A, m->rise_accel, length, v_high, v_low);
+        hi = dv_accel;
+    }
+    double bounds[3] = {dv_accel - gap, m->dv_jerk, m->dv_jerk - gap};
+    for (int i = 1; i < 3; i++)  /* sorted(): three values, none NaN */
+        for (int k = i; k > 0 && bounds[k] < bounds[k - 1]; k--) {
+            double t = bounds[k];
+            bounds[k] = bounds[k - 1];
+            bounds[k - 1] = t;
+        }
+    for (int i = 0; i < 3; i++) {
+        double b = bounds[i];
+        if (lo < b && b < hi) {
+            if (peak_distance(&r, b) <= length)
+                lo = b;
+            else {
+                hi = b;
+                break;
+            }
+        }
+    }
+    double root = 1.0 / 3.0;
+    return pow(solve_increasing(peak_slope, &r, pow(lo, root), pow(hi, root), length), 3.0);
+}
+
+/* smooth._rest_peak and its three closed forms */
+static double
+rest_peak(const Snap *m, double length)
+{
+    double dv = m->dv_accel;
+    if (length >= dv * snap_time(m, dv))
+        return accel_reached_excess(m->A, m->rise_accel, length, 0.0, 0.0);
+    dv = m->dv_jerk;
+    if (length >= dv * snap_time(m, dv)) {
+        double c = m->c;
+        double mm = 0.5 * length / m->J;
+        double w = cbrt(pow(c, 3.0) / 27.0 + 0.5 * mm +
+                        sqrt(pow(c, 3.0) * mm / 27.0 + 0.25 * mm * mm));
+        double x = c / 3.0 + w + c * c / (9.0 * w);
+        x -= (x * x * (x - c) - mm) / (x * (3.0 * x - 2.0 * c));
+        return m->J * (x - c) * x;
+    }
+    double t = sqrt(sqrt(length / (8.0 * m->S)));
+    return 2.0 * m->S * pow(t, 3.0);
+}
+
+typedef struct {
+    double v0, v1, peak, dv_rise, dv_fall, t_cruise;
+    int feed_reached;
+} Solved;
+
+/* transition.check_inputs and transition._solve; 0 where Python raises */
+static int
+solve(const Snap *m, double length, double v0, double v1, double vmax, Solved *out)
+{
+    if (!(0.0 <= length && length < INFINITY) || !(0.0 <= v0 && v0 < INFINITY) ||
+        !(0.0 <= v1 && v1 < INFINITY))
+        return 0;
+    double limits[4] = {vmax, m->A, m->J, m->S};
+    for (int i = 0; i < 4; i++)
+        if (!(0.0 < limits[i] && limits[i] < INFINITY))
+            return 0;
+    if (v0 > vmax) {
+        if (v0 > vmax * (1.0 + 1e-12))
+            return 0;
+        v0 = vmax;
+    }
+    if (v1 > vmax) {
+        if (v1 > vmax * (1.0 + 1e-12))
+            return 0;
+        v1 = vmax;
+    }
+    double v_high = v0 >= v1 ? v0 : v1, v_low = v0 >= v1 ? v1 : v0;
+    double gap = v_high - v_low, x_max = vmax - v_high, x, t_cruise;
+    int feed_reached;
+    double d_full = (v_high + 0.5 * x_max) * snap_time(m, x_max) +
+                    (v_low + 0.5 * (x_max + gap)) * snap_time(m, x_max + gap);
+    if (d_full <= length) {
+        x = x_max;
+        t_cruise = (length - d_full) / vmax;
+        feed_reached = 1;
+    }
+    else {
+        t_cruise = 0.0;
+        feed_reached = 0;
+        double d_min = (v_low + 0.5 * gap) * snap_time(m, gap);
+        double ulps = boundary_ulps * v_high;
+        if (d_min >= length * (1.0 - feasibility_tol) ||
+            (gap > 0.0 && (v_low + 0.5 * (gap + ulps)) * snap_time(m, gap + ulps) >=
+                              length * (1.0 - feasibility_tol))) {
+            double limit = length * (1.0 + feasibility_tol);
+            if (d_min > limit) {
+                double gap_lo = py_max(gap - ulps, 0.0);
+                if ((v_low + 0.5 * gap_lo) * snap_time(m, gap_lo) > limit)
+                    return 0; /* InfeasibleProfile */
+            }
+            gap = length > 0.0 ? reach_excess(m, length, v_low, vmax - v_low) : 0.0;
+            x = 0.0;
+        }
+        else if (v_high == 0.0) {
+            x = rest_peak(m, length);
+        }
+        else {
+            x = peak_excess(m, length, v_high, v_low, x_max);
+        }
+    }
+    out->v0 = v0;
+    out->v1 = v1;
+    out->peak = v_high + x;
+    out->dv_rise = v0 >= v1 ? x : x + gap;
+    out->dv_fall = v0 >= v1 ? x + gap : x;
+    out->t_cruise = t_cruise;
+    out->feed_reached = feed_reached;
+    return 1;
+}
+
+/* _SnapLimited.phases' durations of one change, added to total in their order */
+static double
+add_phases(const Snap *m, double dv, double total)
+{
+    double c = m->c, ts, tj, ta;
+    if (dv >= m->dv_accel) {
+        if (m->jerk_accel < m->A) {
+            ts = c;
+            tj = m->A / m->J - c;
+        }
+        else {
+            ts = sqrt(m->A / m->S);
+            tj = 0.0;
+        }
+        ta = py_max(dv / m->A - m->rise_accel, 0.0);
+    }
+    else if (dv >= m->dv_jerk) {
+        ts = c;
+        tj = py_max(0.5 * (sqrt(c * c + 4.0 * dv / m->J) - 3.0 * c), 0.0);
+        ta = 0.0;
+    }
+    else {
+        ts = cbrt(dv / (2.0 * m->S));
+        tj = 0.0;
+        ta = 0.0;
+    }
+    double phases[7] = {ts, tj, ts, ta, ts, tj, ts};
+    for (int i = 0; i < 7; i++)
+        total += phases[i];
+    return total;
+}
+
+static int
+floats(PyObject *const *args, Py_ssize_t nargs, Py_ssize_t want, double *out,
+       const char *usage)
+{
+    if (nargs != want) {
+        PyErr_SetString(PyExc_TypeError, usage);
+        return -1;
+    }
+    for (Py_ssize_t i = 0; i < want; i++) {
+        out[i] = PyFloat_AsDouble(args[i]);
+        if (out[i] == -1.0 && PyErr_Occurred())
+            return -1;
+    }
+    return 0;
+}
+
+PyDoc_STRVAR(reach3_doc,
+"reach3(A, J, S, length, v0, vmax) -> float\n\n"
+"planner.transition.reach for the smooth family's model of limits A, J, S.");
+
+static PyObject *
+reach3(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
+{
+    double f[6];
+    if (floats(args, nargs, 6, f, "reach3(A, J, S, length, v0, vmax)") < 0)
+        return NULL;
+    Snap m;
+    snap_model(&m, f[0], f[1], f[2]);
+    return PyFloat_FromDouble(reach(&m, f[3], f[4], f[5]));
+}
+
+PyDoc_STRVAR(solve3_doc,
+"solve3(A, J, S, length, v0, v1, vmax) -> (v0, v1, peak, dv_rise, dv_fall, t_cruise,\n"
+"feed_reached) or None\n\n"
+"planner.transition._solve for the smooth family; None where it raises.");
+
+static PyObject *
+solve3(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
+{
+    double f[7];
+    if (floats(args, nargs, 7, f, "solve3(A, J, S, length, v0, v1, vmax)") < 0)
+        return NULL;
+    Snap m;
+    Solved s;
+    snap_model(&m, f[0], f[1], f[2]);
+    if (!solve(&m, f[3], f[4], f[5], f[6], &s))
+        Py_RETURN_NONE;
+    return Py_BuildValue("(ddddddO)", s.v0, s.v1, s.peak, s.dv_rise, s.dv_fall, s.t_cruise,
+                         s.feed_reached ? Py_True : Py_False);
+}
+
+PyDoc_STRVAR(duration3_doc,
+"duration3(A, J, S, length, v0, v1, vmax) -> float or None\n\n"
+"planner.transition.duration for the smooth family (its phases summed in order); None\n"
+"where it raises.");
+
+static PyObject *
+duration3(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
+{
+    double f[7];
+    if (floats(args, nargs, 7, f, "duration3(A, J, S, length, v0, v1, vmax)") < 0)
+        return NULL;
+    Snap m;
+    Solved s;
+    snap_model(&m, f[0], f[1], f[2]);
+    if (!solve(&m, f[3], f[4], f[5], f[6], &s))
+        Py_RETURN_NONE;
+    double total = add_phases(&m, s.dv_rise, 0.0);
+    total += s.t_cruise;
+    return PyFloat_FromDouble(add_phases(&m, s.dv_fall, total));
+}
+
+PyDoc_STRVAR(configure_doc,
+"configure(feasibility_tol, boundary_ulps, max_iter)\n\n"
+"The constants of planner.profile and planner.transition the solves use.");
+
+static PyObject *
+configure(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
+{
+    double f[3];
+    if (floats(args, nargs, 3, f, "configure(feasibility_tol, boundary_ulps, max_iter)") < 0)
+        return NULL;
+    feasibility_tol = f[0];
+    boundary_ulps = f[1];
+    max_iter = (int)f[2];
+    Py_RETURN_NONE;
+}
+
 /* ------------------------------------------------------------------ module */
 
 static PyMethodDef methods[] = {
     {"within", (PyCFunction)(void (*)(void))within, METH_FASTCALL, within_doc},
     {"shape", (PyCFunction)shape, METH_O, shape_doc},
+    {"reach3", (PyCFunction)(void (*)(void))reach3, METH_FASTCALL, reach3_doc},
+    {"solve3", (PyCFunction)(void (*)(void))solve3, METH_FASTCALL, solve3_doc},
+    {"duration3", (PyCFunction)(void (*)(void))duration3, METH_FASTCALL, duration3_doc},
+    {"configure", (PyCFunction)(void (*)(void))configure, METH_FASTCALL, configure_doc},
     {NULL, NULL, 0, NULL},
 };
 

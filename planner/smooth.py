@@ -35,6 +35,7 @@ from __future__ import annotations
 import math
 
 from planner import transition
+from planner.kernel import kernel
 
 
 def _peak_accel_reached(model, length):
@@ -102,5 +103,10 @@ def plan(length, v0, v1, vmax, amax, jmax, smax):
 
 
 def duration(length, v0, v1, vmax, amax, jmax, smax):
-    """``plan(...).duration`` without building the profile (``transition.duration``)."""
+    """``plan(...).duration`` without building the profile (``transition.duration``); in
+    the compiled kernel where it is there, the very float."""
+    if kernel is not None:
+        found = kernel.duration3(amax, jmax, smax, length, v0, v1, vmax)
+        if found is not None:
+            return found
     return transition.duration(transition.feed_change(3, amax, jmax, smax), _rest_peak, length, v0, v1, (vmax, amax, jmax, smax))

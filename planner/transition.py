@@ -38,6 +38,7 @@ from __future__ import annotations
 import math
 from functools import lru_cache
 
+from planner.kernel import kernel as _kernel
 from planner.profile import FEASIBILITY_TOL, InfeasibleProfile, build_profile
 
 # Which limit bounds a feed change: the acceleration limit is reached, or only the jerk limit,
@@ -48,6 +49,13 @@ SNAP = "snap"
 
 _MAX_ITER = 200
 _BOUNDARY_ULPS = 4.0 * 2.0**-52  # boundary feeds this close (relative) to feasible are accepted
+
+# The compiled kernel has order 3's ``reach`` and ``_solve`` (the smooth family's, with
+# ``smooth._rest_peak``, the one order-3 rest peak): the very floats of the code here, at
+# a fraction of the cost per call (the lookahead asks for a reach or a duration about
+# twenty times per block).
+if _kernel is not None:
+    _kernel.configure(FEASIBILITY_TOL, _BOUNDARY_ULPS, _MAX_ITER)
 
 
 class _AccelLimited:
@@ -324,6 +332,8 @@ def accel_reached_excess(A, rise, length, v_high, v_low):
 
 def reach(model, length, v0, vmax):
     """Highest v1 <= vmax reachable from ``v0`` by a rise of ``length`` (mm); see ``planner.reach``."""
+    if model.order == 3 and _kernel is not None:
+        return _kernel.reach3(model.A, model.J, model.S, length, v0, vmax)
     dv_max = vmax - v0
     if dv_max <= 0.0:
         return vmax
@@ -416,8 +426,13 @@ def _solve(model, rest_peak, length, v0, v1, limits):
     """Peak feed, cruise and feed changes of a block (``plan`` without the phases).
 
     Returns ``(v0, v1, vp, dv_rise, dv_fall, t_cruise, feed_reached)`` with the boundary
-    feeds as ``check_inputs`` clamps them.
+    feeds as ``check_inputs`` clamps them. Order 3 in the compiled kernel where it is there
+    (None from it: the code here raises).
     """
+    if model.order == 3 and _kernel is not None:
+        found = _kernel.solve3(model.A, model.J, model.S, length, v0, v1, limits[0])
+        if found is not None:
+            return found
     v0, v1 = check_inputs(length, v0, v1, limits[0], limits)
     vmax = limits[0]
     if v0 >= v1:

@@ -159,3 +159,88 @@ def test_plans_with_the_kernel_are_numpys_plans_to_rounding(path, monkeypatch):
             np.testing.assert_allclose([x[5].feed, x[5].accel, x[5].jerk, x[5].snap],
                                        [y[5].feed, y[5].accel, y[5].jerk, y[5].snap],
                                        rtol=1e-12)
+
+
+def _limits(rng):
+    """Random smooth-family limits: J^2/S below A and above it (the jerk limit never
+    reached), feeds from slow to fast."""
+    A = 10.0 ** rng.uniform(1.0, 4.0)
+    J = 10.0 ** rng.uniform(2.0, 6.0)
+    S = 10.0 ** rng.uniform(3.0, 8.0)
+    return A, J, S, 10.0 ** rng.uniform(0.0, 3.0)
+
+
+def _python(monkeypatch):
+    """The Python code of planner.transition and planner.smooth, the kernel aside."""
+    from planner import smooth, transition
+
+    monkeypatch.setattr(transition, "_kernel", None)
+    monkeypatch.setattr(smooth, "kernel", None)
+    transition.reach_excess.cache_clear()
+
+
+@needs_kernel
+@pytest.mark.parametrize("seed", range(4))
+def test_reach_solve_and_duration_are_the_python_codes_floats_bit_for_bit(seed, monkeypatch):
+    from planner import smooth, transition
+    from planner.profile import InfeasibleProfile
+
+    rng = np.random.default_rng(200 + seed)
+    cases = []
+    for _ in range(1500):
+        A, J, S, vmax = _limits(rng)
+        length = 10.0 ** rng.uniform(-5.0, 2.0)
+        v0 = float(rng.choice([0.0, vmax, rng.uniform(0.0, vmax)]))
+        model = transition.feed_change(3, A, J, S)
+        top = transition.reach(model, length, v0, vmax)
+        # the end feed: at rest, at the limit, anywhere, at the reach itself (the
+        # feasibility boundary) and just beyond it (infeasible)
+        v1 = float(rng.choice([0.0, vmax, rng.uniform(0.0, vmax), top, top * (1 + 1e-9)]))
+        cases.append((A, J, S, vmax, length, v0, min(v1, vmax * (1 + 2e-12))))
+    compiled = []
+    for A, J, S, vmax, length, v0, v1 in cases:
+        model = transition.feed_change(3, A, J, S)
+        compiled.append((K.kernel.reach3(A, J, S, length, v0, vmax),
+                         K.kernel.solve3(A, J, S, length, v0, v1, vmax),
+                         K.kernel.duration3(A, J, S, length, v0, v1, vmax)))
+    _python(monkeypatch)
+    kinds = set()
+    for (A, J, S, vmax, length, v0, v1), (reach, solved, duration) in zip(cases, compiled):
+        model = transition.feed_change(3, A, J, S)
+        assert reach.hex() == transition.reach(model, length, v0, vmax).hex()
+        try:
+            plain = transition._solve(model, smooth._rest_peak, length, v0, v1,
+                                      (vmax, A, J, S))
+        except InfeasibleProfile:
+            assert solved is None and duration is None
+            kinds.add("infeasible")
+            continue
+        assert solved is not None
+        assert [x.hex() for x in solved[:6]] == [x.hex() for x in plain[:6]]
+        assert solved[6] is plain[6]
+        assert duration.hex() == smooth.duration(length, v0, v1, vmax, A, J, S).hex()
+        kinds.add(("feed" if plain[6] else "peak", v0 == 0.0 and v1 == 0.0,
+                   model.jerk_accel < A))
+    # every kind of block was met: infeasible, feed reached or not, from rest to rest or
+    # not, with the jerk limit reachable or not
+    assert "infeasible" in kinds and len(kinds) >= 8, kinds
+
+
+@needs_kernel
+def test_the_kernel_gives_none_where_python_raises_and_python_keeps_its_errors():
+    from planner import smooth
+    from planner.profile import InfeasibleProfile
+
+    A, J, S = 1000.0, 1e5, 1e7
+    assert K.kernel.solve3(A, J, S, -1.0, 0.0, 0.0, 100.0) is None
+    assert K.kernel.solve3(A, J, S, 1.0, 0.0, 0.0, math.inf) is None
+    assert K.kernel.duration3(A, J, S, 1.0, 101.0, 0.0, 100.0) is None
+    # within 1e-12 of the feed limit: clamped to it
+    solved = K.kernel.solve3(A, J, S, 10.0, 100.0 * (1 + 1e-13), 0.0, 100.0)
+    assert solved[0] == 100.0
+    # 1 mm cannot take 100 mm/s to rest: InfeasibleProfile, with the Python message
+    assert K.kernel.duration3(A, J, S, 1.0, 100.0, 0.0, 100.0) is None
+    with pytest.raises(InfeasibleProfile, match="too short to change feed from 100 to 0"):
+        smooth.duration(1.0, 100.0, 0.0, 100.0, A, J, S)
+    with pytest.raises(ValueError, match="length must be finite"):
+        smooth.duration(-1.0, 0.0, 0.0, 100.0, A, J, S)

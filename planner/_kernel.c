@@ -8,6 +8,9 @@
  *                                 tol of one of the pieces (lines, arcs, helices)
  *   shape(control)                planner.blend._shape for one degree-7 Bezier curve
  *   fit_windows(...)              planner.arcfit._Fits: arcs through windows of vertices
+ *   reach3, solve3, duration3     planner.transition's reach, _solve and duration for the
+ *                                 smooth family (bit for bit)
+ *   varying_feed(feed, rooms)     planner.caps._varying_caps' feed bisection (bit for bit)
  *
  * Each follows its twin's formulas in the same order, in double precision without fused
  * multiply-adds, so the two agree to rounding (numpy's sums, matrix products and
@@ -951,6 +954,169 @@ configure(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
     Py_RETURN_NONE;
 }
 
+/* ------------------------------------------------------------------ curve caps */
+
+/* planner.caps._varying_caps' bisection for the highest admissible feed: the rooms of
+ * _varying_constants and their test _varying_admits, the very floats (Python's pow for
+ * v ** 3 and v ** 4, min and max as Python's). */
+
+typedef struct {
+    double k, k_s, AA, JJ, kk, k3, reserve, J;
+    int finite_J;
+    double need_a;
+    int check_a;
+    double need_j;
+    int check_j;
+    int has_snap;
+    double R, m3, m4, k6, at_feed_S, need;
+} Room;
+
+static int
+read_room(PyObject *tuple, Room *room)
+{
+    if (!PyTuple_Check(tuple) || PyTuple_GET_SIZE(tuple) != 14) {
+        PyErr_SetString(PyExc_TypeError, "a room is a tuple of 14 (caps._varying_constants)");
+        return -1;
+    }
+    double *floats[] = {&room->k, &room->k_s, &room->AA, &room->JJ, &room->kk, &room->k3,
+                        &room->reserve, &room->J};
+    for (int i = 0; i < 8; i++) {
+        *floats[i] = PyFloat_AsDouble(PyTuple_GET_ITEM(tuple, i));
+        if (*floats[i] == -1.0 && PyErr_Occurred())
+            return -1;
+    }
+    int flags[3];
+    int at[3] = {8, 10, 12};
+    for (int i = 0; i < 3; i++) {
+        flags[i] = PyObject_IsTrue(PyTuple_GET_ITEM(tuple, at[i]));
+        if (flags[i] < 0)
+            return -1;
+    }
+    room->finite_J = flags[0];
+    room->check_a = flags[1];
+    room->check_j = flags[2];
+    room->need_a = PyFloat_AsDouble(PyTuple_GET_ITEM(tuple, 9));
+    room->need_j = PyFloat_AsDouble(PyTuple_GET_ITEM(tuple, 11));
+    if (PyErr_Occurred())
+        return -1;
+    PyObject *snap = PyTuple_GET_ITEM(tuple, 13);
+    room->has_snap = snap != Py_None;
+    if (room->has_snap) {
+        if (!PyTuple_Check(snap) || PyTuple_GET_SIZE(snap) < 6) {
+            PyErr_SetString(PyExc_TypeError, "a room's snap is None or a tuple of 7");
+            return -1;
+        }
+        double *snaps[] = {&room->R, &room->m3, &room->m4, &room->k6, &room->at_feed_S,
+                           &room->need};
+        for (int i = 0; i < 6; i++) {
+            *snaps[i] = PyFloat_AsDouble(PyTuple_GET_ITEM(snap, i));
+            if (*snaps[i] == -1.0 && PyErr_Occurred())
+                return -1;
+        }
+    }
+    return 0;
+}
+
+/* caps._varying_admits */
+static int
+varying_admits(double v, const Room *rooms, Py_ssize_t count)
+{
+    for (Py_ssize_t i = 0; i < count; i++) {
+        const Room *r = &rooms[i];
+        if (r->has_snap) {
+            double top = r->m4 * pow(v, 4.0);
+            if (!(top <= r->at_feed_S))
+                return 0;
+            double R1 = r->R - top, a_s;
+            if (R1 <= 0.0) {
+                a_s = -1.0;
+            }
+            else {
+                double b = 6.0 * r->m3 * v * v;
+                double root = b + sqrt(b * b + r->k6 * R1);
+                a_s = root > 0.0 ? R1 / root : INFINITY;
+            }
+            if (!(a_s >= r->need))
+                return 0;
+        }
+        double kv2 = r->k * v * v;
+        double a_t = r->AA > kv2 * kv2 ? sqrt(r->AA - kv2 * kv2) : -1.0, j_t;
+        if (!r->finite_J) {
+            j_t = INFINITY;
+        }
+        else {
+            double v3 = pow(v, 3.0);
+            double reserved_j = r->reserve + r->kk * v3;
+            if (reserved_j >= r->J) {
+                a_t = j_t = -1.0;
+            }
+            else {
+                double normal = sqrt(r->JJ - reserved_j * reserved_j) - r->k_s * v3;
+                if (normal < 0.0) {
+                    a_t = j_t = -1.0;
+                }
+                else {
+                    if (r->k * v > 0.0)
+                        a_t = py_min(a_t, normal / (r->k3 * v));
+                    double coupling = r->k3 * v * py_max(a_t, 0.0) + r->k_s * v3;
+                    j_t = sqrt(py_max(r->JJ - coupling * coupling, 0.0)) - r->kk * v3;
+                }
+            }
+        }
+        if ((r->check_a && a_t < r->need_a) || (r->check_j && j_t < r->need_j))
+            return 0;
+    }
+    return 1;
+}
+
+PyDoc_STRVAR(varying_feed_doc,
+"varying_feed(feed, rooms) -> float\n\n"
+"planner.caps._varying_caps' feed: ``feed`` if _varying_admits(feed, rooms), else the\n"
+"bisection's highest admissible feed below it, the very float.");
+
+static PyObject *
+varying_feed(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
+{
+    if (nargs != 2) {
+        PyErr_SetString(PyExc_TypeError, "varying_feed(feed, rooms)");
+        return NULL;
+    }
+    double feed = PyFloat_AsDouble(args[0]);
+    if (feed == -1.0 && PyErr_Occurred())
+        return NULL;
+    PyObject *seq = PySequence_Fast(args[1], "rooms: a sequence");
+    if (seq == NULL)
+        return NULL;
+    Py_ssize_t count = PySequence_Fast_GET_SIZE(seq);
+    Room stack[8];
+    Room *rooms = count <= 8 ? stack : PyMem_Malloc(count * sizeof(Room));
+    if (rooms == NULL) {
+        Py_DECREF(seq);
+        return PyErr_NoMemory();
+    }
+    int failed = 0;
+    for (Py_ssize_t i = 0; i < count && !failed; i++)
+        failed = read_room(PySequence_Fast_GET_ITEM(seq, i), &rooms[i]) < 0;
+    Py_DECREF(seq);
+    double vc = feed;
+    if (!failed && !varying_admits(feed, rooms, count)) {
+        double lo = 0.0, hi = feed;
+        while (hi - lo > 1e-12 * hi) {
+            double mid = 0.5 * (lo + hi);
+            if (varying_admits(mid, rooms, count))
+                lo = mid;
+            else
+                hi = mid;
+        }
+        vc = lo;
+    }
+    if (rooms != stack)
+        PyMem_Free(rooms);
+    if (failed)
+        return NULL;
+    return PyFloat_FromDouble(vc);
+}
+
 /* ------------------------------------------------------------------ module */
 
 static PyMethodDef methods[] = {
@@ -959,6 +1125,7 @@ static PyMethodDef methods[] = {
     {"reach3", (PyCFunction)(void (*)(void))reach3, METH_FASTCALL, reach3_doc},
     {"solve3", (PyCFunction)(void (*)(void))solve3, METH_FASTCALL, solve3_doc},
     {"duration3", (PyCFunction)(void (*)(void))duration3, METH_FASTCALL, duration3_doc},
+    {"varying_feed", (PyCFunction)(void (*)(void))varying_feed, METH_FASTCALL, varying_feed_doc},
     {"configure", (PyCFunction)(void (*)(void))configure, METH_FASTCALL, configure_doc},
     {NULL, NULL, 0, NULL},
 };

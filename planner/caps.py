@@ -106,6 +106,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from .kernel import kernel
 from .limits import INF, Limits
 from .rotary import own_limits, rotary_caps
 
@@ -524,7 +525,8 @@ def _varying_caps(feed: float, k: float, k_s: float, limits: Limits, share_a: fl
     share_j), shape, shares)``, the very same caps: the rooms as tuples of constants and
     their test inline (``_varying_admits``), the same bisection. A blend's caps are found
     once per corner, and the bisection's forty tests through closures were a sixth of the
-    planning time of CAM programs."""
+    planning time of CAM programs. The bisection runs in the compiled kernel where it is
+    there (``planner.kernel``), the very floats."""
     rooms = [_varying_constants(k, k_s, limits.accel, limits.jerk, share_a, share_j, shape,
                                 limits.snap, shares)]
     snap = limits.snap
@@ -533,7 +535,9 @@ def _varying_caps(feed: float, k: float, k_s: float, limits: Limits, share_a: fl
         snap = min(snap, axis.snap)
         rooms.append(_varying_constants(k, k_s, axis.acceleration, axis.jerk, share_a,
                                         share_j, shape, axis.snap, shares))
-    if _varying_admits(feed, rooms):
+    if kernel is not None:
+        vc = kernel.varying_feed(feed, rooms)
+    elif _varying_admits(feed, rooms):
         vc = feed
     else:
         lo, hi = 0.0, feed

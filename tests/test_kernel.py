@@ -244,3 +244,36 @@ def test_the_kernel_gives_none_where_python_raises_and_python_keeps_its_errors()
         smooth.duration(1.0, 100.0, 0.0, 100.0, A, J, S)
     with pytest.raises(ValueError, match="length must be finite"):
         smooth.duration(-1.0, 0.0, 0.0, 100.0, A, J, S)
+
+
+@needs_kernel
+@pytest.mark.parametrize("seed", range(3))
+def test_curve_caps_are_the_python_codes_caps_bit_for_bit(seed, monkeypatch):
+    from planner import caps as C
+    from planner.limits import AxisLimits, Limits
+
+    rng = np.random.default_rng(300 + seed)
+    axes = tuple(AxisLimits(velocity=float(rng.uniform(50.0, 500.0)),
+                            acceleration=float(rng.uniform(500.0, 5000.0)),
+                            jerk=float(rng.uniform(5e4, 5e5)), snap=float(rng.uniform(1e6, 1e8)))
+                 for _ in range(3))
+    machines = [Limits(), Limits(axes=axes)]
+    cases, binding = [], 0
+    for _ in range(600):
+        limits = machines[int(rng.integers(2))]
+        k = float(10.0 ** rng.uniform(-3.0, 2.0))
+        k_s = float(10.0 ** rng.uniform(-4.0, 3.0)) * float(rng.integers(2))
+        m4 = float(10.0 ** rng.uniform(-4.0, 5.0)) * float(rng.integers(2))
+        feed = float(10.0 ** rng.uniform(0.0, 3.0))
+        share_a, share_j = float(rng.uniform(0.05, 1.0)), float(rng.uniform(0.05, 1.0))
+        cases.append((feed, k, k_s, limits, share_a, share_j, None, m4))
+    compiled = [C.curve_caps(*case) for case in cases]
+    monkeypatch.setattr(C, "kernel", None)
+    for case, caps in zip(cases, compiled):
+        plain = C.curve_caps(*case)
+        assert [x.hex() for x in (caps.feed, caps.accel, caps.jerk, caps.snap)] == \
+            [x.hex() for x in (plain.feed, plain.accel, plain.jerk, plain.snap)], case
+        binding += plain.feed < min(case[0], case[3].feed)
+    assert binding > 100  # most cases bisect below the feed, not at it
+    with pytest.raises(TypeError, match="tuple of 14"):
+        K.kernel.varying_feed(1.0, [(1.0, 2.0)])

@@ -8,7 +8,9 @@ twin, which calls the kernel where it is there: ``planner.blend._within`` and ``
 
 The kernel and numpy follow the same formulas in the same order and agree to rounding;
 where a program's plan hangs on a comparison at the last bit (a fit exactly at its
-budget, a blend exactly at its tolerance), the two can choose differently.
+budget, a blend exactly at its tolerance, a curvature jump of exactly zero where a blend
+meets what it leaves of an arc, which ``planner.lookahead`` joins into one run only then),
+the two can choose differently.
 """
 
 from __future__ import annotations

@@ -10,6 +10,8 @@
  *   fit_windows(...)              planner.arcfit._Fits: arcs through windows of vertices
  *   reach3, solve3, duration3     planner.transition's reach, _solve and duration for the
  *                                 smooth family (bit for bit)
+ *   rest_to_rest3(runs)           the durations of planner.lookahead.rest_to_rest's runs,
+ *                                 summed as planner.blend._local_time sums them (bit for bit)
  *   varying_feed(feed, rooms)     planner.caps._varying_caps' feed bisection (bit for bit)
  *
  * Each follows its twin's formulas in the same order, in double precision without fused
@@ -954,6 +956,187 @@ configure(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
     Py_RETURN_NONE;
 }
 
+/* ------------------------------------------------------------------ trial runs */
+
+/* planner.lookahead.rest_to_rest's queue (one backward and one forward pass over a few
+ * runs, from rest to rest) and the sum of their profiles' durations, for the smooth
+ * family: what planner.blend._local_time adds up, the very float. A run: its length, caps
+ * (feed, accel, jerk, snap), junction limit, whether it is a run of NURBS pieces, and its
+ * snap from rest to rest (negative: none). */
+
+typedef struct {
+    double length, feed, accel, jerk, snap, junction, rest_snap;
+    int on_curve;
+    Snap model;
+    double reach0, back, lowest;
+} Trial;
+
+static double
+trial_reach(const Trial *u, double v)
+{
+    /* _Queue._reach: from rest (or -0.0) the reach kept from rest */
+    if (v == 0.0)
+        return u->reach0;
+    return reach(&u->model, u->length, v, u->feed);
+}
+
+static double
+trial_lowest(Trial *u)
+{
+    /* _Queue._lowest: golden section for the end feed where reach is lowest */
+    if (u->lowest < 0.0) {
+        double lo = 0.0, hi = u->feed;
+        double g = 0.5 * (pow(5.0, 0.5) - 1.0);
+        double a = hi - g * (hi - lo), b = lo + g * (hi - lo);
+        double ra = trial_reach(u, a), rb = trial_reach(u, b);
+        for (int i = 0; i < 90; i++) {
+            if (ra <= rb) {
+                hi = b;
+                b = a;
+                rb = ra;
+                a = hi - g * (hi - lo);
+                ra = trial_reach(u, a);
+            }
+            else {
+                lo = a;
+                a = b;
+                ra = rb;
+                b = lo + g * (hi - lo);
+                rb = trial_reach(u, b);
+            }
+        }
+        u->lowest = ra <= rb ? a : b;
+    }
+    return u->lowest;
+}
+
+static double
+trial_back(Trial *u, double after)
+{
+    /* _Queue._back */
+    if (u->on_curve)
+        return py_min(u->junction, trial_reach(u, py_max(after, trial_lowest(u))));
+    if (u->reach0 >= u->junction)
+        return u->junction;
+    return py_min(u->junction, py_max(u->reach0, trial_reach(u, after)));
+}
+
+static double
+trial_end_feed(const Trial *u, double v_in, double limit)
+{
+    /* _Queue._end_feed */
+    if (limit >= v_in || v_in <= trial_reach(u, limit))
+        return py_min(limit, trial_reach(u, v_in));
+    double lo = 0.0, hi = limit;
+    while (hi - lo > 1e-13 * limit) {
+        double mid = 0.5 * (lo + hi);
+        if (change_distance(&u->model, mid, v_in - mid) <= u->length)
+            lo = mid;
+        else
+            hi = mid;
+    }
+    return lo;
+}
+
+static int
+valid_caps(const Trial *u)
+{
+    /* planner.reach's and transition.check_inputs' checks, else the Python code raises */
+    double limits[4] = {u->feed, u->accel, u->jerk, u->snap};
+    for (int i = 0; i < 4; i++)
+        if (!(0.0 < limits[i] && limits[i] < INFINITY))
+            return 0;
+    return 0.0 <= u->length && u->length < INFINITY;
+}
+
+PyDoc_STRVAR(rest_to_rest3_doc,
+"rest_to_rest3(runs) -> float or None\n\n"
+"The sum of the smooth profiles' durations of planner.lookahead.rest_to_rest over\n"
+"``runs``, each (length, feed, accel, jerk, snap, junction, on_curve, rest_snap or -1), in\n"
+"one pass each way (fewer runs than the queue's batch); None where the Python code would\n"
+"raise (bad caps, an infeasible profile).");
+
+static PyObject *
+rest_to_rest3(PyObject *module, PyObject *arg)
+{
+    PyObject *seq = PySequence_Fast(arg, "runs: a sequence");
+    if (seq == NULL)
+        return NULL;
+    Py_ssize_t n = PySequence_Fast_GET_SIZE(seq);
+    Trial stack[16];
+    Trial *units = n <= 16 ? stack : PyMem_Malloc((n ? n : 1) * sizeof(Trial));
+    if (units == NULL) {
+        Py_DECREF(seq);
+        return PyErr_NoMemory();
+    }
+    int failed = 0, invalid = 0;
+    for (Py_ssize_t i = 0; i < n && !failed; i++) {
+        double f[8];
+        if (tuple_floats(PySequence_Fast_GET_ITEM(seq, i), f, 8) < 0) {
+            failed = 1;
+            break;
+        }
+        Trial *u = &units[i];
+        u->length = f[0];
+        u->feed = f[1];
+        u->accel = f[2];
+        u->jerk = f[3];
+        u->snap = f[4];
+        u->junction = f[5];
+        u->on_curve = f[6] != 0.0;
+        u->rest_snap = f[7];
+        u->lowest = -1.0;
+        if (!valid_caps(u)) {
+            invalid = 1;
+            continue;
+        }
+        snap_model(&u->model, u->accel, u->jerk, u->snap);
+        u->reach0 = reach(&u->model, u->length, 0.0, u->feed);
+    }
+    Py_DECREF(seq);
+    PyObject *result = NULL;
+    if (failed) {
+        /* the exception is set */
+    }
+    else if (invalid) {
+        result = Py_None;
+        Py_INCREF(result);
+    }
+    else {
+        double after = 0.0;
+        for (Py_ssize_t i = n - 1; i >= 0; i--) {
+            units[i].back = trial_back(&units[i], after);
+            after = units[i].back;
+        }
+        double v_in = 0.0, total = 0.0;
+        int ok = 1;
+        for (Py_ssize_t i = 0; i < n && ok; i++) {
+            Trial *u = &units[i];
+            double limit = i + 1 < n ? units[i + 1].back : 0.0;
+            double v_out = trial_end_feed(u, v_in, limit);
+            double snap = u->snap;
+            if (u->rest_snap >= 0.0 && v_in == 0.0 && v_out == 0.0)
+                snap = u->rest_snap;
+            Snap model;
+            Solved s;
+            snap_model(&model, u->accel, u->jerk, snap);
+            if (!(0.0 < snap && snap < INFINITY) ||
+                !solve(&model, u->length, v_in, v_out, u->feed, &s)) {
+                ok = 0;
+                break;
+            }
+            double time = add_phases(&model, s.dv_rise, 0.0);
+            time += s.t_cruise;
+            total += add_phases(&model, s.dv_fall, time);
+            v_in = v_out;
+        }
+        result = ok ? PyFloat_FromDouble(total) : (Py_INCREF(Py_None), Py_None);
+    }
+    if (units != stack)
+        PyMem_Free(units);
+    return result;
+}
+
 /* ------------------------------------------------------------------ curve caps */
 
 /* planner.caps._varying_caps' bisection for the highest admissible feed: the rooms of
@@ -1125,6 +1308,7 @@ static PyMethodDef methods[] = {
     {"reach3", (PyCFunction)(void (*)(void))reach3, METH_FASTCALL, reach3_doc},
     {"solve3", (PyCFunction)(void (*)(void))solve3, METH_FASTCALL, solve3_doc},
     {"duration3", (PyCFunction)(void (*)(void))duration3, METH_FASTCALL, duration3_doc},
+    {"rest_to_rest3", (PyCFunction)rest_to_rest3, METH_O, rest_to_rest3_doc},
     {"varying_feed", (PyCFunction)(void (*)(void))varying_feed, METH_FASTCALL, varying_feed_doc},
     {"configure", (PyCFunction)(void (*)(void))configure, METH_FASTCALL, configure_doc},
     {NULL, NULL, 0, NULL},

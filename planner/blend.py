@@ -833,9 +833,14 @@ def _short(family: str, feed: float, len_in: float, len_out: float, limits: Limi
 def _local_time(segments: list, limits: Limits, period: float, family: str) -> float:
     """Time to run ``segments`` from rest to rest (lookahead and profiles, no blending):
     the sum of ``plan_profile(...).duration`` over the runs, the very float, from their
-    phase durations alone (``_duration``)."""
-    from .lookahead import rest_to_rest  # the lookahead blends through this module
+    phase durations alone (``_duration``); for the smooth family the runs' passes and
+    durations in the compiled kernel where it is there (``lookahead.rest_to_rest_time``)."""
+    from .lookahead import rest_to_rest, rest_to_rest_time  # the lookahead blends here
 
+    if family == "smooth" and kernel is not None:
+        found = rest_to_rest_time(segments, limits, period)
+        if found is not None:
+            return found
     total = 0.0
     for unit, v0, v1 in rest_to_rest(segments, limits, family, period):
         total += _duration(family, unit.length, v0, v1, unit.caps)

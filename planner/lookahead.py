@@ -63,6 +63,7 @@ from .blend import DEFAULT_BLEND_TOL, Blend, blend_corners, corner_candidates, m
 from .limits import DEFAULT_CHORD_TOL
 from .caps import Caps, rest_snap, segment_caps, spiral_margin
 from .junction import end_tangent, junction_feed, run_kicks_fit, turn_and_bend
+from .kernel import kernel
 from .limits import Limits
 from .nurbs import NurbsPiece
 from .path import Run
@@ -487,6 +488,23 @@ def rest_to_rest(segments: list, limits: Limits, family: str,
         out.extend(queue.push(unit))
     out.extend(queue.finish())
     return out
+
+
+def rest_to_rest_time(segments: list, limits: Limits, period: float) -> float | None:
+    """The sum of the smooth profiles' durations over ``rest_to_rest(segments, limits,
+    "smooth", period)``, in their order, from the compiled kernel (``planner.kernel``):
+    ``_units`` here, the queue's two passes and the durations there, the very float. None
+    where the kernel is not there or leaves it to the Python code (as many runs as a
+    batch of the queue, caps that ``planner.reach`` refuses, an infeasible profile)."""
+    if kernel is None:
+        return None
+    units = list(_units(segments, limits, "smooth", period, False))
+    if len(units) >= _Queue.BATCH:
+        return None
+    return kernel.rest_to_rest3([
+        (u.length, u.caps.feed, u.caps.accel, u.caps.jerk, u.caps.snap, u.junction,
+         1.0 if u.on_curve else 0.0, -1.0 if u.rest_snap is None else u.rest_snap)
+        for u in units])
 
 
 def _units(segments: Iterable, limits: Limits, family: str, period: float,

@@ -139,7 +139,10 @@ def _random_corner(rng):
     return held, seg, d
 
 
-def test_within_is_the_comparison_of_the_deviation_with_the_tolerance():
+def test_within_is_the_comparison_of_the_deviation_with_the_tolerance(monkeypatch):
+    # numpy's ``_within`` against numpy's ``_deviation``, to the last bit (the compiled
+    # kernel's ``within`` rounds its distances its own way: tests/test_kernel.py)
+    monkeypatch.setattr(B, "kernel", None)
     rng = np.random.default_rng(11)
     decided = {True: 0, False: 0}
     for k in range(300):

@@ -277,3 +277,74 @@ def test_curve_caps_are_the_python_codes_caps_bit_for_bit(seed, monkeypatch):
     assert binding > 100  # most cases bisect below the feed, not at it
     with pytest.raises(TypeError, match="tuple of 14"):
         K.kernel.varying_feed(1.0, [(1.0, 2.0)])
+
+
+@needs_kernel
+@pytest.mark.parametrize("path", [p for p in _plan_programs() if p.name in (
+    "part.ngc", "3D_Chips.ngc", "trochoidal.ngc", "tiger.nc", "tangent_helix.ngc")],
+    ids=lambda p: p.name)
+def test_every_trial_run_of_corner_blending_takes_the_python_codes_time(path, monkeypatch):
+    # each ``_local_time`` of the plan, run both ways: the kernel's passes and durations,
+    # and the Python queue's (``rest_to_rest`` and ``_duration``), bit for bit
+    from planner import lookahead as L
+
+    machine = api.machine(None)
+    plain_time = B._local_time
+    runs = []
+
+    def both(segments, limits, period, family):
+        compiled = plain_time(segments, limits, period, family)
+        with monkeypatch.context() as m:
+            m.setattr(B, "kernel", None)
+            plain = plain_time(segments, limits, period, family)
+        runs.append((len(segments), compiled.hex(), plain.hex()))
+        return compiled
+
+    monkeypatch.setattr(B, "_local_time", both)
+    for _ in plan_blocks(_segments(path), machine.limits, "smooth", **machine.planning()):
+        pass
+    assert runs, "no trial runs"
+    assert all(c == p for _, c, p in runs), [r for r in runs if r[1] != r[2]][:3]
+    assert L.rest_to_rest_time(
+        [Line(np.zeros(3), np.array([10.0, 0.0, 0.0]), 100.0, 1)], machine.limits,
+        0.001) == plain_time([Line(np.zeros(3), np.array([10.0, 0.0, 0.0]), 100.0, 1)],
+                             machine.limits, 0.001, "smooth")
+
+
+@needs_kernel
+@pytest.mark.parametrize("seed", range(3))
+def test_the_kernels_queue_is_the_python_queue_on_random_runs(seed):
+    # random runs (NURBS-piece runs and rest snaps included, which trial runs never
+    # have): the Python queue's passes and ``profile_duration`` summed, bit for bit
+    from planner import lookahead as L
+    from planner import profile_duration
+    from planner.caps import Caps
+
+    rng = np.random.default_rng(400 + seed)
+    kinds = set()
+    for _ in range(300):
+        runs = []
+        for i in range(int(rng.integers(1, 7))):
+            A, J, S, feed = _limits(rng)
+            caps = Caps(feed, A, J, S)
+            unit = L.Unit(None, None, caps, junction=0.0 if i == 0 else float(
+                rng.choice([0.0, feed * rng.uniform(0.0, 1.0), feed])),
+                length=float(10.0 ** rng.uniform(-3.0, 2.0)), on_curve=bool(rng.integers(2)),
+                rest_snap=float(S * rng.uniform(1.0, 2.0)) if rng.integers(2) else None)
+            runs.append(unit)
+        compiled = K.kernel.rest_to_rest3([
+            (u.length, u.caps.feed, u.caps.accel, u.caps.jerk, u.caps.snap, u.junction,
+             1.0 if u.on_curve else 0.0, -1.0 if u.rest_snap is None else u.rest_snap)
+            for u in runs])
+        queue = L._Queue("smooth")
+        queue.units.extend(runs)
+        total = 0.0
+        for unit, v0, v1 in queue.finish():
+            c = unit.caps
+            total += profile_duration("smooth", unit.length, v0, v1, c.feed, c.accel,
+                                      c.jerk, c.snap)
+            kinds.add(("curve" if unit.on_curve else "run", v0 > 0.0, v1 > 0.0))
+        assert compiled.hex() == total.hex()
+    assert len(kinds) >= 7, kinds
+    # caps that planner.reach refuses: left to the Python code, which raises
+    assert K.kernel.rest_to_rest3([(1.0, 10.0, 0.0, 1e5, 1e7, 0.0, 0.0, -1.0)]) is None

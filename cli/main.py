@@ -39,6 +39,17 @@ def _version() -> str:
         return "0+unknown"
 
 
+def _show_version(ctx: click.Context, value: bool) -> None:
+    if not value or ctx.resilient_parsing:
+        return
+    from planner.kernel import name  # numpy's import, only when asked
+
+    kernel = "compiled planner kernel" if name() == "compiled" else \
+        "no compiled planner kernel: numpy alone, slower"
+    click.echo(f"jounce, version {_version()} ({kernel})")
+    ctx.exit()
+
+
 class JounceGroup(click.Group):
     """Runs commands with the failure handling described in the module docstring."""
 
@@ -72,7 +83,10 @@ class JounceGroup(click.Group):
 
 
 @click.group(cls=JounceGroup, context_settings={"help_option_names": ["-h", "--help"]})
-@click.version_option(_version(), "--version", prog_name="jounce")
+@click.option("--version", is_flag=True, expose_value=False, is_eager=True,
+              callback=lambda ctx, param, value: _show_version(ctx, value),
+              help="Show the version (and whether the compiled planner kernel is there) "
+              "and exit.")
 @click.option("--debug", is_flag=True, help="Show Python tracebacks for failures.")
 @click.pass_context
 def jounce(ctx: click.Context, debug: bool) -> None:

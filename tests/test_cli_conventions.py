@@ -43,7 +43,11 @@ def test_the_group_help_lists_every_command():
 def test_version_matches_the_installed_package():
     from importlib.metadata import version
 
-    assert run("--version").stdout == f"jounce, version {version('jounce')}\n"
+    from planner.kernel import kernel
+
+    built = "compiled planner kernel" if kernel is not None else \
+        "no compiled planner kernel: numpy alone, slower"
+    assert run("--version").stdout == f"jounce, version {version('jounce')} ({built})\n"
 
 
 def test_debug_shows_the_traceback_that_is_otherwise_hidden(tmp_path):

@@ -8,6 +8,7 @@
  *                                 tol of one of the pieces (lines, arcs, helices)
  *   shape(control)                planner.blend._shape for one degree-7 Bezier curve
  *   fit_windows(...)              planner.arcfit._Fits: arcs through windows of vertices
+ *   chord_deviation(...)          planner.blend._merged's distance of a chain from its chord
  *   reach3, solve3, duration3     planner.transition's reach, _solve and duration for the
  *                                 smooth family (bit for bit)
  *   rest_to_rest3(runs)           the durations of planner.lookahead.rest_to_rest's runs,
@@ -956,6 +957,69 @@ configure(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
     Py_RETURN_NONE;
 }
 
+/* ------------------------------------------------------------------ CAM noise */
+
+PyDoc_STRVAR(chord_deviation_doc,
+"chord_deviation(points, count, end) -> float\n\n"
+"planner.blend._merged's test of a chain of lines: the largest distance of the inner\n"
+"points points[1:count] ((n, 3) float64, C order) from the chord from points[0] to\n"
+"``end`` (3 floats); inf for a chord of (nearly) zero length, NaN where a distance is.");
+
+static PyObject *
+chord_deviation(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
+{
+    if (nargs != 3) {
+        PyErr_SetString(PyExc_TypeError, "chord_deviation(points, count, end)");
+        return NULL;
+    }
+    Py_ssize_t count = PyLong_AsSsize_t(args[1]);
+    if (count == -1 && PyErr_Occurred())
+        return NULL;
+    Py_buffer view, end_view;
+    if (get_buffer(args[0], &view, "d", 8, 0, "points") < 0)
+        return NULL;
+    if (get_buffer(args[2], &end_view, "d", 8, 0, "end") < 0) {
+        PyBuffer_Release(&view);
+        return NULL;
+    }
+    if (count < 1 || 3 * count > items(&view) || items(&end_view) != 3) {
+        PyBuffer_Release(&view);
+        PyBuffer_Release(&end_view);
+        PyErr_SetString(PyExc_ValueError, "chord_deviation: count beyond the points, or an "
+                        "end that is not 3 floats");
+        return NULL;
+    }
+    const double *p = view.buf, *b = end_view.buf;
+    double chord[3], L2 = 0.0;
+    for (int k = 0; k < 3; k++)
+        chord[k] = b[k] - p[k];
+    for (int k = 0; k < 3; k++)
+        L2 += chord[k] * chord[k];
+    double far = 0.0;
+    int nan = 0;
+    for (Py_ssize_t i = 1; i < count; i++) {
+        const double *x = p + 3 * i;
+        double along = 0.0;
+        for (int k = 0; k < 3; k++)
+            along += (x[k] - p[k]) * chord[k];
+        double u = L2 > 1e-18 ? clip(along / L2, 0.0, 1.0) : 0.0;
+        double off2 = 0.0;
+        for (int k = 0; k < 3; k++) {
+            double off = x[k] - (p[k] + u * chord[k]);
+            off2 += off * off;
+        }
+        if (isnan(off2))
+            nan = 1;
+        else if (off2 > far)
+            far = off2;
+    }
+    PyBuffer_Release(&view);
+    PyBuffer_Release(&end_view);
+    if (L2 <= 1e-18)
+        return PyFloat_FromDouble(INFINITY);
+    return PyFloat_FromDouble(nan ? NAN : sqrt(far));
+}
+
 /* ------------------------------------------------------------------ trial runs */
 
 /* planner.lookahead.rest_to_rest's queue (one backward and one forward pass over a few
@@ -1308,6 +1372,8 @@ static PyMethodDef methods[] = {
     {"reach3", (PyCFunction)(void (*)(void))reach3, METH_FASTCALL, reach3_doc},
     {"solve3", (PyCFunction)(void (*)(void))solve3, METH_FASTCALL, solve3_doc},
     {"duration3", (PyCFunction)(void (*)(void))duration3, METH_FASTCALL, duration3_doc},
+    {"chord_deviation", (PyCFunction)(void (*)(void))chord_deviation, METH_FASTCALL,
+     chord_deviation_doc},
     {"rest_to_rest3", (PyCFunction)rest_to_rest3, METH_O, rest_to_rest3_doc},
     {"varying_feed", (PyCFunction)(void (*)(void))varying_feed, METH_FASTCALL, varying_feed_doc},
     {"configure", (PyCFunction)(void (*)(void))configure, METH_FASTCALL, configure_doc},

@@ -1080,6 +1080,22 @@ def _mergeable(seg) -> bool:
         seg.extrude is None
 
 
+def _chord_deviation(points: np.ndarray, count: int, end: np.ndarray) -> float:
+    """The largest distance of ``points[1:count]`` from the chord from ``points[0]`` to
+    ``end``; inf for a chain back to its start (a chord of nearly zero length: the loop is
+    kept). The compiled kernel's ``chord_deviation`` is its twin (to rounding)."""
+    a = points[0]
+    chord = end - a
+    inner = points[1:count]
+    L2 = float(chord @ chord)
+    if L2 <= 1e-18:
+        return math.inf
+    # np.clip's values (a zero's sign aside, which the squares drop)
+    u = np.minimum(np.maximum(((inner - a) @ chord) / L2, 0.0), 1.0)
+    off = inner - (a + u[:, None] * chord)
+    return math.sqrt(float(np.einsum("ij,ij->i", off, off).max()))
+
+
 def _merged(segments: Iterable, default_tol: float) -> Iterator[tuple[object, float]]:
     """``(segment, deviation)``: consecutive lines merged within ``MERGE_SHARE`` of the
     tolerance (module docstring), each with its largest distance from the programmed
@@ -1116,17 +1132,10 @@ def _merged(segments: Iterable, default_tol: float) -> Iterator[tuple[object, fl
             # they only continue a chain that has a corner.
             if (_COLLINEAR < turn or count > 2 + collinear) and \
                     turn * _MIDDLE * MAX_SHARE * min(last.length, seg.length) < 2.0 * tol:
-                a, b = points[0], seg.end
-                chord = b - a
-                inner = points[1:count]
-                L2 = float(chord @ chord)
-                # np.clip's values (a zero's sign aside, which the squares drop)
-                u = (np.minimum(np.maximum(((inner - a) @ chord) / L2, 0.0), 1.0)
-                     if L2 > 1e-18 else 0.0 * inner[:, 0])
-                off = inner - (a + u[:, None] * chord)
-                far = math.sqrt(float(np.einsum("ij,ij->i", off, off).max()))
-                if L2 <= 1e-18:  # a chain back to its start: keep the loop
-                    far = math.inf
+                if kernel is not None:
+                    far = kernel.chord_deviation(points, count, seg.end)
+                else:
+                    far = _chord_deviation(points, count, seg.end)
                 if far <= tol:
                     points[count] = seg.end
                     count += 1

@@ -348,3 +348,29 @@ def test_the_kernels_queue_is_the_python_queue_on_random_runs(seed):
     assert len(kinds) >= 7, kinds
     # caps that planner.reach refuses: left to the Python code, which raises
     assert K.kernel.rest_to_rest3([(1.0, 10.0, 0.0, 1e5, 1e7, 0.0, 0.0, -1.0)]) is None
+
+
+@needs_kernel
+def test_chord_deviation_is_numpys_to_rounding_on_random_chains():
+    rng = np.random.default_rng(500)
+    points = np.empty((B.MAX_MERGE + 1, 3))
+    for _ in range(2000):
+        count = int(rng.integers(2, B.MAX_MERGE + 1))
+        start = rng.uniform(-100.0, 100.0, 3)
+        direction = rng.normal(size=3)
+        along = np.sort(rng.uniform(0.0, rng.uniform(0.01, 10.0), count))
+        noise = rng.normal(0.0, 10.0 ** rng.uniform(-5.0, -1.0), (count, 3))
+        points[:count] = start + along[:, None] * direction + noise
+        end = points[count - 1] + rng.normal(0.0, 0.01, 3)
+        compiled = K.kernel.chord_deviation(points, count, end)
+        plain = B._chord_deviation(points, count, end)
+        # the offsets are differences of coordinates of up to 100 mm: each way rounds
+        # them to about 1e-14 mm
+        assert compiled == pytest.approx(plain, rel=1e-12, abs=1e-12)
+    # a chain back to its start keeps its loop; a NaN is no deviation within any tolerance
+    points[:3] = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 0.0]]
+    assert K.kernel.chord_deviation(points, 3, np.zeros(3)) == math.inf
+    points[1] = [math.nan, 0.0, 0.0]
+    assert math.isnan(K.kernel.chord_deviation(points, 3, np.array([2.0, 0.0, 0.0])))
+    with pytest.raises(ValueError, match="count beyond the points"):
+        K.kernel.chord_deviation(points, 100, np.zeros(3))

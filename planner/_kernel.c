@@ -72,6 +72,35 @@ tuple_floats(PyObject *tuple, double *out, Py_ssize_t n)
     return 0;
 }
 
+/* The records of a sequence, each read by ``read`` into ``size`` bytes: an array of
+ * *count of them (PyMem_Malloc'ed, to PyMem_Free), or NULL with an exception set. */
+typedef int (*ReadRecord)(PyObject *item, void *record);
+
+static void *
+read_records(PyObject *arg, size_t size, ReadRecord read, const char *what,
+             Py_ssize_t *count)
+{
+    PyObject *seq = PySequence_Fast(arg, what);
+    if (seq == NULL)
+        return NULL;
+    Py_ssize_t n = PySequence_Fast_GET_SIZE(seq);
+    char *records = PyMem_Malloc((n ? n : 1) * size);
+    if (records == NULL) {
+        Py_DECREF(seq);
+        return PyErr_NoMemory();
+    }
+    for (Py_ssize_t i = 0; i < n; i++) {
+        if (read(PySequence_Fast_GET_ITEM(seq, i), records + i * size) < 0) {
+            PyMem_Free(records);
+            Py_DECREF(seq);
+            return NULL;
+        }
+    }
+    Py_DECREF(seq);
+    *count = n;
+    return records;
+}
+
 static double
 clip(double x, double lo, double hi)
 {
@@ -280,23 +309,11 @@ within(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
     double tol = PyFloat_AsDouble(args[2]);
     if (tol == -1.0 && PyErr_Occurred())
         return NULL;
-    PyObject *seq = PySequence_Fast(args[1], "pieces: a sequence");
-    if (seq == NULL)
+    Py_ssize_t count;
+    Piece *pieces = read_records(args[1], sizeof(Piece), (ReadRecord)read_piece,
+                                 "pieces: a sequence", &count);
+    if (pieces == NULL)
         return NULL;
-    Py_ssize_t count = PySequence_Fast_GET_SIZE(seq);
-    Piece *pieces = PyMem_Malloc((count ? count : 1) * sizeof(Piece));
-    if (pieces == NULL) {
-        Py_DECREF(seq);
-        return PyErr_NoMemory();
-    }
-    for (Py_ssize_t i = 0; i < count; i++) {
-        if (read_piece(PySequence_Fast_GET_ITEM(seq, i), &pieces[i]) < 0) {
-            PyMem_Free(pieces);
-            Py_DECREF(seq);
-            return NULL;
-        }
-    }
-    Py_DECREF(seq);
     Py_buffer view;
     if (get_buffer(args[0], &view, "d", 8, 0, "points") < 0) {
         PyMem_Free(pieces);
@@ -1030,7 +1047,7 @@ chord_deviation(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
 
 typedef struct {
     double length, feed, accel, jerk, snap, junction, rest_snap;
-    int on_curve;
+    int on_curve, valid;
     Snap model;
     double reach0, back, lowest;
 } Trial;
@@ -1120,85 +1137,78 @@ PyDoc_STRVAR(rest_to_rest3_doc,
 "one pass each way (fewer runs than the queue's batch); None where the Python code would\n"
 "raise (bad caps, an infeasible profile).");
 
-static PyObject *
-rest_to_rest3(PyObject *module, PyObject *arg)
+static int
+read_trial(PyObject *tuple, Trial *u)
 {
-    PyObject *seq = PySequence_Fast(arg, "runs: a sequence");
-    if (seq == NULL)
-        return NULL;
-    Py_ssize_t n = PySequence_Fast_GET_SIZE(seq);
-    Trial stack[16];
-    Trial *units = n <= 16 ? stack : PyMem_Malloc((n ? n : 1) * sizeof(Trial));
-    if (units == NULL) {
-        Py_DECREF(seq);
-        return PyErr_NoMemory();
-    }
-    int failed = 0, invalid = 0;
-    for (Py_ssize_t i = 0; i < n && !failed; i++) {
-        double f[8];
-        if (tuple_floats(PySequence_Fast_GET_ITEM(seq, i), f, 8) < 0) {
-            failed = 1;
-            break;
-        }
-        Trial *u = &units[i];
-        u->length = f[0];
-        u->feed = f[1];
-        u->accel = f[2];
-        u->jerk = f[3];
-        u->snap = f[4];
-        u->junction = f[5];
-        u->on_curve = f[6] != 0.0;
-        u->rest_snap = f[7];
-        u->lowest = -1.0;
-        if (!valid_caps(u)) {
-            invalid = 1;
-            continue;
-        }
+    double f[8];
+    if (tuple_floats(tuple, f, 8) < 0)
+        return -1;
+    u->length = f[0];
+    u->feed = f[1];
+    u->accel = f[2];
+    u->jerk = f[3];
+    u->snap = f[4];
+    u->junction = f[5];
+    u->on_curve = f[6] != 0.0;
+    u->rest_snap = f[7];
+    u->lowest = -1.0;
+    u->valid = valid_caps(u);
+    if (u->valid) {
         snap_model(&u->model, u->accel, u->jerk, u->snap);
         u->reach0 = reach(&u->model, u->length, 0.0, u->feed);
     }
-    Py_DECREF(seq);
-    PyObject *result = NULL;
-    if (failed) {
-        /* the exception is set */
+    return 0;
+}
+
+/* The durations summed, or 0 where a profile is infeasible (the Python code raises). */
+static int
+trial_time(Trial *units, Py_ssize_t n, double *total)
+{
+    double after = 0.0;
+    for (Py_ssize_t i = n - 1; i >= 0; i--) {
+        units[i].back = trial_back(&units[i], after);
+        after = units[i].back;
     }
-    else if (invalid) {
-        result = Py_None;
-        Py_INCREF(result);
+    double v_in = 0.0;
+    *total = 0.0;
+    for (Py_ssize_t i = 0; i < n; i++) {
+        Trial *u = &units[i];
+        double limit = i + 1 < n ? units[i + 1].back : 0.0;
+        double v_out = trial_end_feed(u, v_in, limit);
+        double snap = u->snap;
+        if (u->rest_snap >= 0.0 && v_in == 0.0 && v_out == 0.0)
+            snap = u->rest_snap;
+        Snap model;
+        Solved s;
+        snap_model(&model, u->accel, u->jerk, snap);
+        if (!(0.0 < snap && snap < INFINITY) || !solve(&model, u->length, v_in, v_out,
+                                                       u->feed, &s))
+            return 0;
+        double time = add_phases(&model, s.dv_rise, 0.0);
+        time += s.t_cruise;
+        *total += add_phases(&model, s.dv_fall, time);
+        v_in = v_out;
     }
-    else {
-        double after = 0.0;
-        for (Py_ssize_t i = n - 1; i >= 0; i--) {
-            units[i].back = trial_back(&units[i], after);
-            after = units[i].back;
-        }
-        double v_in = 0.0, total = 0.0;
-        int ok = 1;
-        for (Py_ssize_t i = 0; i < n && ok; i++) {
-            Trial *u = &units[i];
-            double limit = i + 1 < n ? units[i + 1].back : 0.0;
-            double v_out = trial_end_feed(u, v_in, limit);
-            double snap = u->snap;
-            if (u->rest_snap >= 0.0 && v_in == 0.0 && v_out == 0.0)
-                snap = u->rest_snap;
-            Snap model;
-            Solved s;
-            snap_model(&model, u->accel, u->jerk, snap);
-            if (!(0.0 < snap && snap < INFINITY) ||
-                !solve(&model, u->length, v_in, v_out, u->feed, &s)) {
-                ok = 0;
-                break;
-            }
-            double time = add_phases(&model, s.dv_rise, 0.0);
-            time += s.t_cruise;
-            total += add_phases(&model, s.dv_fall, time);
-            v_in = v_out;
-        }
-        result = ok ? PyFloat_FromDouble(total) : (Py_INCREF(Py_None), Py_None);
-    }
-    if (units != stack)
-        PyMem_Free(units);
-    return result;
+    return 1;
+}
+
+static PyObject *
+rest_to_rest3(PyObject *module, PyObject *arg)
+{
+    Py_ssize_t n;
+    Trial *units = read_records(arg, sizeof(Trial), (ReadRecord)read_trial,
+                                "runs: a sequence", &n);
+    if (units == NULL)
+        return NULL;
+    int valid = 1;
+    for (Py_ssize_t i = 0; i < n; i++)
+        valid = valid && units[i].valid;
+    double total;
+    int ok = valid && trial_time(units, n, &total);
+    PyMem_Free(units);
+    if (!ok)
+        Py_RETURN_NONE;
+    return PyFloat_FromDouble(total);
 }
 
 /* ------------------------------------------------------------------ curve caps */
@@ -1331,22 +1341,13 @@ varying_feed(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
     double feed = PyFloat_AsDouble(args[0]);
     if (feed == -1.0 && PyErr_Occurred())
         return NULL;
-    PyObject *seq = PySequence_Fast(args[1], "rooms: a sequence");
-    if (seq == NULL)
+    Py_ssize_t count;
+    Room *rooms = read_records(args[1], sizeof(Room), (ReadRecord)read_room,
+                               "rooms: a sequence", &count);
+    if (rooms == NULL)
         return NULL;
-    Py_ssize_t count = PySequence_Fast_GET_SIZE(seq);
-    Room stack[8];
-    Room *rooms = count <= 8 ? stack : PyMem_Malloc(count * sizeof(Room));
-    if (rooms == NULL) {
-        Py_DECREF(seq);
-        return PyErr_NoMemory();
-    }
-    int failed = 0;
-    for (Py_ssize_t i = 0; i < count && !failed; i++)
-        failed = read_room(PySequence_Fast_GET_ITEM(seq, i), &rooms[i]) < 0;
-    Py_DECREF(seq);
     double vc = feed;
-    if (!failed && !varying_admits(feed, rooms, count)) {
+    if (!varying_admits(feed, rooms, count)) {
         double lo = 0.0, hi = feed;
         while (hi - lo > 1e-12 * hi) {
             double mid = 0.5 * (lo + hi);
@@ -1357,10 +1358,7 @@ varying_feed(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
         }
         vc = lo;
     }
-    if (rooms != stack)
-        PyMem_Free(rooms);
-    if (failed)
-        return NULL;
+    PyMem_Free(rooms);
     return PyFloat_FromDouble(vc);
 }
 

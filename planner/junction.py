@@ -65,6 +65,12 @@ SHARE = 0.5
 # Junctions whose directions differ by less than this (radians) are tangent.
 TANGENT_TOL = 1e-9
 _TANGENT_CHORD = 2.0 * math.sin(0.5 * TANGENT_TOL)  # |t2 - t1| at TANGENT_TOL
+# Curvature vectors that differ by at most this share of the larger are the same: a blend
+# ends on the curvature of the arc it joins, and the two are worked out apart, so their
+# difference is rounding (1e-17 /mm on a 5 mm arc), which the lookahead must not read as
+# a curvature jump (``lookahead._moves``: a blend and its arc then share a run or not by
+# the last bit).
+SAME_CURVATURE = 1e-9
 
 
 def end_tangent(seg: Line | Arc, at_end: bool) -> np.ndarray:
@@ -121,13 +127,17 @@ def curvature_vector(seg: Line | Arc, at_end: bool) -> np.ndarray:
 
 def turn_and_bend(before, after) -> tuple[np.ndarray, np.ndarray]:
     """t2 - t1 (direction change) and k2 N2 - k1 N1 (curvature-vector change, 1/mm) where
-    ``before`` meets ``after``, both shape (3,); a tangent junction has a zero turn."""
+    ``before`` meets ``after``, both shape (3,); a tangent junction has a zero turn, and
+    curvature vectors equal to ``SAME_CURVATURE`` of the larger a zero bend."""
     turn = end_tangent(after, False) - end_tangent(before, True)
     if _norm(turn) <= _TANGENT_CHORD:
         turn = _ZERO  # zeros (shared, read-only)
     if isinstance(before, Line) and isinstance(after, Line):
         return turn, _ZERO  # zeros(3) - zeros(3), the curvature vectors of lines
-    bend = curvature_vector(after, False) - curvature_vector(before, True)
+    k_after, k_before = curvature_vector(after, False), curvature_vector(before, True)
+    bend = k_after - k_before
+    if _norm(bend) <= SAME_CURVATURE * max(_norm(k_after), _norm(k_before)):
+        bend = _ZERO
     return turn, bend
 
 

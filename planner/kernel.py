@@ -2,15 +2,18 @@
 pyproject.toml), unless ``JOUNCE_KERNEL=numpy`` asks for the numpy code alone.
 
 What lives here: the choice, and ``piece``, the tuple ``_kernel.within`` reads for a piece
-of programmed path. What does not: the numeric functions (each in the module of its numpy
-twin, which calls the kernel where it is there: ``planner.blend._within`` and ``_shape``,
-``planner.arcfit._Fits``).
+of programmed path. What does not: the numeric functions (each in the module of its Python
+or numpy twin, which calls the kernel where it is there: ``planner.blend._within``,
+``_shape``, ``_chord_deviation`` and ``_local_time``, ``planner.arcfit._Fits``,
+``planner.transition.reach`` and ``_solve``, ``planner.smooth.duration``,
+``planner.caps._varying_caps``).
 
-The kernel and numpy follow the same formulas in the same order and agree to rounding;
+The scalar ones (feed changes, trial runs, curve caps) give the Python code's very floats.
+The geometric ones follow numpy's formulas in the same order and agree to rounding;
 where a program's plan hangs on a comparison at the last bit (a fit exactly at its
-budget, a blend exactly at its tolerance, a curvature jump of exactly zero where a blend
-meets what it leaves of an arc, which ``planner.lookahead`` joins into one run only then),
-the two can choose differently.
+budget, a blend exactly at its tolerance), the two can choose differently. A curvature
+jump of rounding size, where a blend meets what it leaves of an arc, was one such place
+until ``planner.junction.SAME_CURVATURE`` made it none.
 """
 
 from __future__ import annotations

@@ -364,21 +364,11 @@ def _blocks(segments, limits, planning):
             for b in plan_blocks(segments, limits, "smooth", **planning)]
 
 
-# With the kernel's arcs one junction of 3D_Chips.ngc, where a blend meets what it leaves
-# of a fitted arc, has a curvature jump of 8e-18 /mm and with numpy's none (the arcs
-# agree to 1e-13 mm): the lookahead joins the two into one run only where the jump is
-# exactly zero (``lookahead._moves``), so there the plans part (333 blocks and 63.384 s,
-# 334 and 63.321 s). Whichever path's last bit gives zero is chance.
-_LAST_BIT = {"3D_Chips.ngc": "a blend and an arc piece join by the last bit of a curvature"}
-
-
-def _plans() -> list:
-    return [pytest.param(path, id=path.name, marks=[
-        pytest.mark.xfail(strict=True, reason=_LAST_BIT[path.name])]
-        if path.name in _LAST_BIT else []) for path in _plan_programs()]
-
-
-@pytest.mark.parametrize("path", _plans())
+# 3D_Chips.ngc parted here (333 blocks and 63.384 s against 334 and 63.321 s) while a
+# blend and what it leaves of a fitted arc joined into one run only where their curvature
+# jump was exactly zero, which with one path's arcs it was and with the other's it was
+# 8e-18 /mm: ``planner.junction.SAME_CURVATURE`` now reads a jump of rounding size as none.
+@pytest.mark.parametrize("path", _plan_programs(), ids=lambda p: p.name)
 @needs_kernel
 def test_plans_with_the_kernel_are_numpys_plans_to_rounding(path, monkeypatch):
     machine = api.machine(None)

@@ -335,3 +335,47 @@ def test_an_unblended_corner_steps_the_axis_jerk_by_no_more_than_snap_times_peri
     p = rows_of(planned).position
     jerk = np.diff(p, 3, axis=0) / PERIOD**3
     assert np.abs(np.diff(jerk, axis=0)).max() <= 2 * LIMITS.snap * PERIOD * 1.001
+
+
+def test_a_curvature_jump_of_rounding_size_is_none_and_a_real_one_stays():
+    from gcode.segments import Arc
+    from planner import junction as Jn
+    from planner.blend import blend_corners
+
+    def arc(start, centre, sweep, feed=50.0):
+        r = math.hypot(start[0] - centre[0], start[1] - centre[1])
+        angle = math.atan2(start[1] - centre[1], start[0] - centre[0]) + sweep
+        end = np.array([centre[0] + r * math.cos(angle), centre[1] + r * math.sin(angle),
+                        start[2]])
+        return Arc(np.asarray(start, float), end, np.asarray(centre, float), 17, sweep, feed,
+                   1)
+
+    # one circle in two arcs: the same curvature vector, to rounding
+    first = arc([5.3, 0.7, 0.0], [0.1, 0.2, 0.0], 0.9)
+    second = arc(first.end, [0.1, 0.2, 0.0], 0.8)
+    turn, bend = Jn.turn_and_bend(first, second)
+    assert bend is Jn._ZERO and not turn.any()
+    # radius 5 into radius 5.0001, tangent: a jump of |1/5 - 1/5.0001| = 4.0e-6 /mm
+    centre = first.end + (np.array([0.1, 0.2, 0.0]) - first.end) * (5.0001 / first.radius)
+    bigger = arc(first.end, centre, 0.5)
+    _, bend = Jn.turn_and_bend(first, bigger)
+    jump = abs(1.0 / first.radius - 1.0 / bigger.radius)
+    assert float(np.linalg.norm(bend)) == pytest.approx(jump, rel=1e-6)
+    # a blend and an arc it meets share the curvature at their junction, worked out apart:
+    # in inch.ngc one such pair differs by rounding, which must read as no jump
+    from pathlib import Path
+
+    from planner.blend import Blend
+
+    program = Path(__file__).resolve().parent.parent / "samples" / "inch.ngc"
+    pieces = list(blend_corners(list(gcode.parse_file(program).segments), Limits(), 0.001))
+    meets = [(a, b) for a, b in zip(pieces, pieces[1:])
+             if {type(a).__name__, type(b).__name__} & {"Blend"} and
+             (isinstance(a, Arc) or isinstance(b, Arc))]
+    rounding = 0
+    for a, b in meets:
+        raw = float(np.linalg.norm(Jn.curvature_vector(b, False) - Jn.curvature_vector(a, True)))
+        if raw < 1e-12:
+            rounding += raw > 0.0
+            assert Jn.turn_and_bend(a, b)[1] is Jn._ZERO
+    assert rounding >= 1

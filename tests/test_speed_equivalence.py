@@ -249,7 +249,12 @@ def _plain_turn_and_bend(before, after):
         turn = np.zeros(3)
     if isinstance(before, Line) and isinstance(after, Line):
         return turn, np.zeros(3)
-    return turn, Jn.curvature_vector(after, False) - Jn.curvature_vector(before, True)
+    k_after, k_before = Jn.curvature_vector(after, False), Jn.curvature_vector(before, True)
+    bend = k_after - k_before
+    if float(np.linalg.norm(bend)) <= Jn.SAME_CURVATURE * max(
+            float(np.linalg.norm(k_after)), float(np.linalg.norm(k_before))):
+        bend = np.zeros(3)
+    return turn, bend
 
 
 def _plain_jump_of_third(before, after):

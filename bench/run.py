@@ -890,10 +890,44 @@ def use_source(args: argparse.Namespace, tmp: Path) -> str:
             label = "installed package"
         return label
     src = Path(src).resolve()
+    if args.rev:
+        _build_kernel(src)
     sys.path.insert(0, str(src))
     os.environ["PYTHONPATH"] = os.pathsep.join([str(src)] + [p for p in
                                                  os.environ.get("PYTHONPATH", "").split(os.pathsep) if p])
     return label
+
+
+def kernel_name() -> str:
+    """Whether the jounce measured plans with its compiled kernel ("compiled") or with
+    numpy alone ("numpy"); "no" for a jounce from before the kernel."""
+    try:
+        from planner.kernel import name
+    except ImportError:
+        return "no"
+    return name()
+
+
+def _build_kernel(src: Path) -> None:
+    """Build the compiled extensions that ``src/pyproject.toml`` names
+    (``[tool.setuptools] ext-modules``) in place, with their flags, as ``pip install``
+    builds them; one that does not build is left out (jounce then plans with numpy alone,
+    which the table's heading says)."""
+    import sysconfig
+    import tomllib
+
+    project = src / "pyproject.toml"
+    if not project.is_file():
+        return
+    modules = tomllib.loads(project.read_text()).get("tool", {}).get("setuptools", {}) \
+        .get("ext-modules", [])
+    cc = (sysconfig.get_config_var("CC") or "cc").split()
+    for module in modules:
+        target = src / (module["name"].replace(".", "/") + sysconfig.get_config_var("EXT_SUFFIX"))
+        command = [*cc, "-shared", "-fPIC", *module.get("extra-compile-args", []),
+                   "-I" + sysconfig.get_paths()["include"],
+                   *(str(src / s) for s in module["sources"]), "-o", str(target), "-lm"]
+        subprocess.run(command, check=False, capture_output=True)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -953,6 +987,7 @@ def main(argv: list[str] | None = None) -> int:
     cam_name = f"cam-{si(args.lines).replace(' ', '')}-lines"
     try:
         args.source = use_source(args, tmp)
+        args.source += f" ({kernel_name()} kernel)"
         bench.log(f"measuring {args.source}")
         cam = tmp / "cam.ngc"
         if "cam" in wanted or args.profile or args.profile_only:

@@ -365,8 +365,6 @@ def test_a_curvature_jump_of_rounding_size_is_none_and_a_real_one_stays():
     # in inch.ngc one such pair differs by rounding, which must read as no jump
     from pathlib import Path
 
-    from planner.blend import Blend
-
     program = Path(__file__).resolve().parent.parent / "samples" / "inch.ngc"
     pieces = list(blend_corners(list(gcode.parse_file(program).segments), Limits(), 0.001))
     meets = [(a, b) for a, b in zip(pieces, pieces[1:])

@@ -6,9 +6,8 @@ not bit for bit. Checked here on seeded random inputs (corners of lines, arcs an
 helices, degree-7 curves, windows of vertices on noisy circles and helices, straight
 runs, zig-zags and repeated points), on the arcs fitted in whole programs, and on whole
 plans of the samples and corpus programs: the same blocks, their times and feeds within
-1e-11 (one program excepted, where the plan hangs on a last bit: see there). The smooth
-family's feed changes and the curve caps' bisection are the very floats of their twins,
-checked bit for bit.
+1e-11. The smooth family's feed changes, the trial runs' queue and the curve caps'
+bisection are the very floats of their twins, checked bit for bit.
 """
 
 from __future__ import annotations

@@ -1124,6 +1124,23 @@ add_phases(const Snap *m, double dv, double total)
     return total;
 }
 
+/* transition.duration for the smooth family: the phases of the solved profile summed in
+ * order into *out; 0 where the Python code raises (solve's checks, bad limits included) */
+static int
+profile_duration(double A, double J, double S, double length, double v0, double v1,
+                 double vmax, double *out)
+{
+    Snap m;
+    Solved s;
+    snap_model(&m, A, J, S);
+    if (!solve(&m, length, v0, v1, vmax, &s))
+        return 0;
+    double total = add_phases(&m, s.dv_rise, 0.0);
+    total += s.t_cruise;
+    *out = add_phases(&m, s.dv_fall, total);
+    return 1;
+}
+
 static int
 floats(PyObject *const *args, Py_ssize_t nargs, Py_ssize_t want, double *out,
        const char *usage)
@@ -1186,14 +1203,10 @@ duration3(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
     double f[7];
     if (floats(args, nargs, 7, f, "duration3(A, J, S, length, v0, v1, vmax)") < 0)
         return NULL;
-    Snap m;
-    Solved s;
-    snap_model(&m, f[0], f[1], f[2]);
-    if (!solve(&m, f[3], f[4], f[5], f[6], &s))
+    double duration;
+    if (!profile_duration(f[0], f[1], f[2], f[3], f[4], f[5], f[6], &duration))
         Py_RETURN_NONE;
-    double total = add_phases(&m, s.dv_rise, 0.0);
-    total += s.t_cruise;
-    return PyFloat_FromDouble(add_phases(&m, s.dv_fall, total));
+    return PyFloat_FromDouble(duration);
 }
 
 PyDoc_STRVAR(configure_doc,
@@ -1416,15 +1429,11 @@ trial_time(Trial *units, Py_ssize_t n, double *total)
         double snap = u->snap;
         if (u->rest_snap >= 0.0 && v_in == 0.0 && v_out == 0.0)
             snap = u->rest_snap;
-        Snap model;
-        Solved s;
-        snap_model(&model, u->accel, u->jerk, snap);
-        if (!(0.0 < snap && snap < INFINITY) || !solve(&model, u->length, v_in, v_out,
-                                                       u->feed, &s))
+        double duration;
+        if (!profile_duration(u->accel, u->jerk, snap, u->length, v_in, v_out, u->feed,
+                              &duration))
             return 0;
-        double time = add_phases(&model, s.dv_rise, 0.0);
-        time += s.t_cruise;
-        *total += add_phases(&model, s.dv_fall, time);
+        *total += duration;
         v_in = v_out;
     }
     return 1;

@@ -837,7 +837,7 @@ def _local_time(segments: list, limits: Limits, period: float, family: str) -> f
     durations in the compiled kernel where it is there (``lookahead.rest_to_rest_time``)."""
     from .lookahead import rest_to_rest, rest_to_rest_time  # the lookahead blends here
 
-    if family == "smooth" and kernel is not None:
+    if family == "smooth":
         found = rest_to_rest_time(segments, limits, period)
         if found is not None:
             return found

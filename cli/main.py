@@ -39,14 +39,27 @@ def _version() -> str:
         return "0+unknown"
 
 
+def compiled_parts() -> str:
+    """Which compiled extensions are in use: the planner's kernel (``planner.kernel``) and
+    the CSV text (``cli.output``); each falls back to numpy where it was not built."""
+    from planner.kernel import name  # numpy's import, only when asked
+
+    from .output import _csvtext
+
+    planner, text = name() == "compiled", _csvtext is not None
+    if planner and text:
+        return "compiled planner kernel and CSV text"
+    if planner:
+        return "compiled planner kernel; CSV text with numpy"
+    if text:
+        return "compiled CSV text; no compiled planner kernel: numpy alone, slower"
+    return "no compiled planner kernel: numpy alone, slower"
+
+
 def _show_version(ctx: click.Context, value: bool) -> None:
     if not value or ctx.resilient_parsing:
         return
-    from planner.kernel import name  # numpy's import, only when asked
-
-    kernel = "compiled planner kernel" if name() == "compiled" else \
-        "no compiled planner kernel: numpy alone, slower"
-    click.echo(f"jounce, version {_version()} ({kernel})")
+    click.echo(f"jounce, version {_version()} ({compiled_parts()})")
     ctx.exit()
 
 
@@ -85,7 +98,8 @@ class JounceGroup(click.Group):
 @click.group(cls=JounceGroup, context_settings={"help_option_names": ["-h", "--help"]})
 @click.option("--version", is_flag=True, expose_value=False, is_eager=True,
               callback=lambda ctx, param, value: _show_version(ctx, value),
-              help="Show the version (and whether the compiled planner kernel is there) "
+              help="Show the version (and which compiled parts are there: the planner kernel, "
+              "the CSV text) "
               "and exit.")
 @click.option("--debug", is_flag=True, help="Show Python tracebacks for failures.")
 @click.pass_context

@@ -44,6 +44,14 @@ import numpy as np
 
 from planner.samples import Samples
 
+if os.environ.get("JOUNCE_KERNEL", "").lower() == "numpy":
+    _csvtext = None
+else:
+    try:
+        from . import _csvtext  # cli/_csvtext.c, built at install where a C compiler is
+    except ImportError:
+        _csvtext = None
+
 COLUMNS = ("t", "x", "y", "z", "feed", "accel", "jerk", "snap", "line")
 # Decimal places written per column: positions to 1e-10 mm, time to 1e-9 s, the
 # tangential quantities to 1e-6 of their unit.
@@ -251,7 +259,19 @@ def _value_words(values: np.ndarray, decimals: int | None, sep: bool):
 
 def _block_text(groups: list[tuple[np.ndarray, int | None]]):
     """The CSV rows of one block: ``groups`` are (n, c) arrays of consecutive columns and
-    their decimals; a pyarrow buffer."""
+    their decimals; bytes from the compiled twin (``_csvtext.rows``) where it is built and
+    every value lies in its fixed-point range, else a pyarrow buffer (``_numpy_block_text``),
+    the same bytes."""
+    if _csvtext is not None:
+        text = _csvtext.rows([(np.ascontiguousarray(values), decimals)
+                              for values, decimals in groups])
+        if text is not None:
+            return text
+    return _numpy_block_text(groups)
+
+
+def _numpy_block_text(groups: list[tuple[np.ndarray, int | None]]):
+    """``_block_text`` with numpy and pyarrow alone."""
     import pyarrow as pa
     import pyarrow.compute as pc
 

@@ -43,10 +43,14 @@ def test_the_group_help_lists_every_command():
 def test_version_matches_the_installed_package():
     from importlib.metadata import version
 
+    from cli import output
     from planner.kernel import kernel
 
-    built = "compiled planner kernel" if kernel is not None else \
-        "no compiled planner kernel: numpy alone, slower"
+    built = {(True, True): "compiled planner kernel and CSV text",
+             (True, False): "compiled planner kernel; CSV text with numpy",
+             (False, True): "compiled CSV text; no compiled planner kernel: numpy alone, slower",
+             (False, False): "no compiled planner kernel: numpy alone, slower"}[
+        kernel is not None, output._csvtext is not None]
     assert run("--version").stdout == f"jounce, version {version('jounce')} ({built})\n"
 
 

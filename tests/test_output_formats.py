@@ -207,3 +207,92 @@ def test_parquet_gives_back_every_value_bit_for_bit(tmp_path):
         assert np.array_equal(got[name].view(np.uint64), values.view(np.uint64)), name
     assert got["line"].tolist() == whole.line.tolist()
     assert pq.ParquetFile(target).metadata.num_row_groups == 3
+
+
+# ------------------------------------------------------- the compiled twin (cli/_csvtext.c)
+
+def in_range(values: np.ndarray, decimals: int) -> np.ndarray:
+    """``values`` with those the fixed-point text leaves to the numpy code (NaN,
+    infinities, k = rint(v * 10**d) of 10**min(15, d + 8) or more, nonzero k below
+    10**(d - 6)) replaced by ordinary ones, so that the compiled formatter writes them all."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        k = np.abs(np.rint(values * 10.0 ** decimals))
+    out = ~(k < 10.0 ** min(15, decimals + 8))
+    if decimals > 6:
+        out |= (k > 0) & (k < 10.0 ** (decimals - 6))
+    return np.where(out, 0.25, values)
+
+
+def in_range_chunk(rng: np.random.Generator, n: int) -> Samples:
+    chunk = nasty_chunk(rng, n, top=1e12)
+    line = np.where((chunk.line > -10 ** 8) & (chunk.line < 10 ** 8), chunk.line, 7)
+    return Samples(in_range(chunk.t, TIME_DECIMALS), in_range(chunk.position, POSITION_DECIMALS),
+                   *(in_range(v, DERIVATIVE_DECIMALS)
+                     for v in (chunk.feed, chunk.accel, chunk.jerk, chunk.snap)), line)
+
+
+def compiled_rows():
+    from cli import output
+
+    if output._csvtext is None:
+        pytest.skip("cli/_csvtext.c is not built (or JOUNCE_KERNEL=numpy)")
+    return output._csvtext.rows
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_compiled_csv_text_is_the_numpy_formatters_bytes(seed):
+    from cli.output import _csv_columns, _numpy_block_text
+
+    rows = compiled_rows()
+    rng = np.random.default_rng(100 + seed)
+    chunk = in_range_chunk(rng, 4000)
+    groups = _csv_columns(chunk, "")
+    text = rows([(np.ascontiguousarray(v), d) for v, d in groups])
+    assert text is not None  # every value in range: the compiled code wrote them all
+    assert text == bytes(_numpy_block_text(groups))
+    assert text == reference_csv(chunk)
+    # the edges of the range are among them: -0.0 and tiny negatives written as 0, 1e-6,
+    # negative values, integer parts of 1e4 and up
+    fields = text.replace(b"\n", b",").split(b",")
+    assert b"0" in fields and b"0.000001" in fields and b"-0" not in fields
+    assert sum(f.startswith(b"-") for f in fields) > 1000
+    assert sum(len(f.split(b".")[0].lstrip(b"-")) >= 5 for f in fields) > 100
+
+
+@pytest.mark.parametrize("value, decimals", [
+    (math.nan, 6), (math.inf, 9), (-math.inf, 10), (1e8, 6), (-1e8, 6), (1e5, 10),
+    (1e6, 9), (9.9e-7, 9), (-4e-7, 10), (1e15, 0)])
+def test_compiled_csv_text_leaves_values_outside_its_range_to_numpy(value, decimals):
+    rows = compiled_rows()
+    column = np.array([[1.0], [value], [-2.0]])
+    assert rows([(column, decimals)]) is None
+    # the block then goes to the numpy code, which writes pyarrow's text for it
+    from cli.output import _block_text
+
+    text = bytes(_block_text([(column, decimals)]))
+    assert text.split(b"\n")[0] == b"1" and text.split(b"\n")[2] == b"-2"
+    assert text.split(b"\n")[1].decode() == shortest_text(float(np.round(value, decimals)) + 0.0)
+
+
+def test_compiled_csv_text_at_the_edges_of_its_range():
+    rows = compiled_rows()
+    got = rows([(np.array([[99999999.9999994], [-0.0], [-4e-7], [5e-7], [1e-6], [0.1234565]]), 6),
+                (np.array([[7], [-99999999], [0], [99999999], [-1], [10 ** 4]], dtype=np.int64), None)])
+    # 5e-7 is a tie at six places that rounds to even (0); 0.1234565 lies just below its tie
+    assert got == (b"99999999.999999,7\n0,-99999999\n0,0\n0,99999999\n0.000001,-1\n"
+                   b"0.123456,10000\n")
+    assert rows([(np.array([[0.0]]), 6), (np.array([[10 ** 8]], dtype=np.int64), None)]) is None
+
+
+def test_compiled_csv_text_refuses_what_it_cannot_read():
+    rows = compiled_rows()
+    with pytest.raises(TypeError, match="2-d contiguous array of float64"):
+        rows([(np.zeros((3, 2), dtype=np.float32), 6)])
+    with pytest.raises(TypeError, match="2-d contiguous array of int64"):
+        rows([(np.zeros((3, 1)), None)])
+    with pytest.raises(ValueError, match="different row counts"):
+        rows([(np.zeros((3, 1)), 6), (np.zeros((2, 1)), 6)])
+    with pytest.raises(ValueError, match="decimals must lie in 0..15, got 16"):
+        rows([(np.zeros((3, 1)), 16)])
+    with pytest.raises(ValueError, match="not C-contiguous"):
+        rows([(np.zeros((3, 2))[:, :1], 6)])  # not contiguous

@@ -14,6 +14,10 @@
  *   rest_to_rest3(runs)           the durations of planner.lookahead.rest_to_rest's runs,
  *                                 summed as planner.blend._local_time sums them (bit for bit)
  *   varying_feed(feed, rooms)     planner.caps._varying_caps' feed bisection (bit for bit)
+ *   helix_caps(feed, k, t, ...)   planner.caps._path_caps of a curve: lines' and arcs' caps
+ *                                 without axis limits (bit for bit)
+ *   arc_table(control, length, out)  planner.blend.Blend._arc_table: a blend's arc-length
+ *                                 table (its bases set once by arc_table_bases)
  *
  * Each follows its twin's formulas in the same order, in double precision without fused
  * multiply-adds, so the two agree to rounding (numpy's sums, matrix products and
@@ -1609,6 +1613,276 @@ varying_feed(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
     return PyFloat_FromDouble(vc);
 }
 
+/* ------------------------------------------------------------------ helix caps */
+
+/* planner.caps.path_caps of a curve of curvature k > 0 and torsion t under the path's
+ * limits A, J, S: the room of ``_resultant`` and the snap room of ``_snap_room`` for the
+ * helix's shape (k, m3, m4), the operations of ``_tangential``, ``limit`` and ``ok`` in
+ * their order. */
+typedef struct {
+    double k, t, m3, m4, A, J, S, share; /* share: caps._TANGENTIAL_SHARE */
+    double need_a, need_j, R, need, at_feed_S;
+    int snap; /* S finite: the snap room is there */
+} Helix;
+
+static void
+helix_tangential(const Helix *h, double v, double *a_out, double *j_out)
+{
+    double k = h->k, kv2 = k * v * v;
+    double a_room = h->A * h->A - kv2 * kv2;
+    double a_t = a_room > 0.0 ? sqrt(a_room) : -1.0;
+    if (k * v > 0.0 && isfinite(h->J))
+        a_t = py_min(a_t, h->J * h->share / (3.0 * k * v));
+    if (!isfinite(h->J)) {
+        *a_out = a_t;
+        *j_out = INFINITY;
+        return;
+    }
+    double coupling = k * v > 0.0 ? 3.0 * k * v * py_max(a_t, 0.0) : 0.0;
+    double j_room = h->J * h->J - pow(coupling, 2.0) - pow(k * h->t * pow(v, 3.0), 2.0);
+    *a_out = a_t;
+    *j_out = (j_room > 0.0 ? sqrt(j_room) : -1.0) - k * k * pow(v, 3.0);
+}
+
+static void
+helix_snap_limit(const Helix *h, double v, double a_t, double *a_out, double *j_out)
+{
+    double k = h->k, R1 = h->R - h->m4 * pow(v, 4.0);
+    if (R1 <= 0.0) {
+        *a_out = *j_out = -1.0;
+        return;
+    }
+    double b = 6.0 * h->m3 * v * v;
+    double root = b + sqrt(b * b + 6.0 * k * R1);
+    double a_s = root > 0.0 ? R1 / root : INFINITY;
+    double a = py_max(py_min(a_t, a_s), 0.0);
+    double used = 3.0 * k * a * a + b * a;
+    *a_out = a_s;
+    *j_out = k * v > 0.0 ? (R1 - used) / (4.0 * k * v) : INFINITY;
+}
+
+static int
+helix_admits(const Helix *h, double v)
+{
+    double a_t, j_t;
+    helix_tangential(h, v, &a_t, &j_t);
+    if ((isfinite(h->need_a) && a_t < h->need_a) || (isfinite(h->need_j) && j_t < h->need_j))
+        return 0;
+    if (h->snap) {
+        if (!(h->m4 * pow(v, 4.0) <= h->at_feed_S))
+            return 0;
+        double a_s, j_s;
+        helix_snap_limit(h, v, INFINITY, &a_s, &j_s);
+        if (!(a_s >= h->need))
+            return 0;
+    }
+    return 1;
+}
+
+PyDoc_STRVAR(helix_caps_doc,
+"helix_caps(feed, k, t, m3, m4, A, J, S, tangential_share, snap_share, snap_feed_share,\n"
+"           snap_rest) -> (feed, accel, jerk)\n\n"
+"planner.caps._path_caps of a curve of curvature k > 0, torsion t and shape bounds m3, m4\n"
+"(``_helix_shape``) under the path limits A, J, S, with caps' shares: the feed, the\n"
+"tangential acceleration and jerk caps, the very floats.");
+
+static PyObject *
+helix_caps(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
+{
+    double f[12];
+    if (floats(args, nargs, 12, f, "helix_caps(feed, k, t, m3, m4, A, J, S, "
+               "tangential_share, snap_share, snap_feed_share, snap_rest)") < 0)
+        return NULL;
+    double feed = f[0];
+    Helix h = {.k = f[1], .t = f[2], .m3 = f[3], .m4 = f[4], .A = f[5], .J = f[6], .S = f[7],
+               .share = f[8]};
+    h.need_a = h.share * h.A;
+    h.need_j = h.share * h.J;
+    h.snap = isfinite(h.S);
+    if (h.snap) {
+        h.R = (1.0 - f[9]) * h.S;
+        double rest = h.k > 0.0 ? sqrt(h.R / (6.0 * h.k)) : INFINITY;
+        h.need = py_min(h.need_a, f[11] * rest);
+        h.at_feed_S = f[10] * h.S;
+    }
+    double vc = feed;
+    if (!helix_admits(&h, feed)) {
+        double lo = 0.0, hi = feed;
+        while (hi - lo > 1e-12 * hi) {
+            double mid = 0.5 * (lo + hi);
+            if (helix_admits(&h, mid))
+                lo = mid;
+            else
+                hi = mid;
+        }
+        vc = lo;
+    }
+    double a_t, j_t;
+    helix_tangential(&h, vc, &a_t, &j_t);
+    double accel = py_min(INFINITY, a_t), jerk = py_min(INFINITY, j_t);
+    if (h.snap) {
+        double a_s, j_s;
+        helix_snap_limit(&h, vc, accel, &a_s, &j_s);
+        accel = py_min(accel, a_s);
+        jerk = py_min(jerk, j_s);
+    }
+    return Py_BuildValue("(ddd)", vc, accel, jerk);
+}
+
+/* ------------------------------------------------------------------ arc table */
+
+/* The bases planner.blend evaluates every blend with (``arc_table_bases``): degree 6 at the
+ * Gauss nodes and their weights, degrees 6 and 5 at the table's edges. */
+static double *node_basis, *node_weights, *edge_basis, *edge_basis_2;
+static Py_ssize_t table_nodes, table_edges;
+
+PyDoc_STRVAR(arc_table_bases_doc,
+"arc_table_bases(node_basis, node_weights, edge_basis, edge_basis_2)\n\n"
+"The Bernstein bases planner.blend's arc-length table uses (float64, C order): degree 6\n"
+"at the Gauss nodes (m, 7) with their weights (m,), degrees 6 (e, 7) and 5 (e, 6) at the\n"
+"table's e edges; m a multiple of e - 1. Copied.");
+
+static PyObject *
+arc_table_bases(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
+{
+    if (nargs != 4) {
+        PyErr_SetString(PyExc_TypeError,
+                        "arc_table_bases(node_basis, node_weights, edge_basis, edge_basis_2)");
+        return NULL;
+    }
+    Py_buffer views[4];
+    const char *names[4] = {"node_basis", "node_weights", "edge_basis", "edge_basis_2"};
+    int held = 0;
+    for (; held < 4; held++)
+        if (get_buffer(args[held], &views[held], "d", 8, 0, names[held]) < 0)
+            goto fail;
+    Py_ssize_t m = items(&views[1]), e = items(&views[2]) / 7;
+    if (m < 1 || e < 2 || items(&views[0]) != 7 * m || items(&views[2]) != 7 * e ||
+        items(&views[3]) != 6 * e || m % (e - 1) != 0) {
+        PyErr_SetString(PyExc_ValueError, "arc_table_bases: the bases' sizes do not match");
+        goto fail;
+    }
+    double *copies[4];
+    for (int i = 0; i < 4; i++) {
+        copies[i] = PyMem_Malloc(views[i].len);
+        if (copies[i] == NULL) {
+            for (int j = 0; j < i; j++)
+                PyMem_Free(copies[j]);
+            PyErr_NoMemory();
+            goto fail;
+        }
+        memcpy(copies[i], views[i].buf, views[i].len);
+    }
+    PyMem_Free(node_basis);
+    PyMem_Free(node_weights);
+    PyMem_Free(edge_basis);
+    PyMem_Free(edge_basis_2);
+    node_basis = copies[0];
+    node_weights = copies[1];
+    edge_basis = copies[2];
+    edge_basis_2 = copies[3];
+    table_nodes = m;
+    table_edges = e;
+    for (int i = 0; i < 4; i++)
+        PyBuffer_Release(&views[i]);
+    Py_RETURN_NONE;
+fail:
+    for (int i = 0; i < held; i++)
+        PyBuffer_Release(&views[i]);
+    return NULL;
+}
+
+/* Row ``row`` of basis (n + 1 columns) times the (n + 1, 3) control points, as numpy's
+ * matrix product adds them up (in order, without fused multiply-adds). */
+static void
+basis_times(const double *basis, int n, Py_ssize_t row, const double (*control)[3],
+            double out[3])
+{
+    const double *b = basis + row * (n + 1);
+    for (int c = 0; c < 3; c++) {
+        double sum = 0.0;
+        for (int i = 0; i <= n; i++)
+            sum += b[i] * control[i][c];
+        out[c] = sum;
+    }
+}
+
+PyDoc_STRVAR(arc_table_doc,
+"arc_table(control, length, out)\n\n"
+"planner.blend.Blend._arc_table of the degree-7 curve ``control`` (8, 3) float64 of arc\n"
+"length ``length``: s at the table's edges (scaled so that the last is ``length``), ds/du\n"
+"and d2s/du2 there, into the rows of ``out`` (3, e) float64.");
+
+static PyObject *
+arc_table(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
+{
+    if (nargs != 3) {
+        PyErr_SetString(PyExc_TypeError, "arc_table(control, length, out)");
+        return NULL;
+    }
+    if (node_basis == NULL) {
+        PyErr_SetString(PyExc_RuntimeError, "arc_table: arc_table_bases was not called");
+        return NULL;
+    }
+    double length = PyFloat_AsDouble(args[1]);
+    if (length == -1.0 && PyErr_Occurred())
+        return NULL;
+    Py_buffer control_view, out_view;
+    if (get_buffer(args[0], &control_view, "d", 8, 0, "control") < 0)
+        return NULL;
+    if (get_buffer(args[2], &out_view, "d", 8, 1, "out") < 0) {
+        PyBuffer_Release(&control_view);
+        return NULL;
+    }
+    Py_ssize_t e = table_edges, intervals = e - 1, per = table_nodes / intervals;
+    if (items(&control_view) != 24 || items(&out_view) != 3 * e) {
+        PyErr_Format(PyExc_ValueError, "arc_table: expected control (8, 3) and out (3, %zd)", e);
+        PyBuffer_Release(&control_view);
+        PyBuffer_Release(&out_view);
+        return NULL;
+    }
+    const double (*control)[3] = (const double (*)[3])control_view.buf;
+    double *grid = (double *)out_view.buf, *slope = grid + e, *bend = grid + 2 * e;
+    /* planner.blend._derivative_controls: 7 (q[1:] - q[:-1]), then 6 (...) */
+    double first[7][3], second[6][3];
+    for (int i = 0; i < 7; i++)
+        for (int c = 0; c < 3; c++)
+            first[i][c] = 7.0 * (control[i + 1][c] - control[i][c]);
+    for (int i = 0; i < 6; i++)
+        for (int c = 0; c < 3; c++)
+            second[i][c] = 6.0 * (first[i + 1][c] - first[i][c]);
+    /* s at the edges: the weighted speeds of each interval's nodes summed in order, then
+     * their running sum from 0, scaled to end at ``length`` */
+    double s = 0.0;
+    grid[0] = 0.0;
+    for (Py_ssize_t k = 0; k < intervals; k++) {
+        double piece = 0.0;
+        for (Py_ssize_t j = 0; j < per; j++) {
+            Py_ssize_t node = k * per + j;
+            double d1[3];
+            basis_times(node_basis, 6, node, first, d1);
+            piece += norm3(d1) * node_weights[node];
+        }
+        s += piece;
+        grid[k + 1] = s;
+    }
+    double scale = length / grid[intervals];
+    for (Py_ssize_t k = 0; k <= intervals; k++)
+        grid[k] *= scale;
+    /* ds/du = |C'| and d2s/du2 = (C' . C'') / |C'| (0 where C' vanishes) */
+    for (Py_ssize_t k = 0; k < e; k++) {
+        double d1[3], d2[3];
+        basis_times(edge_basis, 6, k, first, d1);
+        basis_times(edge_basis_2, 5, k, second, d2);
+        slope[k] = norm3(d1);
+        double along = d1[0] * d2[0] + d1[1] * d2[1] + d1[2] * d2[2];
+        bend[k] = slope[k] > 0.0 ? along / slope[k] : 0.0;
+    }
+    PyBuffer_Release(&control_view);
+    PyBuffer_Release(&out_view);
+    Py_RETURN_NONE;
+}
+
 /* ------------------------------------------------------------------ module */
 
 static PyMethodDef methods[] = {
@@ -1623,6 +1897,10 @@ static PyMethodDef methods[] = {
     {"rest_to_rest3", (PyCFunction)rest_to_rest3, METH_O, rest_to_rest3_doc},
     {"varying_feed", (PyCFunction)(void (*)(void))varying_feed, METH_FASTCALL, varying_feed_doc},
     {"configure", (PyCFunction)(void (*)(void))configure, METH_FASTCALL, configure_doc},
+    {"arc_table_bases", (PyCFunction)(void (*)(void))arc_table_bases, METH_FASTCALL,
+     arc_table_bases_doc},
+    {"arc_table", (PyCFunction)(void (*)(void))arc_table, METH_FASTCALL, arc_table_doc},
+    {"helix_caps", (PyCFunction)(void (*)(void))helix_caps, METH_FASTCALL, helix_caps_doc},
     {NULL, NULL, 0, NULL},
 };
 

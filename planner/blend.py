@@ -161,6 +161,8 @@ _DENSE_BASES = {(6, 5, 4, 3): [_bernstein(n, _DENSE) for n in (6, 5, 4, 3)]}
 _FINE = np.linspace(0.0, 1.0, 33)
 _SEARCH_BASIS = _bernstein(7, np.linspace(0.0, 1.0, _SEARCH_POINTS))
 _CHECK_BASIS = _bernstein(7, np.linspace(0.0, 1.0, _CHECK_POINTS))
+if kernel is not None:
+    kernel.arc_table_bases(_NODE_BASIS, _NODE_WEIGHTS, _EDGE_BASIS, _EDGE_BASIS_2)
 
 
 def _derivative_controls(control: np.ndarray) -> list[np.ndarray]:
@@ -230,6 +232,12 @@ def _curve_shape(control: np.ndarray) -> tuple[float, ...]:
     if kernel is not None:
         return kernel.shape(np.ascontiguousarray(control, dtype=float))
     return tuple(float(x) for x in _shape(_derivative_controls(control)))
+
+
+def _curve_length(first: np.ndarray) -> float:
+    """The arc length of a degree-7 curve whose first derivative has the Bezier control
+    points ``first`` (7, 3): Gauss-Legendre quadrature on 32 intervals."""
+    return float(np.linalg.norm(_LEN_BASIS @ first, axis=1) @ _LEN_WEIGHTS)
 
 
 def _line_controls(corner, t_in, t_out, d: float) -> np.ndarray:
@@ -336,6 +344,7 @@ class Blend:
         known, else computed
     extrude : (8,) E's Bezier control values (mm) where the blocks move E, else None;
         ``rates``: the blocks' dE/ds where the blend meets them
+    length : the arc length (``_curve_length`` of ``control``) if known, else computed
     """
 
     kind = "blend"
@@ -344,7 +353,8 @@ class Blend:
 
     def __init__(self, control, corner, ends, pieces, feed, line: int, rapid: bool = False,
                  blend_tol: float | None = None, shape: tuple[float, float] | None = None,
-                 extrude=None, rates: tuple[float, float] = (0.0, 0.0)):
+                 extrude=None, rates: tuple[float, float] = (0.0, 0.0),
+                 length: float | None = None):
         self.control = np.asarray(control, dtype=float)
         self.extrude = None if extrude is None else np.asarray(extrude, dtype=float)
         self._rates = rates
@@ -355,8 +365,7 @@ class Blend:
         self.start = self.control[0].copy()
         self.end = self.control[-1].copy()
         self._derivs = _derivative_controls(self.control)
-        speed = np.linalg.norm(_LEN_BASIS @ self._derivs[0], axis=1)
-        self.length = float(speed @ _LEN_WEIGHTS)
+        self.length = _curve_length(self._derivs[0]) if length is None else length
         if shape is None:
             shape = _shape(self._derivs)
         self.max_curvature, self.max_curvature_rate = float(shape[0]), float(shape[1])
@@ -371,7 +380,12 @@ class Blend:
 
     def _arc_table(self):
         """s at the ``_TABLE`` + 1 edges in u, and ds/du and d2s/du2 there, built when
-        first sampled; s scaled (by ~1e-12) so that its last entry is ``length`` exactly."""
+        first sampled; s scaled (by ~1e-12) so that its last entry is ``length`` (to an ulp).
+        The compiled kernel's ``arc_table`` where it is there (the same sums, to rounding)."""
+        if self._table is None and kernel is not None:
+            out = np.empty((3, _TABLE + 1))
+            kernel.arc_table(self.control, self.length, out)
+            self._table = (out[0], out[1], out[2])
         if self._table is None:
             speed = np.linalg.norm(_NODE_BASIS @ self._derivs[0], axis=1)
             pieces = (speed * _NODE_WEIGHTS).reshape(_TABLE, -1).sum(axis=1)
@@ -902,8 +916,8 @@ def _candidate(held: Line | Arc, seg: Line | Arc, tol: float, limits: Limits,
             return None
         control = _arc_controls(held, seg, d)
         shape = _curve_shape(control)
-        first = 7.0 * (control[1:] - control[:-1])  # ``_derivative_controls``' first
-        length = float(np.linalg.norm(_LEN_BASIS @ first, axis=1) @ _LEN_WEIGHTS)
+        # ``_derivative_controls``' first, so that the length is Blend's very float
+        length = _curve_length(7.0 * (control[1:] - control[:-1]))
         lo_feed = min(_segment_caps(held, limits).feed, _segment_caps(seg, limits).feed)
     cap = _blend_caps(limits.rapid if rapid else min(feed, limits.feed), shape, limits)
     if not _worth_blending(family, cap.feed, length, lo_feed, kink, held.length,
@@ -1007,7 +1021,7 @@ def _corner(held: Line | Arc, held_cut: float, seg: Line | Arc, candidate: _Cand
         ends = (t0, end_tangent(after, False), k0, curvature_vector(after, False))
         blend = Blend(candidate.control, held.end, ends, pieces, feed, seg.line,
                       blend_tol=held.blend_tol, shape=shape, extrude=e_control,
-                      rates=rates or (0.0, 0.0))
+                      rates=rates or (0.0, 0.0), length=candidate.length)
     blend._caps = (limits, cap)
     # Next to an arc the estimate is not enough: the arc's cap may lie far below the
     # line's feed (the tool then slows on the line, which the estimate, made at the

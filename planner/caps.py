@@ -232,12 +232,22 @@ def path_caps(feed: float, curvature: float, torsion: float, limits: Limits) -> 
 
     Straight segments (``curvature == 0``) get the machine limits unchanged.
     """
+    return _path_caps(feed, curvature, torsion, limits.accel, limits.jerk, limits.snap)
+
+
+def _path_caps(feed: float, curvature: float, torsion: float, A: float, J: float,
+               S: float) -> Caps:
+    """``path_caps`` for the path limits A, J, S; the compiled kernel's ``helix_caps``
+    where it is there (``planner.kernel``)."""
     if curvature <= 0.0:
-        return Caps(feed, limits.accel, limits.jerk, limits.snap)
+        return Caps(feed, A, J, S)
     shape = _helix_shape(curvature, torsion)
-    return _curve_caps(feed, [_with_snap(_resultant(curvature, torsion, limits.accel,
-                                                    limits.jerk), shape, limits.snap)],
-                       SNAP_SHARE * limits.snap)
+    if kernel is not None:  # the same bisection and caps, the very floats
+        return Caps(*kernel.helix_caps(feed, curvature, torsion, shape[1], shape[2], A, J, S,
+                                       _TANGENTIAL_SHARE, SNAP_SHARE, SNAP_FEED_SHARE,
+                                       _SNAP_REST), SNAP_SHARE * S)
+    return _curve_caps(feed, [_with_snap(_resultant(curvature, torsion, A, J), shape, S)],
+                       SNAP_SHARE * S)
 
 
 def _with_snap(room, shape, S: float, shares=(SNAP_SHARE, SNAP_FEED_SHARE)):
@@ -562,10 +572,24 @@ def _varying_caps(feed: float, k: float, k_s: float, limits: Limits, share_a: fl
 @functools.lru_cache(maxsize=8)
 def reserved(limits: Limits, share: float = KINK_SNAP_SHARE) -> Limits:
     """``limits`` with the path's and the X, Y, Z axes' snap limits lowered to
-    (1 - ``share``) of themselves (module docstring); rotary axes unchanged."""
+    (1 - ``share``) of themselves (module docstring); rotary axes unchanged. The last
+    few are kept (every segment's caps ask for them)."""
+    key = (id(limits), share)
+    kept = _RESERVED.get(key)
+    if kept is not None and kept[0] is limits:
+        return kept[1]
     keep = 1.0 - share
     axes = tuple(replace(axis, snap=axis.snap * keep) for axis in limits.axes)
-    return replace(limits, snap=limits.snap * keep, axes=axes)
+    out = replace(limits, snap=limits.snap * keep, axes=axes)
+    if len(_RESERVED) >= 8:
+        _RESERVED.clear()
+    _RESERVED[key] = (limits, out)
+    return out
+
+
+# ``reserved``'s last results by (id(limits), share); each entry holds its limits, so a
+# reused id is seen.
+_RESERVED: dict[tuple, tuple] = {}
 
 
 def rest_snap(segment, limits: Limits) -> float | None:
@@ -625,11 +649,20 @@ def spiral_limits(limits: Limits, margin: float) -> Limits:
 
 def _xyz_caps(segment, limits: Limits) -> Caps:
     margin = spiral_margin(segment) if getattr(segment, "kind", None) == "arc" else 1.0
-    limits = spiral_limits(limits, margin)
     rapid = getattr(segment, "rapid", False)
+    if not limits.has_axis_limits and margin < INF:
+        # the path's limits alone: ``spiral_limits``' divisions, without its new limits
+        # (which refuse an infinite margin)
+        top = (limits.rapid if rapid else limits.feed) if margin == 1.0 else \
+            (limits.rapid / margin if rapid else limits.feed / margin)
+        feed = top if rapid else min(segment.feed / margin, top)
+        if margin == 1.0:
+            A, J, S = limits.accel, limits.jerk, limits.snap
+        else:
+            A, J, S = limits.accel / margin, limits.jerk / margin, limits.snap / margin
+        return _path_caps(feed, segment.max_curvature, segment.torsion, A, J, S)
+    limits = spiral_limits(limits, margin)
     feed = limits.rapid if rapid else min(segment.feed / margin, limits.feed)
-    if not limits.has_axis_limits:
-        return path_caps(feed, segment.max_curvature, segment.torsion, limits)
     kind = getattr(segment, "kind", None)
     if kind == "line":
         length = segment.length

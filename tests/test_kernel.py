@@ -603,3 +603,75 @@ def test_chord_deviation_is_numpys_to_rounding_on_random_chains():
     assert math.isnan(K.kernel.chord_deviation(points, 3, np.array([2.0, 0.0, 0.0])))
     with pytest.raises(ValueError, match="count beyond the points"):
         K.kernel.chord_deviation(points, 100, np.zeros(3))
+
+
+def _numpy_arc_table(blend: B.Blend, monkeypatch) -> tuple:
+    monkeypatch.setattr(B, "kernel", None)
+    blend._table = None
+    table = blend._arc_table()
+    monkeypatch.undo()
+    return table
+
+
+@needs_kernel
+def test_arc_table_is_numpys_to_rounding_on_random_blends(monkeypatch):
+    rng = np.random.default_rng(600)
+    for trial in range(400):
+        a, b, d, _ = _corner(rng, trial)
+        control = B._arc_controls(a, b, d)
+        blend = B.Blend(control, a.end, (np.zeros(3),) * 4, (), 10.0, 1,
+                        shape=B._curve_shape(control))
+        compiled = blend._arc_table()
+        plain = _numpy_arc_table(blend, monkeypatch)
+        for got, want in zip(compiled, plain):
+            assert got.shape == (B._TABLE + 1,)
+            np.testing.assert_allclose(got, want, rtol=1e-13, atol=1e-13 * np.abs(want).max())
+        # s runs from 0 to the length (to an ulp or two, as numpy's), rising
+        assert compiled[0][0] == 0.0 and compiled[0][-1] == pytest.approx(blend.length, rel=5e-16)
+        assert (np.diff(compiled[0]) > 0.0).all() and (compiled[1] > 0.0).all()
+    # a curve that stands still at an end: ds/du = 0 there, d2s/du2 taken as 0
+    control = np.zeros((8, 3))
+    control[2:, 0] = np.arange(1.0, 7.0)
+    blend = B.Blend(control, control[3], (np.zeros(3),) * 4, (), 10.0, 1, shape=(1, 1, 1, 1))
+    grid, slope, bend = blend._arc_table()
+    assert slope[0] == 0.0 and bend[0] == 0.0 and slope[-1] > 0.0
+    np.testing.assert_allclose(grid, _numpy_arc_table(blend, monkeypatch)[0], rtol=1e-13)
+    with pytest.raises(ValueError, match=r"expected control \(8, 3\) and out \(3, 129\)"):
+        K.kernel.arc_table(np.zeros((7, 3)), 1.0, np.empty((3, 129)))
+    with pytest.raises(TypeError, match="contiguous array of 'd'"):
+        K.kernel.arc_table(control, 1.0, np.empty((3, 129), dtype=np.float32))
+
+
+@needs_kernel
+@pytest.mark.parametrize("seed", range(3))
+def test_helix_caps_are_the_python_codes_caps_bit_for_bit(seed, monkeypatch):
+    from planner import caps as C
+
+    rng = np.random.default_rng(700 + seed)
+    cases, binding, kinds = [], 0, set()
+    for trial in range(1500):
+        feed = float(10.0 ** rng.uniform(-1.0, 3.5))
+        k = float(10.0 ** rng.uniform(-4.0, 2.5))
+        t = float(10.0 ** rng.uniform(-4.0, 2.0)) * float(rng.integers(2))
+        A = float(10.0 ** rng.uniform(1.0, 5.0))
+        J = float(10.0 ** rng.uniform(3.0, 8.0)) if trial % 7 else math.inf
+        S = float(10.0 ** rng.uniform(5.0, 11.0)) if trial % 5 else math.inf
+        cases.append((feed, k, t, A, J, S))
+    compiled = [C._path_caps(*case) for case in cases]
+    monkeypatch.setattr(C, "kernel", None)
+    for case, caps in zip(cases, compiled):
+        plain = C._path_caps(*case)
+        assert [x.hex() for x in (caps.feed, caps.accel, caps.jerk, caps.snap)] == \
+            [x.hex() for x in (plain.feed, plain.accel, plain.jerk, plain.snap)], case
+        binding += plain.feed < case[0]
+        kinds.add((math.isfinite(case[4]), math.isfinite(case[5]), plain.feed < case[0]))
+    assert binding > 300  # the bisection ran in many cases, not only the feed itself
+    assert len(kinds) == 8  # finite and infinite jerk and snap, bisected and not
+    # the arcs of a program take them: caps of a fitted arc with and without the kernel
+    arc = Arc(np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.5]), np.zeros(3), 17,
+              math.pi / 2, 200.0, 1)
+    plain = C.segment_caps(arc, api.machine().limits)
+    monkeypatch.undo()
+    assert C.segment_caps(arc, api.machine().limits) == plain
+    with pytest.raises(TypeError, match=r"helix_caps\(feed, k, t"):
+        K.kernel.helix_caps(1.0, 2.0)

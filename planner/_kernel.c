@@ -13,6 +13,8 @@
  *                                 smooth family (bit for bit)
  *   rest_to_rest3(runs)           the durations of planner.lookahead.rest_to_rest's runs,
  *                                 summed as planner.blend._local_time sums them (bit for bit)
+ *   trial_runs(pieces, ...)       the same from the pieces themselves: lookahead._units'
+ *                                 runs and junction limits first (bit for bit)
  *   varying_feed(feed, rooms)     planner.caps._varying_caps' feed bisection (bit for bit)
  *   helix_caps(feed, k, t, ...)   planner.caps._path_caps of a curve: lines' and arcs' caps
  *                                 without axis limits (bit for bit)
@@ -1462,6 +1464,387 @@ rest_to_rest3(PyObject *module, PyObject *arg)
     return PyFloat_FromDouble(total);
 }
 
+/* ------------------------------------------------------------------ trial runs */
+
+/* planner.lookahead._units for the trial runs of corner blending (smooth family, no
+ * exact stop, no axis limits, lines, arcs and blends that move neither a rotary axis nor
+ * E): the grouping into runs, the junction limits (planner.junction's turn_and_bend,
+ * run_kicks_fit, junction_feed, _highest_feed) and the envelope of blends
+ * (lookahead._envelope), in their operations and order, the very floats; then
+ * rest_to_rest3's passes. numpy's dot of two 3-vectors adds its products with fused
+ * multiply-adds in order (OpenBLAS), so ``norm`` does: the tests check it bit for bit. */
+
+typedef struct {
+    double length, feed, accel, jerk, snap;
+    int exact_stop, blend, line;
+    double t0[3], t1[3], k0[3], k1[3], p0[3], p1[3];
+} Move;
+
+/* lookahead's and junction's constants (``trial_constants``) */
+static struct {
+    double tangent_chord, same_curvature, merge_share, practical_stop, envelope_feed,
+        envelope_ratio, straight, share_a, share_j, kink_snap, n3_slope, n3_curve, n3_peak,
+        min_length;
+    Py_ssize_t batch;
+    int set;
+} tc;
+
+PyDoc_STRVAR(trial_constants_doc,
+"trial_constants(tangent_chord, same_curvature, merge_share, practical_stop,\n"
+"                envelope_feed, envelope_ratio, straight, share_a, share_j, kink_snap,\n"
+"                n3_slope, n3_curve, n3_peak, min_length, batch)\n\n"
+"planner.junction's and planner.lookahead's constants that trial_runs uses.");
+
+static PyObject *
+trial_constants(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
+{
+    double f[15];
+    if (floats(args, nargs, 15, f, "trial_constants(tangent_chord, same_curvature, "
+               "merge_share, practical_stop, envelope_feed, envelope_ratio, straight, "
+               "share_a, share_j, kink_snap, n3_slope, n3_curve, n3_peak, min_length, "
+               "batch)") < 0)
+        return NULL;
+    tc.tangent_chord = f[0];
+    tc.same_curvature = f[1];
+    tc.merge_share = f[2];
+    tc.practical_stop = f[3];
+    tc.envelope_feed = f[4];
+    tc.envelope_ratio = f[5];
+    tc.straight = f[6];
+    tc.share_a = f[7];
+    tc.share_j = f[8];
+    tc.kink_snap = f[9];
+    tc.n3_slope = f[10];
+    tc.n3_curve = f[11];
+    tc.n3_peak = f[12];
+    tc.min_length = f[13];
+    tc.batch = (Py_ssize_t)f[14];
+    tc.set = 1;
+    Py_RETURN_NONE;
+}
+
+/* planner.junction._norm: sqrt of numpy's dot */
+static double
+dot_norm(const double v[3])
+{
+    return sqrt(fma(v[2], v[2], fma(v[1], v[1], v[0] * v[0])));
+}
+
+static int
+nonzero3(const double v[3])
+{
+    return v[0] != 0.0 || v[1] != 0.0 || v[2] != 0.0;
+}
+
+/* turn_and_bend(before, after): the turn and bend, zeroed where tangent and where the
+ * curvature vectors are the same */
+static void
+turned(const Move *before, const Move *after, double turn[3], double bend[3])
+{
+    for (int c = 0; c < 3; c++)
+        turn[c] = after->t0[c] - before->t1[c];
+    if (dot_norm(turn) <= tc.tangent_chord)
+        turn[0] = turn[1] = turn[2] = 0.0;
+    bend[0] = bend[1] = bend[2] = 0.0;
+    if (before->line && after->line)
+        return;
+    for (int c = 0; c < 3; c++)
+        bend[c] = after->k0[c] - before->k1[c];
+    if (dot_norm(bend) <= tc.same_curvature * py_max(dot_norm(after->k0), dot_norm(before->k1)))
+        bend[0] = bend[1] = bend[2] = 0.0;
+}
+
+/* jump_of_third(before, after) */
+static void
+third_jump(const Move *before, const Move *after, double jump[3])
+{
+    for (int c = 0; c < 3; c++)
+        jump[c] = before->line && after->line ? 0.0 : after->p0[c] - before->p1[c];
+}
+
+/* junction._highest_feed */
+static double
+highest_feed(double quadratic, double linear, double room, double cubic)
+{
+    if (!isfinite(room))
+        return INFINITY;
+    if (room <= 0.0)
+        return (cubic > 0.0 || quadratic > 0.0 || linear > 0.0) ? 0.0 : INFINITY;
+    if (cubic <= 0.0) {
+        if (quadratic <= 0.0)
+            return linear > 0.0 ? room / linear : INFINITY;
+        return 2.0 * room / (linear + sqrt(linear * linear + 4.0 * quadratic * room));
+    }
+    double v = pow(room / cubic, 1.0 / 3.0);
+    for (int i = 0; i < 60; i++) {
+        double f = ((cubic * v + quadratic) * v + linear) * v - room;
+        if (f <= 0.0)
+            return v;
+        double step = f / ((3.0 * cubic * v + 2.0 * quadratic) * v + linear);
+        v -= step;
+        if (step <= 1e-15 * v)
+            break;
+    }
+    return v * (1.0 - 1e-12);
+}
+
+typedef struct {
+    double A, J, S, T;
+} PathLimits;
+
+/* junction.junction_feed(before, after, limits, T, "smooth") */
+static double
+junction_limit(const Move *before, const Move *after, const PathLimits *l)
+{
+    double turn[3], bend[3], jump[3];
+    turned(before, after, turn, bend);
+    third_jump(before, after, jump);
+    double nt = dot_norm(turn), nb = dot_norm(bend), nj = dot_norm(jump), T = l->T;
+    if (nt == 0.0 && nb == 0.0 && nj == 0.0)
+        return INFINITY;
+    double feed = INFINITY;
+    feed = py_min(feed, highest_feed(nb, nt / T, tc.share_a * l->A, 0.0));
+    feed = py_min(feed, highest_feed(nb / T, nt / (T * T), tc.share_j * l->J, 0.0));
+    feed = py_min(feed, highest_feed(tc.n3_slope * nb / (T * T), tc.n3_curve * nt / pow(T, 3.0),
+                                     tc.kink_snap * l->S, tc.n3_peak * nj / T));
+    return feed;
+}
+
+/* junction.run_kicks_fit(before, after, feed, limits, T, MERGE_SHARE, turned, accel,
+ * jerk, "smooth") for the path's budget, given the turn and bend */
+static int
+kicks_fit(const Move *before, const Move *after, const double turn[3],
+          const double bend[3], double feed, double accel, double jerk, const PathLimits *l)
+{
+    double jump[3];
+    third_jump(before, after, jump);
+    double nt = dot_norm(turn), nb = dot_norm(bend), nj = dot_norm(jump), T = l->T;
+    double step_v = feed * nt;
+    double step_a = accel * nt + nb * feed * feed;
+    double step_j = jerk * nt + 3.0 * feed * accel * nb + nj * pow(feed, 3.0);
+    double a = step_v / T + step_a;
+    double j = step_v / (T * T) + step_a / T;
+    double s = tc.n3_curve * step_v / pow(T, 3.0) + tc.n3_slope * step_a / (T * T) +
+               tc.n3_peak * step_j / T;
+    double share = tc.merge_share;
+    return !(a > share * l->A || j > share * l->J || s > tc.kink_snap * l->S);
+}
+
+typedef struct {
+    double feed, accel, jerk, snap;
+} Caps4;
+
+/* lookahead._envelope(3, run, run_length, excess, caps, length): 1 with *merged and
+ * *excess set, or 0 (None) */
+static int
+envelope(const Caps4 *run, double run_length, double *excess, const Caps4 *caps,
+         double length, Caps4 *merged)
+{
+    Caps4 m = {py_min(run->feed, caps->feed), py_min(run->accel, caps->accel),
+               py_min(run->jerk, caps->jerk), py_min(run->snap, caps->snap)};
+    if (m.accel < tc.envelope_ratio * py_max(run->accel, caps->accel) ||
+        m.jerk < tc.envelope_ratio * py_max(run->jerk, caps->jerk))
+        return 0;
+    double lo = m.feed, hi = py_max(run->feed, caps->feed);
+    *merged = m;
+    if (hi <= lo * (1.0 + tc.envelope_feed))
+        return 1;
+    int caps_higher = caps->feed > run->feed;
+    const Caps4 *higher = caps_higher ? caps : run;
+    Snap model;
+    snap_model(&model, higher->accel, higher->jerk, higher->snap);
+    double room = 2.0 * change_distance(&model, lo, hi - lo);
+    if (caps_higher) {
+        if (*excess + length <= room) {
+            *excess = *excess + length;
+            return 1;
+        }
+        return 0;
+    }
+    if (run_length <= room) {
+        *excess = run_length;
+        return 1;
+    }
+    return 0;
+}
+
+static int
+read_move(PyObject *tuple, Move *p)
+{
+    double f[26];
+    if (tuple_floats(tuple, f, 26) < 0)
+        return -1;
+    p->length = f[0];
+    p->feed = f[1];
+    p->accel = f[2];
+    p->jerk = f[3];
+    p->snap = f[4];
+    p->exact_stop = f[5] != 0.0;
+    p->blend = f[6] != 0.0;
+    p->line = f[7] != 0.0;
+    double *vectors[6] = {p->t0, p->t1, p->k0, p->k1, p->p0, p->p1};
+    for (int v = 0; v < 6; v++)
+        memcpy(vectors[v], f + 8 + 3 * v, sizeof(double[3]));
+    return 0;
+}
+
+/* The run pieces[first .. first + count) closed into units[*n] (lookahead's close_run);
+ * 0 where the queue's batch is reached (the Python code takes the run then). */
+static int
+close_run(const Move *pieces, Py_ssize_t first, Py_ssize_t count, Caps4 caps, int kicked,
+          Py_ssize_t previous_last, const PathLimits *l, double line_snap, Trial *units,
+          Py_ssize_t *n)
+{
+    if (*n >= tc.batch)
+        return 0;
+    if (kicked) {
+        double keep = 1.0 - tc.merge_share;
+        caps.accel *= keep;
+        caps.jerk *= keep;
+    }
+    double rest_snap = -1.0;
+    if (!kicked) { /* lookahead._straight_snap without axis limits: lines going straight */
+        int straight = 1;
+        for (Py_ssize_t i = first; i < first + count && straight; i++) {
+            straight = pieces[i].line;
+            if (straight && i > first) {
+                double most = 0.0;
+                int nan = 0;
+                for (int c = 0; c < 3; c++) {
+                    double d = fabs(pieces[i].t1[c] - pieces[i - 1].t1[c]);
+                    nan = nan || isnan(d);
+                    most = py_max(most, d);
+                }
+                straight = nan || !(most > tc.straight);
+            }
+        }
+        if (straight)
+            rest_snap = line_snap;
+    }
+    double length = 0.0;
+    for (Py_ssize_t i = first; i < first + count; i++)
+        length += pieces[i].length;
+    Trial *u = &units[*n];
+    memset(u, 0, sizeof(*u));
+    u->length = length;
+    u->feed = caps.feed;
+    u->accel = caps.accel;
+    u->jerk = caps.jerk;
+    u->snap = caps.snap;
+    u->rest_snap = rest_snap;
+    u->junction = 0.0;
+    if (previous_last >= 0 && !pieces[previous_last].exact_stop) {
+        double junction = py_min(py_min(caps.feed, units[*n - 1].feed),
+                                 junction_limit(&pieces[previous_last], &pieces[first], l));
+        u->junction = junction < tc.practical_stop ? 0.0 : junction;
+    }
+    u->lowest = -1.0;
+    u->valid = valid_caps(u);
+    if (u->valid) {
+        snap_model(&u->model, u->accel, u->jerk, u->snap);
+        u->reach0 = reach(&u->model, u->length, 0.0, u->feed);
+    }
+    (*n)++;
+    return 1;
+}
+
+PyDoc_STRVAR(trial_runs_doc,
+"trial_runs(pieces, A, J, S, period) -> float or None\n\n"
+"planner.lookahead.rest_to_rest_time's sum for pieces of lines, arcs and blends (each\n"
+"(length, feed, accel, jerk, snap, exact_stop, blend, line, then the unit tangent, the\n"
+"curvature vector and d3p/ds3 at the start and at the end, 3 floats each); A, J, S the\n"
+"path's limits (no axis limits), ``period`` the sampling period. None where the Python\n"
+"code decides (as many runs as the queue's batch, caps planner.reach refuses, an\n"
+"infeasible profile).");
+
+static PyObject *
+trial_runs(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
+{
+    if (nargs != 5) {
+        PyErr_SetString(PyExc_TypeError, "trial_runs(pieces, A, J, S, period)");
+        return NULL;
+    }
+    if (!tc.set) {
+        PyErr_SetString(PyExc_RuntimeError, "trial_runs: trial_constants was not called");
+        return NULL;
+    }
+    PathLimits l;
+    double *fields[4] = {&l.A, &l.J, &l.S, &l.T};
+    for (int i = 0; i < 4; i++) {
+        *fields[i] = PyFloat_AsDouble(args[i + 1]);
+        if (*fields[i] == -1.0 && PyErr_Occurred())
+            return NULL;
+    }
+    Py_ssize_t count;
+    Move *pieces = read_records(args[0], sizeof(Move), (ReadRecord)read_move,
+                                 "pieces: a sequence", &count);
+    if (pieces == NULL)
+        return NULL;
+    Trial *units = PyMem_Malloc(sizeof(Trial) * (tc.batch > 0 ? tc.batch : 1));
+    if (units == NULL) {
+        PyMem_Free(pieces);
+        return PyErr_NoMemory();
+    }
+    Py_ssize_t n = 0, first = -1, pending = 0, previous_last = -1;
+    Caps4 run = {0};
+    double run_length = 0.0, excess = 0.0;
+    int kicked = 0, ok = 1;
+    for (Py_ssize_t i = 0; i < count && ok; i++) {
+        const Move *seg = &pieces[i];
+        if (seg->length < tc.min_length)
+            continue;
+        Caps4 caps = {seg->feed, seg->accel, seg->jerk, seg->snap};
+        if (pending) {
+            const Move *tail = &pieces[first + pending - 1];
+            if (!tail->exact_stop) {
+                double turn[3], bend[3];
+                if (caps.feed == run.feed && caps.accel == run.accel &&
+                    caps.jerk == run.jerk && caps.snap == run.snap) {
+                    turned(tail, seg, turn, bend);
+                    if (kicks_fit(tail, seg, turn, bend, caps.feed, caps.accel, caps.jerk, &l)) {
+                        pending++;
+                        run_length += seg->length;
+                        kicked = kicked || nonzero3(turn) || nonzero3(bend);
+                        continue;
+                    }
+                }
+                else if (seg->blend || tail->blend) {
+                    turned(tail, seg, turn, bend);
+                    Caps4 merged;
+                    if (!nonzero3(turn) && !nonzero3(bend) &&
+                        envelope(&run, run_length, &excess, &caps, seg->length, &merged)) {
+                        pending++;
+                        run = merged;
+                        run_length += seg->length;
+                        continue;
+                    }
+                }
+            }
+            ok = close_run(pieces, first, pending, run, kicked, previous_last, &l,
+                           l.S, units, &n);
+            previous_last = first + pending - 1;
+        }
+        first = i;
+        pending = 1;
+        run = caps;
+        run_length = seg->length;
+        excess = 0.0;
+        kicked = 0;
+    }
+    if (ok && pending)
+        ok = close_run(pieces, first, pending, run, kicked, previous_last, &l, l.S, units, &n);
+    ok = ok && n < tc.batch; /* as many runs as a batch: the Python queue's */
+    double total = 0.0;
+    for (Py_ssize_t i = 0; i < n && ok; i++)
+        ok = units[i].valid;
+    ok = ok && trial_time(units, n, &total);
+    PyMem_Free(units);
+    PyMem_Free(pieces);
+    if (!ok)
+        Py_RETURN_NONE;
+    return PyFloat_FromDouble(total);
+}
+
 /* ------------------------------------------------------------------ curve caps */
 
 /* planner.caps._varying_caps' bisection for the highest admissible feed: the rooms of
@@ -1901,6 +2284,9 @@ static PyMethodDef methods[] = {
      arc_table_bases_doc},
     {"arc_table", (PyCFunction)(void (*)(void))arc_table, METH_FASTCALL, arc_table_doc},
     {"helix_caps", (PyCFunction)(void (*)(void))helix_caps, METH_FASTCALL, helix_caps_doc},
+    {"trial_constants", (PyCFunction)(void (*)(void))trial_constants, METH_FASTCALL,
+     trial_constants_doc},
+    {"trial_runs", (PyCFunction)(void (*)(void))trial_runs, METH_FASTCALL, trial_runs_doc},
     {NULL, NULL, 0, NULL},
 };
 

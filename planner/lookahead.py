@@ -62,7 +62,9 @@ from . import _ORDER, reach, transition
 from .blend import DEFAULT_BLEND_TOL, Blend, blend_corners, corner_candidates, merge_noise
 from .limits import DEFAULT_CHORD_TOL
 from .caps import Caps, rest_snap, segment_caps, spiral_margin
-from .junction import end_tangent, junction_feed, run_kicks_fit, turn_and_bend
+from .junction import (KINK_SNAP_SHARE, N3_CURVE, N3_PEAK, N3_SLOPE, SAME_CURVATURE, SHARES,
+                       _TANGENT_CHORD, curvature_vector, end_tangent, junction_feed,
+                       run_kicks_fit, third_vector, turn_and_bend)
 from .kernel import kernel
 from .limits import Limits
 from .nurbs import NurbsPiece
@@ -498,6 +500,10 @@ def rest_to_rest_time(segments: list, limits: Limits, period: float) -> float | 
     batch of the queue, caps that ``planner.reach`` refuses, an infeasible profile)."""
     if kernel is None:
         return None
+    if not limits.has_axis_limits:
+        pieces = _trial_pieces(segments, limits)
+        if pieces is not None:  # the runs and junctions in the kernel too
+            return kernel.trial_runs(pieces, limits.accel, limits.jerk, limits.snap, period)
     units = list(_units(segments, limits, "smooth", period, False))
     if len(units) >= _Queue.BATCH:
         return None
@@ -505,6 +511,58 @@ def rest_to_rest_time(segments: list, limits: Limits, period: float) -> float | 
         (u.length, u.caps.feed, u.caps.accel, u.caps.jerk, u.caps.snap, u.junction,
          1.0 if u.on_curve else 0.0, -1.0 if u.rest_snap is None else u.rest_snap)
         for u in units])
+
+
+def _trial_pieces(segments: list, limits: Limits) -> list[tuple] | None:
+    """What ``kernel.trial_runs`` reads of each segment (its length, caps, kind and the
+    geometry ``turn_and_bend``, ``run_kicks_fit`` and ``junction_feed`` take at its ends);
+    None where a segment is not a line, arc or blend moving X, Y, Z alone (the Python code
+    then groups them). Segments shorter than ``MIN_LENGTH`` are left out, as ``_units``
+    leaves them. Kept for repeats: a corner's pieces are run both ways, and again at the
+    next corner."""
+    out = []
+    for seg in segments:
+        kept = _PIECES.get(id(seg))
+        if kept is not None and kept[0] is seg and kept[1] is limits:
+            piece = kept[2]
+        else:
+            piece = _trial_piece(seg, limits)
+            if len(_PIECES) >= _PAIRS_KEPT:
+                _PIECES.clear()
+            _PIECES[id(seg)] = (seg, limits, piece)
+        if piece is None:
+            return None
+        if piece:
+            out.append(piece)
+    return out
+
+
+def _trial_piece(seg, limits: Limits) -> tuple | None:
+    if seg.__class__ is Blend:
+        if seg.extrude is not None:
+            return None
+    elif not isinstance(seg, (Line, Arc)) or seg.rotary is not None or seg.extrude is not None:
+        return None
+    length = seg.length
+    if length < MIN_LENGTH:
+        return ()
+    caps = segment_limits(seg, limits)
+    line = isinstance(seg, Line)
+    return (length, caps.feed, caps.accel, caps.jerk, caps.snap, float(seg.exact_stop),
+            float(seg.__class__ is Blend), float(line),
+            *end_tangent(seg, False).tolist(), *end_tangent(seg, True).tolist(),
+            *curvature_vector(seg, False).tolist(), *curvature_vector(seg, True).tolist(),
+            *third_vector(seg, False).tolist(), *third_vector(seg, True).tolist())
+
+
+# ``_trial_piece`` of the last segments by id; each entry holds its segment and limits.
+_PIECES: dict[int, tuple] = {}
+
+if kernel is not None:
+    kernel.trial_constants(_TANGENT_CHORD, SAME_CURVATURE, MERGE_SHARE, PRACTICAL_STOP,
+                           ENVELOPE_FEED, ENVELOPE_RATIO, _STRAIGHT, *SHARES["smooth"],
+                           KINK_SNAP_SHARE, N3_SLOPE, N3_CURVE, N3_PEAK, MIN_LENGTH,
+                           _Queue.BATCH)
 
 
 def _units(segments: Iterable, limits: Limits, family: str, period: float,

@@ -513,27 +513,39 @@ def test_curve_caps_are_the_python_codes_caps_bit_for_bit(seed, monkeypatch):
     "part.ngc", "3D_Chips.ngc", "trochoidal.ngc", "tiger.nc", "tangent_helix.ngc")],
     ids=lambda p: p.name)
 def test_every_trial_run_of_corner_blending_takes_the_python_codes_time(path, monkeypatch):
-    # each ``_local_time`` of the plan, run both ways: the kernel's passes and durations,
-    # and the Python queue's (``rest_to_rest`` and ``_duration``), bit for bit
+    # each ``_local_time`` of the plan, run three ways: the kernel's runs, junctions,
+    # passes and durations (``trial_runs``), the kernel's passes and durations over the
+    # Python code's runs (``rest_to_rest3``), and the Python code alone (``rest_to_rest``
+    # and ``_duration``), bit for bit
     from planner import lookahead as L
 
     machine = api.machine(None)
     plain_time = B._local_time
     runs = []
+    whole = []  # the runs trial_runs took on its own (not left to the Python code)
+    pieces_of = L._trial_pieces
 
     def both(segments, limits, period, family):
         compiled = plain_time(segments, limits, period, family)
+        pieces = pieces_of(segments, limits)
+        if pieces is not None:
+            whole.append(K.kernel.trial_runs(pieces, limits.accel, limits.jerk, limits.snap,
+                                             period) is not None)
         with monkeypatch.context() as m:
-            m.setattr(B, "kernel", None)
+            m.setattr(L, "_trial_pieces", lambda *args: None)
+            queue_only = plain_time(segments, limits, period, family)
+        with monkeypatch.context() as m:
+            m.setattr(L, "kernel", None)
             plain = plain_time(segments, limits, period, family)
-        runs.append((len(segments), compiled.hex(), plain.hex()))
+        runs.append((len(segments), compiled.hex(), queue_only.hex(), plain.hex()))
         return compiled
 
     monkeypatch.setattr(B, "_local_time", both)
     for _ in plan_blocks(_segments(path), machine.limits, "smooth", **machine.planning()):
         pass
     assert runs, "no trial runs"
-    assert all(c == p for _, c, p in runs), [r for r in runs if r[1] != r[2]][:3]
+    assert all(c == q == p for _, c, q, p in runs), [r for r in runs if not r[1] == r[2] == r[3]][:3]
+    assert sum(whole) > 0.9 * len(runs)  # nearly all of them whole in the kernel
     assert L.rest_to_rest_time(
         [Line(np.zeros(3), np.array([10.0, 0.0, 0.0]), 100.0, 1)], machine.limits,
         0.001) == plain_time([Line(np.zeros(3), np.array([10.0, 0.0, 0.0]), 100.0, 1)],
@@ -675,3 +687,128 @@ def test_helix_caps_are_the_python_codes_caps_bit_for_bit(seed, monkeypatch):
     assert C.segment_caps(arc, api.machine().limits) == plain
     with pytest.raises(TypeError, match=r"helix_caps\(feed, k, t"):
         K.kernel.helix_caps(1.0, 2.0)
+
+
+def _random_chain(rng, count: int) -> list:
+    """Lines turning by small angles or none (runs that join, with kicks, or not, and that
+    go on straight), some with another feed, arcs of either sense, arcs going on from an
+    arc with nearly its curvature, and line blends between the lines of a corner."""
+    out, point = [], np.zeros(3)
+    direction = np.array([1.0, 0.0, 0.0])
+    feed = float(rng.uniform(20.0, 200.0))
+    while len(out) < count:
+        kind = rng.integers(6)
+        angle = float(10.0 ** rng.uniform(-15.0, -1.0)) * float(rng.choice([-1.0, 0.0, 1.0]))
+        c, s = math.cos(angle), math.sin(angle)
+        turned = np.array([c * direction[0] - s * direction[1],
+                           s * direction[0] + c * direction[1], 0.0])
+        length = float(10.0 ** rng.uniform(-2.0, 1.0))
+        if rng.random() < 0.2:
+            feed = float(rng.uniform(20.0, 200.0))
+        if kind == 0 or kind == 5 and out and isinstance(out[-1], Arc):
+            # an arc leaving along the direction; after an arc (kind 5), one of the same
+            # sense and nearly its radius
+            r = float(10.0 ** rng.uniform(-0.5, 1.5))
+            sense = float(rng.choice([-1.0, 1.0]))
+            if kind == 5:
+                r = out[-1].start_radius * (1.0 + float(10.0 ** rng.uniform(-13.0, -2.0)))
+                sense = 1.0 if out[-1].sweep > 0.0 else -1.0
+            normal = np.array([-direction[1], direction[0], 0.0]) * sense
+            centre = point + r * normal
+            sweep = sense * float(rng.uniform(0.05, 1.5))
+            a0 = math.atan2(point[1] - centre[1], point[0] - centre[0])
+            end = centre + r * np.array([math.cos(a0 + sweep), math.sin(a0 + sweep), 0.0])
+            out.append(Arc(point.copy(), end, centre, 17, sweep, feed, len(out)))
+            turned = np.array([-math.sin(a0 + sweep), math.cos(a0 + sweep), 0.0]) * sense
+            point = end
+        elif kind == 1 and out and isinstance(out[-1], Line) and out[-1].length > 0.2:
+            # a corner of 5-60 degrees blended: the previous line cut, the blend, on along
+            big = float(rng.uniform(0.09, 1.0)) * float(rng.choice([-1.0, 1.0]))
+            c, s = math.cos(big), math.sin(big)
+            turned = np.array([c * direction[0] - s * direction[1],
+                               s * direction[0] + c * direction[1], 0.0])
+            d = float(rng.uniform(0.01, 0.1))
+            last = out.pop()
+            out.append(Line(last.start, point - d * direction, last.feed, last.line))
+            out.append(B.line_blend(point, direction, turned, d, feed, len(out)))
+            point = point + d * turned
+        else:
+            end = point + length * turned
+            out.append(Line(point.copy(), end, feed, len(out)))
+            point = end
+        direction = turned
+    return out
+
+
+@needs_kernel
+@pytest.mark.parametrize("seed", range(3))
+def test_trial_runs_are_the_python_codes_runs_bit_for_bit_on_random_chains(seed, monkeypatch):
+    from planner import lookahead as L
+    from planner.limits import Limits
+
+    rng = np.random.default_rng(800 + seed)
+    taken = kicked = 0
+    for trial in range(300):
+        segments = _random_chain(rng, int(rng.integers(1, 9)))
+        limits = Limits(feed=float(rng.uniform(50.0, 300.0)), accel=float(10.0 ** rng.uniform(2, 4)),
+                        jerk=float(10.0 ** rng.uniform(4, 6)), snap=float(10.0 ** rng.uniform(6, 9)))
+        period = float(10.0 ** rng.uniform(-4.0, -2.0))
+        compiled = L.rest_to_rest_time(segments, limits, period)
+        with monkeypatch.context() as m:
+            m.setattr(L, "kernel", None)
+            plain = B._local_time(segments, limits, period, "smooth")
+            units = list(L._units(segments, limits, "smooth", period, False))
+        if compiled is None:  # left to the Python code: only for as many runs as a batch
+            assert len(units) >= L._Queue.BATCH
+            continue
+        taken += 1
+        kicked += any(u.caps.accel < limits.accel * (1.0 - L.MERGE_SHARE) * 1.0000001 and
+                      len(u.run.segments) > 1 for u in units)
+        assert compiled.hex() == plain.hex(), (trial, segments)
+    assert taken == 300 and kicked > 20  # runs that joined with kicks among them
+
+
+def _python_time(segments, limits, period, monkeypatch) -> float:
+    from planner import lookahead as L
+
+    with monkeypatch.context() as m:
+        m.setattr(L, "kernel", None)
+        return B._local_time(segments, limits, period, "smooth")
+
+
+@needs_kernel
+def test_trial_runs_take_blended_chains_as_the_python_code_does(monkeypatch):
+    # windows of what corner blending makes of random chains (line and arc blends, what
+    # they leave of lines and arcs), and a blend whose end curvature misses its arc's by
+    # 1e-6 of it (a curvature jump: SAME_CURVATURE does not take it for none)
+    import copy
+
+    from planner import lookahead as L
+
+    rng = np.random.default_rng(900)
+    machine = api.machine(None)
+    limits, period = machine.limits, 0.001
+    kinds = set()
+    meets = []  # a piece, an arc blend and the arc it meets
+    for trial in range(60):
+        blended = list(B.blend_corners(iter(_random_chain(rng, 12)), limits, period))
+        meets += [blended[i - 1:i + 2] for i in range(1, len(blended) - 1)
+                  if isinstance(blended[i], B.Blend) and isinstance(blended[i + 1], Arc)]
+        for lo in range(0, len(blended) - 1, 2):
+            window = blended[lo:lo + int(rng.integers(1, 7))]
+            kinds.update(type(seg).__name__ for seg in window)
+            compiled = L.rest_to_rest_time(window, limits, period)
+            assert compiled is not None
+            assert compiled.hex() == _python_time(window, limits, period, monkeypatch).hex()
+    assert {"Line", "Blend", "ArcPiece", "Arc"} <= kinds, kinds
+    assert len(meets) > 10
+    split = 0
+    for meet in meets:
+        off = copy.copy(meet[1])
+        off._k_out = off._k_out * (1.0 + 1e-6)
+        window = [meet[0], off, meet[2]]
+        compiled = L.rest_to_rest_time(window, limits, period)
+        assert compiled.hex() == _python_time(window, limits, period, monkeypatch).hex()
+        # where the blend and its arc shared a run, the jump splits them: another time
+        split += compiled != L.rest_to_rest_time(meet, limits, period)
+    assert split > 0

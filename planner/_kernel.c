@@ -8,6 +8,7 @@
  *                                 tol of one of the pieces (lines, arcs, helices)
  *   shape(control)                planner.blend._shape for one degree-7 Bezier curve
  *   fit_windows(...)              planner.arcfit._Fits: arcs through windows of vertices
+ *   longest_in(...)               planner.arcfit._Runs._longest_in: the search over them
  *   chord_deviation(...)          planner.blend._merged's distance of a chain from its chord
  *   reach3, solve3, duration3     planner.transition's reach, _solve and duration for the
  *                                 smooth family (bit for bit)
@@ -757,6 +758,165 @@ done:
     PyMem_Free(scratch);
     for (int k = 0; k < 4; k++)
         PyBuffer_Release(&views[k]);
+    return result;
+}
+
+/* planner.arcfit._Runs._longest_in with the kernel's windows: the doubling, the search
+ * between the longest fitting size and the next failing one, and the ends tried beyond,
+ * with the same sizes and stops. Each window's fit is its own (fit_window), so fitting
+ * only the windows the search reads gives the Python search's floats and choices. */
+typedef struct {
+    const double *points;
+    Py_ssize_t m, start;
+    const FitSpec *spec;
+    double *scratch;
+} Search;
+
+static void
+search_fit(const Search *s, Py_ssize_t size, double out[FIT_OUTPUTS])
+{
+    fit_window(s->points, s->m, s->start, size, s->spec, s->scratch, out);
+}
+
+PyDoc_STRVAR(longest_in_doc,
+"longest_in(points, start, top, p, q, n, centre, budget, max_turn, max_sweep,\n"
+"           max_radius, min_chords, hard, long, beyond) -> (chords, deviation, residual,\n"
+"           sweep, radius, cx, cy) or None\n\n"
+"planner.arcfit._Runs._longest_in: the longest run of at most ``top`` chords from vertex\n"
+"``start`` of points (m, 3) float64 whose arc (fit_windows) lies within ``budget``.");
+
+static PyObject *
+longest_in(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
+{
+    if (nargs != 15) {
+        PyErr_SetString(PyExc_TypeError, "longest_in(points, start, top, p, q, n, centre, "
+                        "budget, max_turn, max_sweep, max_radius, min_chords, hard, long, "
+                        "beyond)");
+        return NULL;
+    }
+    FitSpec spec = {0};
+    Py_ssize_t start = PyLong_AsSsize_t(args[1]), top = PyLong_AsSsize_t(args[2]);
+    if ((start == -1 || top == -1) && PyErr_Occurred())
+        return NULL;
+    if (axis_arg(args[3], &spec.p) < 0 || axis_arg(args[4], &spec.q) < 0 ||
+        axis_arg(args[5], &spec.n) < 0)
+        return NULL;
+    spec.has_centre = args[6] != Py_None;
+    if (spec.has_centre) {
+        double centre[2];
+        if (tuple_floats(args[6], centre, 2) < 0)
+            return NULL;
+        spec.centre_p = centre[0];
+        spec.centre_q = centre[1];
+    }
+    double f[8];
+    for (int k = 0; k < 8; k++) {
+        f[k] = PyFloat_AsDouble(args[7 + k]);
+        if (f[k] == -1.0 && PyErr_Occurred())
+            return NULL;
+    }
+    double budget = f[0], hard = f[5];
+    spec.max_turn = f[1];
+    spec.max_sweep = f[2];
+    spec.max_radius = f[3];
+    Py_ssize_t min_chords = (Py_ssize_t)f[4], long_run = (Py_ssize_t)f[6],
+               beyond = (Py_ssize_t)f[7];
+    Py_buffer view;
+    if (get_buffer(args[0], &view, "d", 8, 0, "points") < 0)
+        return NULL;
+    Py_ssize_t m = items(&view) / 3;
+    if (items(&view) != 3 * m || start < 0 || top < min_chords || min_chords < 1 ||
+        start + top >= m) {
+        PyBuffer_Release(&view);
+        PyErr_SetString(PyExc_ValueError, "longest_in: points (m, 3), and start + top < m");
+        return NULL;
+    }
+    double *scratch = PyMem_Malloc(5 * (top + 1) * sizeof(double));
+    if (scratch == NULL) {
+        PyBuffer_Release(&view);
+        return PyErr_NoMemory();
+    }
+    Search search = {view.buf, m, start, &spec, scratch};
+    double fit[FIT_OUTPUTS], good_fit[FIT_OUTPUTS] = {0};
+    Py_ssize_t sizes[64], count = 0;
+    sizes[count++] = min_chords;
+    while (sizes[count - 1] < top && count < 64)
+        sizes[count] = 2 * sizes[count - 1] < top ? 2 * sizes[count - 1] : top, count++;
+    Py_ssize_t good = -1, bad = -1, misses = 0;
+    /* the doubling: once a size is clearly off, or twice past a fit, longer ones fail too */
+    for (Py_ssize_t k = 0; k < count; k++) {
+        search_fit(&search, sizes[k], fit);
+        double dev = fit[0];
+        if (dev <= budget) {
+            good = sizes[k];
+            memcpy(good_fit, fit, sizeof(fit));
+            bad = -1;
+            misses = 0;
+            continue;
+        }
+        if (bad < 0)
+            bad = sizes[k];
+        misses++;
+        if ((isfinite(dev) && dev > hard * budget) || (good >= 0 && misses >= 2))
+            break;
+    }
+    PyObject *result = NULL;
+    if (good < 0) {
+        result = Py_NewRef(Py_None);
+        goto done;
+    }
+    /* between the longest fitting size and the next failing one, 16 sizes at a time
+     * (np.unique(np.linspace(lo + 1, hi - 1, 16).astype(int)) where more lie between) */
+    Py_ssize_t lo = good, hi = bad > good ? bad : -1;
+    while (hi >= 0 && hi - lo > 1) {
+        Py_ssize_t between[16], n = 0;
+        if (hi - lo - 1 <= 16) {
+            for (Py_ssize_t v = lo + 1; v < hi; v++)
+                between[n++] = v;
+        }
+        else {
+            double first = (double)(lo + 1), last = (double)(hi - 1);
+            double step = (last - first) / 15.0;
+            for (int i = 0; i < 16; i++) {
+                Py_ssize_t v = (Py_ssize_t)(i == 15 ? last : (double)i * step + first);
+                if (n == 0 || v != between[n - 1])
+                    between[n++] = v;
+            }
+        }
+        Py_ssize_t passing = -1;
+        double passing_fit[FIT_OUTPUTS] = {0};
+        for (Py_ssize_t k = 0; k < n; k++) {
+            search_fit(&search, between[k], fit);
+            if (fit[0] <= budget) {
+                passing = k;
+                memcpy(passing_fit, fit, sizeof(fit));
+            }
+        }
+        if (passing < 0) {
+            hi = between[0];
+            continue;
+        }
+        lo = good = between[passing];
+        memcpy(good_fit, passing_fit, sizeof(fit));
+        if (passing + 1 < n)
+            hi = between[passing + 1];
+    }
+    /* one noisy vertex can end a long run early: the next few ends too */
+    if (lo >= long_run && lo + 2 <= top) {
+        Py_ssize_t end = lo + beyond < top ? lo + beyond : top;
+        for (Py_ssize_t v = lo + 2; v <= end; v++) {
+            search_fit(&search, v, fit);
+            if (fit[0] <= budget) {
+                good = v;
+                memcpy(good_fit, fit, sizeof(fit));
+            }
+        }
+    }
+    result = Py_BuildValue("(ndddddd)", good, good_fit[0], good_fit[1], good_fit[2],
+                           good_fit[3], good_fit[4], good_fit[5]);
+done:
+    PyMem_Free(scratch);
+    PyBuffer_Release(&view);
     return result;
 }
 
@@ -2272,6 +2432,7 @@ static PyMethodDef methods[] = {
     {"within", (PyCFunction)(void (*)(void))within, METH_FASTCALL, within_doc},
     {"shape", (PyCFunction)shape, METH_O, shape_doc},
     {"fit_windows", (PyCFunction)(void (*)(void))fit_windows, METH_FASTCALL, fit_windows_doc},
+    {"longest_in", (PyCFunction)(void (*)(void))longest_in, METH_FASTCALL, longest_in_doc},
     {"reach3", (PyCFunction)(void (*)(void))reach3, METH_FASTCALL, reach3_doc},
     {"solve3", (PyCFunction)(void (*)(void))solve3, METH_FASTCALL, solve3_doc},
     {"duration3", (PyCFunction)(void (*)(void))duration3, METH_FASTCALL, duration3_doc},

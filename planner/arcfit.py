@@ -335,6 +335,7 @@ class _Runs:
 
     def __init__(self, points: np.ndarray, budget: float):
         self.points, self.budget = points, budget
+        self.contiguous = np.ascontiguousarray(points, dtype=float)
         count = len(points) - 1  # chords
         self.stretch = {}
         if count < MIN_CHORDS:
@@ -449,6 +450,28 @@ class _Runs:
 
     def _longest_in(self, start: int, top: int, plane: int,
                     centre: np.ndarray | None = None) -> tuple[int, Fit] | None:
+        """The longest run of at most ``top`` chords from ``start`` that fits in ``plane``
+        (with ``centre``: leaving along the tangent of a circle about it): the doubling,
+        then the sizes between, then a few ends beyond. The compiled kernel's
+        ``longest_in`` where it is there: the same search, fitting only the windows it
+        reads (each window's fit there is its own)."""
+        if kernel is not None:
+            p, q, n = PLANES[plane]
+            found = kernel.longest_in(
+                self.contiguous, start, top, p, q, n,
+                None if centre is None else (float(centre[p]), float(centre[q])), self.budget,
+                MAX_TURN, MAX_SWEEP, MAX_RADIUS, MIN_CHORDS, _HARD, _LONG, _BEYOND)
+            if found is None:
+                return None
+            chords, deviation, residual, sweep, radius, cx, cy = found
+            center = np.array(self.points[start], dtype=float)
+            center[p], center[q] = cx, cy
+            return chords, Fit(center, sweep, radius, deviation, residual)
+        return self._search(start, top, plane, centre)
+
+    def _search(self, start: int, top: int, plane: int,
+                centre: np.ndarray | None = None) -> tuple[int, Fit] | None:
+        """``_longest_in`` in Python, its windows fitted in batches (``_batch``)."""
         budget = self.budget
         sizes = [MIN_CHORDS]
         while sizes[-1] < top:

@@ -89,10 +89,28 @@ def end_tangent(seg: Line | Arc, at_end: bool) -> np.ndarray:
             _DIRECTIONS.clear()
         _DIRECTIONS[id(seg)] = (seg, direction)
         return direction
+    if isinstance(seg, Arc):
+        return _arc_tangent(seg, at_end)
     own = getattr(seg, "end_tangent", None)
-    if own is not None and not isinstance(seg, Arc):
+    if own is not None:
         return own(at_end)
     return seg.tangent(np.array([seg.length if at_end else 0.0]))[0]
+
+
+def _arc_tangent(arc: Arc, at_end: bool) -> np.ndarray:
+    """``arc.tangent`` at its start or end, in scalars: the same operations in the same
+    order (numpy's sin and cos of float64 are the C library's, which ``math`` calls)."""
+    p, q, n = arc.axes
+    start, center = arc.start, arc.center
+    L = arc.length
+    u = ((L if at_end else 0.0) / L) if L > 0 else 0.0
+    theta = math.atan2(start[q] - center[q], start[p] - center[p]) + arc.sweep * u
+    rw = arc.radius * arc.sweep
+    out = np.empty(3)
+    out[p] = -rw * math.sin(theta)
+    out[q] = rw * math.cos(theta)
+    out[n] = arc.rise
+    return out / L if L > 0 else out * 0.0
 
 
 # The directions of the last lines asked for, by id; each entry holds its line, so a

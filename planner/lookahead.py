@@ -547,12 +547,21 @@ def _trial_piece(seg, limits: Limits) -> tuple | None:
     if length < MIN_LENGTH:
         return ()
     caps = segment_limits(seg, limits)
-    line = isinstance(seg, Line)
-    return (length, caps.feed, caps.accel, caps.jerk, caps.snap, float(seg.exact_stop),
-            float(seg.__class__ is Blend), float(line),
-            *end_tangent(seg, False).tolist(), *end_tangent(seg, True).tolist(),
-            *curvature_vector(seg, False).tolist(), *curvature_vector(seg, True).tolist(),
-            *third_vector(seg, False).tolist(), *third_vector(seg, True).tolist())
+    head = (length, caps.feed, caps.accel, caps.jerk, caps.snap, float(seg.exact_stop))
+    if isinstance(seg, Line):  # one direction, no curvature, no third derivative
+        direction = end_tangent(seg, True).tolist()
+        return (*head, 0.0, 1.0, *direction, *direction, *_NO_BEND)
+    if seg.__class__ is Blend:  # its ends' (no third derivative: ``third_vector``)
+        return (*head, 1.0, 0.0, *seg.end_tangent(False).tolist(),
+                *seg.end_tangent(True).tolist(), *seg.curvature_vector(False).tolist(),
+                *seg.curvature_vector(True).tolist(), *_NO_BEND[:6])
+    return (*head, 0.0, 0.0, *end_tangent(seg, False).tolist(),
+            *end_tangent(seg, True).tolist(), *curvature_vector(seg, False).tolist(),
+            *curvature_vector(seg, True).tolist(), *third_vector(seg, False).tolist(),
+            *third_vector(seg, True).tolist())
+
+
+_NO_BEND = (0.0,) * 12  # zero curvature vectors and third derivatives at both ends
 
 
 # ``_trial_piece`` of the last segments by id; each entry holds its segment and limits.

@@ -812,3 +812,41 @@ def test_trial_runs_take_blended_chains_as_the_python_code_does(monkeypatch):
         # where the blend and its arc shared a run, the jump splits them: another time
         split += compiled != L.rest_to_rest_time(meet, limits, period)
     assert split > 0
+
+
+@needs_kernel
+@pytest.mark.parametrize("seed", range(3))
+def test_longest_in_is_the_python_search_over_the_kernels_windows(seed):
+    # the kernel's search against ``_Runs._search`` (batches of the kernel's windows):
+    # the same run and fit, bit for bit, on noisy circles, helices, straight runs and
+    # zig-zags, from the bisector and from a given centre
+    rng = np.random.default_rng(1000 + seed)
+    found = between = beyond = centred = 0
+    for trial in range(120):
+        kind = ("circle", "helix", "wide", "straight", "zigzag")[trial % 5]
+        plane = (17, 18, 19)[int(rng.integers(3))]
+        points, centre = _vertices(rng, kind, plane, int(rng.integers(8, 400)))
+        budget = float(10.0 ** rng.uniform(-4.0, -1.0)) * float(np.ptp(points))
+        runs = arcfit._Runs(points, budget)
+        for start in rng.integers(0, len(points) - arcfit.MIN_CHORDS - 1, 4).tolist():
+            top = int(rng.integers(arcfit.MIN_CHORDS, len(points) - start))
+            with_centre = centre if trial % 3 == 0 else None
+            compiled = runs._longest_in(start, top, plane, with_centre)
+            plain = runs._search(start, top, plane, with_centre)
+            assert (compiled is None) == (plain is None), (trial, start, top)
+            if plain is None:
+                continue
+            (chords, fit), (want_chords, want) = compiled, plain
+            assert chords == want_chords
+            assert fit.center.tobytes() == want.center.tobytes()
+            assert [x.hex() for x in (fit.sweep, fit.radius, fit.deviation, fit.residual)] == \
+                [x.hex() for x in (want.sweep, want.radius, want.deviation, want.residual)]
+            found += 1
+            between += chords & (chords - 1) != 0  # not a size of the doubling
+            beyond += chords >= arcfit._LONG
+            centred += with_centre is not None
+    assert found > 100 and between > 30 and beyond > 10 and centred > 10, \
+        (found, between, beyond, centred)
+    with pytest.raises(ValueError, match=r"start \+ top < m"):
+        K.kernel.longest_in(np.zeros((6, 3)), 0, 9, 0, 1, 2, None, 1e-3, 0.3, math.pi, 1e4,
+                            4, 4.0, 32, 8)

@@ -14,6 +14,7 @@
   no rotary axis is empty without looking at their rates.
 * ``build_profile``'s buffer (five slices through ``fromiter``) is the one of the list it
   sliced before; the rest-to-rest snap's ``Caps`` is ``dataclasses.replace``'s.
+* ``end_tangent`` of an arc (scalars) is ``Arc.tangent`` at its ends (numpy), bit for bit.
 """
 
 from __future__ import annotations
@@ -234,3 +235,29 @@ def test_the_rest_to_rest_snap_caps_are_dataclasses_replace():
         c = Caps(*(10.0 ** rnd.uniform(-1, 7) for _ in range(4)))
         snap = rnd.choice([0.0, -0.0, 10.0 ** rnd.uniform(3, 8)])
         assert repr(Caps(c.feed, c.accel, c.jerk, snap)) == repr(dataclasses.replace(c, snap=snap))
+
+
+def test_arc_end_tangents_are_arc_tangent_bit_for_bit():
+    from gcode.segments import PLANES, Arc
+
+    rng = np.random.default_rng(12)
+    kinds = set()
+    for k in range(3000):
+        plane = (17, 18, 19)[k % 3]
+        p, q, n = PLANES[plane]
+        centre = rng.uniform(-300.0, 300.0, 3)
+        r, a0 = 10.0 ** rng.uniform(-2.0, 3.0), rng.uniform(-4.0, 4.0)
+        sweep = rng.uniform(-7.0, 7.0) if rng.random() > 0.1 else 0.0
+        start, end = centre.copy(), centre.copy()
+        start[p] += r * math.cos(a0)
+        start[q] += r * math.sin(a0)
+        grow = 1.0 + 1e-3 * (rng.random() < 0.25)  # a spiral now and then
+        end[p] += r * grow * math.cos(a0 + sweep)
+        end[q] += r * grow * math.sin(a0 + sweep)
+        end[n] += rng.uniform(-1.0, 1.0) * (rng.random() < 0.5)  # and helices
+        arc = Arc(start, end, centre, plane, sweep, 100.0, 1)
+        for at_end in (False, True):
+            want = arc.tangent(np.array([arc.length if at_end else 0.0]))[0]
+            assert junction.end_tangent(arc, at_end).tobytes() == want.tobytes()
+        kinds.add((sweep == 0.0, grow > 1.0, end[n] != start[n]))
+    assert len(kinds) == 8

@@ -364,14 +364,20 @@ class Blend:
         self.feed, self.line, self.rapid, self.blend_tol = feed, line, rapid, blend_tol
         self.start = self.control[0].copy()
         self.end = self.control[-1].copy()
-        self._derivs = _derivative_controls(self.control)
-        self.length = _curve_length(self._derivs[0]) if length is None else length
+        self.length = _curve_length(7.0 * (self.control[1:] - self.control[:-1])) \
+            if length is None else length  # ``_derivative_controls``' first
         if shape is None:
             shape = _shape(self._derivs)
         self.max_curvature, self.max_curvature_rate = float(shape[0]), float(shape[1])
         self.max_third, self.max_fourth = float(shape[2]), float(shape[3])
         self._caps = None
         self._table = None
+
+    @functools.cached_property
+    def _derivs(self) -> list[np.ndarray]:
+        """The Bezier control points of the first four derivatives in u (asked for by the
+        numpy arc table and the geometry below, not by the compiled kernel's table)."""
+        return _derivative_controls(self.control)
 
     # -- geometry in the parameter u ------------------------------------------------------
     def _eval(self, u: np.ndarray, order: int = 0) -> np.ndarray:

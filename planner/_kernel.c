@@ -21,6 +21,7 @@
  *                                 without axis limits (bit for bit)
  *   arc_table(control, length, out)  planner.blend.Blend._arc_table: a blend's arc-length
  *                                 table (its bases set once by arc_table_bases)
+ *   blend_points(...)             planner.trajectory._blend_points: sampled blends
  *
  * Each follows its twin's formulas in the same order, in double precision without fused
  * multiply-adds, so the two agree to rounding (numpy's sums, matrix products and
@@ -2156,6 +2157,115 @@ varying_feed(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
     return PyFloat_FromDouble(vc);
 }
 
+/* ------------------------------------------------------------------ blend points */
+
+/* planner.blend.hermite_inverse for one arc length s in interval k of a table of
+ * ``table`` intervals: numpy's elementwise operations in their order. */
+static double
+hermite_u(double s, Py_ssize_t k, double s0, double s1, double d0, double d1, Py_ssize_t table,
+          double e0, double e1)
+{
+    double h = 1.0 / (double)table;
+    double m0 = d0 * h, m1 = d1 * h, n0 = e0 * (h * h), n1 = e1 * (h * h);
+    double width = s1 - s0;
+    double c2 = 0.5 * n0;
+    double c3 = 10.0 * width - 6.0 * m0 - 4.0 * m1 - 1.5 * n0 + 0.5 * n1;
+    double c4 = -15.0 * width + 8.0 * m0 + 7.0 * m1 + 1.5 * n0 - n1;
+    double c5 = 6.0 * width - 3.0 * m0 - 3.0 * m1 - 0.5 * n0 + 0.5 * n1;
+    double x = width > 0.0 ? (s - s0) / width : 0.0;
+    for (int i = 0; i < 4; i++) {
+        double f = s0 + x * (m0 + x * (c2 + x * (c3 + x * (c4 + x * c5)))) - s;
+        double slope = m0 + x * (2.0 * c2 + x * (3.0 * c3 + x * (4.0 * c4 + 5.0 * x * c5)));
+        x = clip(x - (slope > 0.0 ? f / slope : 0.0), 0.0, 1.0);
+    }
+    return ((double)k + x) * h;
+}
+
+PyDoc_STRVAR(blend_points_doc,
+"blend_points(controls, tables, lengths, which, s, out)\n\n"
+"planner.trajectory._blend_points: row r of ``out`` (n, 3) float64 is blend which[r] at\n"
+"arc length s[r]: its arc-length table (``tables`` (B, 3, e): s, ds/du, d2s/du2 at the\n"
+"edges) inverted as Blend.parameter does, then its degree-7 curve ``controls`` (B, 8, 3)\n"
+"there; the ends themselves at s <= 0 and s >= lengths[which[r]].");
+
+static PyObject *
+blend_points(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
+{
+    if (nargs != 6) {
+        PyErr_SetString(PyExc_TypeError, "blend_points(controls, tables, lengths, which, s, out)");
+        return NULL;
+    }
+    Py_buffer views[6];
+    const char *formats[6] = {"d", "d", "d", "lq", "d", "d"};
+    const char *names[6] = {"controls", "tables", "lengths", "which", "s", "out"};
+    int held = 0;
+    PyObject *result = NULL;
+    for (; held < 6; held++)
+        if (get_buffer(args[held], &views[held], formats[held], 8, held == 5, names[held]) < 0)
+            goto done;
+    Py_ssize_t blends = items(&views[2]), rows = items(&views[4]);
+    Py_ssize_t edges = blends ? items(&views[1]) / (3 * blends) : 0;
+    if (items(&views[0]) != 24 * blends || items(&views[1]) != 3 * edges * blends ||
+        (blends && edges < 2) || items(&views[3]) != rows || items(&views[5]) != 3 * rows) {
+        PyErr_SetString(PyExc_ValueError, "blend_points: controls (B, 8, 3), tables (B, 3, e), "
+                        "lengths (B,), which and s (n,), out (n, 3)");
+        goto done;
+    }
+    const double *controls = views[0].buf, *tables = views[1].buf, *lengths = views[2].buf,
+                 *s = views[4].buf;
+    const int64_t *which = views[3].buf;
+    double *out = views[5].buf;
+    for (Py_ssize_t r = 0; r < rows; r++) {
+        if (which[r] < 0 || which[r] >= blends) {
+            PyErr_SetString(PyExc_ValueError, "blend_points: which holds indices of the blends");
+            goto done;
+        }
+    }
+    Py_ssize_t table = edges - 1;
+    for (Py_ssize_t r = 0; r < rows; r++) {
+        Py_ssize_t b = (Py_ssize_t)which[r];
+        const double *control = controls + 24 * b, *grid = tables + 3 * edges * b;
+        const double *slope = grid + edges, *bend = grid + 2 * edges;
+        double L = lengths[b], sr = s[r];
+        if (sr >= L) { /* the ends themselves */
+            memcpy(out + 3 * r, control + 21, 3 * sizeof(double));
+            if (!(sr <= 0.0))
+                continue;
+        }
+        if (sr <= 0.0) {
+            memcpy(out + 3 * r, control, 3 * sizeof(double));
+            continue;
+        }
+        double sq = clip(sr, 0.0, L);
+        /* searchsorted(grid, sq, side="right") - 1, clipped to an interval */
+        Py_ssize_t lo = 0, hi = edges;
+        while (lo < hi) {
+            Py_ssize_t mid = (lo + hi) / 2;
+            if (grid[mid] <= sq)
+                lo = mid + 1;
+            else
+                hi = mid;
+        }
+        Py_ssize_t k = lo - 1 < 0 ? 0 : (lo - 1 > table - 1 ? table - 1 : lo - 1);
+        double u = hermite_u(sq, k, grid[k], grid[k + 1], slope[k], slope[k + 1], table,
+                             bend[k], bend[k + 1]);
+        double basis[8], v = 1.0 - u;
+        for (int i = 0; i < 8; i++)
+            basis[i] = binomial[7][i] * pow(u, (double)i) * pow(v, (double)(7 - i));
+        for (int c = 0; c < 3; c++) { /* numpy's matrix product (OpenBLAS): fused, in order */
+            double sum = 0.0;
+            for (int i = 0; i < 8; i++)
+                sum = fma(basis[i], control[3 * i + c], sum);
+            out[3 * r + c] = sum;
+        }
+    }
+    result = Py_NewRef(Py_None);
+done:
+    for (int i = 0; i < held; i++)
+        PyBuffer_Release(&views[i]);
+    return result;
+}
+
 /* ------------------------------------------------------------------ helix caps */
 
 /* planner.caps.path_caps of a curve of curvature k > 0 and torsion t under the path's
@@ -2445,6 +2555,8 @@ static PyMethodDef methods[] = {
      arc_table_bases_doc},
     {"arc_table", (PyCFunction)(void (*)(void))arc_table, METH_FASTCALL, arc_table_doc},
     {"helix_caps", (PyCFunction)(void (*)(void))helix_caps, METH_FASTCALL, helix_caps_doc},
+    {"blend_points", (PyCFunction)(void (*)(void))blend_points, METH_FASTCALL,
+     blend_points_doc},
     {"trial_constants", (PyCFunction)(void (*)(void))trial_constants, METH_FASTCALL,
      trial_constants_doc},
     {"trial_runs", (PyCFunction)(void (*)(void))trial_runs, METH_FASTCALL, trial_runs_doc},

@@ -417,7 +417,16 @@ class Blend:
 
     # -- the segment interface -------------------------------------------------------------
     def point(self, s: np.ndarray) -> np.ndarray:
+        """Positions at arc lengths ``s``; the compiled kernel's ``blend_points`` where it
+        is there, as the sampler's batched blends take them (the same floats)."""
         s = np.asarray(s, dtype=float)
+        if kernel is not None:
+            out = np.empty((s.size, 3))
+            kernel.blend_points(np.ascontiguousarray(self.control)[None],
+                                np.array(self._arc_table())[None],
+                                np.array([self.length]), np.zeros(s.size, dtype=np.int64),
+                                np.ascontiguousarray(s.ravel()), out)
+            return out.reshape(s.shape + (3,))
         out = self._eval(self.parameter(s.ravel())).reshape(s.shape + (3,))
         out[s >= self.length] = self.end
         out[s <= 0.0] = self.start

@@ -23,6 +23,7 @@ from gcode.segments import Arc, Dwell, Line
 from . import _kept, plan_profile
 from .blend import DEFAULT_BLEND_TOL, Blend, hermite_inverse
 from .caps import Caps
+from .kernel import kernel
 from .limits import DEFAULT_CHORD_TOL, DEFAULT_PERIOD, Limits
 from .lookahead import lookahead
 from .path import Run
@@ -459,8 +460,19 @@ def _blend_points(blends: list[Blend], which: np.ndarray, s: np.ndarray,
 
     The same operations as ``Blend.parameter`` and ``Blend.point`` row for row (the arc
     length table gathered per row), so the values are identical; only the final product
-    with the control points is made per blend, as ``Blend._eval`` makes it.
+    with the control points is made per blend, as ``Blend._eval`` makes it. The compiled
+    kernel's ``blend_points`` where it is there: the same operations per row, the product
+    with the control points summed in order (numpy's matrix product may round it
+    otherwise: the two agree to rounding).
     """
+    if kernel is not None:
+        out = np.empty((len(s), 3))
+        kernel.blend_points(np.array([b.control for b in blends]),
+                            np.array([b._arc_table() for b in blends]),
+                            np.array([b.length for b in blends]),
+                            np.ascontiguousarray(which, dtype=np.int64),
+                            np.ascontiguousarray(s, dtype=float), out)
+        return out
     tables = [b._arc_table() for b in blends]
     grids = np.stack([grid for grid, _, _ in tables])
     slopes = np.stack([slope for _, slope, _ in tables])

@@ -850,3 +850,46 @@ def test_longest_in_is_the_python_search_over_the_kernels_windows(seed):
     with pytest.raises(ValueError, match=r"start \+ top < m"):
         K.kernel.longest_in(np.zeros((6, 3)), 0, 9, 0, 1, 2, None, 1e-3, 0.3, math.pi, 1e4,
                             4, 4.0, 32, 8)
+
+
+@needs_kernel
+def test_blend_points_are_numpys_to_rounding_and_blend_point_itself(monkeypatch):
+    from planner import trajectory as T
+
+    rng = np.random.default_rng(1100)
+    blends = []
+    for trial in range(200):
+        if trial % 2:
+            a, b, d, _ = _corner(rng, trial)
+            control = B._arc_controls(a, b, d)
+            blends.append(B.Blend(control, a.end, (np.zeros(3),) * 4, (), 10.0, 1,
+                                  shape=B._curve_shape(control)))
+        else:
+            t_in, t_out = rng.normal(size=3), rng.normal(size=3)
+            blends.append(B.line_blend(rng.uniform(-300.0, 300.0, 3), t_in / np.linalg.norm(t_in),
+                                       t_out / np.linalg.norm(t_out),
+                                       float(10.0 ** rng.uniform(-3.0, 0.0)), 100.0, 1))
+    counts = rng.integers(1, 30, len(blends))
+    which = np.repeat(np.arange(len(blends)), counts)
+    # inside, at and beyond both ends
+    s = np.concatenate([np.sort(rng.uniform(-0.1, 1.1, c)) * b.length for c, b in zip(counts, blends)])
+    s[::7] = 0.0
+    compiled = T._blend_points(blends, which, s, counts)
+    with monkeypatch.context() as m:
+        m.setattr(T, "kernel", None)
+        m.setattr(B, "kernel", None)
+        plain = T._blend_points(blends, which, s, counts)
+        plain_point = np.concatenate([b.point(s[which == i]) for i, b in enumerate(blends)])
+    assert np.array_equal(plain, plain_point)  # numpy's batch is Blend.point (numpy's)
+    # numpy's power and matrix product round their own way: an ulp of the coordinates
+    scale = np.abs(plain).max(axis=1, keepdims=True) + 1.0
+    assert np.all(np.abs(compiled - plain) <= 4e-16 * scale)
+    # the kernel's Blend.point is the kernel's batch, bit for bit, the ends exact
+    point = np.concatenate([b.point(s[which == i]) for i, b in enumerate(blends)])
+    assert np.array_equal(compiled, point)
+    ends = np.array([b.end for b in blends])[which][s >= np.array([b.length for b in blends])[which]]
+    assert np.array_equal(compiled[s >= np.array([b.length for b in blends])[which]], ends)
+    assert np.array_equal(compiled[s <= 0.0], np.array([b.start for b in blends])[which][s <= 0.0])
+    with pytest.raises(ValueError, match="which holds indices of the blends"):
+        K.kernel.blend_points(np.zeros((1, 8, 3)), np.zeros((1, 3, 129)), np.ones(1),
+                              np.array([1]), np.zeros(1), np.empty((1, 3)))

@@ -371,7 +371,7 @@ class Blend:
         self.max_curvature, self.max_curvature_rate = float(shape[0]), float(shape[1])
         self.max_third, self.max_fourth = float(shape[2]), float(shape[3])
         self._caps = None
-        self._table = None
+        self._table = self._rows = None
 
     @functools.cached_property
     def _derivs(self) -> list[np.ndarray]:
@@ -391,7 +391,7 @@ class Blend:
         if self._table is None and kernel is not None:
             out = np.empty((3, _TABLE + 1))
             kernel.arc_table(self.control, self.length, out)
-            self._table = (out[0], out[1], out[2])
+            self._table, self._rows = (out[0], out[1], out[2]), out
         if self._table is None:
             speed = np.linalg.norm(_NODE_BASIS @ self._derivs[0], axis=1)
             pieces = (speed * _NODE_WEIGHTS).reshape(_TABLE, -1).sum(axis=1)
@@ -404,6 +404,12 @@ class Blend:
                              where=slope > 0)
             self._table = (s_grid, slope, bend)
         return self._table
+
+    def _arc_rows(self) -> np.ndarray:
+        """``_arc_table`` as one (3, ``_TABLE`` + 1) array."""
+        if self._rows is None:
+            self._rows = np.stack(self._arc_table())
+        return self._rows
 
     def parameter(self, s: np.ndarray) -> np.ndarray:
         """u(s): the quintic Hermite interpolant of s(u) through the table (exact arc
@@ -423,7 +429,7 @@ class Blend:
         if kernel is not None:
             out = np.empty((s.size, 3))
             kernel.blend_points(np.ascontiguousarray(self.control)[None],
-                                np.array(self._arc_table())[None],
+                                self._arc_rows()[None],
                                 np.array([self.length]), np.zeros(s.size, dtype=np.int64),
                                 np.ascontiguousarray(s.ravel()), out)
             return out.reshape(s.shape + (3,))

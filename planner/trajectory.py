@@ -467,9 +467,10 @@ def _blend_points(blends: list[Blend], which: np.ndarray, s: np.ndarray,
     """
     if kernel is not None:
         out = np.empty((len(s), 3))
-        kernel.blend_points(np.array([b.control for b in blends]),
-                            np.array([b._arc_table() for b in blends]),
-                            np.array([b.length for b in blends]),
+        kernel.blend_points(np.stack([b.control for b in blends]),
+                            np.stack([b._arc_rows() for b in blends]),
+                            np.fromiter((b.length for b in blends), dtype=float,
+                                        count=len(blends)),
                             np.ascontiguousarray(which, dtype=np.int64),
                             np.ascontiguousarray(s, dtype=float), out)
         return out

@@ -619,7 +619,7 @@ def test_chord_deviation_is_numpys_to_rounding_on_random_chains():
 
 def _numpy_arc_table(blend: B.Blend, monkeypatch) -> tuple:
     monkeypatch.setattr(B, "kernel", None)
-    blend._table = None
+    blend._table = blend._rows = None
     table = blend._arc_table()
     monkeypatch.undo()
     return table

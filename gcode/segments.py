@@ -147,7 +147,8 @@ class Line(_Rotary):
     def length(self) -> float:
         length = self._length
         if length is None:
-            length = float(np.linalg.norm(self.end - self.start))
+            d = self.end - self.start
+            length = math.sqrt(float(d.dot(d)))  # np.linalg.norm's floats, without its dispatch
             if length < XYZ_MOVES and (self.rotary is not None or self.extrude is not None):
                 length = _still_length(self.rotary, self.extrude)
             self._length = length

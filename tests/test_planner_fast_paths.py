@@ -1,6 +1,7 @@
 """The planner's shortcuts give the very floats of the plain code they replace.
 
-* ``junction._norm``: ``float(np.linalg.norm(v))`` of a 3-vector, bit for bit.
+* ``junction._norm``: ``float(np.linalg.norm(v))`` of a 3-vector, bit for bit (and
+  ``Line.length`` the same way).
 * ``caps._varying``: the room with its constant products hoisted, against the inline
   formula it replaced (kept here as the reference).
 * ``blend._duration``: ``plan_profile(...).duration``, looked up when repeated; a signed
@@ -41,6 +42,10 @@ def test_norm_is_numpy_norm_bit_for_bit():
     for v in vectors:
         want = float(np.linalg.norm(v))
         assert junction._norm(v) == want
+        # and a line's length, worked out the same way
+        start = rng.uniform(-500.0, 500.0, 3)
+        line = gcode.segments.Line(start, start + v, 100.0, 1)
+        assert line.length == float(np.linalg.norm(line.end - line.start))
 
 
 def _plain_room(k, k_s, A, J, share_j, v):

@@ -4,12 +4,17 @@ pyproject.toml), unless ``JOUNCE_KERNEL=numpy`` asks for the numpy code alone.
 What lives here: the choice, and ``piece``, the tuple ``_kernel.within`` reads for a piece
 of programmed path. What does not: the numeric functions (each in the module of its Python
 or numpy twin, which calls the kernel where it is there: ``planner.blend._within``,
-``_shape``, ``_chord_deviation`` and ``_local_time``, ``planner.arcfit._Fits``,
-``planner.transition.reach`` and ``_solve``, ``planner.smooth.duration``,
-``planner.caps._varying_caps``).
+``_shape``, ``_chord_deviation``, ``Blend._arc_table`` and ``Blend.point``,
+``planner.arcfit._Fits`` and ``_Runs._longest_in``, ``planner.transition.reach`` and
+``_solve``, ``planner.smooth.duration``, ``planner.caps._varying_caps`` and
+``_path_caps``, ``planner.lookahead.rest_to_rest_time`` (corner blending's trial runs,
+their runs and junctions included), ``planner.trajectory._blend_points``). The CSV text
+has its own extension, ``cli/_csvtext.c`` (``cli.output``), which ``JOUNCE_KERNEL=numpy``
+turns off too.
 
-The scalar ones (feed changes, trial runs, curve caps) give the Python code's very floats.
-The geometric ones follow numpy's formulas in the same order and agree to rounding;
+The scalar ones (feed changes, trial runs, curve and helix caps) give the Python code's
+very floats. The geometric ones follow numpy's formulas in the same order and agree to
+rounding;
 where a program's plan hangs on a comparison at the last bit (a fit exactly at its
 budget, a blend exactly at its tolerance), the two can choose differently. A curvature
 jump of rounding size, where a blend meets what it leaves of an arc, was one such place

@@ -241,9 +241,14 @@ def _curve_length(first: np.ndarray) -> float:
 
 
 def _line_controls(corner, t_in, t_out, d: float) -> np.ndarray:
-    a = np.array([-1.0, -0.75, -0.5, -0.25, 0.0, 0.0, 0.0, 0.0]) * d
-    b = np.array([0.0, 0.0, 0.0, 0.0, 0.25, 0.5, 0.75, 1.0]) * d
-    return corner + a[:, None] * t_in + b[:, None] * t_out
+    a = _IN_SHARES * d
+    b = _OUT_SHARES * d
+    return corner + a * t_in + b * t_out
+
+
+# The control points of a line blend along each leg, in units of d (columns).
+_IN_SHARES = np.array([-1.0, -0.75, -0.5, -0.25, 0.0, 0.0, 0.0, 0.0])[:, None]
+_OUT_SHARES = np.array([0.0, 0.0, 0.0, 0.0, 0.25, 0.5, 0.75, 1.0])[:, None]
 
 
 def _compute_line_shape_table(count: int = 1024) -> np.ndarray:

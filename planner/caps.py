@@ -572,24 +572,10 @@ def _varying_caps(feed: float, k: float, k_s: float, limits: Limits, share_a: fl
 @functools.lru_cache(maxsize=8)
 def reserved(limits: Limits, share: float = KINK_SNAP_SHARE) -> Limits:
     """``limits`` with the path's and the X, Y, Z axes' snap limits lowered to
-    (1 - ``share``) of themselves (module docstring); rotary axes unchanged. The last
-    few are kept (every segment's caps ask for them)."""
-    key = (id(limits), share)
-    kept = _RESERVED.get(key)
-    if kept is not None and kept[0] is limits:
-        return kept[1]
+    (1 - ``share``) of themselves (module docstring); rotary axes unchanged."""
     keep = 1.0 - share
     axes = tuple(replace(axis, snap=axis.snap * keep) for axis in limits.axes)
-    out = replace(limits, snap=limits.snap * keep, axes=axes)
-    if len(_RESERVED) >= 8:
-        _RESERVED.clear()
-    _RESERVED[key] = (limits, out)
-    return out
-
-
-# ``reserved``'s last results by (id(limits), share); each entry holds its limits, so a
-# reused id is seen.
-_RESERVED: dict[tuple, tuple] = {}
+    return replace(limits, snap=limits.snap * keep, axes=axes)
 
 
 def rest_snap(segment, limits: Limits) -> float | None:

@@ -395,7 +395,7 @@ class Blend:
         The compiled kernel's ``arc_table`` where it is there (the same sums, to rounding)."""
         if self._table is None and kernel is not None:
             out = np.empty((3, _TABLE + 1))
-            kernel.arc_table(self.control, self.length, out)
+            kernel.arc_table(np.ascontiguousarray(self.control), self.length, out)
             self._table, self._rows = (out[0], out[1], out[2]), out
         if self._table is None:
             speed = np.linalg.norm(_NODE_BASIS @ self._derivs[0], axis=1)

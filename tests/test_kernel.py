@@ -648,6 +648,12 @@ def test_arc_table_is_numpys_to_rounding_on_random_blends(monkeypatch):
     grid, slope, bend = blend._arc_table()
     assert slope[0] == 0.0 and bend[0] == 0.0 and slope[-1] > 0.0
     np.testing.assert_allclose(grid, _numpy_arc_table(blend, monkeypatch)[0], rtol=1e-13)
+    # control points that are not C-contiguous (a transposed copy) give the same table
+    strided = B.Blend(np.asfortranarray(control), control[3], (np.zeros(3),) * 4, (), 10.0, 1,
+                      shape=(1, 1, 1, 1))
+    assert not strided.control.flags["C_CONTIGUOUS"]
+    assert all(np.array_equal(a, b) for a, b in zip(strided._arc_table(), (grid, slope, bend)))
+    assert np.array_equal(strided.point(np.array([0.5])), blend.point(np.array([0.5])))
     with pytest.raises(ValueError, match=r"expected control \(8, 3\) and out \(3, 129\)"):
         K.kernel.arc_table(np.zeros((7, 3)), 1.0, np.empty((3, 129)))
     with pytest.raises(TypeError, match="contiguous array of 'd'"):

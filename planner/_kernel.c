@@ -662,6 +662,27 @@ axis_arg(PyObject *obj, int *axis)
     return 0;
 }
 
+/* A plane's axes p, q, n and the ``centre`` (cp, cq) or None at args[0..3] into spec. */
+static int
+read_plane(PyObject *const *args, FitSpec *spec)
+{
+    if (axis_arg(args[0], &spec->p) < 0 || axis_arg(args[1], &spec->q) < 0 ||
+        axis_arg(args[2], &spec->n) < 0)
+        return -1;
+    spec->has_centre = args[3] != Py_None;
+    if (spec->has_centre) {
+        double centre[2];
+        if (tuple_floats(args[3], centre, 2) < 0)
+            return -1;
+        spec->centre_p = centre[0];
+        spec->centre_q = centre[1];
+    }
+    return 0;
+}
+
+static int floats(PyObject *const *args, Py_ssize_t nargs, Py_ssize_t want, double *out,
+                  const char *usage);
+
 PyDoc_STRVAR(fit_windows_doc,
 "fit_windows(points, starts, sizes, p, q, n, centre, max_turn, max_sweep, max_radius,\n"
 "            out) -> None\n\n"
@@ -687,22 +708,8 @@ fit_windows(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
     }
     FitSpec spec = {0};
     double bounds[3];
-    if (axis_arg(args[3], &spec.p) < 0 || axis_arg(args[4], &spec.q) < 0 ||
-        axis_arg(args[5], &spec.n) < 0)
+    if (read_plane(args + 3, &spec) < 0 || floats(args + 7, 3, 3, bounds, "") < 0)
         return NULL;
-    spec.has_centre = args[6] != Py_None;
-    if (spec.has_centre) {
-        double centre[2];
-        if (tuple_floats(args[6], centre, 2) < 0)
-            return NULL;
-        spec.centre_p = centre[0];
-        spec.centre_q = centre[1];
-    }
-    for (int k = 0; k < 3; k++) {
-        bounds[k] = PyFloat_AsDouble(args[7 + k]);
-        if (bounds[k] == -1.0 && PyErr_Occurred())
-            return NULL;
-    }
     spec.max_turn = bounds[0];
     spec.max_sweep = bounds[1];
     spec.max_radius = bounds[2];
@@ -799,23 +806,9 @@ longest_in(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
     Py_ssize_t start = PyLong_AsSsize_t(args[1]), top = PyLong_AsSsize_t(args[2]);
     if ((start == -1 || top == -1) && PyErr_Occurred())
         return NULL;
-    if (axis_arg(args[3], &spec.p) < 0 || axis_arg(args[4], &spec.q) < 0 ||
-        axis_arg(args[5], &spec.n) < 0)
-        return NULL;
-    spec.has_centre = args[6] != Py_None;
-    if (spec.has_centre) {
-        double centre[2];
-        if (tuple_floats(args[6], centre, 2) < 0)
-            return NULL;
-        spec.centre_p = centre[0];
-        spec.centre_q = centre[1];
-    }
     double f[8];
-    for (int k = 0; k < 8; k++) {
-        f[k] = PyFloat_AsDouble(args[7 + k]);
-        if (f[k] == -1.0 && PyErr_Occurred())
-            return NULL;
-    }
+    if (read_plane(args + 3, &spec) < 0 || floats(args + 7, 8, 8, f, "") < 0)
+        return NULL;
     double budget = f[0], hard = f[5];
     spec.max_turn = f[1];
     spec.max_sweep = f[2];
@@ -2121,6 +2114,38 @@ varying_admits(double v, const Room *rooms, Py_ssize_t count)
     return 1;
 }
 
+/* caps._curve_caps' and _varying_caps' feed: ``feed`` where it is admitted, else the
+ * bisection's highest admitted feed below it (to a relative width of 1e-12). */
+typedef int (*Admits)(const void *context, double v);
+
+static double
+highest_admissible(double feed, Admits admits, const void *context)
+{
+    if (admits(context, feed))
+        return feed;
+    double lo = 0.0, hi = feed;
+    while (hi - lo > 1e-12 * hi) {
+        double mid = 0.5 * (lo + hi);
+        if (admits(context, mid))
+            lo = mid;
+        else
+            hi = mid;
+    }
+    return lo;
+}
+
+typedef struct {
+    const Room *rooms;
+    Py_ssize_t count;
+} Rooms;
+
+static int
+rooms_admit(const void *context, double v)
+{
+    const Rooms *all = context;
+    return varying_admits(v, all->rooms, all->count);
+}
+
 PyDoc_STRVAR(varying_feed_doc,
 "varying_feed(feed, rooms) -> float\n\n"
 "planner.caps._varying_caps' feed: ``feed`` if _varying_admits(feed, rooms), else the\n"
@@ -2141,18 +2166,8 @@ varying_feed(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
                                "rooms: a sequence", &count);
     if (rooms == NULL)
         return NULL;
-    double vc = feed;
-    if (!varying_admits(feed, rooms, count)) {
-        double lo = 0.0, hi = feed;
-        while (hi - lo > 1e-12 * hi) {
-            double mid = 0.5 * (lo + hi);
-            if (varying_admits(mid, rooms, count))
-                lo = mid;
-            else
-                hi = mid;
-        }
-        vc = lo;
-    }
+    Rooms all = {rooms, count};
+    double vc = highest_admissible(feed, rooms_admit, &all);
     PyMem_Free(rooms);
     return PyFloat_FromDouble(vc);
 }
@@ -2315,8 +2330,9 @@ helix_snap_limit(const Helix *h, double v, double a_t, double *a_out, double *j_
 }
 
 static int
-helix_admits(const Helix *h, double v)
+helix_admits(const void *context, double v)
 {
+    const Helix *h = context;
     double a_t, j_t;
     helix_tangential(h, v, &a_t, &j_t);
     if ((isfinite(h->need_a) && a_t < h->need_a) || (isfinite(h->need_j) && j_t < h->need_j))
@@ -2358,18 +2374,7 @@ helix_caps(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
         h.need = py_min(h.need_a, f[11] * rest);
         h.at_feed_S = f[10] * h.S;
     }
-    double vc = feed;
-    if (!helix_admits(&h, feed)) {
-        double lo = 0.0, hi = feed;
-        while (hi - lo > 1e-12 * hi) {
-            double mid = 0.5 * (lo + hi);
-            if (helix_admits(&h, mid))
-                lo = mid;
-            else
-                hi = mid;
-        }
-        vc = lo;
-    }
+    double vc = highest_admissible(feed, helix_admits, &h);
     double a_t, j_t;
     helix_tangential(&h, vc, &a_t, &j_t);
     double accel = py_min(INFINITY, a_t), jerk = py_min(INFINITY, j_t);

@@ -42,9 +42,10 @@ from typing import BinaryIO, Callable, Iterable, Iterator
 
 import numpy as np
 
+from planner.kernel import wanted as kernel_wanted
 from planner.samples import Samples
 
-if os.environ.get("JOUNCE_KERNEL", "").lower() == "numpy":
+if not kernel_wanted():
     _csvtext = None
 else:
     try:

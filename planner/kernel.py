@@ -28,7 +28,13 @@ import os
 
 from gcode.segments import Line
 
-if os.environ.get("JOUNCE_KERNEL", "").lower() == "numpy":
+def wanted() -> bool:
+    """Whether the compiled extensions may be used: not under ``JOUNCE_KERNEL=numpy``
+    (``cli.output`` asks it for the CSV text's)."""
+    return os.environ.get("JOUNCE_KERNEL", "").lower() != "numpy"
+
+
+if not wanted():
     kernel = None
 else:
     try:

@@ -475,6 +475,11 @@ def test_the_kernel_gives_none_where_python_raises_and_python_keeps_its_errors()
         smooth.duration(-1.0, 0.0, 0.0, 100.0, A, J, S)
 
 
+def _caps_hex(caps) -> list[str]:
+    """A ``Caps``' four floats, bit for bit."""
+    return [x.hex() for x in (caps.feed, caps.accel, caps.jerk, caps.snap)]
+
+
 @needs_kernel
 @pytest.mark.parametrize("seed", range(3))
 def test_curve_caps_are_the_python_codes_caps_bit_for_bit(seed, monkeypatch):
@@ -500,8 +505,7 @@ def test_curve_caps_are_the_python_codes_caps_bit_for_bit(seed, monkeypatch):
     monkeypatch.setattr(C, "kernel", None)
     for case, caps in zip(cases, compiled):
         plain = C.curve_caps(*case)
-        assert [x.hex() for x in (caps.feed, caps.accel, caps.jerk, caps.snap)] == \
-            [x.hex() for x in (plain.feed, plain.accel, plain.jerk, plain.snap)], case
+        assert _caps_hex(caps) == _caps_hex(plain), case
         binding += plain.feed < min(case[0], case[3].feed)
     assert binding > 100  # most cases bisect below the feed, not at it
     with pytest.raises(TypeError, match="tuple of 14"):
@@ -679,8 +683,7 @@ def test_helix_caps_are_the_python_codes_caps_bit_for_bit(seed, monkeypatch):
     monkeypatch.setattr(C, "kernel", None)
     for case, caps in zip(cases, compiled):
         plain = C._path_caps(*case)
-        assert [x.hex() for x in (caps.feed, caps.accel, caps.jerk, caps.snap)] == \
-            [x.hex() for x in (plain.feed, plain.accel, plain.jerk, plain.snap)], case
+        assert _caps_hex(caps) == _caps_hex(plain), case
         binding += plain.feed < case[0]
         kinds.add((math.isfinite(case[4]), math.isfinite(case[5]), plain.feed < case[0]))
     assert binding > 300  # the bisection ran in many cases, not only the feed itself

@@ -1922,13 +1922,10 @@ trial_runs(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
         PyErr_SetString(PyExc_RuntimeError, "trial_runs: trial_constants was not called");
         return NULL;
     }
-    PathLimits l;
-    double *fields[4] = {&l.A, &l.J, &l.S, &l.T};
-    for (int i = 0; i < 4; i++) {
-        *fields[i] = PyFloat_AsDouble(args[i + 1]);
-        if (*fields[i] == -1.0 && PyErr_Occurred())
-            return NULL;
-    }
+    double f[4];
+    if (floats(args + 1, 4, 4, f, "") < 0)
+        return NULL;
+    PathLimits l = {f[0], f[1], f[2], f[3]};
     Py_ssize_t count;
     Move *pieces = read_records(args[0], sizeof(Move), (ReadRecord)read_move,
                                  "pieces: a sequence", &count);

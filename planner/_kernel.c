@@ -22,6 +22,8 @@
  *   arc_table(control, length, out)  planner.blend.Blend._arc_table: a blend's arc-length
  *                                 table (its bases set once by arc_table_bases)
  *   blend_points(...)             planner.trajectory._blend_points: sampled blends
+ *   sample_pieces(pieces, ...)    planner.trajectory._fill for the blocks along lines, arcs
+ *                                 and blends: their profiles and positions, row by row
  *
  * Each follows its twin's formulas in the same order, in double precision without fused
  * multiply-adds, so the two agree to rounding (numpy's sums, matrix products and
@@ -2193,12 +2195,60 @@ hermite_u(double s, Py_ssize_t k, double s0, double s1, double d0, double d1, Py
     return ((double)k + x) * h;
 }
 
+/* Blend.point of one blend at arc length s: its degree-7 curve ``control`` (8, 3) at the
+ * parameter its arc-length table ``grid`` (3, edges: s, ds/du, d2s/du2) gives; the ends
+ * themselves at s <= 0 and s >= length. */
+static void
+blend_point(const double *control, const double *grid, Py_ssize_t edges, double length,
+            double s, double out[3])
+{
+    const double *slope = grid + edges, *bend = grid + 2 * edges;
+    if (s >= length) { /* the ends themselves */
+        memcpy(out, control + 21, 3 * sizeof(double));
+        if (!(s <= 0.0))
+            return;
+    }
+    if (s <= 0.0) {
+        memcpy(out, control, 3 * sizeof(double));
+        return;
+    }
+    Py_ssize_t table = edges - 1;
+    double sq = clip(s, 0.0, length);
+    /* searchsorted(grid, sq, side="right") - 1, clipped to an interval */
+    Py_ssize_t lo = 0, hi = edges;
+    while (lo < hi) {
+        Py_ssize_t mid = (lo + hi) / 2;
+        if (grid[mid] <= sq)
+            lo = mid + 1;
+        else
+            hi = mid;
+    }
+    Py_ssize_t k = lo - 1 < 0 ? 0 : (lo - 1 > table - 1 ? table - 1 : lo - 1);
+    double u = hermite_u(sq, k, grid[k], grid[k + 1], slope[k], slope[k + 1], table, bend[k],
+                         bend[k + 1]);
+    double basis[8], v = 1.0 - u, up[8], vp[8];
+    up[0] = vp[0] = 1.0;
+    for (int i = 1; i < 8; i++) {
+        up[i] = up[i - 1] * u;
+        vp[i] = vp[i - 1] * v;
+    }
+    for (int i = 0; i < 8; i++)
+        basis[i] = binomial[7][i] * up[i] * vp[7 - i];
+    for (int c = 0; c < 3; c++) { /* numpy's matrix product (OpenBLAS): fused, in order */
+        double sum = 0.0;
+        for (int i = 0; i < 8; i++)
+            sum = fma(basis[i], control[3 * i + c], sum);
+        out[c] = sum;
+    }
+}
+
 PyDoc_STRVAR(blend_points_doc,
 "blend_points(controls, tables, lengths, which, s, out)\n\n"
 "planner.trajectory._blend_points: row r of ``out`` (n, 3) float64 is blend which[r] at\n"
 "arc length s[r]: its arc-length table (``tables`` (B, 3, e): s, ds/du, d2s/du2 at the\n"
 "edges) inverted as Blend.parameter does, then its degree-7 curve ``controls`` (B, 8, 3)\n"
-"there; the ends themselves at s <= 0 and s >= lengths[which[r]].");
+"there (the Bernstein basis from products of u and 1 - u); the ends themselves at s <= 0\n"
+"and s >= lengths[which[r]].");
 
 static PyObject *
 blend_points(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
@@ -2233,48 +2283,523 @@ blend_points(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
             goto done;
         }
     }
-    Py_ssize_t table = edges - 1;
     for (Py_ssize_t r = 0; r < rows; r++) {
         Py_ssize_t b = (Py_ssize_t)which[r];
-        const double *control = controls + 24 * b, *grid = tables + 3 * edges * b;
-        const double *slope = grid + edges, *bend = grid + 2 * edges;
-        double L = lengths[b], sr = s[r];
-        if (sr >= L) { /* the ends themselves */
-            memcpy(out + 3 * r, control + 21, 3 * sizeof(double));
-            if (!(sr <= 0.0))
-                continue;
-        }
-        if (sr <= 0.0) {
-            memcpy(out + 3 * r, control, 3 * sizeof(double));
-            continue;
-        }
-        double sq = clip(sr, 0.0, L);
-        /* searchsorted(grid, sq, side="right") - 1, clipped to an interval */
-        Py_ssize_t lo = 0, hi = edges;
-        while (lo < hi) {
-            Py_ssize_t mid = (lo + hi) / 2;
-            if (grid[mid] <= sq)
-                lo = mid + 1;
-            else
-                hi = mid;
-        }
-        Py_ssize_t k = lo - 1 < 0 ? 0 : (lo - 1 > table - 1 ? table - 1 : lo - 1);
-        double u = hermite_u(sq, k, grid[k], grid[k + 1], slope[k], slope[k + 1], table,
-                             bend[k], bend[k + 1]);
-        double basis[8], v = 1.0 - u;
-        for (int i = 0; i < 8; i++)
-            basis[i] = binomial[7][i] * pow(u, (double)i) * pow(v, (double)(7 - i));
-        for (int c = 0; c < 3; c++) { /* numpy's matrix product (OpenBLAS): fused, in order */
-            double sum = 0.0;
-            for (int i = 0; i < 8; i++)
-                sum = fma(basis[i], control[3 * i + c], sum);
-            out[3 * r + c] = sum;
-        }
+        blend_point(controls + 24 * b, tables + 3 * edges * b, edges, lengths[b], s[r],
+                    out + 3 * r);
     }
     result = Py_NewRef(Py_None);
 done:
     for (int i = 0; i < held; i++)
         PyBuffer_Release(&views[i]);
+    return result;
+}
+
+/* ------------------------------------------------------------------ sampling */
+
+/* The attribute names the sampler reads, interned once (PyInit__kernel). */
+static PyObject *name_profile, *name_path, *name_start, *name_end, *name_duration, *name_order,
+                *name_data, *name_length, *name_segments, *name_line, *name_control,
+                *name_arc_rows, *name_rotary, *name_extrude, *name_sweep, *name_center,
+                *name_axes, *name_start_radius, *name_end_radius;
+
+static int
+intern_names(void)
+{
+    struct { PyObject **slot; const char *text; } names[] = {
+        {&name_profile, "profile"}, {&name_path, "path"}, {&name_start, "start"},
+        {&name_end, "end"}, {&name_duration, "duration"}, {&name_order, "order"},
+        {&name_data, "data"}, {&name_length, "length"}, {&name_segments, "segments"},
+        {&name_line, "line"}, {&name_control, "control"}, {&name_arc_rows, "_arc_rows"},
+        {&name_rotary, "rotary"}, {&name_extrude, "extrude"}, {&name_sweep, "sweep"},
+        {&name_center, "center"}, {&name_axes, "axes"}, {&name_start_radius, "start_radius"},
+        {&name_end_radius, "end_radius"},
+    };
+    for (size_t i = 0; i < sizeof(names) / sizeof(names[0]); i++)
+        if ((*names[i].slot = PyUnicode_InternFromString(names[i].text)) == NULL)
+            return -1;
+    return 0;
+}
+
+/* A float attribute; -1 with an exception set where it is missing or not a number. */
+static int
+float_attr(PyObject *obj, PyObject *name, double *out)
+{
+    PyObject *value = PyObject_GetAttr(obj, name);
+    if (value == NULL)
+        return -1;
+    *out = PyFloat_AsDouble(value);
+    Py_DECREF(value);
+    return *out == -1.0 && PyErr_Occurred() ? -1 : 0;
+}
+
+/* A point attribute: a float64 array of 3 (any strides); 0 where it is not one (no
+ * exception), -1 with an exception where the attribute is missing. */
+static int
+point_attr(PyObject *obj, PyObject *name, double out[3])
+{
+    PyObject *value = PyObject_GetAttr(obj, name);
+    if (value == NULL)
+        return -1;
+    Py_buffer view;
+    int got = 0;
+    if (PyObject_GetBuffer(value, &view, PyBUF_STRIDED_RO | PyBUF_FORMAT) < 0) {
+        PyErr_Clear();
+    }
+    else {
+        const char *format = view.format ? view.format : "";
+        size_t length = strlen(format);
+        if (view.ndim == 1 && view.shape[0] == 3 && view.itemsize == 8 && length &&
+            format[length - 1] == 'd') {
+            for (int k = 0; k < 3; k++)
+                memcpy(&out[k], (const char *)view.buf + k * view.strides[0], sizeof(double));
+            got = 1;
+        }
+        PyBuffer_Release(&view);
+    }
+    Py_DECREF(value);
+    return got;
+}
+
+/* One segment of a run: its kind, length, the run's arc length at its end and its source
+ * line; a line's ends a, b (and whether it moves auxiliary axes); an arc's ends, plane
+ * axes p, q, n, centre, start angle, sweep and radii; a blend's control points and
+ * arc-length table (buffers held while its rows are made). */
+enum { RUN_LINE, RUN_BLEND, RUN_ARC };
+
+typedef struct {
+    int kind, held, auxiliary;
+    double length, end_s;
+    int64_t line;
+    double a[3], b[3];
+    int p, q, n;
+    double cp, cq, theta0, sweep, r0, r1;
+    Py_buffer control, table;
+} RunSegment;
+
+static void
+release_segments(RunSegment *segs, Py_ssize_t n)
+{
+    for (Py_ssize_t i = 0; i < n; i++) {
+        if (segs[i].held) {
+            PyBuffer_Release(&segs[i].control);
+            PyBuffer_Release(&segs[i].table);
+            segs[i].held = 0;
+        }
+    }
+}
+
+/* Whether ``obj`` is None; -1 with an exception where the attribute is missing. */
+static int
+attr_is_none(PyObject *obj, PyObject *name)
+{
+    PyObject *value = PyObject_GetAttr(obj, name);
+    if (value == NULL)
+        return -1;
+    int none = value == Py_None;
+    Py_DECREF(value);
+    return none;
+}
+
+/* An arc's plane, centre, start angle, sweep and radii (Arc._angles and Arc.point's
+ * quantities; its radii are its own properties, math.hypot's). */
+static int
+read_arc(PyObject *seg, RunSegment *out)
+{
+    PyObject *axes = PyObject_GetAttr(seg, name_axes);
+    if (axes == NULL)
+        return -1;
+    int ok = PyTuple_Check(axes) && PyTuple_GET_SIZE(axes) == 3, plane[3] = {0, 0, 0};
+    for (int k = 0; ok && k < 3; k++) {
+        long axis = PyLong_AsLong(PyTuple_GET_ITEM(axes, k));
+        if (axis == -1 && PyErr_Occurred()) {
+            Py_DECREF(axes);
+            return -1;
+        }
+        ok = axis >= 0 && axis <= 2;
+        plane[k] = (int)axis;
+    }
+    Py_DECREF(axes);
+    out->p = plane[0];
+    out->q = plane[1];
+    out->n = plane[2];
+    double centre[3];
+    if (!ok)
+        return 0;
+    int got = point_attr(seg, name_center, centre);
+    if (got <= 0)
+        return got;
+    if (float_attr(seg, name_sweep, &out->sweep) < 0 ||
+        float_attr(seg, name_start_radius, &out->r0) < 0 ||
+        float_attr(seg, name_end_radius, &out->r1) < 0)
+        return -1;
+    out->cp = centre[out->p];
+    out->cq = centre[out->q];
+    out->theta0 = atan2(out->a[out->q] - out->cq, out->a[out->p] - out->cp);
+    return 1;
+}
+
+/* Segment ``seg`` into ``out``: 1 read, 0 not a segment the sampler reads (no exception),
+ * -1 an error. ``arc_types``: a tuple of the arc classes whose point is Arc.point. */
+static int
+read_run_segment(PyObject *seg, PyObject *line_type, PyObject *blend_type, PyObject *arc_types,
+                 RunSegment *out)
+{
+    PyObject *type = (PyObject *)Py_TYPE(seg);
+    out->held = out->auxiliary = 0;
+    if (type == line_type)
+        out->kind = RUN_LINE;
+    else if (type == blend_type)
+        out->kind = RUN_BLEND;
+    else {
+        int arc = 0;
+        for (Py_ssize_t k = 0; k < PyTuple_GET_SIZE(arc_types); k++)
+            arc = arc || PyTuple_GET_ITEM(arc_types, k) == type;
+        if (!arc)
+            return 0;
+        out->kind = RUN_ARC;
+    }
+    if (float_attr(seg, name_length, &out->length) < 0)
+        return -1;
+    PyObject *line = PyObject_GetAttr(seg, name_line);
+    if (line == NULL)
+        return -1;
+    out->line = PyLong_AsLongLong(line);
+    Py_DECREF(line);
+    if (out->line == -1 && PyErr_Occurred())
+        return -1;
+    if (out->kind != RUN_BLEND) {
+        int got = point_attr(seg, name_start, out->a);
+        if (got > 0)
+            got = point_attr(seg, name_end, out->b);
+        if (got <= 0 || out->kind == RUN_ARC)
+            return got <= 0 ? got : read_arc(seg, out);
+        int still = attr_is_none(seg, name_rotary), dry = still < 0 ? -1 : attr_is_none(seg, name_extrude);
+        if (still < 0 || dry < 0)
+            return -1;
+        out->auxiliary = !(still && dry);
+        return 1;
+    }
+    PyObject *control = PyObject_GetAttr(seg, name_control);
+    if (control == NULL)
+        return -1;
+    PyObject *table = PyObject_CallMethodNoArgs(seg, name_arc_rows);
+    if (table == NULL) {
+        Py_DECREF(control);
+        return -1;
+    }
+    int got = get_buffer(control, &out->control, "d", 8, 0, "control") == 0;
+    if (got && get_buffer(table, &out->table, "d", 8, 0, "table") < 0) {
+        PyBuffer_Release(&out->control);
+        got = 0;
+    }
+    Py_DECREF(control);
+    Py_DECREF(table);
+    if (!got) { /* not contiguous float64: left to numpy */
+        PyErr_Clear();
+        return 0;
+    }
+    out->held = 1;
+    if (items(&out->control) != 24 || items(&out->table) % 3 || items(&out->table) < 6) {
+        release_segments(out, 1);
+        return 0;
+    }
+    return 1;
+}
+
+/* The profile of planner.profile.Profile ``data`` (order 1, 2 or 3) at tau: s, v, a, j
+ * and the snap, as planner.trajectory._evaluate_stacked computes them. */
+static void
+profile_at(const double *data, Py_ssize_t n, int order, double tau, double out[5])
+{
+    Py_ssize_t m = n + 1;
+    double tq = clip(tau, 0.0, data[m - 1]);
+    /* the number of phase ends data[1..n] <= tq (non-decreasing) */
+    Py_ssize_t lo = 0, hi = n;
+    while (lo < hi) {
+        Py_ssize_t mid = (lo + hi) >> 1;
+        if (data[1 + mid] <= tq)
+            lo = mid + 1;
+        else
+            hi = mid;
+    }
+    double dt = tq - data[lo];
+    double s0 = data[lo + m], v0 = data[lo + 2 * m], a0 = data[lo + 3 * m];
+    if (order == 1) {
+        out[0] = s0 + dt * (v0 + dt * (0.5 * a0));
+        out[1] = v0 + dt * a0;
+        out[2] = a0;
+        out[3] = out[4] = 0.0;
+        return;
+    }
+    double j0 = data[lo + 4 * m];
+    if (order == 2) {
+        out[0] = s0 + dt * (v0 + dt * (0.5 * a0 + dt * (j0 / 6.0)));
+        out[1] = v0 + dt * (a0 + dt * (0.5 * j0));
+        out[2] = a0 + dt * j0;
+        out[3] = j0;
+        out[4] = 0.0;
+        return;
+    }
+    double d = data[lo + 6 * n + 5];
+    out[0] = s0 + dt * (v0 + dt * (0.5 * a0 + dt * (j0 / 6.0 + dt * (d / 24.0))));
+    out[1] = v0 + dt * (a0 + dt * (0.5 * j0 + dt * (d / 6.0)));
+    out[2] = a0 + dt * (j0 + dt * (0.5 * d));
+    out[3] = j0 + dt * d;
+    out[4] = d;
+}
+
+/* How a run's positions are made: as planner.trajectory._simple_positions makes them (a
+ * run of lines alone, or of lines and blends), or as Run.point does (a run with arcs). */
+enum { ONLY_LINES, SIMPLE, RUN_POINT };
+
+/* The position at run arc length s (0 <= s <= its length) of the run ``segs``, and the
+ * source line there, for one row. */
+static void
+run_position(const RunSegment *segs, Py_ssize_t nseg, int way, double length, double s,
+             double out[3], int64_t *line)
+{
+    /* Run._index: the segment holding s (the last one from its end on) */
+    Py_ssize_t lo = 0, hi = nseg;
+    while (lo < hi) {
+        Py_ssize_t mid = (lo + hi) >> 1;
+        if (segs[mid].end_s <= s)
+            lo = mid + 1;
+        else
+            hi = mid;
+    }
+    Py_ssize_t g = lo < nseg - 1 ? lo : nseg - 1;
+    const RunSegment *seg = &segs[g];
+    double before = g ? segs[g - 1].end_s : 0.0;
+    double local = s - before;
+    *line = seg->line;
+    if (way == ONLY_LINES) { /* Run.point of a run of lines: from each start along its direction */
+        if (s >= length) {
+            memcpy(out, segs[nseg - 1].b, 3 * sizeof(double));
+            return;
+        }
+        double width = seg->end_s - before;
+        for (int c = 0; c < 3; c++)
+            out[c] = seg->a[c] + (seg->b[c] - seg->a[c]) / width * local;
+        return;
+    }
+    if (nseg > 1) /* a single segment gets the run's s itself, one of a run its own clipped s */
+        local = clip(local, 0.0, seg->length);
+    double L = seg->length;
+    if (seg->kind == RUN_BLEND) {
+        blend_point(seg->control.buf, seg->table.buf, items(&seg->table) / 3, L, local, out);
+        return;
+    }
+    if (seg->kind == RUN_ARC) { /* Arc.point */
+        if (local >= L) {
+            memcpy(out, seg->b, 3 * sizeof(double));
+            return;
+        }
+        double u = L > 0.0 ? local / L : 0.0;
+        double theta = seg->theta0 + seg->sweep * u;
+        double r = seg->r0 + (seg->r1 - seg->r0) * u;
+        out[seg->p] = seg->cp + r * cos(theta);
+        out[seg->q] = seg->cq + r * sin(theta);
+        out[seg->n] = seg->a[seg->n] * (1.0 - u) + seg->b[seg->n] * u;
+        return;
+    }
+    if (way == RUN_POINT && L == 0.0) { /* Line.point */
+        memcpy(out, seg->a, 3 * sizeof(double));
+        return;
+    }
+    /* Line.point: from both ends, so that s = L gives ``end`` bit-exactly */
+    double u = local / L;
+    for (int c = 0; c < 3; c++)
+        out[c] = seg->a[c] * (1.0 - u) + seg->b[c] * u;
+}
+
+PyDoc_STRVAR(sample_pieces_doc,
+"sample_pieces(pieces, period, line_type, blend_type, arc_types, t, position, feed,\n"
+"              accel, jerk, snap, line, done) -> None\n\n"
+"planner.trajectory._sample_pieces' rows for every (block, lo, hi) of ``pieces`` whose\n"
+"block has a profile and a path of segments of exactly ``line_type``, ``blend_type`` or\n"
+"one of ``arc_types`` (a tuple of classes whose point is Arc.point), the lines of a path\n"
+"with arcs moving X, Y, Z alone: the rows lo <= k < hi, one after another\n"
+"from row 0 of the outputs (t, feed, accel, jerk, snap (n,) and position (n, 3) float64,\n"
+"line (n,) int64), the same floats as planner.trajectory._fill. done[i] (int64) is set\n"
+"to 1 for each piece made; the others' rows are left to _fill. Reads the blocks'\n"
+"attributes (profile.order, profile.data, start, duration, path.length, path.segments,\n"
+"and the segments' length, line, start, end, rotary and extrude, an arc's axes, center,\n"
+"sweep, start_radius and end_radius, a blend's control and _arc_rows()).");
+
+static PyObject *
+sample_pieces(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
+{
+    if (nargs != 13) {
+        PyErr_SetString(PyExc_TypeError, "sample_pieces(pieces, period, line_type, blend_type, "
+                        "arc_types, t, position, feed, accel, jerk, snap, line, done)");
+        return NULL;
+    }
+    double period = PyFloat_AsDouble(args[1]);
+    if (period == -1.0 && PyErr_Occurred())
+        return NULL;
+    PyObject *line_type = args[2], *blend_type = args[3], *arc_types = args[4];
+    if (!PyTuple_Check(arc_types)) {
+        PyErr_SetString(PyExc_TypeError, "sample_pieces: arc_types is a tuple of classes");
+        return NULL;
+    }
+    PyObject *seq = PySequence_Fast(args[0], "pieces: a sequence");
+    if (seq == NULL)
+        return NULL;
+    Py_ssize_t count = PySequence_Fast_GET_SIZE(seq);
+    Py_buffer views[8];
+    const char *names[8] = {"t", "position", "feed", "accel", "jerk", "snap", "line", "done"};
+    int held = 0;
+    PyObject *result = NULL;
+    RunSegment *segs = NULL;
+    Py_ssize_t capacity = 0;
+    for (; held < 8; held++)
+        if (get_buffer(args[5 + held], &views[held], held >= 6 ? "lq" : "d", 8, 1,
+                       names[held]) < 0)
+            goto done;
+    Py_ssize_t rows = items(&views[0]);
+    for (int k = 2; k < 7; k++) {
+        if (items(&views[k]) != rows || items(&views[1]) != 3 * rows) {
+            PyErr_SetString(PyExc_ValueError, "sample_pieces: position (n, 3) and the other "
+                            "columns (n,)");
+            goto done;
+        }
+    }
+    if (items(&views[7]) != count) {
+        PyErr_SetString(PyExc_ValueError, "sample_pieces: done holds one flag per piece");
+        goto done;
+    }
+    double *t = views[0].buf, *position = views[1].buf, *feed = views[2].buf,
+           *accel = views[3].buf, *jerk = views[4].buf, *snap = views[5].buf;
+    int64_t *line = views[6].buf, *made = views[7].buf;
+    Py_ssize_t row = 0;
+    for (Py_ssize_t i = 0; i < count; i++) {
+        PyObject *item = PySequence_Fast_GET_ITEM(seq, i);
+        Py_ssize_t lo, hi;
+        PyObject *block;
+        if (!PyTuple_Check(item) || PyTuple_GET_SIZE(item) != 3) {
+            PyErr_SetString(PyExc_TypeError, "sample_pieces: a piece is (block, lo, hi)");
+            goto done;
+        }
+        block = PyTuple_GET_ITEM(item, 0);
+        lo = PyLong_AsSsize_t(PyTuple_GET_ITEM(item, 1));
+        hi = PyLong_AsSsize_t(PyTuple_GET_ITEM(item, 2));
+        if ((lo == -1 || hi == -1) && PyErr_Occurred())
+            goto done;
+        if (hi < lo || row + (hi - lo) > rows) {
+            PyErr_SetString(PyExc_ValueError, "sample_pieces: the pieces hold more rows than t");
+            goto done;
+        }
+        made[i] = 0;
+        PyObject *profile = PyObject_GetAttr(block, name_profile);
+        if (profile == NULL)
+            goto done;
+        PyObject *path = profile == Py_None ? NULL : PyObject_GetAttr(block, name_path);
+        PyObject *segments = path == NULL || path == Py_None ? NULL
+                                                             : PyObject_GetAttr(path, name_segments);
+        PyObject *order_obj = NULL, *data_obj = NULL;
+        Py_buffer data = {0};
+        int has_data = 0, ok = segments != NULL && PyList_Check(segments);
+        Py_ssize_t nseg = ok ? PyList_GET_SIZE(segments) : 0, got = 0;
+        double start, duration, length;
+        long order = 0;
+        if (profile != Py_None && (path == NULL || (path != Py_None && segments == NULL)))
+            goto piece_failed; /* an attribute is missing */
+        ok = ok && nseg > 0;
+        if (ok && nseg > capacity) {
+            RunSegment *grown = PyMem_Realloc(segs, nseg * sizeof(RunSegment));
+            if (grown == NULL) {
+                PyErr_NoMemory();
+                goto piece_failed;
+            }
+            segs = grown;
+            capacity = nseg;
+        }
+        int lines = 1, arcs = 0, auxiliary = 0;
+        double end_s = 0.0;
+        for (; ok && got < nseg; got++) {
+            RunSegment *seg = &segs[got];
+            int read = read_run_segment(PyList_GET_ITEM(segments, got), line_type, blend_type,
+                                        arc_types, seg);
+            if (read < 0)
+                goto piece_failed;
+            ok = read;
+            if (!ok)
+                break;
+            end_s += seg->length; /* np.cumsum: in order */
+            seg->end_s = end_s;
+            lines = lines && seg->kind == RUN_LINE;
+            arcs = arcs || seg->kind == RUN_ARC;
+            auxiliary = auxiliary || (seg->kind == RUN_LINE && seg->auxiliary);
+        }
+        /* Line.point of a line moving auxiliary axes alone is its end: left to numpy */
+        ok = ok && !(arcs && auxiliary);
+        int way = arcs ? RUN_POINT : (lines && nseg > 1 ? ONLY_LINES : SIMPLE);
+        if (ok) {
+            if (float_attr(block, name_start, &start) < 0 ||
+                float_attr(block, name_duration, &duration) < 0 ||
+                float_attr(path, name_length, &length) < 0)
+                goto piece_failed;
+            order_obj = PyObject_GetAttr(profile, name_order);
+            data_obj = order_obj ? PyObject_GetAttr(profile, name_data) : NULL;
+            if (data_obj == NULL)
+                goto piece_failed;
+            order = PyLong_AsLong(order_obj);
+            if (order == -1 && PyErr_Occurred())
+                goto piece_failed;
+            if (get_buffer(data_obj, &data, "d", 8, 0, "data") < 0)
+                goto piece_failed;
+            has_data = 1;
+            Py_ssize_t n = (items(&data) - 6) / 7;
+            ok = order >= 1 && order <= 3 && n >= 1 && items(&data) == 7 * n + 6;
+            if (ok) {
+                const double *d = data.buf;
+                double offset = (double)lo * period - start, values[5];
+                for (Py_ssize_t k = lo; k < hi; k++, row++) {
+                    t[row] = (double)k * period;
+                    /* time into the block from small integer offsets (see _fill) */
+                    double tau = clip((double)(k - lo) * period + offset, 0.0, duration);
+                    profile_at(d, n, (int)order, tau, values);
+                    double s = clip(values[0], 0.0, length), v = values[1];
+                    /* np.maximum(v, 0.0): v above zero or NaN, else 0.0 itself */
+                    feed[row] = v > 0.0 || isnan(v) ? v : 0.0;
+                    accel[row] = values[2];
+                    jerk[row] = values[3];
+                    snap[row] = values[4];
+                    run_position(segs, nseg, way, length, s, position + 3 * row,
+                                 line + row);
+                }
+                made[i] = 1;
+            }
+        }
+        if (!made[i])
+            row += hi - lo;
+        release_segments(segs, got);
+        if (has_data)
+            PyBuffer_Release(&data);
+        Py_XDECREF(order_obj);
+        Py_XDECREF(data_obj);
+        Py_XDECREF(segments);
+        Py_XDECREF(path);
+        Py_DECREF(profile);
+        continue;
+    piece_failed:
+        release_segments(segs, got);
+        if (has_data)
+            PyBuffer_Release(&data);
+        Py_XDECREF(order_obj);
+        Py_XDECREF(data_obj);
+        Py_XDECREF(segments);
+        Py_XDECREF(path);
+        Py_DECREF(profile);
+        goto done;
+    }
+    result = Py_NewRef(Py_None);
+done:
+    PyMem_Free(segs);
+    for (int i = 0; i < held; i++)
+        PyBuffer_Release(&views[i]);
+    Py_DECREF(seq);
     return result;
 }
 
@@ -2562,6 +3087,8 @@ static PyMethodDef methods[] = {
     {"trial_constants", (PyCFunction)(void (*)(void))trial_constants, METH_FASTCALL,
      trial_constants_doc},
     {"trial_runs", (PyCFunction)(void (*)(void))trial_runs, METH_FASTCALL, trial_runs_doc},
+    {"sample_pieces", (PyCFunction)(void (*)(void))sample_pieces, METH_FASTCALL,
+     sample_pieces_doc},
     {NULL, NULL, 0, NULL},
 };
 
@@ -2575,5 +3102,7 @@ PyMODINIT_FUNC
 PyInit__kernel(void)
 {
     make_binomials();
+    if (intern_names() < 0)
+        return NULL;
     return PyModule_Create(&kernel_module);
 }

@@ -8,7 +8,8 @@ or numpy twin, which calls the kernel where it is there: ``planner.blend._within
 ``planner.arcfit._Fits`` and ``_Runs._longest_in``, ``planner.transition.reach`` and
 ``_solve``, ``planner.smooth.duration``, ``planner.caps._varying_caps`` and
 ``_path_caps``, ``planner.lookahead.rest_to_rest_time`` (corner blending's trial runs,
-their runs and junctions included), ``planner.trajectory._blend_points``). The CSV text
+their runs and junctions included), ``planner.trajectory._blend_points`` and
+``_sample_pieces``). The CSV text
 has its own extension, ``cli/_csvtext.c`` (``cli.output``), which ``JOUNCE_KERNEL=numpy``
 turns off too.
 

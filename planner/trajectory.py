@@ -21,7 +21,8 @@ import numpy as np
 from gcode.segments import Arc, Dwell, Line
 
 from . import _kept, plan_profile
-from .blend import DEFAULT_BLEND_TOL, Blend, hermite_inverse
+from .arcfit import ArcFit
+from .blend import DEFAULT_BLEND_TOL, ArcPiece, Blend, hermite_inverse
 from .caps import Caps
 from .kernel import kernel
 from .limits import DEFAULT_CHORD_TOL, DEFAULT_PERIOD, Limits
@@ -251,10 +252,48 @@ def _sample_pieces(pieces: list[tuple[Block, int, int]], period: float) -> Sampl
     and single-blend blocks are computed together. Other paths (arcs, runs of several
     segments) are evaluated per block through their ``point``. The pieces go through in
     batches of about ``_BATCH_ROWS`` rows, which bounds the temporaries.
+
+    The compiled kernel's ``sample_pieces``, where it is there, makes the rows of the
+    blocks along lines, arcs and blends, one row after another with ``_fill``'s
+    operations (the same floats); ``_fill`` then makes the rest together (dwells, NURBS
+    pieces), which go into their rows.
     """
+    if kernel is None:
+        return _sample_pieces_numpy(pieces, period)
+    n = sum(hi - lo for _, lo, hi in pieces)
+    out = Samples(np.empty(n), np.empty((n, 3)), np.empty(n), np.empty(n), np.empty(n),
+                  np.empty(n), np.empty(n, dtype=np.int64))
+    done = np.zeros(len(pieces), dtype=np.int64)
+    kernel.sample_pieces(pieces, period, Line, Blend, _ARC_TYPES, out.t, out.position,
+                         out.feed, out.accel, out.jerk, out.snap, out.line, done)
+    if done.all():
+        return out
+    left = np.flatnonzero(done == 0)
+    counts = np.fromiter((hi - lo for _, lo, hi in pieces), dtype=np.int64, count=len(pieces))
+    bounds = np.zeros(len(pieces) + 1, dtype=np.int64)
+    np.cumsum(counts, out=bounds[1:])
+    rows = _rows_of(left, counts, bounds)
+    rest = _sample_pieces_numpy([pieces[i] for i in left.tolist()], period)
+    for name in ("t", "position", "feed", "accel", "jerk", "snap", "line"):
+        getattr(out, name)[rows] = getattr(rest, name)
+    return out
+
+
+# The arc classes whose ``point`` is ``Arc.point`` (the compiled sampler's arcs).
+_ARC_TYPES = (Arc, ArcFit, ArcPiece)
+
+
+def _sample_pieces_numpy(pieces: list[tuple[Block, int, int]], period: float) -> Samples:
+    """``_sample_pieces`` without the compiled sampler."""
     n = sum(hi - lo for _, lo, hi in pieces)
     out = Samples(np.empty(n), np.empty((n, 3)), np.zeros(n), np.zeros(n), np.zeros(n),
                   np.zeros(n), np.empty(n, dtype=np.int64))
+    _fill_batches(out, pieces, period)
+    return out
+
+
+def _fill_batches(out: Samples, pieces, period: float) -> None:
+    """``_fill`` of ``pieces`` into ``out``, in batches of about ``_BATCH_ROWS`` rows."""
     at = first = rows = 0
     for i, (_, lo, hi) in enumerate(pieces):
         rows += hi - lo
@@ -264,7 +303,6 @@ def _sample_pieces(pieces: list[tuple[Block, int, int]], period: float) -> Sampl
                   out.feed[at:end], out.accel[at:end], out.jerk[at:end], out.snap[at:end],
                   out.line[at:end])
             at, first, rows = end, i + 1, 0
-    return out
 
 
 def _fill(pieces, period, t, position, feed, accel, jerk, snap, line) -> None:
@@ -461,9 +499,10 @@ def _blend_points(blends: list[Blend], which: np.ndarray, s: np.ndarray,
     The same operations as ``Blend.parameter`` and ``Blend.point`` row for row (the arc
     length table gathered per row), so the values are identical; only the final product
     with the control points is made per blend, as ``Blend._eval`` makes it. The compiled
-    kernel's ``blend_points`` where it is there: the same operations per row, the product
-    with the control points summed in order (numpy's matrix product may round it
-    otherwise: the two agree to rounding).
+    kernel's ``blend_points`` where it is there: the same operations per row, but the
+    powers of u and 1 - u as products and the product with the control points summed in
+    order (numpy's power and matrix product round otherwise: the two agree to rounding,
+    two ulps of the coordinates).
     """
     if kernel is not None:
         out = np.empty((len(s), 3))

@@ -890,9 +890,10 @@ def test_blend_points_are_numpys_to_rounding_and_blend_point_itself(monkeypatch)
         plain = T._blend_points(blends, which, s, counts)
         plain_point = np.concatenate([b.point(s[which == i]) for i, b in enumerate(blends)])
     assert np.array_equal(plain, plain_point)  # numpy's batch is Blend.point (numpy's)
-    # numpy's power and matrix product round their own way: an ulp of the coordinates
+    # numpy's power and matrix product round their own way, and the kernel's powers are
+    # products (a rounding each): two ulps of the coordinates here, four allowed
     scale = np.abs(plain).max(axis=1, keepdims=True) + 1.0
-    assert np.all(np.abs(compiled - plain) <= 4e-16 * scale)
+    assert np.all(np.abs(compiled - plain) <= 8e-16 * scale)
     # the kernel's Blend.point is the kernel's batch, bit for bit, the ends exact
     point = np.concatenate([b.point(s[which == i]) for i, b in enumerate(blends)])
     assert np.array_equal(compiled, point)
@@ -902,3 +903,102 @@ def test_blend_points_are_numpys_to_rounding_and_blend_point_itself(monkeypatch)
     with pytest.raises(ValueError, match="which holds indices of the blends"):
         K.kernel.blend_points(np.zeros((1, 8, 3)), np.zeros((1, 3, 129)), np.ones(1),
                               np.array([1]), np.zeros(1), np.empty((1, 3)))
+
+
+_SAMPLED_TEXT = "\n".join([
+    "G21 G90 G64 P0.01 F6000",
+    "G0 X0 Y0 Z1", "G1 Z0",
+    # collinear lines (a run of several), a dwell, corners to blend
+    "G1 X1", "G1 X2", "G1 X3.5", "G4 P0.02", "G1 X4 Y1", "G1 X6 Y1.2", "G1 X6.5 Y3",
+    # arcs in each plane, a helix, a spiral, and lines meeting them
+    "G17 G2 X8.5 Y3 I1 J0", "G3 X10 Y4.5 I0 J1.5", "G1 X11 Y4",
+    "G18 G2 X12 Z1 I0.5 K0.5", "G19 G3 Y5.5 Z0 J0.75 K-0.5", "G17",
+    "G2 X13 Y4.5 Z-0.5 I0.5 J-0.5", "G3 X15 Y4.5 I1.0005 J0",
+    # lines on a circle (fitted as an arc), short lines turning a few degrees (blended,
+    # some runs of a line and a blend), then a rotary move
+    *[f"G1 X{16 + 2 * math.sin(a / 20):.4f} Y{6.5 - 2 * math.cos(a / 20):.4f}"
+      for a in range(1, 30)],
+    *[f"G1 X{17.8 + 0.3 * a:.4f} Y{5.6 + 0.05 * (a % 3) + 0.02 * (a % 2):.4f}"
+      for a in range(1, 40)],
+    "G1 A10", "G1 X20 A20",
+    "G0 Z5", "M2",
+])
+
+
+@needs_kernel
+@pytest.mark.parametrize("family", ["smooth", "scurve", "trapezoid"])
+def test_compiled_sampler_makes_lines_arcs_and_blends_as_the_numpy_sampler(family,
+                                                                         monkeypatch):
+    import gcode
+    from planner import plan_profile
+    from planner import trajectory as T
+    from planner.limits import Limits
+    from planner.path import Run
+
+    limits = Limits(feed=150.0, accel=1500.0, jerk=40000.0, snap=2.0e6, rapid=300.0)
+    segments = gcode.parse_text(_SAMPLED_TEXT).segments
+    blocks = list(T.plan_blocks(segments, limits, family))
+    smooth = blocks if family == "smooth" else list(T.plan_blocks(segments, limits, "smooth"))
+    kinds = [tuple(type(seg).__name__ for seg in b.path.segments) if b.path else None
+             for b in smooth]
+    # runs of several kinds, as the lookahead makes them on CAM programs: joined here
+    joined = []
+    for names in [("Blend", "ArcPiece", "Line"), ("Blend", "Line"), ("Arc", "Line")]:
+        at = next(i for i in range(len(kinds)) if
+                  all(kinds[i + k] == (name,) for k, name in enumerate(names)))
+        segs = [smooth[at + k].segment for k in range(len(names))]
+        if names == ("Arc", "Line"):  # the rotary move after an arc
+            segs[1] = next(b.segment for b in smooth
+                           if b.path and getattr(b.segment, "rotary", None) is not None)
+        run = Run(segs)
+        c = smooth[at].caps
+        profile = plan_profile(family, run.length, 0.0, 0.0, c.feed, c.accel, c.jerk, c.snap)
+        joined.append(T.Block(segs, profile, c, 0.01, profile.duration, run))
+    assert ("Line", "Line", "Line") in kinds and ("Arc",) in kinds
+    blocks += joined
+    period = 0.0007
+    pieces = []
+    for b in blocks:
+        k0, k1 = T._grid_index(b.start, period), T._grid_index(b.start + b.duration, period)
+        pieces += [(b, lo, min(k1, lo + 37)) for lo in range(k0, k1, 37)]
+    compiled = T._sample_pieces(pieces, period)
+    plain = T._sample_pieces_numpy(pieces, period)
+    for name in ("t", "position", "feed", "accel", "jerk", "snap", "line"):
+        assert np.array_equal(getattr(compiled, name), getattr(plain, name)), name
+
+    # what the kernel makes itself: every block with a profile but the rotary ones
+    n = len(plain.t)
+    out = [np.full(n, np.nan), np.full((n, 3), np.nan), *(np.full(n, np.nan) for _ in range(4)),
+           np.zeros(n, dtype=np.int64)]
+    done = np.zeros(len(pieces), dtype=np.int64)
+    K.kernel.sample_pieces(pieces, period, Line, B.Blend, T._ARC_TYPES, *out, done)
+    rotary = [any(getattr(seg, "rotary", None) is not None for seg in b.path.segments)
+              if b.path else False for b, _, _ in pieces]
+    arcs = [b.path is not None and any(isinstance(seg, Arc) for seg in b.path.segments)
+            for b, _, _ in pieces]
+    want = [b.profile is not None and not (r and a) for (b, _, _), r, a in
+            zip(pieces, rotary, arcs)]
+    assert done.astype(bool).tolist() == want
+    assert not all(want) and any(r and not a for r, a in zip(rotary, arcs))
+    bounds = np.cumsum([0] + [hi - lo for _, lo, hi in pieces])
+    for i in np.flatnonzero(done):
+        rows = slice(bounds[i], bounds[i + 1])
+        assert np.array_equal(out[1][rows], plain.position[rows])
+        assert np.array_equal(out[2][rows], plain.feed[rows])
+    # every arc class whose point is Arc.point is the kernel's
+    classes, subclasses = set(), [Arc]
+    while subclasses:
+        cls = subclasses.pop()
+        classes.add(cls)
+        subclasses += cls.__subclasses__()
+    assert classes == set(T._ARC_TYPES) and all(cls.point is Arc.point for cls in classes)
+    # its errors
+    with pytest.raises(TypeError, match=r"a piece is \(block, lo, hi\)"):
+        K.kernel.sample_pieces([blocks[1]], period, Line, B.Blend, T._ARC_TYPES, *out,
+                               np.zeros(1, dtype=np.int64))
+    with pytest.raises(ValueError, match="the pieces hold more rows than t"):
+        K.kernel.sample_pieces([(blocks[1], 0, n + 1)], period, Line, B.Blend,
+                               T._ARC_TYPES, *out, np.zeros(1, dtype=np.int64))
+    with pytest.raises(ValueError, match="done holds one flag per piece"):
+        K.kernel.sample_pieces(pieces, period, Line, B.Blend, T._ARC_TYPES, *out,
+                               np.zeros(1, dtype=np.int64))

@@ -220,22 +220,25 @@ class Arc(_Rotary):
     def axes(self) -> tuple[int, int, int]:
         return PLANES[self.plane]
 
-    @property
+    # The radii and the rise are asked for again and again (the junctions, caps and trial
+    # runs of the planner read them at both ends of every arc): computed once, like the
+    # length. The fields are not changed after construction.
+    @cached_property
     def start_radius(self) -> float:
         p, q, _ = self.axes
         return math.hypot(self.start[p] - self.center[p], self.start[q] - self.center[q])
 
-    @property
+    @cached_property
     def end_radius(self) -> float:
         p, q, _ = self.axes
         return math.hypot(self.end[p] - self.center[p], self.end[q] - self.center[q])
 
-    @property
+    @cached_property
     def radius(self) -> float:
         """Mean radius (mm)."""
         return 0.5 * (self.start_radius + self.end_radius)
 
-    @property
+    @cached_property
     def rise(self) -> float:
         """Travel along the plane normal (mm): non-zero for a helix."""
         n = self.axes[2]

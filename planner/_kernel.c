@@ -24,6 +24,8 @@
  *   blend_points(...)             planner.trajectory._blend_points: sampled blends
  *   sample_pieces(pieces, ...)    planner.trajectory._fill for the blocks along lines, arcs
  *                                 and blends: their profiles and positions, row by row
+ *   integrate(order, v0, ...)     planner.profile.build_profile's integration and check
+ *                                 (bit for bit)
  *
  * Each follows its twin's formulas in the same order, in double precision without fused
  * multiply-adds, so the two agree to rounding (numpy's sums, matrix products and
@@ -2803,6 +2805,197 @@ done:
     return result;
 }
 
+/* ------------------------------------------------------------------ profiles */
+
+/* planner.profile's tolerances (profile_constants) */
+static double position_tol = 1e-9, feed_tol = 1e-9, accel_tol = 1e-9, jerk_tol = 1e-9,
+              snap_tol = 1e-9;
+
+PyDoc_STRVAR(profile_constants_doc,
+"profile_constants(position_tol, feed_tol, accel_tol, jerk_tol, snap_tol)\n\n"
+"The tolerances of planner.profile's checker, which integrate applies.");
+
+static PyObject *
+profile_constants(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
+{
+    double f[5];
+    if (floats(args, nargs, 5, f, "profile_constants(position_tol, feed_tol, accel_tol, "
+                                  "jerk_tol, snap_tol)") < 0)
+        return NULL;
+    position_tol = f[0];
+    feed_tol = f[1];
+    accel_tol = f[2];
+    jerk_tol = f[3];
+    snap_tol = f[4];
+    Py_RETURN_NONE;
+}
+
+/* Python's min and max of a sequence of floats: the first item, replaced by each later one
+ * below (above) it, so a NaN stays where Python keeps it. */
+static double
+py_seq_min(const double *x, Py_ssize_t n, Py_ssize_t step)
+{
+    double m = x[0];
+    for (Py_ssize_t i = 1; i < n; i++)
+        if (x[i * step] < m)
+            m = x[i * step];
+    return m;
+}
+
+static double
+py_seq_max(const double *x, Py_ssize_t n, Py_ssize_t step)
+{
+    double m = x[0];
+    for (Py_ssize_t i = 1; i < n; i++)
+        if (x[i * step] > m)
+            m = x[i * step];
+    return m;
+}
+
+PyDoc_STRVAR(integrate_doc,
+"integrate(order, v0, length, v1, durations, derivative, limits) -> bytes or None\n\n"
+"planner.profile.build_profile's integration and check of the phases ``durations`` and\n"
+"``derivative`` (sequences of n floats) from (0, 0, v0, 0, 0) under ``limits`` (vmax,\n"
+"amax, jmax, smax): the 7 n + 6 float64 of its Profile.data, the same floats, or None\n"
+"where the check fails (build_profile then says why).");
+
+static PyObject *
+integrate(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
+{
+    if (nargs != 7) {
+        PyErr_SetString(PyExc_TypeError,
+                        "integrate(order, v0, length, v1, durations, derivative, limits)");
+        return NULL;
+    }
+    long order = PyLong_AsLong(args[0]);
+    if (order == -1 && PyErr_Occurred())
+        return NULL;
+    double head[3], lim[4] = {0.0, 0.0, 0.0, 0.0};
+    if (floats(args + 1, 3, 3, head, "") < 0)
+        return NULL;
+    double v0 = head[0], length = head[1], v1 = head[2];
+    if (order < 1 || order > 3) {
+        PyErr_SetString(PyExc_ValueError, "integrate: order is 1, 2 or 3");
+        return NULL;
+    }
+    /* (vmax, amax, jmax, smax) as far as the order uses them */
+    if (!PyTuple_Check(args[6]) || PyTuple_GET_SIZE(args[6]) < order + 1 ||
+        PyTuple_GET_SIZE(args[6]) > 4) {
+        PyErr_SetString(PyExc_TypeError, "integrate: limits is a tuple of order + 1 to 4 floats");
+        return NULL;
+    }
+    if (tuple_floats(args[6], lim, PyTuple_GET_SIZE(args[6])) < 0)
+        return NULL;
+    PyObject *dur_seq = PySequence_Fast(args[4], "durations: a sequence");
+    if (dur_seq == NULL)
+        return NULL;
+    PyObject *der_seq = PySequence_Fast(args[5], "derivative: a sequence");
+    if (der_seq == NULL) {
+        Py_DECREF(dur_seq);
+        return NULL;
+    }
+    Py_ssize_t n = PySequence_Fast_GET_SIZE(dur_seq);
+    PyObject *result = NULL, *blob = NULL;
+    if (n < 1 || PySequence_Fast_GET_SIZE(der_seq) != n) {
+        PyErr_SetString(PyExc_ValueError, "integrate: as many durations as derivatives, >= 1");
+        goto done;
+    }
+    Py_ssize_t m = n + 1;
+    blob = PyBytes_FromStringAndSize(NULL, (7 * n + 6) * (Py_ssize_t)sizeof(double));
+    if (blob == NULL)
+        goto done;
+    /* data: t, s, v, a, j (m each), durations, derivative (n each), 0 */
+    double *data = (double *)PyBytes_AS_STRING(blob);
+    double *ts = data, *ss = data + m, *vs = data + 2 * m, *as = data + 3 * m,
+           *js = data + 4 * m, *hs = data + 5 * m, *ds = data + 5 * m + n;
+    for (Py_ssize_t k = 0; k < n; k++) {
+        hs[k] = PyFloat_AsDouble(PySequence_Fast_GET_ITEM(dur_seq, k));
+        ds[k] = PyFloat_AsDouble(PySequence_Fast_GET_ITEM(der_seq, k));
+        if ((hs[k] == -1.0 || ds[k] == -1.0) && PyErr_Occurred())
+            goto done;
+    }
+    data[7 * n + 5] = 0.0;
+    /* _integrate: exact Taylor steps from (0, 0, v0, 0, 0), the highest powers innermost */
+    double tt = 0.0, s = 0.0, v = v0, a = 0.0, j = 0.0;
+    Py_ssize_t cruise = n / 2;
+    ts[0] = ss[0] = as[0] = js[0] = 0.0;
+    vs[0] = v0;
+    for (Py_ssize_t k = 0; k < n; k++) {
+        double h = hs[k], d = ds[k];
+        if (k == cruise && order >= 2) { /* _at_rest: the rise ends with a = j = 0 */
+            if (fabs(a) > accel_tol * lim[1] || (order == 3 && fabs(j) > jerk_tol * lim[2]))
+                goto failed;
+            a = j = 0.0;
+        }
+        if (h != 0.0) {
+            if (order == 3) {
+                s += h * (v + h * (0.5 * a + h * (j * (1.0 / 6.0) + h * (d * (1.0 / 24.0)))));
+                v += h * (a + h * (0.5 * j + h * (d * (1.0 / 6.0))));
+                a += h * (j + h * (0.5 * d));
+                j += h * d;
+            }
+            else if (order == 2) {
+                s += h * (v + h * (0.5 * a + h * (d * (1.0 / 6.0))));
+                v += h * (a + h * (0.5 * d));
+                a += h * d;
+            }
+            else {
+                s += h * (v + h * (0.5 * d));
+                v += h * d;
+            }
+            tt += h;
+        }
+        ts[k + 1] = tt;
+        ss[k + 1] = s;
+        vs[k + 1] = v;
+        as[k + 1] = order >= 2 ? a : 0.0;
+        js[k + 1] = order == 3 ? j : 0.0;
+    }
+    /* steps at phase starts (order 1: the acceleration, 2: the jerk): the value just after */
+    if (order < 3) {
+        double *steps = order == 1 ? as : js;
+        for (Py_ssize_t k = 0; k < n; k++)
+            steps[k] = ds[k];
+        steps[n] = 0.0;
+    }
+    double s_end = ss[n], v_end = vs[n], a_end = as[n], j_end = js[n];
+    double vmax = lim[0];
+    double top = fabs(ds[0]);
+    for (Py_ssize_t k = 1; k < n; k++) /* max(map(abs, derivative)) */
+        if (fabs(ds[k]) > top)
+            top = fabs(ds[k]);
+    double order_tol = order == 1 ? accel_tol : (order == 2 ? jerk_tol : snap_tol);
+    int ok = py_seq_min(hs, n, 1) >= 0.0 && fabs(s_end - length) <= position_tol * length &&
+             fabs(v_end - v1) <= feed_tol * vmax && py_seq_max(vs, m, 1) <= vmax * (1.0 + feed_tol) &&
+             py_seq_min(vs, m, 1) >= -feed_tol * vmax && top <= lim[order] * (1.0 + order_tol);
+    if (ok && order >= 2) {
+        double amax = lim[1] * (1.0 + accel_tol);
+        ok = fabs(a_end) <= accel_tol * lim[1] && py_seq_max(as, m, 1) <= amax &&
+             py_seq_min(as, m, 1) >= -amax;
+        if (ok && order == 3) {
+            double jmax = lim[2] * (1.0 + jerk_tol);
+            ok = fabs(j_end) <= jerk_tol * lim[2] && py_seq_max(js, m, 1) <= jmax &&
+                 py_seq_min(js, m, 1) >= -jmax;
+        }
+    }
+    if (!ok)
+        goto failed;
+    /* the checked end is the target up to rounding: the target itself */
+    ss[n] = length;
+    vs[n] = v1;
+    as[n] = js[n] = 0.0;
+    result = blob;
+    blob = NULL;
+    goto done;
+failed:
+    result = Py_NewRef(Py_None);
+done:
+    Py_XDECREF(blob);
+    Py_DECREF(dur_seq);
+    Py_DECREF(der_seq);
+    return result;
+}
+
 /* ------------------------------------------------------------------ helix caps */
 
 /* planner.caps.path_caps of a curve of curvature k > 0 and torsion t under the path's
@@ -3089,6 +3282,9 @@ static PyMethodDef methods[] = {
     {"trial_runs", (PyCFunction)(void (*)(void))trial_runs, METH_FASTCALL, trial_runs_doc},
     {"sample_pieces", (PyCFunction)(void (*)(void))sample_pieces, METH_FASTCALL,
      sample_pieces_doc},
+    {"profile_constants", (PyCFunction)(void (*)(void))profile_constants, METH_FASTCALL,
+     profile_constants_doc},
+    {"integrate", (PyCFunction)(void (*)(void))integrate, METH_FASTCALL, integrate_doc},
     {NULL, NULL, 0, NULL},
 };
 

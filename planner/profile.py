@@ -22,6 +22,8 @@ from itertools import chain
 
 import numpy as np
 
+from .kernel import kernel
+
 # Tolerances of the checker, relative to the quantity named (length for s, the limit for the rest).
 # Closed forms and the bracketed solves land within ~1e-14; these leave room for long sums.
 POSITION_TOL = 1e-9
@@ -33,6 +35,9 @@ SNAP_TOL = 1e-9
 # A block may be this much (relative) shorter than the shortest feed change and still count as
 # long enough: ``reach`` returns the exact boundary, which must stay plannable after rounding.
 FEASIBILITY_TOL = 1e-12
+
+if kernel is not None:
+    kernel.profile_constants(POSITION_TOL, FEED_TOL, ACCEL_TOL, JERK_TOL, SNAP_TOL)
 
 
 class InfeasibleProfile(ValueError):
@@ -258,7 +263,14 @@ def build_profile(family, order, case, length, v0, v1, peak_feed, durations, der
     ------
     RuntimeError
         When the candidate fails the check: a bug in a closed-form case, never bad input.
+
+    The compiled kernel's ``integrate`` makes the same steps and checks, the very floats,
+    where it is there; a candidate it refuses goes through the code below, which says why.
     """
+    if kernel is not None:
+        blob = kernel.integrate(order, v0, length, v1, durations, derivative, limits)
+        if blob is not None:
+            return Profile(family, order, case, length, peak_feed, np.frombuffer(blob))
     try:
         out = _integrate(order, v0, durations, derivative, limits)
     except _CheckFailed as err:

@@ -1002,3 +1002,56 @@ def test_compiled_sampler_makes_lines_arcs_and_blends_as_the_numpy_sampler(famil
     with pytest.raises(ValueError, match="done holds one flag per piece"):
         K.kernel.sample_pieces(pieces, period, Line, B.Blend, T._ARC_TYPES, *out,
                                np.zeros(1, dtype=np.int64))
+
+
+@needs_kernel
+@pytest.mark.parametrize("family", ["smooth", "scurve", "trapezoid"])
+def test_integrate_is_build_profiles_steps_and_check_bit_for_bit(family, monkeypatch):
+    from planner import plan_profile
+    from planner import profile as P
+
+    rng = np.random.default_rng({"smooth": 1, "scurve": 2, "trapezoid": 3}[family])
+    made = 0
+    for _ in range(600):
+        feed, accel = 10.0 ** rng.uniform(0.0, 3.0), 10.0 ** rng.uniform(2.0, 4.5)
+        jerk, snap = 10.0 ** rng.uniform(3.0, 6.0), 10.0 ** rng.uniform(5.0, 9.0)
+        length = 10.0 ** rng.uniform(-4.0, 2.5)
+        v0, v1 = (float(x) for x in rng.uniform(0.0, feed, 2) * (rng.random(2) < 0.7))
+        args = (family, length, v0, v1, feed, accel, jerk, snap)
+        try:
+            compiled = plan_profile(*args)
+        except P.InfeasibleProfile:
+            continue
+        with monkeypatch.context() as m:
+            m.setattr(P, "kernel", None)
+            plain = plan_profile(*args)
+        assert compiled.data.tobytes() == plain.data.tobytes(), args
+        assert (compiled.case, compiled.peak_feed, compiled.order) == \
+            (plain.case, plain.peak_feed, plain.order)
+        assert not compiled.data.flags.writeable
+        made += 1
+    assert made > 150
+    # what the check refuses goes through the Python code, which says why
+    order = {"smooth": 3, "scurve": 2, "trapezoid": 1}[family]
+    n = {3: 15, 2: 7, 1: 3}[order]
+    limits = (100.0, 1000.0, 1e5, 1e7)[:order + 1]
+    cruise = [0.0] * n
+    cruise[n // 2] = 0.01
+    back = [-0.1] + cruise[1:]
+    back[n // 2] = 0.2
+    bad = [(10.0, back, [0.0] * n, "durations=.-0.1"),  # ends right, but one runs backwards
+           (0.0, cruise, [0.0] * n, "final state")]  # a cruise at rest: it ends short
+    if order >= 2:  # a rise that ends accelerating
+        bad.append((0.0, [0.01] + [0.0] * (n - 1), [limits[order]] + [0.0] * (n - 1),
+                    "rise ends at a="))
+    for v, durations, derivative, why in bad:
+        assert K.kernel.integrate(order, v, 1.0, v, durations, derivative, limits) is None
+        with pytest.raises(RuntimeError, match=f"failed the profile check: .*{why}"):
+            P.build_profile(family, order, "bad", 1.0, v, v, 1.0, durations, derivative,
+                            limits)
+    back[0] = 0.0  # the same without the backward phase: a cruise it takes
+    assert K.kernel.integrate(order, 10.0, 2.0, 10.0, back, [0.0] * n, limits) is not None
+    with pytest.raises(TypeError, match="limits is a tuple of order"):
+        K.kernel.integrate(3, 0.0, 1.0, 0.0, [0.0] * 15, [0.0] * 15, (1.0, 2.0))
+    with pytest.raises(ValueError, match="as many durations as derivatives"):
+        K.kernel.integrate(3, 0.0, 1.0, 0.0, [0.0] * 15, [0.0] * 14, (1.0, 2.0, 3.0, 4.0))

@@ -7,6 +7,8 @@
  *   within(points, pieces, tol)   planner.blend._within: whether every point lies within
  *                                 tol of one of the pieces (lines, arcs, helices)
  *   shape(control)                planner.blend._shape for one degree-7 Bezier curve
+ *   blend_distance, blend_check   planner.blend._arc_distance's search and _candidate's
+ *                                 final check of a blend next to an arc (bit for bit)
  *   fit_windows(...)              planner.arcfit._Fits: arcs through windows of vertices
  *   longest_in(...)               planner.arcfit._Runs._longest_in: the search over them
  *   chord_deviation(...)          planner.blend._merged's distance of a chain from its chord
@@ -88,6 +90,11 @@ tuple_floats(PyObject *tuple, double *out, Py_ssize_t n)
     }
     return 0;
 }
+
+/* args[0..want) as floats into out; -1 with ``usage`` as the TypeError where nargs is not
+ * want, or an exception set on a bad item. */
+static int floats(PyObject *const *args, Py_ssize_t nargs, Py_ssize_t want, double *out,
+                  const char *usage);
 
 /* The records of a sequence, each read by ``read`` into ``size`` bytes: an array of
  * *count of them (PyMem_Malloc'ed, to PyMem_Free), or NULL with an exception set. */
@@ -308,6 +315,40 @@ arc_distance(const Piece *arc, const double point[3])
     return norm3(off);
 }
 
+/* Whether every one of the m points (m, 3) lies within tol of one of the pieces, each
+ * measured against the lines first (exact and cheap), then the arcs, each in its given
+ * order, and only while no piece before it brought it within tol; a NaN distance fails.
+ * ``left``: room for m indices. */
+static int
+points_within(const double *points, Py_ssize_t m, const Piece *pieces, Py_ssize_t count,
+              double tol, Py_ssize_t *left)
+{
+    for (Py_ssize_t i = 0; i < m; i++)
+        left[i] = i;
+    Py_ssize_t remaining = m;
+    int result = 0, failed = 0;
+    for (int pass = 0; pass < 2 && !result && !failed; pass++) {
+        for (Py_ssize_t i = 0; i < count && !result && !failed; i++) {
+            const Piece *piece = &pieces[i];
+            if (piece->arc != pass)
+                continue;
+            Py_ssize_t kept = 0;
+            for (Py_ssize_t k = 0; k < remaining; k++) {
+                const double *point = points + 3 * left[k];
+                double near = piece->arc ? arc_distance(piece, point)
+                                         : line_distance(piece, point);
+                if (isnan(near))
+                    failed = 1;
+                else if (near > tol)
+                    left[kept++] = left[k];
+            }
+            remaining = kept;
+            result = !failed && remaining == 0;
+        }
+    }
+    return result;
+}
+
 PyDoc_STRVAR(within_doc,
 "within(points, pieces, tol) -> bool\n\n"
 "planner.blend._within: whether every point of ``points`` ((m, 3) float64, C order) lies\n"
@@ -344,34 +385,328 @@ within(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
         PyMem_Free(pieces);
         return PyErr_NoMemory();
     }
-    for (Py_ssize_t i = 0; i < m; i++)
-        left[i] = i;
-    Py_ssize_t remaining = m;
-    int result = 0, failed = 0;
-    /* the lines first (exact and cheap), then the arcs, each in its given order */
-    for (int pass = 0; pass < 2 && !result && !failed; pass++) {
-        for (Py_ssize_t i = 0; i < count && !result && !failed; i++) {
-            const Piece *piece = &pieces[i];
-            if (piece->arc != pass)
-                continue;
-            Py_ssize_t kept = 0;
-            for (Py_ssize_t k = 0; k < remaining; k++) {
-                const double *point = points + 3 * left[k];
-                double near = piece->arc ? arc_distance(piece, point)
-                                         : line_distance(piece, point);
-                if (isnan(near))
-                    failed = 1;
-                else if (near > tol)
-                    left[kept++] = left[k];
-            }
-            remaining = kept;
-            result = !failed && remaining == 0;
-        }
-    }
+    int result = points_within(points, m, pieces, count, tol, left);
     PyMem_Free(left);
     PyBuffer_Release(&view);
     PyMem_Free(pieces);
     return PyBool_FromLong(result);
+}
+
+/* ------------------------------------------------------------------ blends next to arcs */
+
+/* A line or arc as planner.blend's blend search reads it: a line's ends and length; an
+ * arc's plane axes p, q, n, centre (cp, cq), length, sweep, start angle, radii, rise and
+ * its ends (planner.kernel.segment). */
+typedef struct {
+    int arc, p, q, n;
+    double start[3], end[3], L, cp, cq, sweep, theta0, r0, r1, rise;
+} Segment;
+
+enum { SEGMENT_LINE_FIELDS = 8, SEGMENT_ARC_FIELDS = 18 };
+
+static int
+read_segment(PyObject *tuple, Segment *seg)
+{
+    double f[SEGMENT_ARC_FIELDS];
+    Py_ssize_t n = PyTuple_Check(tuple) ? PyTuple_GET_SIZE(tuple) : 0;
+    if (n != SEGMENT_LINE_FIELDS && n != SEGMENT_ARC_FIELDS) {
+        PyErr_SetString(PyExc_TypeError, "a segment is a tuple of 8 (line) or 18 (arc) floats");
+        return -1;
+    }
+    if (tuple_floats(tuple, f, n) < 0)
+        return -1;
+    seg->arc = n == SEGMENT_ARC_FIELDS;
+    if (!seg->arc) {
+        memcpy(seg->start, f + 1, 3 * sizeof(double));
+        memcpy(seg->end, f + 4, 3 * sizeof(double));
+        seg->L = f[7];
+        return 0;
+    }
+    seg->p = (int)f[1];
+    seg->q = (int)f[2];
+    seg->n = (int)f[3];
+    if (seg->p < 0 || seg->p > 2 || seg->q < 0 || seg->q > 2 || seg->n < 0 || seg->n > 2) {
+        PyErr_SetString(PyExc_ValueError, "an arc's axes are 0, 1 or 2");
+        return -1;
+    }
+    seg->cp = f[4];
+    seg->cq = f[5];
+    seg->L = f[6];
+    seg->sweep = f[7];
+    seg->theta0 = f[8];
+    seg->r0 = f[9];
+    seg->r1 = f[10];
+    seg->rise = f[11];
+    memcpy(seg->start, f + 12, 3 * sizeof(double));
+    memcpy(seg->end, f + 15, 3 * sizeof(double));
+    return 0;
+}
+
+/* planner.blend._local: position and first three arc-length derivatives at s */
+static void
+segment_local(const Segment *g, double s, double out[4][3])
+{
+    double L = g->L;
+    if (!g->arc) {
+        double u = s / L;
+        for (int k = 0; k < 3; k++) {
+            out[0][k] = g->start[k] * (1.0 - u) + g->end[k] * u;
+            out[1][k] = (g->end[k] - g->start[k]) / L;
+            out[2][k] = out[3][k] = 0.0;
+        }
+        return;
+    }
+    /* planner.blend._arc_local, its operations in their order */
+    int p = g->p, q = g->q, n = g->n;
+    double sweep = g->sweep, w = sweep / L, h = g->rise / L, r0 = g->r0, r1 = g->r1;
+    double dr = (r1 - r0) / L;
+    double theta = g->theta0 + sweep * s / L;
+    double r = r0 + (r1 - r0) * s / L;
+    double c = cos(theta), sn = sin(theta);
+    double e_r[3] = {0.0, 0.0, 0.0}, e_t[3] = {0.0, 0.0, 0.0}, unit[3] = {0.0, 0.0, 0.0};
+    e_r[p] = c;
+    e_r[q] = sn;
+    e_t[p] = -sn;
+    e_t[q] = c;
+    unit[n] = 1.0;
+    double rw = r * w, w3 = pow(w, 3.0);
+    for (int k = 0; k < 3; k++) {
+        out[1][k] = dr * e_r[k] + rw * e_t[k] + h * unit[k];
+        out[2][k] = 2.0 * dr * w * e_t[k] - rw * w * e_r[k];
+        out[3][k] = -3.0 * dr * w * w * e_r[k] - r * w3 * e_t[k];
+    }
+    if (s >= L) {
+        memcpy(out[0], g->end, 3 * sizeof(double));
+        return;
+    }
+    double u = L > 0.0 ? s / L : 0.0;
+    double angle = g->theta0 + sweep * u;
+    double radius = r0 + (r1 - r0) * u;
+    out[0][p] = g->cp + radius * cos(angle);
+    out[0][q] = g->cq + radius * sin(angle);
+    out[0][n] = g->start[n] * (1.0 - u) + g->end[n] * u;
+}
+
+/* planner.blend._end_controls into control[0..3] (step +1) or control[7..4] (step -1) */
+static void
+end_controls(const double local[4][3], double lam, double control[8][3], int first, int step)
+{
+    double c1 = lam / 7.0, c2 = lam * lam / 42.0, c3 = pow(lam, 3.0) / 210.0;
+    const double *x = local[0];
+    double *p0 = control[first], *p1 = control[first + step], *p2 = control[first + 2 * step],
+           *p3 = control[first + 3 * step];
+    for (int k = 0; k < 3; k++) {
+        p0[k] = x[k];
+        p1[k] = x[k] + c1 * local[1][k];
+        p2[k] = 2.0 * p1[k] - x[k] + c2 * local[2][k];
+        p3[k] = 3.0 * p2[k] - 3.0 * p1[k] + x[k] + c3 * local[3][k];
+    }
+}
+
+/* planner.blend._arc_controls: the blend taking d of a's end and of b's start */
+static void
+blend_controls(const Segment *a, const Segment *b, double d, double control[8][3])
+{
+    double lam = 1.75 * d, local[4][3];
+    segment_local(a, a->L - d, local);
+    end_controls(local, lam, control, 0, 1);
+    segment_local(b, d, local);
+    end_controls(local, -lam, control, 7, -1);
+}
+
+/* planner.kernel.piece: ``g`` between arc lengths s0 and s1 as within measures it */
+static void
+segment_piece(const Segment *g, double s0, double s1, Piece *piece)
+{
+    piece->arc = g->arc;
+    if (!g->arc) { /* Line.point at s0 and s1 */
+        double u0 = s0 / g->L, u1 = s1 / g->L;
+        for (int k = 0; k < 3; k++) {
+            piece->a[k] = g->start[k] * (1.0 - u0) + g->end[k] * u0;
+            piece->b[k] = g->start[k] * (1.0 - u1) + g->end[k] * u1;
+        }
+        return;
+    }
+    piece->p = g->p;
+    piece->q = g->q;
+    piece->n = g->n;
+    piece->cp = g->cp;
+    piece->cq = g->cq;
+    piece->L = g->L;
+    piece->sweep = g->sweep;
+    piece->theta0 = g->theta0;
+    piece->r0 = g->r0;
+    piece->r1 = g->r1;
+    piece->rise = g->rise;
+    piece->start_n = g->start[g->n];
+    piece->end_n = g->end[g->n];
+    memcpy(piece->end, g->end, 3 * sizeof(double));
+    piece->s0 = s0;
+    piece->s1 = s1;
+}
+
+/* The Bernstein bases planner.blend measures blends at: the search's and the final
+ * check's (rows of 8), set once by blend_bases. */
+static double *search_basis, *check_basis;
+static Py_ssize_t search_rows, check_rows;
+
+/* Whether the blend taking d of a and b lies within tol of what it replaces, measured at
+ * the rows of ``basis`` (basis @ control, numpy's matrix product: fused, in order);
+ * ``points`` and ``left`` hold room for the rows. */
+static int
+blend_fits(const Segment *a, const Segment *b, double d, double tol, const double *basis,
+           Py_ssize_t rows, double *points, Py_ssize_t *left)
+{
+    double control[8][3];
+    blend_controls(a, b, d, control);
+    for (Py_ssize_t r = 0; r < rows; r++) {
+        for (int c = 0; c < 3; c++) {
+            double sum = 0.0;
+            for (int i = 0; i < 8; i++)
+                sum = fma(basis[8 * r + i], control[i][c], sum);
+            points[3 * r + c] = sum;
+        }
+    }
+    Piece pieces[2];
+    segment_piece(a, a->L - d, a->L, &pieces[0]);
+    segment_piece(b, 0.0, d, &pieces[1]);
+    return points_within(points, rows, pieces, 2, tol, left);
+}
+
+PyDoc_STRVAR(blend_bases_doc,
+"blend_bases(search, check)\n\n"
+"The Bernstein bases (rows of 8, float64) planner.blend measures a blend next to an arc\n"
+"at: the d search's (_SEARCH_BASIS) and the final check's (_CHECK_BASIS).");
+
+static PyObject *
+blend_bases(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
+{
+    if (nargs != 2) {
+        PyErr_SetString(PyExc_TypeError, "blend_bases(search, check)");
+        return NULL;
+    }
+    double **slots[2] = {&search_basis, &check_basis};
+    Py_ssize_t *sizes[2] = {&search_rows, &check_rows};
+    for (int k = 0; k < 2; k++) {
+        Py_buffer view;
+        if (get_buffer(args[k], &view, "d", 8, 0, k ? "check" : "search") < 0)
+            return NULL;
+        Py_ssize_t n = items(&view);
+        if (n == 0 || n % 8) {
+            PyBuffer_Release(&view);
+            PyErr_SetString(PyExc_ValueError, "blend_bases: rows of 8 weights");
+            return NULL;
+        }
+        double *copy = PyMem_Malloc(n * sizeof(double));
+        if (copy == NULL) {
+            PyBuffer_Release(&view);
+            return PyErr_NoMemory();
+        }
+        memcpy(copy, view.buf, n * sizeof(double));
+        PyBuffer_Release(&view);
+        PyMem_Free(*slots[k]);
+        *slots[k] = copy;
+        *sizes[k] = n / 8;
+    }
+    Py_RETURN_NONE;
+}
+
+/* The two segments and tol of blend_distance and blend_check, and room for the points. */
+static int
+read_blend_args(PyObject *const *args, Segment *a, Segment *b, double *tol, double *d,
+                double **points, Py_ssize_t **left, Py_ssize_t rows)
+{
+    if (read_segment(args[0], a) < 0 || read_segment(args[1], b) < 0)
+        return -1;
+    double f[2];
+    if (floats(args + 2, 2, 2, f, "") < 0)
+        return -1;
+    *tol = f[0];
+    *d = f[1];
+    if (rows == 0) {
+        PyErr_SetString(PyExc_RuntimeError, "blend_bases was not called");
+        return -1;
+    }
+    *points = PyMem_Malloc(3 * rows * sizeof(double));
+    *left = PyMem_Malloc(rows * sizeof(Py_ssize_t));
+    if (*points == NULL || *left == NULL) {
+        PyMem_Free(*points);
+        PyMem_Free(*left);
+        PyErr_NoMemory();
+        return -1;
+    }
+    return 0;
+}
+
+PyDoc_STRVAR(blend_distance_doc,
+"blend_distance(a, b, tol, d_max) -> float\n\n"
+"planner.blend._arc_distance's search for the corner from segment a into segment b\n"
+"(planner.kernel.segment's tuples): d_max if the blend taking it fits, else the\n"
+"quartering down to one that fits and the bisection of log d to 1 %, each fit measured\n"
+"on the search basis; 0.0 where none fits. The Python search's very floats.");
+
+static PyObject *
+blend_distance(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
+{
+    if (nargs != 4) {
+        PyErr_SetString(PyExc_TypeError, "blend_distance(a, b, tol, d_max)");
+        return NULL;
+    }
+    Segment a, b;
+    double tol, d_max, *points = NULL;
+    Py_ssize_t *left = NULL;
+    if (read_blend_args(args, &a, &b, &tol, &d_max, &points, &left, search_rows) < 0)
+        return NULL;
+#define FITS(x) blend_fits(&a, &b, (x), tol, search_basis, search_rows, points, left)
+    double found = d_max;
+    if (!FITS(d_max)) {
+        double hi = d_max, lo = 0.0, d = d_max;
+        for (int i = 0; i < 60; i++) { /* the deviation grows like d or d^2: quarter d */
+            d *= 0.25;
+            if (FITS(d)) {
+                lo = d;
+                break;
+            }
+            hi = d;
+        }
+        if (lo != 0.0) {
+            while (hi > 1.01 * lo) { /* bisect log d between a fitting lo and a failing hi */
+                double mid = sqrt(lo * hi);
+                if (FITS(mid))
+                    lo = mid;
+                else
+                    hi = mid;
+            }
+        }
+        found = lo;
+    }
+#undef FITS
+    PyMem_Free(points);
+    PyMem_Free(left);
+    return PyFloat_FromDouble(found);
+}
+
+PyDoc_STRVAR(blend_check_doc,
+"blend_check(a, b, tol, d) -> bool\n\n"
+"planner.blend._candidate's final check: whether the blend taking d of segments a and b\n"
+"lies within tol of them on the check basis.");
+
+static PyObject *
+blend_check(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
+{
+    if (nargs != 4) {
+        PyErr_SetString(PyExc_TypeError, "blend_check(a, b, tol, d)");
+        return NULL;
+    }
+    Segment a, b;
+    double tol, d, *points = NULL;
+    Py_ssize_t *left = NULL;
+    if (read_blend_args(args, &a, &b, &tol, &d, &points, &left, check_rows) < 0)
+        return NULL;
+    int fits = blend_fits(&a, &b, d, tol, check_basis, check_rows, points, left);
+    PyMem_Free(points);
+    PyMem_Free(left);
+    return PyBool_FromLong(fits);
 }
 
 /* ------------------------------------------------------------------ shape */
@@ -683,9 +1018,6 @@ read_plane(PyObject *const *args, FitSpec *spec)
     }
     return 0;
 }
-
-static int floats(PyObject *const *args, Py_ssize_t nargs, Py_ssize_t want, double *out,
-                  const char *usage);
 
 PyDoc_STRVAR(fit_windows_doc,
 "fit_windows(points, starts, sizes, p, q, n, centre, max_turn, max_sweep, max_radius,\n"
@@ -3285,6 +3617,10 @@ static PyMethodDef methods[] = {
     {"profile_constants", (PyCFunction)(void (*)(void))profile_constants, METH_FASTCALL,
      profile_constants_doc},
     {"integrate", (PyCFunction)(void (*)(void))integrate, METH_FASTCALL, integrate_doc},
+    {"blend_bases", (PyCFunction)(void (*)(void))blend_bases, METH_FASTCALL, blend_bases_doc},
+    {"blend_distance", (PyCFunction)(void (*)(void))blend_distance, METH_FASTCALL,
+     blend_distance_doc},
+    {"blend_check", (PyCFunction)(void (*)(void))blend_check, METH_FASTCALL, blend_check_doc},
     {NULL, NULL, 0, NULL},
 };
 

@@ -95,7 +95,7 @@ from . import _ORDER, _kept, profile_duration, reach, transition
 from .arcfit import KeptCaps, fit_arcs
 from .caps import Caps, arc_length_derivatives, curve_caps, segment_caps
 from .junction import TANGENT_TOL, curvature_vector, end_tangent, junction_feed
-from .kernel import kernel, piece as kernel_piece
+from .kernel import kernel, piece as kernel_piece, segment as kernel_segment
 from .limits import Limits
 from .rotary import extrude_bounds, extrude_end_rate, extruder_blend_caps
 
@@ -163,6 +163,7 @@ _SEARCH_BASIS = _bernstein(7, np.linspace(0.0, 1.0, _SEARCH_POINTS))
 _CHECK_BASIS = _bernstein(7, np.linspace(0.0, 1.0, _CHECK_POINTS))
 if kernel is not None:
     kernel.arc_table_bases(_NODE_BASIS, _NODE_WEIGHTS, _EDGE_BASIS, _EDGE_BASIS_2)
+    kernel.blend_bases(_SEARCH_BASIS, _CHECK_BASIS)
 
 
 def _derivative_controls(control: np.ndarray) -> list[np.ndarray]:
@@ -705,6 +706,11 @@ def _arc_distance(a: Line | Arc, b: Line | Arc, tol: float) -> float:
         if isinstance(seg, Arc):
             d_max = min(d_max, ARC_TURN * seg.length / abs(seg.sweep))
 
+    if kernel is not None:  # the search in the kernel: the same fits, the same floats
+        pair = _kernel_pair(a, b)
+        if pair is not None:
+            return kernel.blend_distance(*pair, tol, d_max)
+
     def fits(d: float) -> bool:
         pieces = ((a, a.length - d, a.length), (b, 0.0, d))
         return _within(_SEARCH_BASIS @ _arc_controls(a, b, d), pieces, tol)
@@ -957,11 +963,31 @@ def _candidate(held: Line | Arc, seg: Line | Arc, tol: float, limits: Limits,
                 family, e_cap.feed, length, lo_feed, kink, held.length, seg.length, limits):
             return None
         cap = e_cap
-    if not lines:
-        pieces = ((held, held.length - d, held.length), (seg, 0.0, d))
-        if not _within(_CHECK_BASIS @ np.asarray(control, dtype=float), pieces, tol):
-            return None
+    if not lines and not _checked(held, seg, control, d, tol):
+        return None
     return _Candidate(kink, d, lines, length, shape, cap, lo_feed, control, e_control, rates)
+
+
+def _checked(held: Line | Arc, seg: Line | Arc, control: np.ndarray, d: float,
+             tol: float) -> bool:
+    """The final check of the blend ``control`` taking ``d`` of ``held`` and ``seg`` next to
+    an arc: within ``tol`` of them on ``_CHECK_POINTS`` points; the compiled kernel's
+    ``blend_check`` where it is there (it makes the same control points)."""
+    if kernel is not None:
+        pair = _kernel_pair(held, seg)
+        if pair is not None:
+            return kernel.blend_check(*pair, tol, d)
+    pieces = ((held, held.length - d, held.length), (seg, 0.0, d))
+    return _within(_CHECK_BASIS @ np.asarray(control, dtype=float), pieces, tol)
+
+
+def _kernel_pair(a: Line | Arc, b: Line | Arc) -> tuple | None:
+    """``planner.kernel.segment`` of both, or None where either is left to numpy."""
+    first = kernel_segment(a)
+    if first is None:
+        return None
+    second = kernel_segment(b)
+    return None if second is None else (first, second)
 
 
 # ``corner_candidates``' markers: no candidate is asked for (not a corner, or no tolerance

@@ -1,10 +1,12 @@
 """The compiled kernel, or None: ``planner/_kernel.c`` built at install (optional, see
 pyproject.toml), unless ``JOUNCE_KERNEL=numpy`` asks for the numpy code alone.
 
-What lives here: the choice, and ``piece``, the tuple ``_kernel.within`` reads for a piece
-of programmed path. What does not: the numeric functions (each in the module of its Python
+What lives here: the choice, ``piece``, the tuple ``_kernel.within`` reads for a piece
+of programmed path, and ``segment``, the one ``_kernel.blend_distance`` reads for a line
+or arc. What does not: the numeric functions (each in the module of its Python
 or numpy twin, which calls the kernel where it is there: ``planner.blend._within``,
-``_shape``, ``_chord_deviation``, ``Blend._arc_table`` and ``Blend.point``,
+``_shape``, ``_chord_deviation``, ``_arc_distance``, ``_checked``, ``Blend._arc_table``
+and ``Blend.point``,
 ``planner.arcfit._Fits`` and ``_Runs._longest_in``, ``planner.transition.reach`` and
 ``_solve``, ``planner.smooth.duration``, ``planner.caps._varying_caps`` and
 ``_path_caps``, ``planner.lookahead.rest_to_rest_time`` (corner blending's trial runs,
@@ -64,3 +66,21 @@ def piece(seg, s0: float, s1: float) -> tuple:
     return (1.0, float(p), float(q), float(n), float(seg.center[p]), float(seg.center[q]),
             seg.length, seg.sweep, theta0, seg.start_radius, seg.end_radius, seg.rise,
             float(seg.start[n]), float(seg.end[n]), *end, float(s0), float(s1))
+
+
+def segment(seg) -> tuple | None:
+    """``seg`` as ``_kernel.blend_distance`` and ``blend_check`` read it (the quantities of
+    ``planner.blend._local`` and ``piece``): (0.0, start, end, length) for a line, or
+    (1.0, p, q, n, centre p and q, length, sweep, start angle, start and end radius, rise,
+    start, end) for an arc; None for a line of no length or of auxiliary axes alone, which
+    the numpy code takes."""
+    if isinstance(seg, Line):
+        L = seg.length
+        if L == 0.0 or seg.pure_rotary:
+            return None
+        return (0.0, *seg.start.tolist(), *seg.end.tolist(), L)
+    p, q, n = seg.axes
+    theta0 = math.atan2(seg.start[q] - seg.center[q], seg.start[p] - seg.center[p])
+    return (1.0, float(p), float(q), float(n), float(seg.center[p]), float(seg.center[q]),
+            seg.length, seg.sweep, theta0, seg.start_radius, seg.end_radius, seg.rise,
+            *seg.start.tolist(), *seg.end.tolist())

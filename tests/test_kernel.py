@@ -1055,3 +1055,79 @@ def test_integrate_is_build_profiles_steps_and_check_bit_for_bit(family, monkeyp
         K.kernel.integrate(3, 0.0, 1.0, 0.0, [0.0] * 15, [0.0] * 15, (1.0, 2.0))
     with pytest.raises(ValueError, match="as many durations as derivatives"):
         K.kernel.integrate(3, 0.0, 1.0, 0.0, [0.0] * 15, [0.0] * 14, (1.0, 2.0, 3.0, 4.0))
+
+
+@needs_kernel
+@pytest.mark.parametrize("seed", range(3))
+def test_blend_search_and_check_are_the_python_searchs_over_the_kernels_within(seed,
+                                                                              monkeypatch):
+    rng = np.random.default_rng(200 + seed)
+    found = checked = 0
+    for trial in range(300):
+        a, b, _, tol = _corner(rng, trial)
+        if trial % 5 == 0:  # a line first, and a spiral (radii apart by a fit residual)
+            a, b = Line(b.start - rng.uniform(-4.0, 4.0, 3), b.start, 10.0, 3), a
+            b = Arc(b.start, b.end, b.center + 1e-4, b.plane, b.sweep, 10.0, 1)
+        if trial % 7 == 0:  # an arc in another plane
+            centre = a.end + np.r_[0.0, rng.uniform(1.0, 3.0), rng.uniform(1.0, 3.0)]
+            r = float(np.linalg.norm((a.end - centre)[1:]))
+            angle = math.atan2(*(a.end - centre)[[2, 1]]) + 1.0
+            end = centre + np.r_[0.5, r * math.cos(angle), r * math.sin(angle)]
+            b = Arc(a.end, end, centre, 19, 1.0, 10.0, 2)
+        compiled = B._arc_distance(a, b, tol)
+        with monkeypatch.context() as m:  # the Python search over the kernel's within
+            m.setattr(B, "_kernel_pair", lambda a, b: None)
+            plain = B._arc_distance(a, b, tol)
+        assert compiled == plain, (trial, compiled, plain)
+        found += compiled > 0.0
+        for d in (compiled, 0.37 * min(a.length, b.length)):
+            if d <= 0.0:
+                continue
+            control = B._arc_controls(a, b, d)
+            got = B._checked(a, b, control, d, tol)
+            with monkeypatch.context() as m:
+                m.setattr(B, "_kernel_pair", lambda a, b: None)
+                assert got == B._checked(a, b, control, d, tol), (trial, d)
+            checked += not got
+    assert found > 150 and checked > 20  # fits found, and checks that fail
+
+
+def _threshold(decides, near: float) -> float:
+    """The least tolerance ``decides`` takes, near ``near`` (bisection over the floats)."""
+    lo, hi = (np.array([near * (1.0 - 1e-9), near * (1.0 + 1e-9)]).view(np.int64)).tolist()
+    assert not decides(float(np.int64(lo).view(float))) and decides(
+        float(np.int64(hi).view(float)))
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if decides(float(np.int64(mid).view(float))):
+            hi = mid
+        else:
+            lo = mid
+    return float(np.int64(hi).view(float))
+
+
+@needs_kernel
+def test_blend_check_measures_the_very_points_and_pieces_of_the_python_check():
+    # at the tolerance the check just takes, to the last bit: the kernel's control
+    # points, pieces and distances are those of _arc_controls, kernel.piece and within
+    rng = np.random.default_rng(77)
+    for trial in range(120):
+        a, b, d, _ = _corner(rng, trial)
+        pieces = ((a, a.length - d, a.length), (b, 0.0, d))
+        points = B._CHECK_BASIS @ B._arc_controls(a, b, d)
+        kernel_pieces = [K.piece(*p) for p in pieces]
+        tol = _threshold(lambda t: K.kernel.within(points, kernel_pieces, t),
+                         B._deviation(points, pieces))
+        pair = (K.segment(a), K.segment(b))
+        assert K.kernel.blend_check(*pair, tol, d), trial
+        assert not K.kernel.blend_check(*pair, float(np.nextafter(tol, 0.0)), d), trial
+    # the kernel's control points are _arc_controls' (its points are the ones measured)
+    a, b, d, tol = _corner(rng, 1)
+    pair = (K.segment(a), K.segment(b))
+    assert K.kernel.blend_check(*pair, 1e9, d) and not K.kernel.blend_check(*pair, 0.0, d)
+    with pytest.raises(TypeError, match="a segment is a tuple of 8"):
+        K.kernel.blend_distance((0.0, 1.0), pair[1], tol, d)
+    with pytest.raises(ValueError, match="an arc's axes are 0, 1 or 2"):
+        K.kernel.blend_check(pair[0], (1.0, 3.0) + (0.0,) * 16, tol, d)
+    # lines of no length or of auxiliary axes alone are left to numpy
+    assert K.segment(Line(np.zeros(3), np.zeros(3), 10.0, 1)) is None

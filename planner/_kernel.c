@@ -8,7 +8,8 @@
  *                                 tol of one of the pieces (lines, arcs, helices)
  *   shape(control)                planner.blend._shape for one degree-7 Bezier curve
  *   blend_distance, blend_check   planner.blend._arc_distance's search and _candidate's
- *                                 final check of a blend next to an arc (bit for bit)
+ *   blend_control                 final check of a blend next to an arc, and its control
+ *                                 points (_arc_controls; bit for bit)
  *   fit_windows(...)              planner.arcfit._Fits: arcs through windows of vertices
  *   longest_in(...)               planner.arcfit._Runs._longest_in: the search over them
  *   chord_deviation(...)          planner.blend._merged's distance of a chain from its chord
@@ -684,6 +685,28 @@ blend_distance(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
     PyMem_Free(points);
     PyMem_Free(left);
     return PyFloat_FromDouble(found);
+}
+
+PyDoc_STRVAR(blend_control_doc,
+"blend_control(a, b, d) -> bytes\n\n"
+"planner.blend._arc_controls: the control points (8, 3) float64 of the blend taking d of\n"
+"segments a and b, the same floats.");
+
+static PyObject *
+blend_control(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
+{
+    if (nargs != 3) {
+        PyErr_SetString(PyExc_TypeError, "blend_control(a, b, d)");
+        return NULL;
+    }
+    Segment a, b;
+    double d = PyFloat_AsDouble(args[2]);
+    if ((d == -1.0 && PyErr_Occurred()) || read_segment(args[0], &a) < 0 ||
+        read_segment(args[1], &b) < 0)
+        return NULL;
+    double control[8][3];
+    blend_controls(&a, &b, d, control);
+    return PyBytes_FromStringAndSize((const char *)control, sizeof(control));
 }
 
 PyDoc_STRVAR(blend_check_doc,
@@ -3621,6 +3644,8 @@ static PyMethodDef methods[] = {
     {"blend_distance", (PyCFunction)(void (*)(void))blend_distance, METH_FASTCALL,
      blend_distance_doc},
     {"blend_check", (PyCFunction)(void (*)(void))blend_check, METH_FASTCALL, blend_check_doc},
+    {"blend_control", (PyCFunction)(void (*)(void))blend_control, METH_FASTCALL,
+     blend_control_doc},
     {NULL, NULL, 0, NULL},
 };
 

@@ -692,6 +692,18 @@ def blend_distance(t_in: np.ndarray, t_out: np.ndarray, tol: float, len_in: floa
 
 
 def _arc_controls(a: Line | Arc, b: Line | Arc, d: float) -> np.ndarray:
+    """The control points (8, 3) of the blend taking ``d`` of ``a``'s end and ``b``'s start
+    (module docstring); the compiled kernel's ``blend_control`` where it is there (the
+    same floats)."""
+    if kernel is not None:
+        pair = _kernel_pair(a, b)
+        if pair is not None:
+            return np.frombuffer(kernel.blend_control(*pair, d)).reshape(8, 3)
+    return _plain_arc_controls(a, b, d)
+
+
+def _plain_arc_controls(a: Line | Arc, b: Line | Arc, d: float) -> np.ndarray:
+    """``_arc_controls`` in Python floats (``_local``, ``_end_controls``)."""
     lam = 1.75 * d
     head = _end_controls(*_local(a, a.length - d), lam)
     tail = _end_controls(*_local(b, d), -lam)

@@ -1114,7 +1114,9 @@ def test_blend_check_measures_the_very_points_and_pieces_of_the_python_check():
     for trial in range(120):
         a, b, d, _ = _corner(rng, trial)
         pieces = ((a, a.length - d, a.length), (b, 0.0, d))
-        points = B._CHECK_BASIS @ B._arc_controls(a, b, d)
+        control = B._plain_arc_controls(a, b, d)
+        assert B._arc_controls(a, b, d).tobytes() == control.tobytes()
+        points = B._CHECK_BASIS @ control
         kernel_pieces = [K.piece(*p) for p in pieces]
         tol = _threshold(lambda t: K.kernel.within(points, kernel_pieces, t),
                          B._deviation(points, pieces))

@@ -300,20 +300,30 @@ helix_nearest(const Piece *arc, const double point[3], double s)
 }
 
 static double
-arc_distance(const Piece *arc, const double point[3])
+point_distance(const Piece *arc, const double point[3], double s)
+{
+    double at[3], off[3];
+    arc_point(arc, s, at);
+    for (int k = 0; k < 3; k++)
+        off[k] = point[k] - at[k];
+    return norm3(off);
+}
+
+/* planner.blend._distance_to_piece for one point of an arc: to the point at its angle,
+ * and on a helix the smaller of that and the Newton-refined one (np.fmin), the latter
+ * asked for only where the former is not within ``tol`` already (the same decision). */
+static double
+arc_distance(const Piece *arc, const double point[3], double tol)
 {
     double w = arc->sweep / arc->L;
     double mid = 0.5 * (arc->s0 + arc->s1);
     double alpha = atan2(point[arc->q] - arc->cq, point[arc->p] - arc->cp);
     double delta = remainder_floor(alpha - (arc->theta0 + w * mid) + M_PI, 2.0 * M_PI) - M_PI;
     double s = clip(mid + delta / w, arc->s0, arc->s1);
-    if (arc->rise != 0.0)
-        s = helix_nearest(arc, point, s);
-    double at[3], off[3];
-    arc_point(arc, s, at);
-    for (int k = 0; k < 3; k++)
-        off[k] = point[k] - at[k];
-    return norm3(off);
+    double near = point_distance(arc, point, s);
+    if (arc->rise == 0.0 || near <= tol)
+        return near;
+    return fmin(near, point_distance(arc, point, helix_nearest(arc, point, s)));
 }
 
 /* Whether every one of the m points (m, 3) lies within tol of one of the pieces, each
@@ -336,7 +346,7 @@ points_within(const double *points, Py_ssize_t m, const Piece *pieces, Py_ssize_
             Py_ssize_t kept = 0;
             for (Py_ssize_t k = 0; k < remaining; k++) {
                 const double *point = points + 3 * left[k];
-                double near = piece->arc ? arc_distance(piece, point)
+                double near = piece->arc ? arc_distance(piece, point, tol)
                                          : line_distance(piece, point);
                 if (isnan(near))
                     failed = 1;

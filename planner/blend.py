@@ -580,7 +580,10 @@ def _end_controls(position, d1, d2, d3, lam: float) -> list[list[float]]:
 def _distance_to_piece(points: np.ndarray, seg: Line | Arc, s0: float, s1: float) -> np.ndarray:
     """Distance of ``points`` (n, 3) to ``seg`` between arc lengths s0 < s1; an upper
     bound at most as large as the distance to some point of the piece (exact on lines
-    and planar arcs, Newton-refined on helices)."""
+    and planar arcs). On a helix the smaller (``np.fmin``) of the distances to its point
+    at the point's angle and to the one Newton's method refines from there: the kernel
+    refines only where the first is not within the tolerance already, which decides the
+    same."""
     if isinstance(seg, Line):
         a, b = seg.point(np.array([s0, s1]))
         d = b - a
@@ -595,9 +598,11 @@ def _distance_to_piece(points: np.ndarray, seg: Line | Arc, s0: float, s1: float
     delta = np.remainder(alpha - (theta0 + w * mid) + math.pi, 2.0 * math.pi) - math.pi
     s = np.clip(mid + delta / w, s0, s1)
     radii = seg.start_radius, seg.end_radius
-    if seg.rise != 0.0:
-        s = _helix_nearest(points, seg, s, s0, s1, theta0, radii)
-    return np.linalg.norm(points - _arc_point(seg, s, theta0, radii), axis=1)
+    near = np.linalg.norm(points - _arc_point(seg, s, theta0, radii), axis=1)
+    if seg.rise == 0.0:
+        return near
+    s = _helix_nearest(points, seg, s, s0, s1, theta0, radii)
+    return np.fmin(near, np.linalg.norm(points - _arc_point(seg, s, theta0, radii), axis=1))
 
 
 def _arc_point(arc: Arc, s: np.ndarray, theta0: float, radii: tuple[float, float]

@@ -29,6 +29,8 @@
  *                                 and blends: their profiles and positions, row by row
  *   integrate(order, v0, ...)     planner.profile.build_profile's integration and check
  *                                 (bit for bit)
+ *   snap_fits(shape, v, ...)      planner.nurbs._snap_split's fractions of the caps per snap
+ *                                 offer (bit for bit)
  *
  * Each follows its twin's formulas in the same order, in double precision without fused
  * multiply-adds, so the two agree to rounding (numpy's sums, matrix products and
@@ -3361,6 +3363,121 @@ done:
     return result;
 }
 
+/* ------------------------------------------------------------------ NURBS snap split */
+
+/* One offer of planner.nurbs._snap_split's fits: whether the caps at the common fraction
+ * lam of accel and jerk, with the tangential snap Q, keep the snap bound within R on every
+ * row (the terms of _snap_terms, ``terms`` 6 per row) and jerk band. */
+static int
+snap_offer_fits(const double *terms, Py_ssize_t rows, double lam, double accel, double jerk,
+                double Q, double R, int bands)
+{
+    for (int band = 0; band < bands; band++) {
+        double low = (double)band / (double)bands, high = ((double)band + 1.0) / (double)bands;
+        double j = lam * jerk * high, step = lam * jerk * low;
+        double a = lam * accel - step * step / (2.0 * Q);
+        a = a > 0.0 || isnan(a) ? a : 0.0; /* np.maximum(a, 0.0): 0.0 itself at zero */
+        for (Py_ssize_t r = 0; r < rows; r++) {
+            const double *c = terms + 6 * r; /* c_ta, t_0, c_nj, c_na2, c_na, n_0 */
+            double tangential = Q + c[0] * a + c[1];
+            double normal = c[2] * j + (c[3] * a + c[4]) * a + c[5];
+            if (!(tangential * tangential + normal * normal <= R * R))
+                return 0;
+        }
+    }
+    return 1;
+}
+
+PyDoc_STRVAR(snap_fits_doc,
+"snap_fits(shape, v, accel, jerk, R, offers, bands, rounds, out) -> None\n\n"
+"planner.nurbs._snap_split's fractions: for each share of R in ``offers`` (a tuple), the\n"
+"largest common fraction lam <= 1 of accel and jerk that keeps the snap bound within R\n"
+"on every row of ``shape`` ((m, 4) float64: k, 3 k |k'|, |p3n|, |p4n|) at feed cap v\n"
+"with the jerk in each of ``bands`` bands: 1 where lam = 1 fits, else ``rounds`` rounds\n"
+"of bisection, 0 where not even lam = 0 fits; into ``out`` (len(offers),) float64. The\n"
+"numpy code's very floats.");
+
+static PyObject *
+snap_fits(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
+{
+    if (nargs != 9) {
+        PyErr_SetString(PyExc_TypeError,
+                        "snap_fits(shape, v, accel, jerk, R, offers, bands, rounds, out)");
+        return NULL;
+    }
+    double f[4];
+    if (floats(args + 1, 4, 4, f, "") < 0)
+        return NULL;
+    double v = f[0], accel = f[1], jerk = f[2], R = f[3];
+    long bands = PyLong_AsLong(args[6]), rounds = PyLong_AsLong(args[7]);
+    if ((bands == -1 || rounds == -1) && PyErr_Occurred())
+        return NULL;
+    if (!PyTuple_Check(args[5]) || bands < 1 || rounds < 0) {
+        PyErr_SetString(PyExc_ValueError, "snap_fits: offers a tuple, bands >= 1, rounds >= 0");
+        return NULL;
+    }
+    Py_ssize_t count = PyTuple_GET_SIZE(args[5]);
+    double *offers = PyMem_Malloc((count ? count : 1) * sizeof(double));
+    if (offers == NULL)
+        return PyErr_NoMemory();
+    PyObject *result = NULL;
+    double *terms = NULL;
+    Py_buffer views[2];
+    int held = 0;
+    if (tuple_floats(args[5], offers, count) < 0)
+        goto done;
+    for (; held < 2; held++)
+        if (get_buffer(args[held ? 8 : 0], &views[held], "d", 8, held, held ? "out" : "shape") < 0)
+            goto done;
+    Py_ssize_t rows = items(&views[0]) / 4;
+    if (items(&views[0]) != 4 * rows || items(&views[1]) != count) {
+        PyErr_SetString(PyExc_ValueError, "snap_fits: shape (m, 4), out one per offer");
+        goto done;
+    }
+    terms = PyMem_Malloc((rows ? 6 * rows : 1) * sizeof(double));
+    if (terms == NULL) {
+        PyErr_NoMemory();
+        goto done;
+    }
+    /* _snap_terms: 6 k^2 v^2, t4 v^4, 4 k v, 3 k, 6 n3 v^2, n4 v^4 */
+    const double *shape = views[0].buf;
+    double v2 = v * v, v4 = v2 * v2;
+    for (Py_ssize_t r = 0; r < rows; r++) {
+        double k = shape[4 * r], t4 = shape[4 * r + 1], n3 = shape[4 * r + 2],
+               n4 = shape[4 * r + 3];
+        double *c = terms + 6 * r;
+        c[0] = 6.0 * k * k * v2;
+        c[1] = t4 * v4;
+        c[2] = 4.0 * k * v;
+        c[3] = 3.0 * k;
+        c[4] = 6.0 * n3 * v2;
+        c[5] = n4 * v4;
+    }
+    double *out = views[1].buf;
+    for (Py_ssize_t o = 0; o < count; o++) {
+        double Q = offers[o] * R, lo = 0.0, hi = 1.0;
+#define FITS(lam) snap_offer_fits(terms, rows, (lam), accel, jerk, Q, R, (int)bands)
+        int whole = FITS(1.0);
+        for (long i = 0; i < rounds; i++) {
+            double mid = 0.5 * (lo + hi);
+            if (FITS(mid))
+                lo = mid;
+            else
+                hi = mid;
+        }
+        double lam = whole ? 1.0 : lo;
+        out[o] = FITS(0.0) ? lam : 0.0;
+#undef FITS
+    }
+    result = Py_NewRef(Py_None);
+done:
+    for (int i = 0; i < held; i++)
+        PyBuffer_Release(&views[i]);
+    PyMem_Free(terms);
+    PyMem_Free(offers);
+    return result;
+}
+
 /* ------------------------------------------------------------------ helix caps */
 
 /* planner.caps.path_caps of a curve of curvature k > 0 and torsion t under the path's
@@ -3650,6 +3767,7 @@ static PyMethodDef methods[] = {
     {"profile_constants", (PyCFunction)(void (*)(void))profile_constants, METH_FASTCALL,
      profile_constants_doc},
     {"integrate", (PyCFunction)(void (*)(void))integrate, METH_FASTCALL, integrate_doc},
+    {"snap_fits", (PyCFunction)(void (*)(void))snap_fits, METH_FASTCALL, snap_fits_doc},
     {"blend_bases", (PyCFunction)(void (*)(void))blend_bases, METH_FASTCALL, blend_bases_doc},
     {"blend_distance", (PyCFunction)(void (*)(void))blend_distance, METH_FASTCALL,
      blend_distance_doc},

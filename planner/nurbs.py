@@ -119,6 +119,7 @@ from gcode.nurbs import Nurbs, geometry
 from . import transition
 from .caps import KINK_SNAP_SHARE, Caps, arc_length_derivatives
 from .junction import jump_of_third, kicks, turn_and_bend
+from .kernel import kernel
 from .limits import INF, Limits
 
 DEFAULT_CHORD_TOL = 0.001
@@ -588,6 +589,35 @@ def _snap_split(shape: np.ndarray, v: float, accel: float, jerk: float, R: float
     straight stretch gives the snap all of R, a tight bend gives the acceleration and
     jerk what they need there. ``ends`` (period T, room): only offers whose snap near a
     run boundary (``_near_end_snap``) is within room are made, if any is."""
+    lam = _snap_fractions(shape, v, accel, jerk, R)
+    if ends is not None:
+        near = np.array([_near_end_snap(shape, v, share * R, ends[0]) for share in SNAP_OFFERS])
+        if (near <= ends[1]).any():
+            lam[near > ends[1]] = 0.0
+        else:
+            lam[1:] = 0.0  # the smallest offer leaves the most
+    best = None
+    for share, x in zip(SNAP_OFFERS, lam):
+        if x <= 0.0:
+            continue
+        caps = (float(x) * accel, float(x) * jerk, share * R)
+        if v <= 0.0:
+            return caps
+        took = transition.feed_change.__wrapped__(3, *caps).time(CHANGE_SHARE * v)
+        if best is None or took < best[0]:
+            best = (took, caps)
+    return None if best is None else best[1]
+
+
+def _snap_fractions(shape: np.ndarray, v: float, accel: float, jerk: float,
+                    R: float) -> np.ndarray:
+    """``_snap_split``'s lam per offer (the bisection of its docstring); the compiled
+    kernel's ``snap_fits`` where it is there (the same floats, each offer on its own)."""
+    if kernel is not None:
+        lam = np.empty(len(SNAP_OFFERS))
+        kernel.snap_fits(np.ascontiguousarray(shape, dtype=float), v, accel, jerk, R,
+                         SNAP_OFFERS, _JERK_BANDS, _LAMBDA_ROUNDS, lam)
+        return lam
     c_ta, t_0, c_nj, c_na2, c_na, n_0 = _snap_terms(shape, v)
     Q = np.array(SNAP_OFFERS)[:, None, None] * R
     bands = np.arange(_JERK_BANDS, dtype=float)[None, :, None]
@@ -611,23 +641,7 @@ def _snap_split(shape: np.ndarray, v: float, accel: float, jerk: float, R: float
         hi = np.where(good, hi, mid)
     lam = np.where(whole, 1.0, lo)
     lam[~fits(np.zeros_like(lo))] = 0.0
-    if ends is not None:
-        near = np.array([_near_end_snap(shape, v, share * R, ends[0]) for share in SNAP_OFFERS])
-        if (near <= ends[1]).any():
-            lam[near > ends[1]] = 0.0
-        else:
-            lam[1:] = 0.0  # the smallest offer leaves the most
-    best = None
-    for share, x in zip(SNAP_OFFERS, lam):
-        if x <= 0.0:
-            continue
-        caps = (float(x) * accel, float(x) * jerk, share * R)
-        if v <= 0.0:
-            return caps
-        took = transition.feed_change.__wrapped__(3, *caps).time(CHANGE_SHARE * v)
-        if best is None or took < best[0]:
-            best = (took, caps)
-    return None if best is None else best[1]
+    return lam
 
 
 def _near_end_snap(shape: np.ndarray, v: float, Q: float, period: float) -> float:

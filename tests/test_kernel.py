@@ -1092,9 +1092,10 @@ def test_blend_search_and_check_are_the_python_searchs_over_the_kernels_within(s
     assert found > 150 and checked > 20  # fits found, and checks that fail
 
 
-def _threshold(decides, near: float) -> float:
-    """The least tolerance ``decides`` takes, near ``near`` (bisection over the floats)."""
-    lo, hi = (np.array([near * (1.0 - 1e-9), near * (1.0 + 1e-9)]).view(np.int64)).tolist()
+def _threshold(decides, lo: float, hi: float) -> float:
+    """The least value ``decides`` takes between ``lo`` (refused) and ``hi`` (taken), both
+    positive: bisection over the floats."""
+    lo, hi = (np.array([lo, hi]).view(np.int64)).tolist()
     assert not decides(float(np.int64(lo).view(float))) and decides(
         float(np.int64(hi).view(float)))
     while hi - lo > 1:
@@ -1118,8 +1119,9 @@ def test_blend_check_measures_the_very_points_and_pieces_of_the_python_check():
         assert B._arc_controls(a, b, d).tobytes() == control.tobytes()
         points = B._CHECK_BASIS @ control
         kernel_pieces = [K.piece(*p) for p in pieces]
+        near = B._deviation(points, pieces)
         tol = _threshold(lambda t: K.kernel.within(points, kernel_pieces, t),
-                         B._deviation(points, pieces))
+                         near * (1.0 - 1e-9), near * (1.0 + 1e-9))
         pair = (K.segment(a), K.segment(b))
         assert K.kernel.blend_check(*pair, tol, d), trial
         assert not K.kernel.blend_check(*pair, float(np.nextafter(tol, 0.0)), d), trial
@@ -1133,3 +1135,42 @@ def test_blend_check_measures_the_very_points_and_pieces_of_the_python_check():
         K.kernel.blend_check(pair[0], (1.0, 3.0) + (0.0,) * 16, tol, d)
     # lines of no length or of auxiliary axes alone are left to numpy
     assert K.segment(Line(np.zeros(3), np.zeros(3), 10.0, 1)) is None
+
+
+@needs_kernel
+def test_snap_fits_are_the_numpy_snap_splits_fractions_bit_for_bit(monkeypatch):
+    from planner import nurbs as N
+
+    rng = np.random.default_rng(31)
+    kinds = set()
+    for trial in range(400):
+        rows = int(rng.integers(1, 60))
+        shape = np.abs(rng.normal(size=(rows, 4))) * 10.0 ** rng.uniform(-3.0, 1.0, 4)
+        if trial % 17 == 0:
+            shape[rng.integers(rows)] = np.nan  # a NaN row fits nothing
+        v = float(10.0 ** rng.uniform(0.0, 2.5))
+        accel, jerk = float(10.0 ** rng.uniform(2.0, 4.0)), float(10.0 ** rng.uniform(3.0, 6.0))
+        R = float(10.0 ** rng.uniform(4.0, 8.0))
+        view = shape[:, ::-1][:, ::-1] if trial % 5 == 0 else shape  # not contiguous
+        compiled = N._snap_fractions(view, v, accel, jerk, R)
+        with monkeypatch.context() as m:
+            m.setattr(N, "kernel", None)
+            plain = N._snap_fractions(view, v, accel, jerk, R)
+        assert compiled.tobytes() == plain.tobytes(), trial
+        kinds |= {"whole" if x == 1.0 else "none" if x == 0.0 else "part" for x in compiled}
+    assert kinds == {"whole", "none", "part"}
+    # at the snap room where the whole caps just fit, to the last bit: the same terms
+    for trial in range(40):
+        shape = np.abs(rng.normal(size=(int(rng.integers(1, 30)), 4)))
+        v, accel, jerk = 30.0, 2000.0, 5.0e4
+
+        def whole(R, kernel):
+            with monkeypatch.context() as m:
+                if not kernel:
+                    m.setattr(N, "kernel", None)
+                return N._snap_fractions(shape, v, accel, jerk, R)[0] == 1.0
+
+        R = _threshold(lambda R: whole(R, False), 1.0, 1e15)
+        assert whole(R, True) and not whole(float(np.nextafter(R, 0.0)), True), trial
+    with pytest.raises(ValueError, match=r"shape \(m, 4\), out one per offer"):
+        K.kernel.snap_fits(np.zeros((2, 4)), 1.0, 1.0, 1.0, 1.0, (0.5,), 4, 24, np.zeros(2))

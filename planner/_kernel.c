@@ -775,16 +775,35 @@ bernstein(int n, double u, double *out)
         out[i] = binomial[n][i] * up[i] * vp[n - i];
 }
 
-/* The four quantities of planner.blend._shape_at at parameter u of the curve whose
- * derivative control points are d1 (7, 3), d2 (6, 3), d3 (5, 3), d4 (4, 3). */
+/* The Bernstein bases of degrees 6, 5, 4, 3 at parameter u, as shape_at takes them. */
+typedef double ShapeBases[4][7];
+
 static void
-shape_at(const double derivs[4][7][3], double u, double out[4])
+shape_bases(double u, ShapeBases bases)
+{
+    for (int order = 0; order < 4; order++)
+        bernstein(6 - order, u, bases[order]);
+}
+
+/* The dense grid's bases, the same at every curve: made once (PyInit__kernel). */
+static ShapeBases dense_bases[DENSE];
+
+static void
+make_dense_bases(void)
+{
+    for (int i = 0; i < DENSE; i++)
+        shape_bases((double)i / (double)(DENSE - 1), dense_bases[i]);
+}
+
+/* The four quantities of planner.blend._shape_at with the bases at one parameter of the
+ * curve whose derivative control points are d1 (7, 3), d2 (6, 3), d3 (5, 3), d4 (4, 3). */
+static void
+shape_at(const double derivs[4][7][3], const ShapeBases bases, double out[4])
 {
     double d[4][3];
     for (int order = 0; order < 4; order++) {
         int degree = 6 - order;
-        double basis[7];
-        bernstein(degree, u, basis);
+        const double *basis = bases[order];
         for (int c = 0; c < 3; c++) {
             double sum = 0.0;
             for (int i = 0; i <= degree; i++)
@@ -869,8 +888,8 @@ shape(PyObject *module, PyObject *arg)
         at[k] = 0;
     }
     for (int i = 0; i < DENSE; i++) {
-        double u = (double)i / (double)(DENSE - 1), values[4];
-        shape_at(derivs, u, values);
+        double values[4];
+        shape_at(derivs, dense_bases[i], values);
         for (int k = 0; k < 4; k++)
             take_larger(values[k], i, &best[k], &at[k]);
     }
@@ -887,7 +906,9 @@ shape(PyObject *module, PyObject *arg)
             for (int i = 0; i < FINE; i++) {
                 double u = lo[k] + (hi[k] - lo[k]) * ((double)i / (double)(FINE - 1));
                 double values[4];
-                shape_at(derivs, u, values);
+                ShapeBases bases;
+                shape_bases(u, bases);
+                shape_at(derivs, bases, values);
                 take_larger(values[k], i, &top, &where);
                 if (where == i)
                     centre = u;
@@ -3787,6 +3808,7 @@ PyMODINIT_FUNC
 PyInit__kernel(void)
 {
     make_binomials();
+    make_dense_bases();
     if (intern_names() < 0)
         return NULL;
     return PyModule_Create(&kernel_module);

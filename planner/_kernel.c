@@ -169,6 +169,31 @@ typedef struct {
 
 enum { LINE_FIELDS = 7, ARC_FIELDS = 19 };
 
+/* An arc's plane axes and scalars, f[1..11]: p, q, n, cp, cq, L, sweep, theta0, r0, r1,
+ * rise (the fields planner.kernel.piece and segment share). */
+static int
+read_arc_head(const double *f, Piece *piece)
+{
+    piece->arc = 1;
+    piece->p = (int)f[1];
+    piece->q = (int)f[2];
+    piece->n = (int)f[3];
+    if (piece->p < 0 || piece->p > 2 || piece->q < 0 || piece->q > 2 || piece->n < 0 ||
+        piece->n > 2) {
+        PyErr_SetString(PyExc_ValueError, "an arc's axes are 0, 1 or 2");
+        return -1;
+    }
+    piece->cp = f[4];
+    piece->cq = f[5];
+    piece->L = f[6];
+    piece->sweep = f[7];
+    piece->theta0 = f[8];
+    piece->r0 = f[9];
+    piece->r1 = f[10];
+    piece->rise = f[11];
+    return 0;
+}
+
 static int
 read_piece(PyObject *tuple, Piece *piece)
 {
@@ -186,22 +211,8 @@ read_piece(PyObject *tuple, Piece *piece)
         memcpy(piece->b, f + 4, 3 * sizeof(double));
         return 0;
     }
-    piece->p = (int)f[1];
-    piece->q = (int)f[2];
-    piece->n = (int)f[3];
-    if (piece->p < 0 || piece->p > 2 || piece->q < 0 || piece->q > 2 || piece->n < 0 ||
-        piece->n > 2) {
-        PyErr_SetString(PyExc_ValueError, "an arc's axes are 0, 1 or 2");
+    if (read_arc_head(f, piece) < 0)
         return -1;
-    }
-    piece->cp = f[4];
-    piece->cq = f[5];
-    piece->L = f[6];
-    piece->sweep = f[7];
-    piece->theta0 = f[8];
-    piece->r0 = f[9];
-    piece->r1 = f[10];
-    piece->rise = f[11];
     piece->start_n = f[12];
     piece->end_n = f[13];
     memcpy(piece->end, f + 14, 3 * sizeof(double));
@@ -411,8 +422,9 @@ within(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
  * arc's plane axes p, q, n, centre (cp, cq), length, sweep, start angle, radii, rise and
  * its ends (planner.kernel.segment). */
 typedef struct {
-    int arc, p, q, n;
-    double start[3], end[3], L, cp, cq, sweep, theta0, r0, r1, rise;
+    int arc;
+    double start[3], end[3], L;
+    Piece piece; /* an arc's, its arc lengths s0, s1 set where it is measured */
 } Segment;
 
 enum { SEGMENT_LINE_FIELDS = 8, SEGMENT_ARC_FIELDS = 18 };
@@ -435,23 +447,15 @@ read_segment(PyObject *tuple, Segment *seg)
         seg->L = f[7];
         return 0;
     }
-    seg->p = (int)f[1];
-    seg->q = (int)f[2];
-    seg->n = (int)f[3];
-    if (seg->p < 0 || seg->p > 2 || seg->q < 0 || seg->q > 2 || seg->n < 0 || seg->n > 2) {
-        PyErr_SetString(PyExc_ValueError, "an arc's axes are 0, 1 or 2");
+    Piece *arc = &seg->piece;
+    if (read_arc_head(f, arc) < 0)
         return -1;
-    }
-    seg->cp = f[4];
-    seg->cq = f[5];
-    seg->L = f[6];
-    seg->sweep = f[7];
-    seg->theta0 = f[8];
-    seg->r0 = f[9];
-    seg->r1 = f[10];
-    seg->rise = f[11];
+    seg->L = arc->L;
     memcpy(seg->start, f + 12, 3 * sizeof(double));
     memcpy(seg->end, f + 15, 3 * sizeof(double));
+    arc->start_n = seg->start[arc->n];
+    arc->end_n = seg->end[arc->n];
+    memcpy(arc->end, seg->end, 3 * sizeof(double));
     return 0;
 }
 
@@ -470,10 +474,11 @@ segment_local(const Segment *g, double s, double out[4][3])
         return;
     }
     /* planner.blend._arc_local, its operations in their order */
-    int p = g->p, q = g->q, n = g->n;
-    double sweep = g->sweep, w = sweep / L, h = g->rise / L, r0 = g->r0, r1 = g->r1;
+    const Piece *arc = &g->piece;
+    int p = arc->p, q = arc->q, n = arc->n;
+    double sweep = arc->sweep, w = sweep / L, h = arc->rise / L, r0 = arc->r0, r1 = arc->r1;
     double dr = (r1 - r0) / L;
-    double theta = g->theta0 + sweep * s / L;
+    double theta = arc->theta0 + sweep * s / L;
     double r = r0 + (r1 - r0) * s / L;
     double c = cos(theta), sn = sin(theta);
     double e_r[3] = {0.0, 0.0, 0.0}, e_t[3] = {0.0, 0.0, 0.0}, unit[3] = {0.0, 0.0, 0.0};
@@ -493,11 +498,11 @@ segment_local(const Segment *g, double s, double out[4][3])
         return;
     }
     double u = L > 0.0 ? s / L : 0.0;
-    double angle = g->theta0 + sweep * u;
+    double angle = arc->theta0 + sweep * u;
     double radius = r0 + (r1 - r0) * u;
-    out[0][p] = g->cp + radius * cos(angle);
-    out[0][q] = g->cq + radius * sin(angle);
-    out[0][n] = g->start[n] * (1.0 - u) + g->end[n] * u;
+    out[0][p] = arc->cp + radius * cos(angle);
+    out[0][q] = arc->cq + radius * sin(angle);
+    out[0][n] = arc->start_n * (1.0 - u) + arc->end_n * u;
 }
 
 /* planner.blend._end_controls into control[0..3] (step +1) or control[7..4] (step -1) */
@@ -531,29 +536,16 @@ blend_controls(const Segment *a, const Segment *b, double d, double control[8][3
 static void
 segment_piece(const Segment *g, double s0, double s1, Piece *piece)
 {
-    piece->arc = g->arc;
     if (!g->arc) { /* Line.point at s0 and s1 */
         double u0 = s0 / g->L, u1 = s1 / g->L;
+        piece->arc = 0;
         for (int k = 0; k < 3; k++) {
             piece->a[k] = g->start[k] * (1.0 - u0) + g->end[k] * u0;
             piece->b[k] = g->start[k] * (1.0 - u1) + g->end[k] * u1;
         }
         return;
     }
-    piece->p = g->p;
-    piece->q = g->q;
-    piece->n = g->n;
-    piece->cp = g->cp;
-    piece->cq = g->cq;
-    piece->L = g->L;
-    piece->sweep = g->sweep;
-    piece->theta0 = g->theta0;
-    piece->r0 = g->r0;
-    piece->r1 = g->r1;
-    piece->rise = g->rise;
-    piece->start_n = g->start[g->n];
-    piece->end_n = g->end[g->n];
-    memcpy(piece->end, g->end, 3 * sizeof(double));
+    *piece = g->piece;
     piece->s0 = s0;
     piece->s1 = s1;
 }
@@ -624,11 +616,17 @@ blend_bases(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
     Py_RETURN_NONE;
 }
 
-/* The two segments and tol of blend_distance and blend_check, and room for the points. */
+/* The arguments (a, b, tol, d) of blend_distance and blend_check (``usage`` where there are
+ * not four), and room for ``rows`` points. */
 static int
-read_blend_args(PyObject *const *args, Segment *a, Segment *b, double *tol, double *d,
-                double **points, Py_ssize_t **left, Py_ssize_t rows)
+read_blend_args(PyObject *const *args, Py_ssize_t nargs, const char *usage, Segment *a,
+                Segment *b, double *tol, double *d, double **points, Py_ssize_t **left,
+                Py_ssize_t rows)
 {
+    if (nargs != 4) {
+        PyErr_SetString(PyExc_TypeError, usage);
+        return -1;
+    }
     if (read_segment(args[0], a) < 0 || read_segment(args[1], b) < 0)
         return -1;
     double f[2];
@@ -661,14 +659,11 @@ PyDoc_STRVAR(blend_distance_doc,
 static PyObject *
 blend_distance(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
 {
-    if (nargs != 4) {
-        PyErr_SetString(PyExc_TypeError, "blend_distance(a, b, tol, d_max)");
-        return NULL;
-    }
     Segment a, b;
     double tol, d_max, *points = NULL;
     Py_ssize_t *left = NULL;
-    if (read_blend_args(args, &a, &b, &tol, &d_max, &points, &left, search_rows) < 0)
+    if (read_blend_args(args, nargs, "blend_distance(a, b, tol, d_max)", &a, &b, &tol, &d_max,
+                        &points, &left, search_rows) < 0)
         return NULL;
 #define FITS(x) blend_fits(&a, &b, (x), tol, search_basis, search_rows, points, left)
     double found = d_max;
@@ -729,14 +724,11 @@ PyDoc_STRVAR(blend_check_doc,
 static PyObject *
 blend_check(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
 {
-    if (nargs != 4) {
-        PyErr_SetString(PyExc_TypeError, "blend_check(a, b, tol, d)");
-        return NULL;
-    }
     Segment a, b;
     double tol, d, *points = NULL;
     Py_ssize_t *left = NULL;
-    if (read_blend_args(args, &a, &b, &tol, &d, &points, &left, check_rows) < 0)
+    if (read_blend_args(args, nargs, "blend_check(a, b, tol, d)", &a, &b, &tol, &d, &points,
+                        &left, check_rows) < 0)
         return NULL;
     int fits = blend_fits(&a, &b, d, tol, check_basis, check_rows, points, left);
     PyMem_Free(points);
@@ -2762,8 +2754,7 @@ typedef struct {
     double length, end_s;
     int64_t line;
     double a[3], b[3];
-    int p, q, n;
-    double cp, cq, theta0, sweep, r0, r1;
+    Piece arc; /* an arc's, as arc_point takes it */
     Py_buffer control, table;
 } RunSegment;
 
@@ -2810,22 +2801,28 @@ read_arc(PyObject *seg, RunSegment *out)
         plane[k] = (int)axis;
     }
     Py_DECREF(axes);
-    out->p = plane[0];
-    out->q = plane[1];
-    out->n = plane[2];
+    Piece *arc = &out->arc;
+    arc->arc = 1;
+    arc->p = plane[0];
+    arc->q = plane[1];
+    arc->n = plane[2];
     double centre[3];
     if (!ok)
         return 0;
     int got = point_attr(seg, name_center, centre);
     if (got <= 0)
         return got;
-    if (float_attr(seg, name_sweep, &out->sweep) < 0 ||
-        float_attr(seg, name_start_radius, &out->r0) < 0 ||
-        float_attr(seg, name_end_radius, &out->r1) < 0)
+    if (float_attr(seg, name_sweep, &arc->sweep) < 0 ||
+        float_attr(seg, name_start_radius, &arc->r0) < 0 ||
+        float_attr(seg, name_end_radius, &arc->r1) < 0)
         return -1;
-    out->cp = centre[out->p];
-    out->cq = centre[out->q];
-    out->theta0 = atan2(out->a[out->q] - out->cq, out->a[out->p] - out->cp);
+    arc->cp = centre[arc->p];
+    arc->cq = centre[arc->q];
+    arc->theta0 = atan2(out->a[arc->q] - arc->cq, out->a[arc->p] - arc->cp);
+    arc->L = out->length;
+    arc->start_n = out->a[arc->n];
+    arc->end_n = out->b[arc->n];
+    memcpy(arc->end, out->b, 3 * sizeof(double));
     return 1;
 }
 
@@ -2981,16 +2978,7 @@ run_position(const RunSegment *segs, Py_ssize_t nseg, int way, double length, do
         return;
     }
     if (seg->kind == RUN_ARC) { /* Arc.point */
-        if (local >= L) {
-            memcpy(out, seg->b, 3 * sizeof(double));
-            return;
-        }
-        double u = L > 0.0 ? local / L : 0.0;
-        double theta = seg->theta0 + seg->sweep * u;
-        double r = seg->r0 + (seg->r1 - seg->r0) * u;
-        out[seg->p] = seg->cp + r * cos(theta);
-        out[seg->q] = seg->cq + r * sin(theta);
-        out[seg->n] = seg->a[seg->n] * (1.0 - u) + seg->b[seg->n] * u;
+        arc_point(&seg->arc, local, out);
         return;
     }
     if (way == RUN_POINT && L == 0.0) { /* Line.point */

@@ -305,10 +305,19 @@ def junction_feed(before, after, limits: Limits, period: float,
     """
     T = period
     share_a, share_j = SHARES[family]
-    share_s = _snap_share(family, before, after)
-    feed = math.inf
     if turned is None:
         turned = turn_and_bend(before, after)
+    if _plain_lines(before, after, limits):
+        # the loop below with its one budget, the path's (|turn|, 0, 0), the same floats
+        turn = _norm(turned[0])
+        if turn == 0.0:
+            return math.inf
+        share_s = KINK_SNAP_SHARE if family == "smooth" else math.inf
+        return min(math.inf, _highest_feed(0.0, turn / T, share_a * limits.accel),
+                   _highest_feed(0.0, turn / (T * T), share_j * limits.jerk),
+                   _highest_feed(0.0, N3_CURVE * turn / T ** 3, share_s * limits.snap, 0.0))
+    share_s = _snap_share(family, before, after)
+    feed = math.inf
     jump = jump_of_third(before, after)
     budgets = _rotary(before, after, limits, False)
     if jump is not _ZERO or any(turned[0].tolist()) or any(turned[1].tolist()):
@@ -322,6 +331,14 @@ def junction_feed(before, after, limits: Limits, period: float,
                    _highest_feed(N3_SLOPE * bend / (T * T), N3_CURVE * turn / T ** 3,
                                  share_s * S, N3_PEAK * third / T))
     return feed
+
+
+def _plain_lines(before, after, limits: Limits) -> bool:
+    """Whether ``before`` and ``after`` are lines that move X, Y, Z alone under limits without
+    per-axis ones: their junction has one budget, the path's turn (``junction_feed``)."""
+    return (before.__class__ is Line and after.__class__ is Line and before.rotary is None
+            and after.rotary is None and before.extrude is None and after.extrude is None
+            and not limits.has_axis_limits)
 
 
 def run_kicks_fit(before, after, feed: float, limits: Limits, period: float,

@@ -7,7 +7,8 @@
 * ``blend._duration``: ``plan_profile(...).duration``, looked up when repeated; a signed
   zero feed is never looked up (``-0.0 == 0.0`` as a dict key).
 * ``junction_feed`` / ``run_kicks_fit`` given ``turned`` agree with computing it, with
-  and without axis limits; the cached ``limited`` / ``has_axis_limits`` follow the fields.
+  and without axis limits; the cached ``limited`` / ``has_axis_limits`` follow the fields;
+  ``junction_feed`` of two plain lines (one budget, taken directly) is the general code's.
 * ``profile_duration``: ``plan_profile(...).duration`` without the profile, bit for bit.
 * ``Run.length`` (summed in order) is ``float(ends[-1])`` (``np.cumsum``); a trimmed
   line's ends are ``Line.point``'s.
@@ -123,6 +124,41 @@ def test_junction_feed_with_turned_is_the_same():
             for feed in (1.0, 50.0):
                 assert junction.run_kicks_fit(a, b, feed, limits, 1e-3, 0.05, turned) == \
                     junction.run_kicks_fit(a, b, feed, limits, 1e-3, 0.05)
+
+
+def test_junction_feed_of_plain_lines_is_the_general_codes(monkeypatch):
+    # lines moving X, Y, Z alone without axis limits: one budget, taken directly
+    rng = np.random.default_rng(9)
+    limits, checked = Limits(), 0
+    # the acceleration's, the jerk's and the snap's budget each the binding one
+    binding = [limits, Limits(accel=1e5, jerk=1e5, snap=1e12),
+               Limits(accel=1e5, jerk=1e9, snap=1e6)]
+    for trial in range(600):
+        a = gcode.segments.Line(rng.uniform(-50.0, 50.0, 3), rng.uniform(-50.0, 50.0, 3),
+                                float(rng.uniform(5.0, 200.0)), 1)
+        step = rng.normal(size=3) * 10.0 ** rng.uniform(-3.0, 1.0)
+        if trial % 10 == 0:
+            step = (a.end - a.start) * 0.5  # straight on: no turn
+        if trial % 10 == 1:
+            step = (a.end - a.start) * 0.5 + 1e-13  # a turn of rounding size
+        b = gcode.segments.Line(a.end, a.end + step, a.feed, 2)
+        for family in ("smooth", "scurve", "trapezoid"):
+            for period in (1e-3, 2.5e-4, 7e-4):  # 7e-4: T ** 3 is not T * T * T
+                lims = binding[trial % 3]
+                fast = junction.junction_feed(a, b, lims, period, family)
+                with monkeypatch.context() as m:
+                    m.setattr(junction, "_plain_lines", lambda *args: False)
+                    general = junction.junction_feed(a, b, lims, period, family)
+                assert fast == general or (math.isnan(fast) and math.isnan(general))
+                checked += math.isfinite(fast) and fast > 0.0
+    assert checked > 1000
+    # what is not a plain line pair takes the general code
+    rotary = gcode.segments.Line(np.zeros(3), np.ones(3), 10.0, 1, rotary=np.zeros((2, 3)))
+    line = gcode.segments.Line(np.ones(3), np.array([2.0, 1.0, 1.0]), 10.0, 2)
+    assert not junction._plain_lines(rotary, line, limits)
+    assert not junction._plain_lines(line, line, Limits(axes=(AxisLimits(velocity=5.0),
+                                                              AxisLimits(), AxisLimits())))
+    assert junction._plain_lines(line, line, limits)
 
 
 def _random_block(rnd: random.Random) -> tuple:

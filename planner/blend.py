@@ -94,7 +94,7 @@ from gcode.segments import Arc, Dwell, Line
 from . import _ORDER, _kept, profile_duration, reach, transition
 from .arcfit import KeptCaps, fit_arcs
 from .caps import Caps, arc_length_derivatives, curve_caps, segment_caps
-from .junction import TANGENT_TOL, curvature_vector, end_tangent, junction_feed
+from .junction import TANGENT_TOL, ZERO, curvature_vector, end_tangent, junction_feed
 from .kernel import kernel, piece as kernel_piece, segment as kernel_segment
 from .limits import Limits
 from .rotary import extrude_bounds, extrude_end_rate, extruder_blend_caps
@@ -110,7 +110,6 @@ ARC_TURN = 0.5
 _REVERSAL = 2.0 * math.sin(0.5 * math.radians(179.99))
 DEFAULT_BLEND_TOL = 0.01
 _COLLINEAR = 2.0 * math.sin(0.5 * TANGENT_TOL)
-_ZERO = np.zeros(3)
 # Share of the tolerance that merging CAM noise may take (``_merged``), and the most
 # programmed segments merged into one line.
 MERGE_SHARE = 0.5
@@ -505,7 +504,7 @@ def line_blend(corner, t_in, t_out, d: float, feed, line: int, rapid: bool = Fal
     legs = (Line(corner - d * t_in, corner, feed, line),
             Line(corner, corner + d * t_out, feed, line))
     pieces = ((legs[0], 0.0, d), (legs[1], 0.0, d))
-    return Blend(_line_controls(corner, t_in, t_out, d), corner, (t_in, t_out, _ZERO, _ZERO),
+    return Blend(_line_controls(corner, t_in, t_out, d), corner, (t_in, t_out, ZERO, ZERO),
                  pieces, feed, line, rapid=rapid, blend_tol=blend_tol,
                  shape=shape)
 
@@ -1074,7 +1073,7 @@ def _corner(held: Line | Arc, held_cut: float, seg: Line | Arc, candidate: _Cand
     feed = None if rapid else min(held.feed, seg.feed)
     pieces = ((held, held.length - d, held.length), (seg, 0.0, d))
     if lines:
-        ends = (t_in, t_out, _ZERO, _ZERO)
+        ends = (t_in, t_out, ZERO, ZERO)
         control = _line_controls(held.end, t_in, t_out, d)
         blend = Blend(control, held.end, ends, pieces, feed, seg.line, rapid=rapid,
                       blend_tol=held.blend_tol, shape=shape, extrude=e_control,

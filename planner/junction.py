@@ -121,10 +121,11 @@ _DIRECTIONS: dict[int, tuple] = {}
 
 
 def curvature_vector(seg: Line | Arc, at_end: bool) -> np.ndarray:
-    """k * N at the start or end of ``seg`` (1/mm): zero on lines, towards the axis on arcs;
-    other curves say it themselves (``curvature_vector(at_end)``)."""
+    """k * N at the start or end of ``seg`` (1/mm): zero on lines (the shared, read-only
+    ``_ZERO``), towards the axis on arcs; other curves say it themselves
+    (``curvature_vector(at_end)``)."""
     if isinstance(seg, Line):
-        return np.zeros(3)
+        return _ZERO
     if not isinstance(seg, Arc):
         if hasattr(seg, "curvature_vector"):
             return seg.curvature_vector(at_end)
@@ -153,6 +154,8 @@ def turn_and_bend(before, after) -> tuple[np.ndarray, np.ndarray]:
     if isinstance(before, Line) and isinstance(after, Line):
         return turn, _ZERO  # zeros(3) - zeros(3), the curvature vectors of lines
     k_after, k_before = curvature_vector(after, False), curvature_vector(before, True)
+    if k_after is _ZERO and k_before is _ZERO:  # a line and a line blend: no bend
+        return turn, _ZERO
     bend = k_after - k_before
     if _norm(bend) <= SAME_CURVATURE * max(_norm(k_after), _norm(k_before)):
         bend = _ZERO
@@ -201,6 +204,9 @@ def jump_of_third(before, after) -> np.ndarray:
 
 _ZERO = np.zeros(3)
 _ZERO.flags.writeable = False
+# The same zeros for ``planner.blend``: a line blend's end curvature vectors, which
+# ``turn_and_bend`` then knows without arithmetic.
+ZERO = _ZERO
 
 
 def _budgets(turn: np.ndarray, bend: np.ndarray, jump: np.ndarray, limits: Limits):

@@ -8,7 +8,8 @@
   zero feed is never looked up (``-0.0 == 0.0`` as a dict key).
 * ``junction_feed`` / ``run_kicks_fit`` given ``turned`` agree with computing it, with
   and without axis limits; the cached ``limited`` / ``has_axis_limits`` follow the fields;
-  ``junction_feed`` of two plain lines (one budget, taken directly) is the general code's.
+  ``junction_feed`` of two plain lines (one budget, taken directly) is the general code's;
+  ``turn_and_bend`` of lines and line blends (no curvature on either side: no bend).
 * ``profile_duration``: ``plan_profile(...).duration`` without the profile, bit for bit.
 * ``Run.length`` (summed in order) is ``float(ends[-1])`` (``np.cumsum``); a trimmed
   line's ends are ``Line.point``'s.
@@ -159,6 +160,52 @@ def test_junction_feed_of_plain_lines_is_the_general_codes(monkeypatch):
     assert not junction._plain_lines(line, line, Limits(axes=(AxisLimits(velocity=5.0),
                                                               AxisLimits(), AxisLimits())))
     assert junction._plain_lines(line, line, limits)
+
+
+def _plain_turn_and_bend(before, after):
+    """``junction.turn_and_bend`` as it was, with a line's curvature vector a new zeros(3)."""
+    def kappa(seg, at_end):
+        return np.zeros(3) if isinstance(seg, gcode.segments.Line) else \
+            junction.curvature_vector(seg, at_end)
+
+    turn = junction.end_tangent(after, False) - junction.end_tangent(before, True)
+    if junction._norm(turn) <= junction._TANGENT_CHORD:
+        turn = junction._ZERO
+    if isinstance(before, gcode.segments.Line) and isinstance(after, gcode.segments.Line):
+        return turn, junction._ZERO
+    k_after, k_before = kappa(after, False), kappa(before, True)
+    bend = k_after - k_before
+    if junction._norm(bend) <= junction.SAME_CURVATURE * max(junction._norm(k_after),
+                                                             junction._norm(k_before)):
+        bend = junction._ZERO
+    return turn, bend
+
+
+def test_turn_and_bend_of_lines_and_line_blends_is_the_plain_codes():
+    rng = np.random.default_rng(12)
+    kinds = set()
+    for trial in range(400):
+        corner = rng.uniform(-20.0, 20.0, 3)
+        t_in, t_out = (v / np.linalg.norm(v) for v in rng.normal(size=(2, 3)))
+        d = float(10.0 ** rng.uniform(-3.0, 0.0))
+        line_in = gcode.segments.Line(corner - 3.0 * d * t_in, corner - d * t_in, 50.0, 1)
+        line_out = gcode.segments.Line(corner + d * t_out, corner + 4.0 * d * t_out, 50.0, 2)
+        made = blend.line_blend(corner, t_in, t_out, d, 50.0, 2)
+        arc = gcode.segments.Arc(line_out.end, line_out.end + np.r_[1.0, 1.0, 0.0],
+                                 line_out.end + np.r_[1.0, 0.0, 0.0], 17, -math.pi / 2,
+                                 50.0, 3)
+        # tangent and kinked junctions of a line and a line blend, lines, and arcs
+        for before, after in ((line_in, made), (made, line_out), (line_out, made),
+                              (made, line_in), (line_in, line_out), (line_out, arc),
+                              (made, arc)):
+            got, want = junction.turn_and_bend(before, after), _plain_turn_and_bend(before,
+                                                                                    after)
+            assert all(np.array_equal(g, w) for g, w in zip(got, want)), trial
+            kinds.add((got[0] is junction._ZERO, got[1] is junction._ZERO))
+    assert {(True, True), (False, True), (False, False)} <= kinds  # (turn, bend) zero
+    zero = junction.curvature_vector(gcode.segments.Line(np.zeros(3), np.ones(3), 1.0, 1),
+                                     True)
+    assert zero is junction._ZERO and not zero.flags.writeable
 
 
 def _random_block(rnd: random.Random) -> tuple:

@@ -3209,22 +3209,22 @@ profile_constants(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
 /* Python's min and max of a sequence of floats: the first item, replaced by each later one
  * below (above) it, so a NaN stays where Python keeps it. */
 static double
-py_seq_min(const double *x, Py_ssize_t n, Py_ssize_t step)
+py_seq_min(const double *x, Py_ssize_t n)
 {
     double m = x[0];
     for (Py_ssize_t i = 1; i < n; i++)
-        if (x[i * step] < m)
-            m = x[i * step];
+        if (x[i] < m)
+            m = x[i];
     return m;
 }
 
 static double
-py_seq_max(const double *x, Py_ssize_t n, Py_ssize_t step)
+py_seq_max(const double *x, Py_ssize_t n)
 {
     double m = x[0];
     for (Py_ssize_t i = 1; i < n; i++)
-        if (x[i * step] > m)
-            m = x[i * step];
+        if (x[i] > m)
+            m = x[i];
     return m;
 }
 
@@ -3341,17 +3341,17 @@ integrate(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
         if (fabs(ds[k]) > top)
             top = fabs(ds[k]);
     double order_tol = order == 1 ? accel_tol : (order == 2 ? jerk_tol : snap_tol);
-    int ok = py_seq_min(hs, n, 1) >= 0.0 && fabs(s_end - length) <= position_tol * length &&
-             fabs(v_end - v1) <= feed_tol * vmax && py_seq_max(vs, m, 1) <= vmax * (1.0 + feed_tol) &&
-             py_seq_min(vs, m, 1) >= -feed_tol * vmax && top <= lim[order] * (1.0 + order_tol);
+    int ok = py_seq_min(hs, n) >= 0.0 && fabs(s_end - length) <= position_tol * length &&
+             fabs(v_end - v1) <= feed_tol * vmax && py_seq_max(vs, m) <= vmax * (1.0 + feed_tol) &&
+             py_seq_min(vs, m) >= -feed_tol * vmax && top <= lim[order] * (1.0 + order_tol);
     if (ok && order >= 2) {
         double amax = lim[1] * (1.0 + accel_tol);
-        ok = fabs(a_end) <= accel_tol * lim[1] && py_seq_max(as, m, 1) <= amax &&
-             py_seq_min(as, m, 1) >= -amax;
+        ok = fabs(a_end) <= accel_tol * lim[1] && py_seq_max(as, m) <= amax &&
+             py_seq_min(as, m) >= -amax;
         if (ok && order == 3) {
             double jmax = lim[2] * (1.0 + jerk_tol);
-            ok = fabs(j_end) <= jerk_tol * lim[2] && py_seq_max(js, m, 1) <= jmax &&
-                 py_seq_min(js, m, 1) >= -jmax;
+            ok = fabs(j_end) <= jerk_tol * lim[2] && py_seq_max(js, m) <= jmax &&
+                 py_seq_min(js, m) >= -jmax;
         }
     }
     if (!ok)

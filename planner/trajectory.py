@@ -269,10 +269,7 @@ def _sample_pieces(pieces: list[tuple[Block, int, int]], period: float) -> Sampl
     if done.all():
         return out
     left = np.flatnonzero(done == 0)
-    counts = np.fromiter((hi - lo for _, lo, hi in pieces), dtype=np.int64, count=len(pieces))
-    bounds = np.zeros(len(pieces) + 1, dtype=np.int64)
-    np.cumsum(counts, out=bounds[1:])
-    rows = _rows_of(left, counts, bounds)
+    rows = _rows_of(left, *_row_bounds(pieces))
     rest = _sample_pieces_numpy([pieces[i] for i in left.tolist()], period)
     for name in ("t", "position", "feed", "accel", "jerk", "snap", "line"):
         getattr(out, name)[rows] = getattr(rest, name)
@@ -308,13 +305,11 @@ def _fill_batches(out: Samples, pieces, period: float) -> None:
 def _fill(pieces, period, t, position, feed, accel, jerk, snap, line) -> None:
     """``_sample_pieces`` of a batch, into the given row slices (feed .. snap zeroed)."""
     nb = len(pieces)
-    counts = np.fromiter((hi - lo for _, lo, hi in pieces), dtype=np.int64, count=nb)
+    counts, bounds = _row_bounds(pieces)
     n = len(t)
     firsts = np.fromiter((lo for _, lo, _ in pieces), dtype=np.int64, count=nb)
     # which piece each row belongs to, and the row's grid index k
     row_piece = np.repeat(np.arange(nb), counts)
-    bounds = np.zeros(nb + 1, dtype=np.int64)
-    np.cumsum(counts, out=bounds[1:])
     local = np.arange(n, dtype=np.int64) - bounds[:-1][row_piece]
     np.multiply(firsts[row_piece] + local, period, out=t)
 
@@ -345,6 +340,15 @@ def _fill(pieces, period, t, position, feed, accel, jerk, snap, line) -> None:
         # near its end can make it -1e-14 mm/s.
         feed[rows], accel[rows], jerk[rows], snap[rows] = np.maximum(v, 0.0), a, j, d
         _positions(blocks, which, rows, s, counts[idx], position, line)
+
+
+def _row_bounds(pieces) -> tuple[np.ndarray, np.ndarray]:
+    """Each ``(block, lo, hi)``'s row count, and where each one's rows start among all of
+    theirs (one more entry: the total)."""
+    counts = np.fromiter((hi - lo for _, lo, hi in pieces), dtype=np.int64, count=len(pieces))
+    bounds = np.zeros(len(pieces) + 1, dtype=np.int64)
+    np.cumsum(counts, out=bounds[1:])
+    return counts, bounds
 
 
 def _rows_of(idx: np.ndarray, counts: np.ndarray, bounds: np.ndarray) -> np.ndarray:

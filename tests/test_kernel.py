@@ -927,8 +927,7 @@ _SAMPLED_TEXT = "\n".join([
 
 @needs_kernel
 @pytest.mark.parametrize("family", ["smooth", "scurve", "trapezoid"])
-def test_compiled_sampler_makes_lines_arcs_and_blends_as_the_numpy_sampler(family,
-                                                                         monkeypatch):
+def test_compiled_sampler_makes_lines_arcs_and_blends_as_the_numpy_sampler(family):
     import gcode
     from planner import plan_profile
     from planner import trajectory as T

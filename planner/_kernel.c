@@ -19,6 +19,9 @@
  *                                 summed as planner.blend._local_time sums them (bit for bit)
  *   trial_runs(pieces, ...)       the same from the pieces themselves: lookahead._units'
  *                                 runs and junction limits first (bit for bit)
+ *   line_corner(prefix, ...)      planner.blend._corner_times at a corner between two
+ *                                 lines: its trial runs, the cut lines made here (bit for
+ *                                 bit)
  *   varying_feed(feed, rooms)     planner.caps._varying_caps' feed bisection (bit for bit)
  *   helix_caps(feed, k, t, ...)   planner.caps._path_caps of a curve: lines' and arcs' caps
  *                                 without axis limits (bit for bit)
@@ -2286,6 +2289,9 @@ close_run(const Move *pieces, Py_ssize_t first, Py_ssize_t count, Caps4 caps, in
     return 1;
 }
 
+static int run_trial(const Move *pieces, Py_ssize_t count, const PathLimits *l,
+                     double *total);
+
 PyDoc_STRVAR(trial_runs_doc,
 "trial_runs(pieces, A, J, S, period) -> float or None\n\n"
 "planner.lookahead.rest_to_rest_time's sum for pieces of lines, arcs and blends (each\n"
@@ -2315,11 +2321,150 @@ trial_runs(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
                                  "pieces: a sequence", &count);
     if (pieces == NULL)
         return NULL;
-    Trial *units = PyMem_Malloc(sizeof(Trial) * (tc.batch > 0 ? tc.batch : 1));
-    if (units == NULL) {
-        PyMem_Free(pieces);
+    double total;
+    int found = run_trial(pieces, count, &l, &total);
+    PyMem_Free(pieces);
+    if (found < 0)
+        return PyErr_NoMemory();
+    if (!found)
+        Py_RETURN_NONE;
+    return PyFloat_FromDouble(total);
+}
+
+/* planner.blend._trimmed(line, start_cut, end_cut) of the line from a to b (length L,
+ * its caps, its exact stop) as lookahead._trial_piece makes its move: 1, or 0 where
+ * nothing is left (_trim's None). The cut points are _trim's, per coordinate; the length
+ * Line.length's and the direction end_tangent's. */
+static int
+cut_line(const double a[3], const double b[3], double L, double start_cut, double end_cut,
+         const double caps[4], int exact_stop, Move *m)
+{
+    double start[3], end[3], d[3];
+    double length = L;
+    memcpy(start, a, sizeof(start));
+    memcpy(end, b, sizeof(end));
+    if (start_cut > 0.0 || end_cut > 0.0) {
+        if (L - start_cut - end_cut <= 1e-12 * py_max(L, 1.0))
+            return 0;
+        double u0 = start_cut / L, u1 = (L - end_cut) / L;
+        for (int c = 0; c < 3; c++) {
+            if (start_cut > 0.0)
+                start[c] = a[c] * (1.0 - u0) + b[c] * u0;
+            if (end_cut > 0.0)
+                end[c] = a[c] * (1.0 - u1) + b[c] * u1;
+        }
+        for (int c = 0; c < 3; c++)
+            d[c] = end[c] - start[c];
+        length = dot_norm(d);
+    }
+    memset(m, 0, sizeof(*m));
+    m->length = length;
+    m->feed = caps[0];
+    m->accel = caps[1];
+    m->jerk = caps[2];
+    m->snap = caps[3];
+    m->exact_stop = exact_stop;
+    m->line = 1;
+    for (int c = 0; c < 3; c++)
+        m->t0[c] = m->t1[c] = (end[c] - start[c]) / length;
+    return 1;
+}
+
+PyDoc_STRVAR(line_corner_doc,
+"line_corner(prefix, blend, corner, stop, A, J, S, period) -> (with, without) or None\n\n"
+"planner.blend._corner's trial runs at a corner between two lines moving X, Y, Z alone\n"
+"(smooth family, no axis limits): the trial_runs sums of the prefix's pieces (``prefix``,\n"
+"trial_runs' tuples) followed by what is left of the incoming line, the blend (``blend``,\n"
+"its piece) and what is left of the outgoing one, and of the prefix followed by the\n"
+"incoming line's rest and the outgoing line; with ``stop``, the latter is the lower of\n"
+"that and the two run apart (a stop at the corner). ``corner``: the incoming line's\n"
+"start, end, length, the length a blend before already took of it and its caps (feed,\n"
+"accel, jerk, snap), then the outgoing line's start, end, length, caps and exact stop,\n"
+"then the length d the blend takes of each (25 floats). The lines' pieces are\n"
+"planner.blend._trimmed's and lookahead._trial_piece's, the very floats. None where\n"
+"trial_runs would give None for one of the runs.");
+
+static PyObject *
+line_corner(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
+{
+    if (nargs != 8) {
+        PyErr_SetString(PyExc_TypeError,
+                        "line_corner(prefix, blend, corner, stop, A, J, S, period)");
+        return NULL;
+    }
+    if (!tc.set) {
+        PyErr_SetString(PyExc_RuntimeError, "line_corner: trial_constants was not called");
+        return NULL;
+    }
+    double f[4], c[25];
+    if (floats(args + 4, 4, 4, f, "") < 0 || tuple_floats(args[2], c, 25) < 0)
+        return NULL;
+    int stop = PyObject_IsTrue(args[3]);
+    if (stop < 0)
+        return NULL;
+    PathLimits l = {f[0], f[1], f[2], f[3]};
+    const double *held_a = c, *held_b = c + 3, *held_caps = c + 8;
+    double held_L = c[6], held_cut = c[7];
+    const double *seg_a = c + 12, *seg_b = c + 15, *seg_caps = c + 19;
+    double seg_L = c[18], d = c[24];
+    int seg_stop = c[23] != 0.0;
+    Py_ssize_t count;
+    Move *prefix = read_records(args[0], sizeof(Move), (ReadRecord)read_move,
+                                "prefix: a sequence", &count);
+    if (prefix == NULL)
+        return NULL;
+    Move *moves = PyMem_Malloc(sizeof(Move) * (count + 3));
+    if (moves == NULL) {
+        PyMem_Free(prefix);
         return PyErr_NoMemory();
     }
+    memcpy(moves, prefix, sizeof(Move) * count);
+    PyMem_Free(prefix);
+    Move blend, rest, seg;
+    if (read_move(args[1], &blend) < 0) {
+        PyMem_Free(moves);
+        return NULL;
+    }
+    if (!cut_line(held_a, held_b, held_L, held_cut, 0.0, held_caps, 0, &rest))
+        cut_line(held_a, held_b, held_L, 0.0, 0.0, held_caps, 0, &rest);  /* `or held` */
+    cut_line(seg_a, seg_b, seg_L, 0.0, 0.0, seg_caps, seg_stop, &seg);
+    /* the prefix, then the incoming line's piece before the blend, the blend, and the
+     * outgoing line's after it */
+    Py_ssize_t n = count;
+    n += cut_line(held_a, held_b, held_L, held_cut, d, held_caps, 0, &moves[n]);
+    moves[n++] = blend;
+    n += cut_line(seg_a, seg_b, seg_L, d, 0.0, seg_caps, seg_stop, &moves[n]);
+    double with_blend, without, apart, alone;
+    int found = run_trial(moves, n, &l, &with_blend);
+    if (found > 0) {  /* the prefix, the incoming line's rest, the outgoing line */
+        moves[count] = rest;
+        moves[count + 1] = seg;
+        found = run_trial(moves, count + 2, &l, &without);
+    }
+    if (found > 0 && stop) {
+        found = run_trial(moves, count + 1, &l, &apart);
+        if (found > 0)
+            found = run_trial(&seg, 1, &l, &alone);
+        if (found > 0)
+            without = py_min(without, apart + alone);
+    }
+    PyMem_Free(moves);
+    if (found < 0)
+        return PyErr_NoMemory();
+    if (!found)
+        Py_RETURN_NONE;
+    return Py_BuildValue("(dd)", with_blend, without);
+}
+
+/* trial_runs' sum for the moves pieces[0 .. count) into *total: 1, or 0 where the Python
+ * code decides, or -1 out of memory (no exception set). */
+static int
+run_trial(const Move *pieces, Py_ssize_t count, const PathLimits *lp, double *total)
+{
+    PathLimits l = *lp;
+    Trial *units = PyMem_Malloc(sizeof(Trial) * (tc.batch > 0 ? tc.batch : 1));
+    if (units == NULL)
+        return -1;
     Py_ssize_t n = 0, first = -1, pending = 0, previous_last = -1;
     Caps4 run = {0};
     double run_length = 0.0, excess = 0.0;
@@ -2369,15 +2514,12 @@ trial_runs(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
     if (ok && pending)
         ok = close_run(pieces, first, pending, run, kicked, previous_last, &l, l.S, units, &n);
     ok = ok && n < tc.batch; /* as many runs as a batch: the Python queue's */
-    double total = 0.0;
+    *total = 0.0;
     for (Py_ssize_t i = 0; i < n && ok; i++)
         ok = units[i].valid;
-    ok = ok && trial_time(units, n, &total);
+    ok = ok && trial_time(units, n, total);
     PyMem_Free(units);
-    PyMem_Free(pieces);
-    if (!ok)
-        Py_RETURN_NONE;
-    return PyFloat_FromDouble(total);
+    return ok;
 }
 
 /* ------------------------------------------------------------------ curve caps */
@@ -3771,6 +3913,7 @@ static PyMethodDef methods[] = {
     {"trial_constants", (PyCFunction)(void (*)(void))trial_constants, METH_FASTCALL,
      trial_constants_doc},
     {"trial_runs", (PyCFunction)(void (*)(void))trial_runs, METH_FASTCALL, trial_runs_doc},
+    {"line_corner", (PyCFunction)(void (*)(void))line_corner, METH_FASTCALL, line_corner_doc},
     {"sample_pieces", (PyCFunction)(void (*)(void))sample_pieces, METH_FASTCALL,
      sample_pieces_doc},
     {"profile_constants", (PyCFunction)(void (*)(void))profile_constants, METH_FASTCALL,

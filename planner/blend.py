@@ -909,6 +909,37 @@ def _local_time(segments: list, limits: Limits, period: float, family: str) -> f
     return total
 
 
+def _corner_times(prefix: tuple, held: Line | Arc, held_cut: float, seg: Line | Arc,
+                  blend: Blend, d: float, stop: bool, limits: Limits, period: float,
+                  family: str) -> tuple[float, float]:
+    """``_corner``'s two times (``_local_time``): running the prefix, what ``blend`` (taking
+    ``d`` of each) leaves of ``held`` (its start already cut by ``held_cut``), the blend and
+    what it leaves of ``seg``, against running the prefix, ``held``'s rest and ``seg``;
+    with ``stop``, the latter is the faster of that and stopping between the two."""
+    rest = _trimmed(held, held_cut, 0.0) or held
+    blended = [x for x in (_trimmed(held, held_cut, d), blend, _trimmed(seg, d, 0.0))
+               if x is not None]
+    with_blend = _local_time([*prefix, *blended], limits, period, family)
+    without = _local_time([*prefix, rest, seg], limits, period, family)
+    if stop:
+        without = min(without, _local_time([*prefix, rest], limits, period, family)
+                      + _local_time([seg], limits, period, family))
+    return with_blend, without
+
+
+def _line_corner_times(prefix: tuple, held: Line, held_cut: float, seg: Line, blend: Blend,
+                       d: float, stop: bool, limits: Limits, period: float,
+                       family: str) -> tuple[float, float] | None:
+    """``_corner_times`` at a corner between two lines from the compiled kernel
+    (``lookahead.line_corner_times``), the very floats, without making the cut lines;
+    None where the Python code is to run them."""
+    from .lookahead import line_corner_times  # the lookahead blends here
+
+    if family != "smooth":
+        return None
+    return line_corner_times(prefix, held, held_cut, seg, blend, d, stop, limits, period)
+
+
 # ``profile_duration`` (``plan_profile(...).duration`` without the profile) by its
 # arguments: the two ways round a corner share the runs before it, and the next corner's
 # prefix ran in this one's (about one call in six repeats).
@@ -1095,14 +1126,10 @@ def _corner(held: Line | Arc, held_cut: float, seg: Line | Arc, candidate: _Cand
     # line's feed (the tool then slows on the line, which the estimate, made at the
     # lower feed, does not see), so such corners are always run.
     if not lines or _short(family, lo_feed, held.length - held_cut, seg.length, limits):
-        rest = _trimmed(held, held_cut, 0.0) or held
-        blended = [x for x in (_trimmed(held, held_cut, d), blend, _trimmed(seg, d, 0.0))
-                   if x is not None]
-        with_blend = _local_time([*prefix, *blended], limits, period, family)
-        without = _local_time([*prefix, rest, seg], limits, period, family)
-        if _stop_tested(kink, feed_in, feed_out):  # unblended, it may stop instead
-            without = min(without, _local_time([*prefix, rest], limits, period, family)
-                          + _local_time([seg], limits, period, family))
+        stop = _stop_tested(kink, feed_in, feed_out)  # unblended, it may stop instead
+        with_blend, without = (lines and _line_corner_times(
+            prefix, held, held_cut, seg, blend, d, stop, limits, period, family)) or \
+            _corner_times(prefix, held, held_cut, seg, blend, d, stop, limits, period, family)
         # Undoing the previous blend too: tried next to arcs (between lines alone the
         # two blends of a short block were never found to lose together).
         if undone is not None and (not lines or isinstance(undone[0], Arc)) and \

@@ -10,7 +10,8 @@ and ``Blend.point``,
 ``planner.arcfit._Fits`` and ``_Runs._longest_in``, ``planner.transition.reach`` and
 ``_solve``, ``planner.smooth.duration``, ``planner.caps._varying_caps`` and
 ``_path_caps``, ``planner.lookahead.rest_to_rest_time`` (corner blending's trial runs,
-their runs and junctions included), ``planner.trajectory._blend_points`` and
+their runs and junctions included) and ``line_corner_times`` (those of a corner between
+two lines, the cut lines included), ``planner.trajectory._blend_points`` and
 ``_sample_pieces``). The CSV text
 has its own extension, ``cli/_csvtext.c`` (``cli.output``), which ``JOUNCE_KERNEL=numpy``
 turns off too.

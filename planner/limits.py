@@ -172,6 +172,16 @@ class Limits:
         if not isinstance(self.extruder, AxisLimits):
             raise ValueError("extruder must be AxisLimits")
 
+    def __hash__(self) -> int:
+        return self._hash
+
+    @functools.cached_property
+    def _hash(self) -> int:
+        """The dataclass's own hash (of the fields in order), kept: a machine's limits key
+        the caches of caps and curves (``functools.lru_cache``), asked once per corner and
+        segment, and hashing the nested axis limits each time was 2 % of planning."""
+        return hash(tuple(getattr(self, f.name) for f in fields(self)))
+
     @functools.cached_property  # frozen, as ``AxisLimits.limited``
     def has_axis_limits(self) -> bool:
         return any(a.limited for a in self.axes)

@@ -513,6 +513,37 @@ def rest_to_rest_time(segments: list, limits: Limits, period: float) -> float | 
         for u in units])
 
 
+def line_corner_times(prefix: tuple, held: Line, held_cut: float, seg: Line, blend,
+                      d: float, stop: bool, limits: Limits,
+                      period: float) -> tuple[float, float] | None:
+    """``kernel.line_corner``: corner blending's trial runs at a corner between the lines
+    ``held`` (its start already cut by ``held_cut``) and ``seg``, blended by ``blend``
+    taking ``d`` of each, after the pieces ``prefix``: (with the blend, without it) as
+    ``rest_to_rest_time`` sums them, the very floats. None where the kernel is not there
+    or leaves it to the Python code (axis limits, a line that moves a rotary axis or E,
+    a piece the kernel does not take, a run it refuses)."""
+    if kernel is None or limits.has_axis_limits or not (
+            _plain_line(held) and _plain_line(seg)):
+        return None
+    pieces, own = _trial_pieces(prefix, limits), _trial_pieces([blend], limits)
+    if pieces is None or not own:  # a blend shorter than MIN_LENGTH too: rare
+        return None
+    held_caps, seg_caps = segment_limits(held, limits), segment_limits(seg, limits)
+    corner = (*held.start.tolist(), *held.end.tolist(), held.length, held_cut,
+              held_caps.feed, held_caps.accel, held_caps.jerk, held_caps.snap,
+              *seg.start.tolist(), *seg.end.tolist(), seg.length,
+              seg_caps.feed, seg_caps.accel, seg_caps.jerk, seg_caps.snap,
+              float(seg.exact_stop), d)
+    return kernel.line_corner(pieces, own[0], corner, stop, limits.accel,
+                              limits.jerk, limits.snap, period)
+
+
+def _plain_line(seg) -> bool:
+    """A line moving X, Y, Z alone, of some length (what ``line_corner`` cuts)."""
+    return seg.__class__ is Line and seg.rotary is None and seg.extrude is None and \
+        seg.length > 0.0
+
+
 def _trial_pieces(segments: list, limits: Limits) -> list[tuple] | None:
     """What ``kernel.trial_runs`` reads of each segment (its length, caps, kind and the
     geometry ``turn_and_bend``, ``run_kicks_fit`` and ``junction_feed`` take at its ends);

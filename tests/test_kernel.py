@@ -545,6 +545,8 @@ def test_every_trial_run_of_corner_blending_takes_the_python_codes_time(path, mo
         return compiled
 
     monkeypatch.setattr(B, "_local_time", both)
+    # line corners too (``line_corner``'s own test checks the kernel's runs of them)
+    monkeypatch.setattr(B, "_line_corner_times", lambda *args: None)
     for _ in plan_blocks(_segments(path), machine.limits, "smooth", **machine.planning()):
         pass
     assert runs, "no trial runs"
@@ -1173,3 +1175,124 @@ def test_snap_fits_are_the_numpy_snap_splits_fractions_bit_for_bit(monkeypatch):
         assert whole(R, True) and not whole(float(np.nextafter(R, 0.0)), True), trial
     with pytest.raises(ValueError, match=r"shape \(m, 4\), out one per offer"):
         K.kernel.snap_fits(np.zeros((2, 4)), 1.0, 1.0, 1.0, 1.0, (0.5,), 4, 24, np.zeros(2))
+
+
+def _zigzag(rng, count: int) -> list[Line]:
+    """Lines of 0.005 to 2 mm turning by up to 100 degrees, in and out of the XY plane,
+    some with another feed, the last now and then with an exact stop."""
+    out, point = [], np.zeros(3)
+    feed = float(rng.uniform(20.0, 200.0))
+    for i in range(count):
+        direction = rng.normal(size=3) * np.array([1.0, 1.0, float(rng.choice([0.0, 0.3]))])
+        direction /= np.linalg.norm(direction)
+        end = point + float(10.0 ** rng.uniform(-2.3, 0.3)) * direction
+        if rng.random() < 0.15:
+            feed = float(rng.uniform(20.0, 200.0))
+        out.append(Line(point, end, feed, i, exact_stop=i == count - 1 and rng.random() < 0.3))
+        point = end
+    return out
+
+
+def _watch_line_corners(monkeypatch) -> list:
+    """Each line corner's two times from ``line_corner``, the Python code's
+    (``_corner_times``: the cut lines made, their pieces run by ``trial_runs``) and the
+    Python code's alone, and what the corner has: (a prefix, a cut start, nothing left
+    before the blend, a stop tested, an exact stop after)."""
+    from planner import lookahead as L
+
+    compiled_of = B._line_corner_times
+    seen = []
+
+    def both(prefix, held, held_cut, seg, blend, d, stop, limits, period, family):
+        args = (prefix, held, held_cut, seg, blend, d, stop, limits, period, family)
+        compiled = compiled_of(*args)
+        plain = B._corner_times(*args)
+        with monkeypatch.context() as m:
+            m.setattr(L, "kernel", None)
+            python = B._corner_times(*args)
+        cut = held.length - held_cut - d <= 1e-12 * max(held.length, 1.0)
+        seen.append((compiled, plain, python,
+                     (bool(prefix), held_cut > 0.0, cut, stop, seg.exact_stop)))
+        return compiled
+
+    monkeypatch.setattr(B, "_line_corner_times", both)
+    return seen
+
+
+def _assert_same_times(seen) -> None:
+    for compiled, plain, python, _ in seen:
+        assert compiled is not None
+        assert [x.hex() for x in compiled] == [x.hex() for x in plain] == \
+            [x.hex() for x in python]
+
+
+@needs_kernel
+def test_line_corners_are_run_as_the_python_code_runs_them(monkeypatch):
+    # bit for bit, on random zigzags under random limits
+    from planner.limits import Limits
+
+    rng = np.random.default_rng(1200)
+    seen = _watch_line_corners(monkeypatch)
+    for trial in range(80):
+        limits = Limits(feed=float(rng.uniform(50.0, 300.0)),
+                        accel=float(10.0 ** rng.uniform(2, 4)),
+                        jerk=float(10.0 ** rng.uniform(4, 6)),
+                        snap=float(10.0 ** rng.uniform(6, 9)))
+        period = float(10.0 ** rng.uniform(-4.0, -2.5))
+        tol = float(10.0 ** rng.uniform(-3.0, -1.0))
+        list(B.blend_corners(iter(_zigzag(rng, 30)), limits, period, tol))
+    assert len(seen) > 300
+    _assert_same_times(seen)
+    cases = [flags for *_, flags in seen]
+    for k, what in enumerate(("a prefix", "a cut start", "nothing left before the blend",
+                              "a stop tested", "an exact stop after")):
+        assert any(flags[k] for flags in cases), what
+        assert not all(flags[k] for flags in cases), what
+    # the trial runs decide: blends taken and left
+    assert 0 < sum(c[0] > c[1] for c, *_ in seen) < len(seen)
+
+
+@needs_kernel
+@pytest.mark.parametrize("path", [p for p in _plan_programs() if p.name in (
+    "3D_Chips.ngc", "tiger.nc")], ids=lambda p: p.name)
+def test_line_corners_of_programs_are_run_as_the_python_code_runs_them(path, monkeypatch):
+    machine = api.machine(None)
+    seen = _watch_line_corners(monkeypatch)
+    for _ in plan_blocks(_segments(path), machine.limits, "smooth", **machine.planning()):
+        pass
+    assert len(seen) > 20
+    _assert_same_times(seen)
+
+
+@needs_kernel
+def test_line_corner_is_left_to_the_python_code_where_the_kernel_cannot_cut():
+    from planner import lookahead as L
+    from planner.limits import AxisLimits
+
+    limits, period = api.machine(None).limits, 0.001
+    a = Line(np.zeros(3), np.array([1.0, 0.0, 0.0]), 100.0, 1)
+    b = Line(np.array([1.0, 0.0, 0.0]), np.array([1.0, 1.0, 0.0]), 100.0, 2)
+    t_in, t_out = np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0])
+    blend = B.line_blend(a.end, t_in, t_out, 0.05, 100.0, 2)
+    blend.caps(limits)
+    found = L.line_corner_times((), a, 0.0, b, blend, 0.05, True, limits, period)
+    assert found is not None
+    assert [x.hex() for x in found] == [
+        x.hex() for x in B._corner_times((), a, 0.0, b, blend, 0.05, True, limits, period,
+                                         "smooth")]
+    # where nothing is left of the incoming line (``_trimmed``'s None), its whole
+    # length runs in its place, as ``_corner_times`` runs it
+    whole = L.line_corner_times((), a, a.length, b, blend, 0.05, True, limits, period)
+    assert [x.hex() for x in whole] == [
+        x.hex() for x in B._corner_times((), a, a.length, b, blend, 0.05, True, limits,
+                                         period, "smooth")]
+    assert whole[1] == found[1] and whole[0] != found[0]
+    rotary = Line(a.start, a.end, 100.0, 1, rotary=np.array([[0.0, 0.0, 0.0],
+                                                             [10.0, 0.0, 0.0]]))
+    assert L.line_corner_times((), rotary, 0.0, b, blend, 0.05, True, limits,
+                               period) is None
+    limited = limits.with_overrides(axes=(AxisLimits(velocity=50.0),) * 3)
+    assert L.line_corner_times((), a, 0.0, b, blend, 0.05, True, limited, period) is None
+    with pytest.raises(TypeError, match="25 floats"):
+        K.kernel.line_corner((), L._trial_pieces([blend], limits)[0], (0.0,) * 24, True,
+                             limits.accel, limits.jerk, limits.snap, period)

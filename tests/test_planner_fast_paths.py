@@ -18,6 +18,7 @@
 * ``build_profile``'s buffer (five slices through ``fromiter``) is the one of the list it
   sliced before; the rest-to-rest snap's ``Caps`` is ``dataclasses.replace``'s.
 * ``end_tangent`` of an arc (scalars) is ``Arc.tangent`` at its ends (numpy), bit for bit.
+* ``Limits``' kept hash is the dataclass's hash of its fields.
 """
 
 from __future__ import annotations
@@ -349,3 +350,15 @@ def test_arc_end_tangents_are_arc_tangent_bit_for_bit():
             assert junction.end_tangent(arc, at_end).tobytes() == want.tobytes()
         kinds.add((sweep == 0.0, grow > 1.0, end[n] != start[n]))
     assert len(kinds) == 8
+
+
+def test_limits_keep_the_dataclass_hash_of_their_fields():
+    from planner.limits import AxisLimits, Limits
+
+    a = Limits(accel=2000.0, axes=(AxisLimits(velocity=50.0),) * 3)
+    b = Limits(accel=2000.0, axes=(AxisLimits(velocity=50.0),) * 3)
+    assert a is not b and a == b and hash(a) == hash(b)
+    assert hash(a) == hash(tuple(getattr(a, f.name) for f in dataclasses.fields(a)))
+    c = dataclasses.replace(a, snap=2.0e6)
+    assert c != a and hash(c) != hash(a)
+    assert {a: 1}[b] == 1

@@ -13,6 +13,8 @@
  *   fit_windows(...)              planner.arcfit._Fits: arcs through windows of vertices
  *   longest_in(...)               planner.arcfit._Runs._longest_in: the search over them
  *   chord_deviation(...)          planner.blend._merged's distance of a chain from its chord
+ *   merge_vertices(points, ...)   planner.blend._merged on a chain of plain lines: the
+ *                                 vertices the merged lines keep
  *   reach3, solve3, duration3     planner.transition's reach, _solve and duration for the
  *                                 smooth family (bit for bit)
  *   rest_to_rest3(runs)           the durations of planner.lookahead.rest_to_rest's runs,
@@ -22,7 +24,8 @@
  *   line_corner(prefix, ...)      planner.blend._corner_times at a corner between two
  *                                 lines: its trial runs, the cut lines made here (bit for
  *                                 bit)
- *   varying_feed(feed, rooms)     planner.caps._varying_caps' feed bisection (bit for bit)
+ *   varying_caps(feed, rooms)     planner.caps._varying_caps' feed bisection and what the
+ *                                 rooms leave there (bit for bit)
  *   helix_caps(feed, k, t, ...)   planner.caps._path_caps of a curve: lines' and arcs' caps
  *                                 without axis limits (bit for bit)
  *   arc_table(control, length, out)  planner.blend.Blend._arc_table: a blend's arc-length
@@ -129,6 +132,14 @@ read_records(PyObject *arg, size_t size, ReadRecord read, const char *what,
     Py_DECREF(seq);
     *count = n;
     return records;
+}
+
+/* planner.junction._norm and Line.length: sqrt of numpy's dot of two 3-vectors, its
+ * products added by fused multiply-adds in order (OpenBLAS) */
+static double
+dot_norm(const double v[3])
+{
+    return sqrt(fma(v[2], v[2], fma(v[1], v[1], v[0] * v[0])));
 }
 
 static double
@@ -1774,6 +1785,129 @@ configure(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
 
 /* ------------------------------------------------------------------ CAM noise */
 
+/* chord_deviation's distance of points[1 .. count) from the chord from points[0] to b */
+static double
+chord_far(const double *p, Py_ssize_t count, const double *b)
+{
+    double chord[3], L2 = 0.0;
+    for (int k = 0; k < 3; k++)
+        chord[k] = b[k] - p[k];
+    for (int k = 0; k < 3; k++)
+        L2 += chord[k] * chord[k];
+    double far = 0.0;
+    int nan = 0;
+    for (Py_ssize_t i = 1; i < count; i++) {
+        const double *x = p + 3 * i;
+        double along = 0.0;
+        for (int k = 0; k < 3; k++)
+            along += (x[k] - p[k]) * chord[k];
+        double u = L2 > 1e-18 ? clip(along / L2, 0.0, 1.0) : 0.0;
+        double off2 = 0.0;
+        for (int k = 0; k < 3; k++) {
+            double off = x[k] - (p[k] + u * chord[k]);
+            off2 += off * off;
+        }
+        if (isnan(off2))
+            nan = 1;
+        else if (off2 > far)
+            far = off2;
+    }
+    if (L2 <= 1e-18)
+        return INFINITY;
+    return nan ? NAN : sqrt(far);
+}
+
+PyDoc_STRVAR(merge_vertices_doc,
+"merge_vertices(points, tol, collinear, middle, max_share, max_merge) -> bytes\n\n"
+"planner.blend._merged on a chain of lines of one feed, rapid flag and tolerance that\n"
+"move X, Y, Z alone, each at least 1e-9 mm long, through the vertices ``points``\n"
+"(N + 1, 3): the vertices the merged lines start and end at, as int64 indices\n"
+"(ascending, the first 0 and the last N). ``tol``: MERGE_SHARE of the tolerance;\n"
+"``collinear``, ``middle``, ``max_share``, ``max_merge``: _COLLINEAR, _MIDDLE, MAX_SHARE\n"
+"and MAX_MERGE. The same tests in the same order, the very decisions of _merged with\n"
+"chord_deviation.");
+
+static PyObject *
+merge_vertices(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
+{
+    double f[4];
+    if (nargs != 6) {
+        PyErr_SetString(PyExc_TypeError,
+                        "merge_vertices(points, tol, collinear, middle, max_share, max_merge)");
+        return NULL;
+    }
+    if (floats(args + 1, 4, 4, f, "") < 0)
+        return NULL;
+    Py_ssize_t max_merge = PyLong_AsSsize_t(args[5]);
+    if (max_merge == -1 && PyErr_Occurred())
+        return NULL;
+    double tol = f[0], collinear_turn = f[1], middle = f[2], max_share = f[3];
+    Py_buffer view;
+    if (get_buffer(args[0], &view, "d", 8, 0, "points") < 0)
+        return NULL;
+    Py_ssize_t n = items(&view) / 3 - 1; /* lines */
+    if (n < 1 || items(&view) % 3) {
+        PyBuffer_Release(&view);
+        PyErr_SetString(PyExc_ValueError, "merge_vertices: points are (N + 1, 3), N >= 1");
+        return NULL;
+    }
+    const double *v = view.buf;
+    int64_t *kept = PyMem_Malloc(sizeof(int64_t) * (n + 1));
+    if (kept == NULL) {
+        PyBuffer_Release(&view);
+        return PyErr_NoMemory();
+    }
+    Py_ssize_t m = 0;
+    kept[m++] = 0;
+    /* the chain: vertices first .. first + count - 1 (count points, as _merged's) */
+    Py_ssize_t first = 0, count = 2, collinear = 0;
+    double last_dir[3], last_length;
+    {
+        double d[3];
+        for (int k = 0; k < 3; k++)
+            d[k] = v[3 + k] - v[k];
+        last_length = dot_norm(d);
+        for (int k = 0; k < 3; k++)
+            last_dir[k] = d[k] / last_length;
+    }
+    for (Py_ssize_t i = 1; i < n; i++) {
+        const double *a = v + 3 * i, *b = a + 3;
+        double d[3], direction[3], diff[3];
+        for (int k = 0; k < 3; k++)
+            d[k] = b[k] - a[k];
+        double length = dot_norm(d);
+        for (int k = 0; k < 3; k++) {
+            direction[k] = d[k] / length;
+            diff[k] = direction[k] - last_dir[k];
+        }
+        if (count <= max_merge) {
+            double turn = dot_norm(diff);
+            if ((collinear_turn < turn || count > 2 + collinear) &&
+                turn * middle * max_share * py_min(last_length, length) < 2.0 * tol) {
+                double far = chord_far(v + 3 * first, count, b);
+                if (far <= tol) {
+                    count++;
+                    collinear += turn <= collinear_turn;
+                    memcpy(last_dir, direction, sizeof(last_dir));
+                    last_length = length;
+                    continue;
+                }
+            }
+        }
+        kept[m++] = first + count - 1; /* the chain ends where this line starts */
+        first = i;
+        count = 2;
+        collinear = 0;
+        memcpy(last_dir, direction, sizeof(last_dir));
+        last_length = length;
+    }
+    kept[m++] = n;
+    PyBuffer_Release(&view);
+    PyObject *out = PyBytes_FromStringAndSize((const char *)kept, sizeof(int64_t) * m);
+    PyMem_Free(kept);
+    return out;
+}
+
 PyDoc_STRVAR(chord_deviation_doc,
 "chord_deviation(points, count, end) -> float\n\n"
 "planner.blend._merged's test of a chain of lines: the largest distance of the inner\n"
@@ -1804,35 +1938,10 @@ chord_deviation(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
                         "end that is not 3 floats");
         return NULL;
     }
-    const double *p = view.buf, *b = end_view.buf;
-    double chord[3], L2 = 0.0;
-    for (int k = 0; k < 3; k++)
-        chord[k] = b[k] - p[k];
-    for (int k = 0; k < 3; k++)
-        L2 += chord[k] * chord[k];
-    double far = 0.0;
-    int nan = 0;
-    for (Py_ssize_t i = 1; i < count; i++) {
-        const double *x = p + 3 * i;
-        double along = 0.0;
-        for (int k = 0; k < 3; k++)
-            along += (x[k] - p[k]) * chord[k];
-        double u = L2 > 1e-18 ? clip(along / L2, 0.0, 1.0) : 0.0;
-        double off2 = 0.0;
-        for (int k = 0; k < 3; k++) {
-            double off = x[k] - (p[k] + u * chord[k]);
-            off2 += off * off;
-        }
-        if (isnan(off2))
-            nan = 1;
-        else if (off2 > far)
-            far = off2;
-    }
+    double far = chord_far(view.buf, count, end_view.buf);
     PyBuffer_Release(&view);
     PyBuffer_Release(&end_view);
-    if (L2 <= 1e-18)
-        return PyFloat_FromDouble(INFINITY);
-    return PyFloat_FromDouble(nan ? NAN : sqrt(far));
+    return PyFloat_FromDouble(far);
 }
 
 /* ------------------------------------------------------------------ trial runs */
@@ -2064,12 +2173,6 @@ trial_constants(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
     Py_RETURN_NONE;
 }
 
-/* planner.junction._norm: sqrt of numpy's dot */
-static double
-dot_norm(const double v[3])
-{
-    return sqrt(fma(v[2], v[2], fma(v[1], v[1], v[0] * v[0])));
-}
 
 static int
 nonzero3(const double v[3])
@@ -2536,7 +2639,7 @@ typedef struct {
     double need_j;
     int check_j;
     int has_snap;
-    double R, m3, m4, k6, at_feed_S, need;
+    double R, m3, m4, k6, at_feed_S, need, k_shape;
 } Room;
 
 static int
@@ -2570,19 +2673,71 @@ read_room(PyObject *tuple, Room *room)
     PyObject *snap = PyTuple_GET_ITEM(tuple, 13);
     room->has_snap = snap != Py_None;
     if (room->has_snap) {
-        if (!PyTuple_Check(snap) || PyTuple_GET_SIZE(snap) < 6) {
+        if (!PyTuple_Check(snap) || PyTuple_GET_SIZE(snap) != 7) {
             PyErr_SetString(PyExc_TypeError, "a room's snap is None or a tuple of 7");
             return -1;
         }
         double *snaps[] = {&room->R, &room->m3, &room->m4, &room->k6, &room->at_feed_S,
-                           &room->need};
-        for (int i = 0; i < 6; i++) {
+                           &room->need, &room->k_shape};
+        for (int i = 0; i < 7; i++) {
             *snaps[i] = PyFloat_AsDouble(PyTuple_GET_ITEM(snap, i));
             if (*snaps[i] == -1.0 && PyErr_Occurred())
                 return -1;
         }
     }
     return 0;
+}
+
+/* caps._varying_room_at(v, c): the tangential acceleration and jerk a room leaves */
+static void
+varying_room_at(double v, const Room *r, double *a_out, double *j_out)
+{
+    double kv2 = r->k * v * v;
+    double a_t = r->AA > kv2 * kv2 ? sqrt(r->AA - kv2 * kv2) : -1.0, j_t;
+    if (!r->finite_J) {
+        j_t = INFINITY;
+    }
+    else {
+        double v3 = pow(v, 3.0);
+        double reserved_j = r->reserve + r->kk * v3;
+        if (reserved_j >= r->J) {
+            a_t = j_t = -1.0;
+        }
+        else {
+            double normal = sqrt(r->JJ - reserved_j * reserved_j) - r->k_s * v3;
+            if (normal < 0.0) {
+                a_t = j_t = -1.0;
+            }
+            else {
+                if (r->k * v > 0.0)
+                    a_t = py_min(a_t, normal / (r->k3 * v));
+                double coupling = r->k3 * v * py_max(a_t, 0.0) + r->k_s * v3;
+                j_t = sqrt(py_max(r->JJ - coupling * coupling, 0.0)) - r->kk * v3;
+            }
+        }
+    }
+    *a_out = a_t;
+    *j_out = j_t;
+}
+
+/* caps._snap_limit_at(v, a_t, snap) of a snap room (R, m3, m4, k6 = 6 k, k): the
+ * acceleration and jerk it leaves */
+static void
+snap_limit(double R, double m3, double m4, double k6, double k, double v, double a_t,
+           double *a_out, double *j_out)
+{
+    double R1 = R - m4 * pow(v, 4.0);
+    if (R1 <= 0.0) {
+        *a_out = *j_out = -1.0;
+        return;
+    }
+    double b = 6.0 * m3 * v * v;
+    double root = b + sqrt(b * b + k6 * R1);
+    double a_s = root > 0.0 ? R1 / root : INFINITY;
+    double a = py_max(py_min(a_t, a_s), 0.0);
+    double used = 3.0 * k * a * a + b * a;
+    *a_out = a_s;
+    *j_out = k * v > 0.0 ? (R1 - used) / (4.0 * k * v) : INFINITY;
 }
 
 /* caps._varying_admits */
@@ -2607,30 +2762,8 @@ varying_admits(double v, const Room *rooms, Py_ssize_t count)
             if (!(a_s >= r->need))
                 return 0;
         }
-        double kv2 = r->k * v * v;
-        double a_t = r->AA > kv2 * kv2 ? sqrt(r->AA - kv2 * kv2) : -1.0, j_t;
-        if (!r->finite_J) {
-            j_t = INFINITY;
-        }
-        else {
-            double v3 = pow(v, 3.0);
-            double reserved_j = r->reserve + r->kk * v3;
-            if (reserved_j >= r->J) {
-                a_t = j_t = -1.0;
-            }
-            else {
-                double normal = sqrt(r->JJ - reserved_j * reserved_j) - r->k_s * v3;
-                if (normal < 0.0) {
-                    a_t = j_t = -1.0;
-                }
-                else {
-                    if (r->k * v > 0.0)
-                        a_t = py_min(a_t, normal / (r->k3 * v));
-                    double coupling = r->k3 * v * py_max(a_t, 0.0) + r->k_s * v3;
-                    j_t = sqrt(py_max(r->JJ - coupling * coupling, 0.0)) - r->kk * v3;
-                }
-            }
-        }
+        double a_t, j_t;
+        varying_room_at(v, r, &a_t, &j_t);
         if ((r->check_a && a_t < r->need_a) || (r->check_j && j_t < r->need_j))
             return 0;
     }
@@ -2669,16 +2802,18 @@ rooms_admit(const void *context, double v)
     return varying_admits(v, all->rooms, all->count);
 }
 
-PyDoc_STRVAR(varying_feed_doc,
-"varying_feed(feed, rooms) -> float\n\n"
-"planner.caps._varying_caps' feed: ``feed`` if _varying_admits(feed, rooms), else the\n"
-"bisection's highest admissible feed below it, the very float.");
+PyDoc_STRVAR(varying_caps_doc,
+"varying_caps(feed, rooms) -> (feed, accel, jerk)\n\n"
+"planner.caps._varying_caps' caps but the snap: its feed (``feed`` if\n"
+"_varying_admits(feed, rooms), else the bisection's highest admissible feed below it)\n"
+"and the acceleration and jerk the rooms leave there (_varying_room_at, then\n"
+"_snap_limit_at), the very floats.");
 
 static PyObject *
-varying_feed(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
+varying_caps(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
 {
     if (nargs != 2) {
-        PyErr_SetString(PyExc_TypeError, "varying_feed(feed, rooms)");
+        PyErr_SetString(PyExc_TypeError, "varying_caps(feed, rooms)");
         return NULL;
     }
     double feed = PyFloat_AsDouble(args[0]);
@@ -2691,8 +2826,22 @@ varying_feed(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
         return NULL;
     Rooms all = {rooms, count};
     double vc = highest_admissible(feed, rooms_admit, &all);
+    double accel = INFINITY, jerk = INFINITY, a, j;
+    for (Py_ssize_t i = 0; i < count; i++) {
+        varying_room_at(vc, &rooms[i], &a, &j);
+        accel = py_min(accel, a);
+        jerk = py_min(jerk, j);
+    }
+    for (Py_ssize_t i = 0; i < count; i++) {
+        if (!rooms[i].has_snap)
+            continue;
+        const Room *r = &rooms[i];
+        snap_limit(r->R, r->m3, r->m4, r->k6, r->k_shape, vc, accel, &a, &j);
+        accel = py_min(accel, a);
+        jerk = py_min(jerk, j);
+    }
     PyMem_Free(rooms);
-    return PyFloat_FromDouble(vc);
+    return Py_BuildValue("(ddd)", vc, accel, jerk);
 }
 
 /* ------------------------------------------------------------------ blend points */
@@ -3663,18 +3812,7 @@ helix_tangential(const Helix *h, double v, double *a_out, double *j_out)
 static void
 helix_snap_limit(const Helix *h, double v, double a_t, double *a_out, double *j_out)
 {
-    double k = h->k, R1 = h->R - h->m4 * pow(v, 4.0);
-    if (R1 <= 0.0) {
-        *a_out = *j_out = -1.0;
-        return;
-    }
-    double b = 6.0 * h->m3 * v * v;
-    double root = b + sqrt(b * b + 6.0 * k * R1);
-    double a_s = root > 0.0 ? R1 / root : INFINITY;
-    double a = py_max(py_min(a_t, a_s), 0.0);
-    double used = 3.0 * k * a * a + b * a;
-    *a_out = a_s;
-    *j_out = k * v > 0.0 ? (R1 - used) / (4.0 * k * v) : INFINITY;
+    snap_limit(h->R, h->m3, h->m4, 6.0 * h->k, h->k, v, a_t, a_out, j_out);
 }
 
 static int
@@ -3901,8 +4039,10 @@ static PyMethodDef methods[] = {
     {"duration3", (PyCFunction)(void (*)(void))duration3, METH_FASTCALL, duration3_doc},
     {"chord_deviation", (PyCFunction)(void (*)(void))chord_deviation, METH_FASTCALL,
      chord_deviation_doc},
+    {"merge_vertices", (PyCFunction)(void (*)(void))merge_vertices, METH_FASTCALL,
+     merge_vertices_doc},
     {"rest_to_rest3", (PyCFunction)rest_to_rest3, METH_O, rest_to_rest3_doc},
-    {"varying_feed", (PyCFunction)(void (*)(void))varying_feed, METH_FASTCALL, varying_feed_doc},
+    {"varying_caps", (PyCFunction)(void (*)(void))varying_caps, METH_FASTCALL, varying_caps_doc},
     {"configure", (PyCFunction)(void (*)(void))configure, METH_FASTCALL, configure_doc},
     {"arc_table_bases", (PyCFunction)(void (*)(void))arc_table_bases, METH_FASTCALL,
      arc_table_bases_doc},

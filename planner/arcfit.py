@@ -575,19 +575,19 @@ def _corner_caps(points: np.ndarray, feed: float, tol: float, limits) -> np.ndar
     return np.where((turn > _CORNER) | (cap >= 0.9 * local), feed, cap)
 
 
-def _worth(lines: list[Line], arc: ArcFit, tol: float, limits) -> bool:
-    """Whether the corner blends of ``lines`` would hold the feed below 90 % of the arc's
-    (the lower of the programmed feed and the arc's own cap, ``planner.caps``), estimated
-    by ``_corner_caps`` on the lines as the CAM-noise merge leaves them
-    (``planner.blend``). Where they would not, the arc gains nothing and its blends
-    (next to an arc they cost the planner several times a line's) cost planning time."""
-    from .blend import _merged  # blend runs this module
+def _worth(lines: list[Line], points: np.ndarray, arc: ArcFit, tol: float, limits) -> bool:
+    """Whether the corner blends of ``lines`` (through the vertices ``points``) would hold
+    the feed below 90 % of the arc's (the lower of the programmed feed and the arc's own
+    cap, ``planner.caps``), estimated by ``_corner_caps`` on the lines as the CAM-noise
+    merge leaves them (``planner.blend.merged_vertices``). Where they would not, the arc
+    gains nothing and its blends (next to an arc they cost the planner several times a
+    line's) cost planning time."""
+    from .blend import merged_vertices  # blend runs this module
 
-    merged = [seg for seg, _ in _merged(lines, tol)]
-    if len(merged) < 2:
+    points = merged_vertices(lines, points, tol)
+    if len(points) < 3:
         return False
     feed = min(arc.feed, limits.feed)
-    points = np.array([merged[0].start] + [seg.end for seg in merged])
     goal = 0.9 * min(feed, arc.caps(limits).feed)
     return float(_corner_caps(points, feed, tol, limits).min()) < goal
 
@@ -651,7 +651,8 @@ def _fitted(lines: list[Line], tol: float, final: bool, state: list,
         if fit.sagitta > max(STRAIGHT_SHARE * tol, SIGNIFICANCE * fit.residual) or \
                 _continues(fit, plane, state[0]):
             arc = _arc(lines[i:i + chords], fit, plane)
-            if caps is not None and not _worth(lines[i:i + chords], arc, tol, limits):
+            if caps is not None and not _worth(lines[i:i + chords], points[i:i + chords + 1],
+                                               arc, tol, limits):
                 arc = None
         if arc is None:
             yield from lines[i:i + chords]

@@ -1264,6 +1264,20 @@ def _merged(segments: Iterable, default_tol: float) -> Iterator[tuple[object, fl
         yield flush()
 
 
+def merged_vertices(lines: list[Line], points: np.ndarray, default_tol: float) -> np.ndarray:
+    """The vertices of ``points`` (N + 1, 3), those of ``lines`` (a chain of feed lines of
+    one feed and tolerance that move X, Y, Z alone, each at least 1e-9 mm long:
+    ``arcfit``'s runs), that the lines ``_merged`` makes of them start and end at; the
+    compiled kernel's ``merge_vertices`` where it is there (the same decisions)."""
+    if kernel is not None:
+        tol = MERGE_SHARE * (lines[0].blend_tol or default_tol)
+        kept = kernel.merge_vertices(np.ascontiguousarray(points, dtype=float), tol,
+                                     _COLLINEAR, _MIDDLE, MAX_SHARE, MAX_MERGE)
+        return points[np.frombuffer(kept, dtype=np.int64)]
+    merged = [seg for seg, _ in _merged(lines, default_tol)]
+    return np.array([merged[0].start] + [seg.end for seg in merged])
+
+
 def merge_noise(segments: Iterable, limits: Limits,
                 default_tol: float = DEFAULT_BLEND_TOL) -> Iterator[tuple[object, float]]:
     """``(segment, deviation)``: ``segments`` with runs of lines on one arc fitted

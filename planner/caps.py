@@ -535,8 +535,8 @@ def _varying_caps(feed: float, k: float, k_s: float, limits: Limits, share_a: fl
     share_j), shape, shares)``, the very same caps: the rooms as tuples of constants and
     their test inline (``_varying_admits``), the same bisection. A blend's caps are found
     once per corner, and the bisection's forty tests through closures were a sixth of the
-    planning time of CAM programs. The bisection runs in the compiled kernel where it is
-    there (``planner.kernel``), the very floats."""
+    planning time of CAM programs. The bisection and what the rooms leave run in the
+    compiled kernel where it is there (``planner.kernel``), the very floats."""
     rooms = [_varying_constants(k, k_s, limits.accel, limits.jerk, share_a, share_j, shape,
                                 limits.snap, shares)]
     snap = limits.snap
@@ -546,8 +546,9 @@ def _varying_caps(feed: float, k: float, k_s: float, limits: Limits, share_a: fl
         rooms.append(_varying_constants(k, k_s, axis.acceleration, axis.jerk, share_a,
                                         share_j, shape, axis.snap, shares))
     if kernel is not None:
-        vc = kernel.varying_feed(feed, rooms)
-    elif _varying_admits(feed, rooms):
+        vc, accel, jerk = kernel.varying_caps(feed, rooms)
+        return Caps(vc, accel, jerk, shares[0] * snap)
+    if _varying_admits(feed, rooms):
         vc = feed
     else:
         lo, hi = 0.0, feed

@@ -509,7 +509,9 @@ def test_curve_caps_are_the_python_codes_caps_bit_for_bit(seed, monkeypatch):
         binding += plain.feed < min(case[0], case[3].feed)
     assert binding > 100  # most cases bisect below the feed, not at it
     with pytest.raises(TypeError, match="tuple of 14"):
-        K.kernel.varying_feed(1.0, [(1.0, 2.0)])
+        K.kernel.varying_caps(1.0, [(1.0, 2.0)])
+    with pytest.raises(TypeError, match="a tuple of 7"):
+        K.kernel.varying_caps(1.0, [(1.0,) * 13 + ((1.0,) * 6,)])
 
 
 @needs_kernel
@@ -1296,3 +1298,53 @@ def test_line_corner_is_left_to_the_python_code_where_the_kernel_cannot_cut():
     with pytest.raises(TypeError, match="25 floats"):
         K.kernel.line_corner((), L._trial_pieces([blend], limits)[0], (0.0,) * 24, True,
                              limits.accel, limits.jerk, limits.snap, period)
+
+
+def _noisy_chain(rng, count: int) -> np.ndarray:
+    """Vertices (count + 1, 3) of CAM-like chains: noisy arcs, straight runs with and
+    without noise (collinear stretches), sharp corners, lengths from 1 um to 2 mm."""
+    kind = int(rng.integers(4))
+    t = np.cumsum(10.0 ** rng.uniform(-3.0 if kind == 3 else -2.0, 0.3, count + 1))
+    if kind == 0:  # a noisy arc
+        r = float(10.0 ** rng.uniform(0.0, 2.0))
+        a = t / r
+        points = np.stack([r * np.cos(a), r * np.sin(a), 0.01 * t], axis=1)
+    elif kind == 1:  # straight, the noise now and then exactly zero
+        points = np.outer(t, rng.normal(size=3))
+    else:  # a zigzag (kind 2) or a random walk of tiny steps (kind 3)
+        steps = rng.normal(size=(count + 1, 3)) * np.diff(t, prepend=0.0)[:, None]
+        points = np.cumsum(steps, axis=0)
+    noise = float(10.0 ** rng.uniform(-7.0, -3.0)) * rng.normal(size=points.shape)
+    noise[rng.random(count + 1) < 0.3] = 0.0
+    return np.ascontiguousarray(points + noise)
+
+
+@needs_kernel
+def test_merge_vertices_are_the_merges_of_the_python_loop(monkeypatch):
+    # the kernel's chain merge against ``_merged`` itself (over the kernel's
+    # chord_deviation): the very vertices, on chains of every kind, tolerances from
+    # 1 um to 0.1 mm, and chains longer than MAX_MERGE lines
+    rng = np.random.default_rng(1300)
+    merged_any = long_chain = 0
+    for trial in range(300):
+        count = int(rng.integers(1, 200))
+        points = _noisy_chain(rng, count)
+        lines = [Line(points[i], points[i + 1], 100.0, i,
+                      blend_tol=None if trial % 2 else 0.02) for i in range(count)]
+        if any(seg.length < 1e-9 for seg in lines):
+            continue
+        tol = float(10.0 ** rng.uniform(-3.0, -1.0))
+        compiled = B.merged_vertices(lines, points, tol)
+        merged = [seg for seg, _ in B._merged(lines, tol)]
+        plain = np.array([merged[0].start] + [seg.end for seg in merged])
+        assert compiled.tobytes() == plain.tobytes(), trial
+        kept = np.frombuffer(K.kernel.merge_vertices(points, B.MERGE_SHARE * (
+            lines[0].blend_tol or tol), B._COLLINEAR, B._MIDDLE, B.MAX_SHARE, B.MAX_MERGE),
+            dtype=np.int64)
+        assert kept[0] == 0 and kept[-1] == count and np.all(np.diff(kept) > 0)
+        merged_any += len(kept) < count + 1
+        long_chain += int(np.diff(kept).max()) == B.MAX_MERGE  # as long as a chain gets
+    assert merged_any > 100 and long_chain > 3, (merged_any, long_chain)
+    with pytest.raises(ValueError, match=r"\(N \+ 1, 3\)"):
+        K.kernel.merge_vertices(np.zeros((1, 3)), 0.01, B._COLLINEAR, B._MIDDLE,
+                                B.MAX_SHARE, B.MAX_MERGE)

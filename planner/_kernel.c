@@ -7,6 +7,7 @@
  *   within(points, pieces, tol)   planner.blend._within: whether every point lies within
  *                                 tol of one of the pieces (lines, arcs, helices)
  *   shape(control)                planner.blend._shape for one degree-7 Bezier curve
+ *   curve_length(control)         planner.blend._curve_length of one (bit for bit)
  *   blend_distance, blend_check   planner.blend._arc_distance's search and _candidate's
  *   blend_control                 final check of a blend next to an arc, and its control
  *                                 points (_arc_controls; bit for bit)
@@ -3951,6 +3952,105 @@ basis_times(const double *basis, int n, Py_ssize_t row, const double (*control)[
     }
 }
 
+/* numpy's dot of two float64 vectors of 128 (OpenBLAS's kernel on AVX-512: four
+ * accumulators of eight lanes, each a chain of fused multiply-adds, their halves added,
+ * then the four in order, then the lanes pairwise). The tests check it bit for bit
+ * where numpy's dot is that kernel; on other processors the two may differ by an ulp. */
+static double
+dot128(const double *x, const double *y)
+{
+    double acc[4][8] = {{0.0}};
+    for (int i = 0; i < 128; i += 32)
+        for (int k = 0; k < 4; k++)
+            for (int l = 0; l < 8; l++)
+                acc[k][l] = fma(x[i + 8 * k + l], y[i + 8 * k + l], acc[k][l]);
+    double half[4][4], sum[4];
+    for (int k = 0; k < 4; k++)
+        for (int l = 0; l < 4; l++)
+            half[k][l] = acc[k][l] + acc[k][l + 4];
+    for (int l = 0; l < 4; l++)
+        sum[l] = half[0][l] + half[1][l] + half[2][l] + half[3][l];
+    return (sum[0] + sum[2]) + (sum[1] + sum[3]);
+}
+
+/* The Gauss-Legendre nodes' degree-6 bases and weights of planner.blend._curve_length
+ * (128 nodes), set once by curve_length_bases. */
+static double length_basis[128][7], length_weights[128];
+static int length_set;
+
+PyDoc_STRVAR(curve_length_bases_doc,
+"curve_length_bases(basis, weights)\n\n"
+"planner.blend's _LEN_BASIS (128, 7) and _LEN_WEIGHTS (128,), float64, for curve_length.");
+
+static PyObject *
+curve_length_bases(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
+{
+    if (nargs != 2) {
+        PyErr_SetString(PyExc_TypeError, "curve_length_bases(basis, weights)");
+        return NULL;
+    }
+    Py_buffer basis, weights;
+    if (get_buffer(args[0], &basis, "d", 8, 0, "basis") < 0)
+        return NULL;
+    if (get_buffer(args[1], &weights, "d", 8, 0, "weights") < 0) {
+        PyBuffer_Release(&basis);
+        return NULL;
+    }
+    int fits = items(&basis) == 128 * 7 && items(&weights) == 128;
+    if (fits) {
+        memcpy(length_basis, basis.buf, sizeof(length_basis));
+        memcpy(length_weights, weights.buf, sizeof(length_weights));
+        length_set = 1;
+    }
+    PyBuffer_Release(&basis);
+    PyBuffer_Release(&weights);
+    if (!fits) {
+        PyErr_SetString(PyExc_ValueError, "curve_length_bases: expected (128, 7) and (128,)");
+        return NULL;
+    }
+    Py_RETURN_NONE;
+}
+
+PyDoc_STRVAR(curve_length_doc,
+"curve_length(control) -> float\n\n"
+"planner.blend._curve_length(7 (control[1:] - control[:-1])) of the degree-7 curve\n"
+"``control`` (8, 3) float64: numpy's products (fused, in order), norms and dot, the very\n"
+"float.");
+
+static PyObject *
+curve_length(PyObject *module, PyObject *arg)
+{
+    if (!length_set) {
+        PyErr_SetString(PyExc_RuntimeError, "curve_length: curve_length_bases was not called");
+        return NULL;
+    }
+    Py_buffer view;
+    if (get_buffer(arg, &view, "d", 8, 0, "control") < 0)
+        return NULL;
+    if (items(&view) != 24) {
+        PyBuffer_Release(&view);
+        PyErr_SetString(PyExc_ValueError, "curve_length: expected control (8, 3)");
+        return NULL;
+    }
+    const double (*control)[3] = (const double (*)[3])view.buf;
+    double first[7][3], speed[128];
+    for (int i = 0; i < 7; i++)
+        for (int c = 0; c < 3; c++)
+            first[i][c] = 7.0 * (control[i + 1][c] - control[i][c]);
+    PyBuffer_Release(&view);
+    for (int r = 0; r < 128; r++) {
+        double d[3];
+        for (int c = 0; c < 3; c++) {
+            double sum = 0.0;
+            for (int i = 0; i < 7; i++)
+                sum = fma(length_basis[r][i], first[i][c], sum);
+            d[c] = sum;
+        }
+        speed[r] = sqrt((d[0] * d[0] + d[1] * d[1]) + d[2] * d[2]);
+    }
+    return PyFloat_FromDouble(dot128(speed, length_weights));
+}
+
 PyDoc_STRVAR(arc_table_doc,
 "arc_table(control, length, out)\n\n"
 "planner.blend.Blend._arc_table of the degree-7 curve ``control`` (8, 3) float64 of arc\n"
@@ -4032,6 +4132,9 @@ arc_table(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
 static PyMethodDef methods[] = {
     {"within", (PyCFunction)(void (*)(void))within, METH_FASTCALL, within_doc},
     {"shape", (PyCFunction)shape, METH_O, shape_doc},
+    {"curve_length", (PyCFunction)curve_length, METH_O, curve_length_doc},
+    {"curve_length_bases", (PyCFunction)(void (*)(void))curve_length_bases, METH_FASTCALL,
+     curve_length_bases_doc},
     {"fit_windows", (PyCFunction)(void (*)(void))fit_windows, METH_FASTCALL, fit_windows_doc},
     {"longest_in", (PyCFunction)(void (*)(void))longest_in, METH_FASTCALL, longest_in_doc},
     {"reach3", (PyCFunction)(void (*)(void))reach3, METH_FASTCALL, reach3_doc},

@@ -150,10 +150,14 @@ class KeptCaps:
 
     def caps(self, limits):
         kept = self.__dict__.get("_kept_caps")
-        if kept is None or (kept[0] is not limits and kept[0] != limits):
-            from .caps import segment_caps  # caps imports the blend, which imports this
+        if kept is None or kept[0] is not limits:
+            if kept is None or kept[0] != limits:
+                from .caps import segment_caps  # caps imports the blend, which imports this
 
-            kept = self.__dict__["_kept_caps"] = (limits, segment_caps(self, limits))
+                kept = (limits, segment_caps(self, limits))
+            # kept under the limits asked with: an arc fitted in the reading process
+            # (``cli.stages``) comes with its caps for that process's equal limits
+            kept = self.__dict__["_kept_caps"] = (limits, kept[1])
         return kept[1]
 
 

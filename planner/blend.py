@@ -163,6 +163,7 @@ _CHECK_BASIS = _bernstein(7, np.linspace(0.0, 1.0, _CHECK_POINTS))
 if kernel is not None:
     kernel.arc_table_bases(_NODE_BASIS, _NODE_WEIGHTS, _EDGE_BASIS, _EDGE_BASIS_2)
     kernel.blend_bases(_SEARCH_BASIS, _CHECK_BASIS)
+    kernel.curve_length_bases(np.ascontiguousarray(_LEN_BASIS), _LEN_WEIGHTS)
 
 
 def _derivative_controls(control: np.ndarray) -> list[np.ndarray]:
@@ -238,6 +239,15 @@ def _curve_length(first: np.ndarray) -> float:
     """The arc length of a degree-7 curve whose first derivative has the Bezier control
     points ``first`` (7, 3): Gauss-Legendre quadrature on 32 intervals."""
     return float(np.linalg.norm(_LEN_BASIS @ first, axis=1) @ _LEN_WEIGHTS)
+
+
+def _control_length(control: np.ndarray) -> float:
+    """``_curve_length`` of the degree-7 curve ``control`` (8, 3) (its first derivative's
+    control points as ``_derivative_controls`` makes them); the compiled kernel's
+    ``curve_length`` where it is there (numpy's sums in their order: the same float)."""
+    if kernel is not None:
+        return kernel.curve_length(np.ascontiguousarray(control, dtype=float))
+    return _curve_length(7.0 * (control[1:] - control[:-1]))
 
 
 def _line_controls(corner, t_in, t_out, d: float) -> np.ndarray:
@@ -369,8 +379,7 @@ class Blend:
         self.feed, self.line, self.rapid, self.blend_tol = feed, line, rapid, blend_tol
         self.start = self.control[0].copy()
         self.end = self.control[-1].copy()
-        self.length = _curve_length(7.0 * (self.control[1:] - self.control[:-1])) \
-            if length is None else length  # ``_derivative_controls``' first
+        self.length = _control_length(self.control) if length is None else length
         if shape is None:
             shape = _shape(self._derivs)
         self.max_curvature, self.max_curvature_rate = float(shape[0]), float(shape[1])
@@ -995,8 +1004,7 @@ def _candidate(held: Line | Arc, seg: Line | Arc, tol: float, limits: Limits,
             return None
         control = _arc_controls(held, seg, d)
         shape = _curve_shape(control)
-        # ``_derivative_controls``' first, so that the length is Blend's very float
-        length = _curve_length(7.0 * (control[1:] - control[:-1]))
+        length = _control_length(control)  # Blend's very float
         lo_feed = min(_segment_caps(held, limits).feed, _segment_caps(seg, limits).feed)
     cap = _blend_caps(limits.rapid if rapid else min(feed, limits.feed), shape, limits)
     if not _worth_blending(family, cap.feed, length, lo_feed, kink, held.length,

@@ -460,9 +460,13 @@ class NurbsPiece:
         return p3[0]
 
     def caps(self, limits: Limits) -> Caps:
-        """``nurbs_caps(self, limits)``, kept for the last limits asked for."""
-        if self._caps is None or (self._caps[0] is not limits and self._caps[0] != limits):
-            self._caps = (limits, nurbs_caps(self, limits))
+        """``nurbs_caps(self, limits)``, kept for the last limits asked for (under the very
+        object asked with: a piece split in the reading process comes with its caps for
+        that process's equal limits)."""
+        if self._caps is None or self._caps[0] is not limits:
+            if self._caps is None or self._caps[0] != limits:
+                self._caps = (limits, nurbs_caps(self, limits))
+            self._caps = (limits, self._caps[1])
         return self._caps[1]
 
 

@@ -137,6 +137,13 @@ class Line(_Rotary):
         self.extrude = extrude
         self._length = None
 
+    def __reduce__(self):
+        # The end points as floats: numpy's own pickle of a 3-vector costs ten times as
+        # much, and a long program's reading process sends every segment (``cli.stages``).
+        return (_line, (*self.start.tolist(), *self.end.tolist(), self.feed, self.line,
+                        self.rapid, self.exact_stop, self.blend_tol, self.rotary,
+                        self.extrude, self._length))
+
     def __repr__(self) -> str:
         return (f"Line(start={self.start!r}, end={self.end!r}, feed={self.feed!r}, "
                 f"line={self.line!r}, rapid={self.rapid!r}, exact_stop={self.exact_stop!r}, "
@@ -190,6 +197,27 @@ class Line(_Rotary):
         return np.zeros(np.shape(s))
 
 
+def _line(x0: float, y0: float, z0: float, x1: float, y1: float, z1: float, feed, line,
+          rapid, exact_stop, blend_tol, rotary, extrude, length) -> Line:
+    """A pickled ``Line`` again (``Line.__reduce__``)."""
+    seg = Line(np.array((x0, y0, z0)), np.array((x1, y1, z1)), feed, line, rapid, exact_stop,
+               blend_tol, rotary, extrude)
+    seg._length = length
+    return seg
+
+
+_ARC_POINTS = ("start", "end", "center")
+
+
+def _arc(cls: type, state: dict):
+    """A pickled ``Arc`` (or subclass) again (``Arc.__reduce__``)."""
+    arc = object.__new__(cls)
+    for name in _ARC_POINTS:
+        state[name] = np.array(state[name])
+    arc.__dict__.update(state)
+    return arc
+
+
 @dataclass(frozen=True)
 class Arc(_Rotary):
     """A circular arc, helix or slight spiral about ``center``.
@@ -219,6 +247,14 @@ class Arc(_Rotary):
     @property
     def axes(self) -> tuple[int, int, int]:
         return PLANES[self.plane]
+
+    def __reduce__(self):
+        # its fields and what it keeps (radii, length, caps), the points as floats (as
+        # ``Line.__reduce__``)
+        state = dict(self.__dict__)
+        for name in _ARC_POINTS:
+            state[name] = tuple(state[name].tolist())
+        return (_arc, (type(self), state))
 
     # The radii and the rise are asked for again and again (the junctions, caps and trial
     # runs of the planner read them at both ends of every arc): computed once, like the

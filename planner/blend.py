@@ -972,6 +972,37 @@ class _Candidate:
     e_control: np.ndarray | None
     rates: tuple | None
 
+    def __reduce__(self):
+        # flat: the floats, the arrays as bytes (read-only again, as the kernel's control
+        # points are); numpy's own pickle of the arrays and the dataclasses' own made
+        # most of a candidate's pickle and unpickle
+        cap = self.cap
+        return (_unpickled_candidate, (
+            self.kink, self.d, self.lines, self.length, self.shape, cap.feed, cap.accel,
+            cap.jerk, cap.snap, self.lo_feed, _array_bytes(self.control),
+            _array_bytes(self.e_control), self.rates))
+
+
+def _array_bytes(a: np.ndarray | None) -> tuple | None:
+    return None if a is None else (a.shape, np.ascontiguousarray(a, dtype=float).tobytes())
+
+
+def _bytes_array(a: tuple | None) -> np.ndarray | None:
+    return None if a is None else np.frombuffer(a[1]).reshape(a[0])
+
+
+def _unpickled_candidate(kink, d, lines, length, shape, feed, accel, jerk, snap, lo_feed,
+                         control, e_control, rates) -> _Candidate:
+    """A pickled ``_Candidate`` again, made as pickle makes a dataclass (its fields set,
+    no ``__init__``: a frozen dataclass's sets them one by one, slowly)."""
+    cap = object.__new__(Caps)
+    cap.__dict__.update(feed=feed, accel=accel, jerk=jerk, snap=snap)
+    out = object.__new__(_Candidate)
+    out.__dict__.update(kink=kink, d=d, lines=lines, length=length, shape=shape, cap=cap,
+                        lo_feed=lo_feed, control=_bytes_array(control),
+                        e_control=_bytes_array(e_control), rates=rates)
+    return out
+
 
 def _candidate(held: Line | Arc, seg: Line | Arc, tol: float, limits: Limits,
                period: float, family: str) -> _Candidate | None:

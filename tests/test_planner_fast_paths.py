@@ -19,6 +19,7 @@
   sliced before; the rest-to-rest snap's ``Caps`` is ``dataclasses.replace``'s.
 * ``end_tangent`` of an arc (scalars) is ``Arc.tangent`` at its ends (numpy), bit for bit.
 * ``Limits``' kept hash is the dataclass's hash of its fields.
+* lines, arcs and corner candidates come out of their compact pickles as themselves.
 """
 
 from __future__ import annotations
@@ -362,3 +363,55 @@ def test_limits_keep_the_dataclass_hash_of_their_fields():
     c = dataclasses.replace(a, snap=2.0e6)
     assert c != a and hash(c) != hash(a)
     assert {a: 1}[b] == 1
+
+
+def _same(a, b) -> bool:
+    """The very values, recursively: arrays by dtype, shape and bytes, objects by fields."""
+    if type(a) is not type(b):
+        return False
+    if isinstance(a, np.ndarray):
+        return a.dtype == b.dtype and a.shape == b.shape and a.tobytes() == b.tobytes()
+    if isinstance(a, (tuple, list)):
+        return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b))
+    if hasattr(a, "__dict__") or hasattr(a, "__slots__"):
+        own = (lambda o: dict(vars(o))) if hasattr(a, "__dict__") else \
+            (lambda o: {k: getattr(o, k) for k in o.__slots__})
+        da, db = own(a), own(b)
+        return da.keys() == db.keys() and all(_same(da[k], db[k]) for k in da)
+    return a == b or (a != a and b != b)
+
+
+def test_segments_and_candidates_cross_a_pickle_as_themselves():
+    # the reading process sends them (``cli.stages``): the end points as floats, a
+    # candidate flat; the same fields and what each keeps (lengths, radii, caps)
+    import pickle
+
+    from gcode.segments import Arc, Line
+    from planner import blend as B
+    from planner.arcfit import ArcFit
+    from planner.limits import DEFAULT_LIMITS
+
+    line = Line(np.array([0.0, 0.1, 0.2]), np.array([1.0, 2.0, 3.0]), 50.0, 7,
+                blend_tol=0.01, extrude=np.array([0.0, 0.5]))
+    line.length  # kept
+    rapid = Line(np.zeros(3), np.ones(3), None, 8, rapid=True, exact_stop=True,
+                 rotary=np.array([[0.0, 0.0, 0.0], [10.0, 0.0, 0.0]]))
+    arc = Arc(np.array([10.0, 0.0, 0.0]), np.array([0.0, 10.0, 0.5]), np.zeros(3), 17,
+              math.pi / 2, 100.0, 3)
+    arc.length, arc.radius  # kept
+    fitted = ArcFit(arc.start, arc.end, arc.center, 17, arc.sweep, 100.0, 4,
+                    fit_deviation=1e-4)
+    fitted.caps(DEFAULT_LIMITS)  # kept with its limits
+    piece = B._trimmed(arc, 0.1, 0.2)
+    corner = Line(np.array([1.0, 0.0, 0.0]), np.array([2.0, 0.1, 0.0]), 20.0, 5)
+    arc_candidate = B._candidate(Line(np.array([9.9, -5.0, 0.0]), arc.start, 100.0, 2), arc,
+                                 0.01, DEFAULT_LIMITS, 0.001, "smooth")
+    line_candidate = B._candidate(Line(np.zeros(3), np.array([1.0, 0.0, 0.0]), 20.0, 4),
+                                  corner, 0.01, DEFAULT_LIMITS, 0.001, "smooth")
+    assert arc_candidate.control is not None and line_candidate.control is None
+    for item in (line, rapid, arc, fitted, piece, arc_candidate, line_candidate):
+        back = pickle.loads(pickle.dumps(item, -1))
+        assert back is not item and _same(item, back), item
+    back = pickle.loads(pickle.dumps(arc_candidate, -1))
+    assert not back.control.flags.writeable
+    assert pickle.loads(pickle.dumps(rapid))._length is None  # asked for later

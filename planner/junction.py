@@ -144,6 +144,40 @@ def curvature_vector(seg: Line | Arc, at_end: bool) -> np.ndarray:
     return inward * (seg.max_curvature / norm) if norm > 0 else inward
 
 
+def arc_ends(arc: Arc) -> tuple[float, ...]:
+    """``end_tangent``, ``curvature_vector`` and ``third_vector`` of ``arc`` at its start
+    and at its end (``_arc_tangent``'s and the arc branches' operations in scalars: the
+    very floats), 18 floats: t0, t1, k0, k1, p3 at 0, p3 at the end, each x, y, z. Asked
+    for every piece of an arc that corner blending's trial runs take."""
+    p, q, n = arc.axes
+    start, end, center = arc.start, arc.end, arc.center
+    cp, cq = float(center[p]), float(center[q])
+    sp, sq, ep, eq = float(start[p]), float(start[q]), float(end[p]), float(end[q])
+    L, sweep = arc.length, arc.sweep
+    theta0 = math.atan2(sq - cq, sp - cp)
+    rw, rise = arc.radius * sweep, arc.rise
+    out = [0.0] * 18
+    for at_end in (0, 1):
+        theta = theta0 + sweep * (((L if at_end else 0.0) / L) if L > 0 else 0.0)
+        t = 3 * at_end
+        out[t + p], out[t + q], out[t + n] = -rw * math.sin(theta), rw * math.cos(theta), rise
+        for k in range(t, t + 3):
+            out[k] = out[k] / L if L > 0 else out[k] * 0.0
+        # towards the axis, k long
+        ip, iq = (cp - ep, cq - eq) if at_end else (cp - sp, cq - sq)
+        norm = math.hypot(ip, iq)
+        k = 6 + t
+        if norm > 0:
+            scale = arc.max_curvature / norm
+            out[k + p], out[k + q], out[k + n] = ip * scale, iq * scale, 0.0 * scale
+        # r w^3 (sin, -cos) = w^3 (dy, -dx)
+        dx, dy = (ep - cp, eq - cq) if at_end else (sp - cp, sq - cq)
+        if math.hypot(dx, dy) > 0.0 and L > 0.0:
+            w = sweep / L
+            out[12 + t + p], out[12 + t + q] = w ** 3 * dy, -(w ** 3) * dx
+    return tuple(out)
+
+
 def turn_and_bend(before, after) -> tuple[np.ndarray, np.ndarray]:
     """t2 - t1 (direction change) and k2 N2 - k1 N1 (curvature-vector change, 1/mm) where
     ``before`` meets ``after``, both shape (3,); a tangent junction has a zero turn, and

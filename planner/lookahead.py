@@ -63,8 +63,8 @@ from .blend import DEFAULT_BLEND_TOL, Blend, blend_corners, corner_candidates, m
 from .limits import DEFAULT_CHORD_TOL
 from .caps import Caps, rest_snap, segment_caps, spiral_margin
 from .junction import (KINK_SNAP_SHARE, N3_CURVE, N3_PEAK, N3_SLOPE, SAME_CURVATURE, SHARES,
-                       _TANGENT_CHORD, curvature_vector, end_tangent, junction_feed,
-                       run_kicks_fit, third_vector, turn_and_bend)
+                       _TANGENT_CHORD, arc_ends, end_tangent, junction_feed, run_kicks_fit,
+                       turn_and_bend)
 from .kernel import kernel
 from .limits import Limits
 from .nurbs import NurbsPiece
@@ -586,10 +586,7 @@ def _trial_piece(seg, limits: Limits) -> tuple | None:
         return (*head, 1.0, 0.0, *seg.end_tangent(False).tolist(),
                 *seg.end_tangent(True).tolist(), *seg.curvature_vector(False).tolist(),
                 *seg.curvature_vector(True).tolist(), *_NO_BEND[:6])
-    return (*head, 0.0, 0.0, *end_tangent(seg, False).tolist(),
-            *end_tangent(seg, True).tolist(), *curvature_vector(seg, False).tolist(),
-            *curvature_vector(seg, True).tolist(), *third_vector(seg, False).tolist(),
-            *third_vector(seg, True).tolist())
+    return (*head, 0.0, 0.0, *arc_ends(seg))
 
 
 _NO_BEND = (0.0,) * 12  # zero curvature vectors and third derivatives at both ends

@@ -415,3 +415,26 @@ def test_segments_and_candidates_cross_a_pickle_as_themselves():
     back = pickle.loads(pickle.dumps(arc_candidate, -1))
     assert not back.control.flags.writeable
     assert pickle.loads(pickle.dumps(rapid))._length is None  # asked for later
+
+
+def test_arc_ends_are_the_end_functions_floats():
+    # bit for bit (the signs of zeros too), on arcs, helices and spirals in the three
+    # planes, and degenerate ones: a start at the centre, no sweep, no length
+    from gcode.segments import Arc
+    from planner.junction import arc_ends, curvature_vector, end_tangent, third_vector
+
+    rng = np.random.default_rng(1500)
+    for trial in range(3000):
+        plane = int(rng.choice([17, 18, 19]))
+        centre, start, end = (rng.normal(size=3) * 10.0 for _ in range(3))
+        if trial % 7 == 0:
+            start = centre.copy()
+        if trial % 11 == 0:
+            end[:2] = centre[:2]
+        if trial % 17 == 0:
+            end = start.copy()
+        sweep = 0.0 if trial % 13 == 0 else float(rng.uniform(-7.0, 7.0))
+        arc = Arc(start, end, centre, plane, sweep, 100.0, 1)
+        plain = [x for f in (end_tangent, curvature_vector, third_vector)
+                 for at_end in (False, True) for x in f(arc, at_end).tolist()]
+        assert [x.hex() for x in arc_ends(arc)] == [x.hex() for x in plain], trial

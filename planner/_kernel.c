@@ -16,6 +16,8 @@
  *   chord_deviation(...)          planner.blend._merged's distance of a chain from its chord
  *   merge_vertices(points, ...)   planner.blend._merged on a chain of plain lines: the
  *                                 vertices the merged lines keep
+ *   corner_caps(points, ...)      planner.arcfit._corner_caps: the estimated blend caps at
+ *                                 a polyline's vertices (to rounding)
  *   reach3, solve3, duration3     planner.transition's reach, _solve and duration for the
  *                                 smooth family (bit for bit)
  *   rest_to_rest3(runs)           the durations of planner.lookahead.rest_to_rest's runs,
@@ -1906,6 +1908,178 @@ merge_vertices(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
     PyBuffer_Release(&view);
     PyObject *out = PyBytes_FromStringAndSize((const char *)kept, sizeof(int64_t) * m);
     PyMem_Free(kept);
+    return out;
+}
+
+/* ------------------------------------------------------------------ corner caps */
+
+/* numpy's minimum and maximum: a NaN on either side is the result */
+static double
+np_min(double a, double b)
+{
+    return isnan(a) || isnan(b) ? NAN : (a < b ? a : b);
+}
+
+static double
+np_max(double a, double b)
+{
+    return isnan(a) || isnan(b) ? NAN : (a > b ? a : b);
+}
+
+/* planner.arcfit._corner_caps' shape table (its angle step, curvature, |p3| and |p4|
+ * rows) and planner.blend's constants, set once by corner_caps_table. */
+static struct {
+    double step, middle, reversal, max_share, corner;
+    double *kappa, *m3, *m4;
+    Py_ssize_t n;
+} cc;
+
+PyDoc_STRVAR(corner_caps_table_doc,
+"corner_caps_table(step, kappa, m3, m4, middle, reversal, max_share, corner)\n\n"
+"planner.arcfit._corner_caps' line-shape table rows (float64, of one length, the angle\n"
+"step between columns) and planner.blend's _MIDDLE, _REVERSAL, MAX_SHARE and arcfit's\n"
+"_CORNER.");
+
+static PyObject *
+corner_caps_table(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
+{
+    if (nargs != 8) {
+        PyErr_SetString(PyExc_TypeError, "corner_caps_table(step, kappa, m3, m4, middle, "
+                        "reversal, max_share, corner)");
+        return NULL;
+    }
+    double f[5];
+    PyObject *const scalars[5] = {args[0], args[4], args[5], args[6], args[7]};
+    for (int i = 0; i < 5; i++) {
+        f[i] = PyFloat_AsDouble(scalars[i]);
+        if (f[i] == -1.0 && PyErr_Occurred())
+            return NULL;
+    }
+    double *rows[3] = {NULL, NULL, NULL};
+    Py_ssize_t n = -1;
+    for (int k = 0; k < 3; k++) {
+        Py_buffer view;
+        if (get_buffer(args[1 + k], &view, "d", 8, 0, "row") < 0)
+            goto fail;
+        Py_ssize_t m = items(&view);
+        if ((n >= 0 && m != n) || m < 2) {
+            PyBuffer_Release(&view);
+            PyErr_SetString(PyExc_ValueError, "corner_caps_table: rows of one length, >= 2");
+            goto fail;
+        }
+        n = m;
+        rows[k] = PyMem_Malloc(sizeof(double) * m);
+        if (rows[k] == NULL) {
+            PyBuffer_Release(&view);
+            PyErr_NoMemory();
+            goto fail;
+        }
+        memcpy(rows[k], view.buf, sizeof(double) * m);
+        PyBuffer_Release(&view);
+    }
+    PyMem_Free(cc.kappa);
+    PyMem_Free(cc.m3);
+    PyMem_Free(cc.m4);
+    cc.kappa = rows[0];
+    cc.m3 = rows[1];
+    cc.m4 = rows[2];
+    cc.n = n;
+    cc.step = f[0];
+    cc.middle = f[1];
+    cc.reversal = f[2];
+    cc.max_share = f[3];
+    cc.corner = f[4];
+    Py_RETURN_NONE;
+fail:
+    for (int k = 0; k < 3; k++)
+        PyMem_Free(rows[k]);
+    return NULL;
+}
+
+/* sqrt((x^2 + y^2) + z^2): numpy's norm along a row of three */
+static double
+row_norm(const double v[3])
+{
+    return sqrt((v[0] * v[0] + v[1] * v[1]) + v[2] * v[2]);
+}
+
+PyDoc_STRVAR(corner_caps_doc,
+"corner_caps(points, feed, tol, A, J, S) -> bytes\n\n"
+"planner.arcfit._corner_caps of the polyline ``points`` (N + 1, 3), N >= 2: the N - 1\n"
+"float64 caps at its inner vertices, numpy's formulas in their order with the C\n"
+"library's sines, roots and powers (which may round an ulp from numpy's own).");
+
+static PyObject *
+corner_caps(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
+{
+    if (nargs != 6) {
+        PyErr_SetString(PyExc_TypeError, "corner_caps(points, feed, tol, A, J, S)");
+        return NULL;
+    }
+    if (cc.kappa == NULL) {
+        PyErr_SetString(PyExc_RuntimeError, "corner_caps: corner_caps_table was not called");
+        return NULL;
+    }
+    double f[5];
+    if (floats(args + 1, 5, 5, f, "") < 0)
+        return NULL;
+    double feed = f[0], tol = f[1], A = f[2], J = f[3], S = f[4];
+    Py_buffer view;
+    if (get_buffer(args[0], &view, "d", 8, 0, "points") < 0)
+        return NULL;
+    Py_ssize_t n = items(&view) / 3 - 1; /* chords */
+    if (n < 2 || items(&view) % 3) {
+        PyBuffer_Release(&view);
+        PyErr_SetString(PyExc_ValueError, "corner_caps: points are (N + 1, 3), N >= 2");
+        return NULL;
+    }
+    const double (*v)[3] = (const double (*)[3])view.buf;
+    PyObject *out = PyBytes_FromStringAndSize(NULL, sizeof(double) * (n - 1));
+    if (out == NULL) {
+        PyBuffer_Release(&view);
+        return NULL;
+    }
+    double *caps = (double *)PyBytes_AS_STRING(out);
+    double unit_before[3] = {0.0, 0.0, 0.0}, length_before = 0.0;
+    for (Py_ssize_t c = 0; c < n; c++) {
+        double chord[3], unit[3];
+        for (int k = 0; k < 3; k++)
+            chord[k] = v[c + 1][k] - v[c][k];
+        double length = row_norm(chord);
+        for (int k = 0; k < 3; k++)
+            unit[k] = chord[k] / length;
+        if (c > 0) {
+            Py_ssize_t at = c - 1; /* the vertex between chords c - 1 and c */
+            double step[3], across[3];
+            for (int k = 0; k < 3; k++) {
+                step[k] = unit[k] - unit_before[k];
+                across[k] = v[c + 1][k] - v[c - 1][k];
+            }
+            double diff = row_norm(step);
+            double turn = 2.0 * asin(np_min(0.5 * diff, 1.0));
+            double x = turn / cc.step;
+            Py_ssize_t i = (Py_ssize_t)x; /* astype(int): toward zero */
+            if (i > cc.n - 2)
+                i = cc.n - 2;
+            double d = np_min(tol / (cc.middle * diff),
+                              cc.max_share * np_min(length_before, length));
+            double kk = np_max(cc.kappa[i], cc.kappa[i + 1]) / d;
+            double p3 = np_max(cc.m3[i], cc.m3[i + 1]) / (d * d);
+            double p4 = np_max(cc.m4[i], cc.m4[i + 1]) / pow(d, 3.0);
+            double cap = np_min(np_min(np_min(sqrt(A / kk), cbrt(0.75 * J / p3)),
+                                       pow(0.5 * S / p4, 0.25)), feed);
+            if (!(diff > 0.0))
+                cap = feed;
+            if (diff >= cc.reversal || !isfinite(cap))
+                cap = 0.0;
+            double bend = 2.0 * sin(turn) / row_norm(across);
+            double local = np_min(sqrt(A / bend), cbrt(J / (bend * bend)));
+            caps[at] = (turn > cc.corner || cap >= 0.9 * local) ? feed : cap;
+        }
+        memcpy(unit_before, unit, sizeof(unit));
+        length_before = length;
+    }
+    PyBuffer_Release(&view);
     return out;
 }
 
@@ -4144,6 +4318,9 @@ static PyMethodDef methods[] = {
      chord_deviation_doc},
     {"merge_vertices", (PyCFunction)(void (*)(void))merge_vertices, METH_FASTCALL,
      merge_vertices_doc},
+    {"corner_caps", (PyCFunction)(void (*)(void))corner_caps, METH_FASTCALL, corner_caps_doc},
+    {"corner_caps_table", (PyCFunction)(void (*)(void))corner_caps_table, METH_FASTCALL,
+     corner_caps_table_doc},
     {"rest_to_rest3", (PyCFunction)rest_to_rest3, METH_O, rest_to_rest3_doc},
     {"varying_caps", (PyCFunction)(void (*)(void))varying_caps, METH_FASTCALL, varying_caps_doc},
     {"configure", (PyCFunction)(void (*)(void))configure, METH_FASTCALL, configure_doc},

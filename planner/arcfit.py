@@ -550,8 +550,22 @@ def _corner_caps(points: np.ndarray, feed: float, tol: float, limits) -> np.ndar
     (0.5 S / |p4|)^(1/4) (the shares ``planner.blend`` leaves the normal parts), ``feed``
     at most; 0 where no blend is made (a stop), and ``feed`` at corners of more than
     ``_CORNER`` (1 rad), which no fitted arc has inside, and where the circle through the
-    corner and its neighbours would not be faster. An estimate: the path limits only."""
+    corner and its neighbours would not be faster. An estimate: the path limits only.
+    The compiled kernel's ``corner_caps`` where it is there: the same formulas in their
+    order, with the C library's sines, roots and powers (numpy's own may round an ulp
+    away, so a cap can differ by that)."""
     from .blend import _MIDDLE, _REVERSAL, MAX_SHARE  # blend runs this module
+
+    if kernel is not None:
+        if not _CORNER_TABLE:
+            angles, _, kappa, _, m3, m4 = _shape_table()
+            kernel.corner_caps_table(float(angles[1]), np.ascontiguousarray(kappa),
+                                     np.ascontiguousarray(m3), np.ascontiguousarray(m4),
+                                     _MIDDLE, _REVERSAL, MAX_SHARE, _CORNER)
+            _CORNER_TABLE.append(True)
+        return np.frombuffer(kernel.corner_caps(
+            np.ascontiguousarray(points, dtype=float), feed, tol, limits.accel, limits.jerk,
+            limits.snap))
 
     chords = np.diff(points, axis=0)
     length = np.linalg.norm(chords, axis=1)
@@ -577,6 +591,9 @@ def _corner_caps(points: np.ndarray, feed: float, tol: float, limits) -> np.ndar
         k = 2.0 * np.sin(turn) / np.linalg.norm(points[2:] - points[:-2], axis=1)
         local = np.minimum(np.sqrt(limits.accel / k), np.cbrt(limits.jerk / (k * k)))
     return np.where((turn > _CORNER) | (cap >= 0.9 * local), feed, cap)
+
+
+_CORNER_TABLE: list = []  # whether the kernel has the shape table (set when first asked)
 
 
 def _worth(lines: list[Line], points: np.ndarray, arc: ArcFit, tol: float, limits) -> bool:

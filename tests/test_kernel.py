@@ -1389,3 +1389,33 @@ def test_curve_length_is_numpys_quadrature_bit_for_bit():
     assert blend.length == B._control_length(blend.control)
     with pytest.raises(ValueError, match=r"control \(8, 3\)"):
         K.kernel.curve_length(np.zeros((7, 3)))
+
+
+@needs_kernel
+def test_corner_caps_are_numpys_to_an_ulp(monkeypatch):
+    # the estimate arc fitting weighs: numpy's formulas in their order, the sines, roots
+    # and powers the C library's (numpy's may round an ulp away)
+    from planner.limits import Limits
+
+    rng = np.random.default_rng(1600)
+    total = exact = slow = 0
+    for trial in range(400):
+        count = int(rng.integers(2, 200))
+        points = _noisy_chain(rng, count)
+        tol, feed = float(10.0 ** rng.uniform(-3.0, -1.0)), float(rng.uniform(10.0, 250.0))
+        limits = Limits(accel=float(10.0 ** rng.uniform(2, 4)),
+                        jerk=float(10.0 ** rng.uniform(4, 6)),
+                        snap=float(10.0 ** rng.uniform(6, 9)))
+        compiled = arcfit._corner_caps(points, feed, tol, limits)
+        with monkeypatch.context() as m:
+            m.setattr(arcfit, "kernel", None)
+            plain = arcfit._corner_caps(points, feed, tol, limits)
+        assert compiled.shape == plain.shape == (count - 1,)
+        assert np.all(np.abs(compiled - plain) <= 4.5e-16 * np.abs(plain)), trial
+        assert np.array_equal(compiled < 0.9 * feed, plain < 0.9 * feed)
+        total += count - 1
+        exact += int(np.sum(compiled == plain))
+        slow += int(np.sum(plain < 0.9 * feed))
+    assert exact > 0.9 * total and 0 < slow < total
+    with pytest.raises(ValueError, match=r"N >= 2"):
+        K.kernel.corner_caps(np.zeros((2, 3)), 10.0, 0.01, 1.0, 1.0, 1.0)

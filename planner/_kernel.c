@@ -24,6 +24,8 @@
  *                                 summed as planner.blend._local_time sums them (bit for bit)
  *   trial_runs(pieces, ...)       the same from the pieces themselves: lookahead._units'
  *                                 runs and junction limits first (bit for bit)
+ *   junction(before, after, ...)  planner.junction.junction_feed from two trial pieces (bit
+ *                                 for bit)
  *   line_corner(prefix, ...)      planner.blend._corner_times at a corner between two
  *                                 lines: its trial runs, the cut lines made here (bit for
  *                                 bit)
@@ -2507,6 +2509,32 @@ read_move(PyObject *tuple, Move *p)
     return 0;
 }
 
+PyDoc_STRVAR(junction_doc,
+"junction(before, after, A, J, S, period) -> float\n\n"
+"planner.junction.junction_feed(before, after, limits, period, \"smooth\") of two lines,\n"
+"arcs or blends moving X, Y, Z alone under limits without per-axis ones, from their\n"
+"trial pieces (trial_runs' tuples): the very float.");
+
+static PyObject *
+junction(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
+{
+    if (nargs != 6) {
+        PyErr_SetString(PyExc_TypeError, "junction(before, after, A, J, S, period)");
+        return NULL;
+    }
+    if (!tc.set) {
+        PyErr_SetString(PyExc_RuntimeError, "junction: trial_constants was not called");
+        return NULL;
+    }
+    double f[4];
+    Move before, after;
+    if (floats(args + 2, 4, 4, f, "") < 0 || read_move(args[0], &before) < 0 ||
+        read_move(args[1], &after) < 0)
+        return NULL;
+    PathLimits l = {f[0], f[1], f[2], f[3]};
+    return PyFloat_FromDouble(junction_limit(&before, &after, &l));
+}
+
 /* The run pieces[first .. first + count) closed into units[*n] (lookahead's close_run);
  * 0 where the queue's batch is reached (the Python code takes the run then). */
 static int
@@ -4334,6 +4362,7 @@ static PyMethodDef methods[] = {
      trial_constants_doc},
     {"trial_runs", (PyCFunction)(void (*)(void))trial_runs, METH_FASTCALL, trial_runs_doc},
     {"line_corner", (PyCFunction)(void (*)(void))line_corner, METH_FASTCALL, line_corner_doc},
+    {"junction", (PyCFunction)(void (*)(void))junction, METH_FASTCALL, junction_doc},
     {"sample_pieces", (PyCFunction)(void (*)(void))sample_pieces, METH_FASTCALL,
      sample_pieces_doc},
     {"profile_constants", (PyCFunction)(void (*)(void))profile_constants, METH_FASTCALL,

@@ -58,6 +58,7 @@ import numpy as np
 from gcode.segments import Arc, Line
 
 from .caps import KINK_SNAP
+from .kernel import kernel
 from .limits import Limits
 from .rotary import rotary_budgets
 
@@ -345,6 +346,11 @@ def junction_feed(before, after, limits: Limits, period: float,
     """
     T = period
     share_a, share_j = SHARES[family]
+    if family == "smooth" and kernel is not None and not limits.has_axis_limits and \
+            not (before.__class__ is Line and after.__class__ is Line):  # those: below
+        found = _kernel_junction(before, after, limits, period)
+        if found is not None:
+            return found
     if turned is None:
         turned = turn_and_bend(before, after)
     if _plain_lines(before, after, limits):
@@ -371,6 +377,21 @@ def junction_feed(before, after, limits: Limits, period: float,
                    _highest_feed(N3_SLOPE * bend / (T * T), N3_CURVE * turn / T ** 3,
                                  share_s * S, N3_PEAK * third / T))
     return feed
+
+
+def _kernel_junction(before, after, limits: Limits, period: float) -> float | None:
+    """``junction_feed`` of the smooth family from the compiled kernel (``junction``) where
+    it takes both segments (lines, arcs and blends moving X, Y, Z alone, of some length:
+    ``lookahead.kept_piece``), the very float; else None."""
+    from .lookahead import kept_piece  # the lookahead imports this module
+
+    a = kept_piece(before, limits)
+    if not a:
+        return None
+    b = kept_piece(after, limits)
+    if not b:
+        return None
+    return kernel.junction(a, b, limits.accel, limits.jerk, limits.snap, period)
 
 
 def _plain_lines(before, after, limits: Limits) -> bool:

@@ -553,19 +553,25 @@ def _trial_pieces(segments: list, limits: Limits) -> list[tuple] | None:
     next corner."""
     out = []
     for seg in segments:
-        kept = _PIECES.get(id(seg))
-        if kept is not None and kept[0] is seg and kept[1] is limits:
-            piece = kept[2]
-        else:
-            piece = _trial_piece(seg, limits)
-            if len(_PIECES) >= _PAIRS_KEPT:
-                _PIECES.clear()
-            _PIECES[id(seg)] = (seg, limits, piece)
+        piece = kept_piece(seg, limits)
         if piece is None:
             return None
         if piece:
             out.append(piece)
     return out
+
+
+def kept_piece(seg, limits: Limits) -> tuple | None:
+    """``_trial_piece(seg, limits)``, kept for repeats (``_PIECES``): the tuple the kernel
+    reads, () for a segment shorter than ``MIN_LENGTH``, None for one it does not take."""
+    kept = _PIECES.get(id(seg))
+    if kept is not None and kept[0] is seg and kept[1] is limits:
+        return kept[2]
+    piece = _trial_piece(seg, limits)
+    if len(_PIECES) >= _PAIRS_KEPT:
+        _PIECES.clear()
+    _PIECES[id(seg)] = (seg, limits, piece)
+    return piece
 
 
 def _trial_piece(seg, limits: Limits) -> tuple | None:

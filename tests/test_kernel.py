@@ -1419,3 +1419,35 @@ def test_corner_caps_are_numpys_to_an_ulp(monkeypatch):
     assert exact > 0.9 * total and 0 < slow < total
     with pytest.raises(ValueError, match=r"N >= 2"):
         K.kernel.corner_caps(np.zeros((2, 3)), 10.0, 0.01, 1.0, 1.0, 1.0)
+
+
+@needs_kernel
+def test_junctions_of_arcs_and_blends_are_the_python_codes_bit_for_bit(monkeypatch):
+    # junction_feed from the kernel's junction (over the trial pieces) against the Python
+    # budgets, on the junctions of random chains blended (lines, arcs, pieces of arcs,
+    # blends) under random limits and periods
+    from planner import junction as Jn
+    from planner.limits import Limits
+
+    rng = np.random.default_rng(1700)
+    kinds, finite = set(), 0
+    for trial in range(60):
+        limits = Limits(feed=float(rng.uniform(50.0, 300.0)),
+                        accel=float(10.0 ** rng.uniform(2, 4)),
+                        jerk=float(10.0 ** rng.uniform(4, 6)),
+                        snap=float(10.0 ** rng.uniform(6, 9)))
+        period = float(10.0 ** rng.uniform(-4.0, -2.5))
+        chain = list(B.blend_corners(iter(_random_chain(rng, 12)), limits, period))
+        for before, after in zip(chain, chain[1:]):
+            if before.__class__ is Line and after.__class__ is Line:
+                continue
+            compiled = Jn.junction_feed(before, after, limits, period)
+            assert Jn._kernel_junction(before, after, limits, period) is not None
+            with monkeypatch.context() as m:
+                m.setattr(Jn, "kernel", None)
+                plain = Jn.junction_feed(before, after, limits, period)
+            assert compiled.hex() == plain.hex(), (trial, before, after)
+            kinds.add((type(before).__name__, type(after).__name__))
+            finite += math.isfinite(plain)
+    assert {("Line", "Arc"), ("Arc", "Line"), ("Blend", "Arc"), ("Line", "Blend")} <= kinds
+    assert finite > 50

@@ -888,14 +888,27 @@ def use_source(args: argparse.Namespace, tmp: Path) -> str:
             label = f"working tree at {rev}" + (" (with uncommitted changes)" if dirty else "")
         except (OSError, subprocess.CalledProcessError):
             label = "installed package"
+        _byte_compile(REPO)
         return label
     src = Path(src).resolve()
     if args.rev:
         _build_kernel(src)
+    _byte_compile(src)
     sys.path.insert(0, str(src))
     os.environ["PYTHONPATH"] = os.pathsep.join([str(src)] + [p for p in
                                                  os.environ.get("PYTHONPATH", "").split(os.pathsep) if p])
     return label
+
+
+def _byte_compile(src: Path) -> None:
+    """Byte-compile the packages in ``src``, as ``pip install`` does: every jounce process
+    (the reading and writing ones too) would otherwise compile them at start where
+    PYTHONDONTWRITEBYTECODE is set, about 0.25 s each."""
+    import compileall
+
+    for package in ("cli", "gcode", "planner"):
+        if (src / package).is_dir():
+            compileall.compile_dir(src / package, quiet=1)
 
 
 def kernel_name() -> str:

@@ -26,6 +26,8 @@
  *                                 runs and junction limits first (bit for bit)
  *   junction(before, after, ...)  planner.junction.junction_feed from two trial pieces (bit
  *                                 for bit)
+ *   envelope_merge(tail, seg, ...)  planner.lookahead._units' envelope of a segment next
+ *                                 to a blend, from trial pieces (bit for bit)
  *   line_corner(prefix, ...)      planner.blend._corner_times at a corner between two
  *                                 lines: its trial runs, the cut lines made here (bit for
  *                                 bit)
@@ -2535,6 +2537,44 @@ junction(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
     return PyFloat_FromDouble(junction_limit(&before, &after, &l));
 }
 
+PyDoc_STRVAR(envelope_merge_doc,
+"envelope_merge(tail, seg, run, run_length, excess, caps, length) -> tuple or None\n\n"
+"planner.lookahead._units' test for a segment ``seg`` with other caps than its run's,\n"
+"next to a blend, from the trial pieces of the run's last segment ``tail`` and of\n"
+"``seg`` (trial_runs' tuples): None where the junction turns or bends, or _envelope(3,\n"
+"run, run_length, excess, caps, length) refuses; else the merged caps (feed, accel, jerk,\n"
+"snap) and excess. ``run``, ``caps``: 4 floats each. The very floats.");
+
+static PyObject *
+envelope_merge(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
+{
+    if (nargs != 7) {
+        PyErr_SetString(PyExc_TypeError,
+                        "envelope_merge(tail, seg, run, run_length, excess, caps, length)");
+        return NULL;
+    }
+    if (!tc.set) {
+        PyErr_SetString(PyExc_RuntimeError, "envelope_merge: trial_constants was not called");
+        return NULL;
+    }
+    Move tail, seg;
+    double run4[4], caps4[4], f[2], length;
+    if (read_move(args[0], &tail) < 0 || read_move(args[1], &seg) < 0 ||
+        tuple_floats(args[2], run4, 4) < 0 || floats(args + 3, 2, 2, f, "") < 0 ||
+        tuple_floats(args[5], caps4, 4) < 0 || floats(args + 6, 1, 1, &length, "") < 0)
+        return NULL;
+    double turn[3], bend[3];
+    turned(&tail, &seg, turn, bend);
+    if (nonzero3(turn) || nonzero3(bend))
+        Py_RETURN_NONE;
+    Caps4 run = {run4[0], run4[1], run4[2], run4[3]};
+    Caps4 caps = {caps4[0], caps4[1], caps4[2], caps4[3]}, merged;
+    double excess = f[1];
+    if (!envelope(&run, f[0], &excess, &caps, length, &merged))
+        Py_RETURN_NONE;
+    return Py_BuildValue("(ddddd)", merged.feed, merged.accel, merged.jerk, merged.snap, excess);
+}
+
 /* The run pieces[first .. first + count) closed into units[*n] (lookahead's close_run);
  * 0 where the queue's batch is reached (the Python code takes the run then). */
 static int
@@ -4363,6 +4403,8 @@ static PyMethodDef methods[] = {
     {"trial_runs", (PyCFunction)(void (*)(void))trial_runs, METH_FASTCALL, trial_runs_doc},
     {"line_corner", (PyCFunction)(void (*)(void))line_corner, METH_FASTCALL, line_corner_doc},
     {"junction", (PyCFunction)(void (*)(void))junction, METH_FASTCALL, junction_doc},
+    {"envelope_merge", (PyCFunction)(void (*)(void))envelope_merge, METH_FASTCALL,
+     envelope_merge_doc},
     {"sample_pieces", (PyCFunction)(void (*)(void))sample_pieces, METH_FASTCALL,
      sample_pieces_doc},
     {"profile_constants", (PyCFunction)(void (*)(void))profile_constants, METH_FASTCALL,

@@ -368,6 +368,24 @@ def _envelope(order: int, run: Caps, run_length: float, excess: float, caps: Cap
     return (merged, run_length) if run_length <= room else None
 
 
+def _kernel_envelope(order: int, tail, seg, run: Caps, run_length: float, excess: float,
+                     caps: Caps, length: float, limits: Limits):
+    """``None if _moves(*turn_and_bend(tail, seg)) else _envelope(order, run, ...)`` from
+    the compiled kernel (``envelope_merge``, over the trial pieces), the very floats; False
+    where it cannot take them (no kernel, another family, axis limits, a segment it does
+    not take)."""
+    if kernel is None or order != 3 or limits.has_axis_limits:
+        return False
+    a = kept_piece(tail, limits)
+    b = kept_piece(seg, limits) if a else None
+    if not b:
+        return False
+    found = kernel.envelope_merge(a, b, (run.feed, run.accel, run.jerk, run.snap), run_length,
+                                  excess, (caps.feed, caps.accel, caps.jerk, caps.snap),
+                                  length)
+    return None if found is None else (Caps(*found[:4]), found[4])
+
+
 # The junctions of a corner's pieces are met again: running the corner both ways, at
 # the next corner, in the program's own lookahead (``planner.blend`` hands on the very
 # objects). The last few by the pair's ids; each entry holds its pair (and limits), so a
@@ -667,9 +685,12 @@ def _units(segments: Iterable, limits: Limits, family: str, period: float,
                         kicked = kicked or _moves(turn, bend)
                         continue
                 elif isinstance(seg, Blend) or isinstance(tail, Blend):
-                    turned = turn, bend = _turned(tail, seg)
-                    merged = None if _moves(turn, bend) else _envelope(
-                        order, pending_caps, pending_length, excess, caps, length)
+                    merged = _kernel_envelope(order, tail, seg, pending_caps, pending_length,
+                                              excess, caps, length, limits)
+                    if merged is False:  # the kernel cannot take them
+                        turned = turn, bend = _turned(tail, seg)
+                        merged = None if _moves(turn, bend) else _envelope(
+                            order, pending_caps, pending_length, excess, caps, length)
                     if merged is not None:
                         pending.append(seg)
                         pending_caps, excess = merged

@@ -12,6 +12,7 @@ bisection are the very floats of their twins, checked bit for bit.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import shutil
@@ -1451,3 +1452,51 @@ def test_junctions_of_arcs_and_blends_are_the_python_codes_bit_for_bit(monkeypat
             finite += math.isfinite(plain)
     assert {("Line", "Arc"), ("Arc", "Line"), ("Blend", "Arc"), ("Line", "Blend")} <= kinds
     assert finite > 50
+
+
+@needs_kernel
+def test_envelopes_next_to_blends_are_the_python_codes_bit_for_bit():
+    # _units' test for a segment with other caps next to a blend: the kernel's
+    # envelope_merge against turn_and_bend and _envelope, on the blend junctions of
+    # random blended chains, with run caps, lengths and excesses around the thresholds
+    from planner import lookahead as L
+    from planner.caps import Caps
+    from planner.junction import turn_and_bend
+    from planner.limits import Limits
+
+    rng = np.random.default_rng(1800)
+    merged = refused = turned = 0
+    for trial in range(40):
+        limits = Limits(feed=float(rng.uniform(50.0, 300.0)),
+                        accel=float(10.0 ** rng.uniform(2, 4)),
+                        jerk=float(10.0 ** rng.uniform(4, 6)),
+                        snap=float(10.0 ** rng.uniform(6, 9)))
+        period = float(10.0 ** rng.uniform(-4.0, -2.5))
+        chain = list(B.blend_corners(iter(_random_chain(rng, 12)), limits, period))
+        for tail, seg in zip(chain, chain[1:]):
+            if not (isinstance(tail, B.Blend) or isinstance(seg, B.Blend)):
+                continue
+            caps = L.segment_limits(seg, limits)
+            for _ in range(8):
+                scale = 1.0 + float(rng.choice([-1.0, 1.0])) * 10.0 ** rng.uniform(-12, -0.5)
+                run = Caps(caps.feed * scale, caps.accel * (1.0 + rng.uniform(-0.05, 0.3)),
+                           caps.jerk * (1.0 + rng.uniform(-0.05, 0.3)), caps.snap)
+                run_length = float(10.0 ** rng.uniform(-3.0, 1.0))
+                excess = float(rng.uniform(0.0, run_length))
+                length = seg.length
+                compiled = L._kernel_envelope(3, tail, seg, run, run_length, excess, caps,
+                                              length, limits)
+                turn, bend = turn_and_bend(tail, seg)
+                plain = None if L._moves(turn, bend) else L._envelope(
+                    3, run, run_length, excess, caps, length)
+                assert compiled is not False
+                if plain is None:
+                    assert compiled is None
+                    refused += 1
+                    turned += L._moves(turn, bend)
+                    continue
+                assert compiled is not None
+                assert [x.hex() for x in (*dataclasses.astuple(compiled[0]), compiled[1])] == \
+                    [x.hex() for x in (*dataclasses.astuple(plain[0]), plain[1])]
+                merged += 1
+    assert merged > 100 and refused > 100 and turned > 10, (merged, refused, turned)

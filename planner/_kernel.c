@@ -14,8 +14,8 @@
  *   fit_windows(...)              planner.arcfit._Fits: arcs through windows of vertices
  *   longest_in(...)               planner.arcfit._Runs._longest_in: the search over them
  *   chord_deviation(...)          planner.blend._merged's distance of a chain from its chord
- *   merge_vertices(points, ...)   planner.blend._merged on a chain of plain lines: the
- *                                 vertices the merged lines keep
+ *   merge_lines(starts, ends, ...)  planner.blend._merged on a run of plain lines: the
+ *                                 chains it merges them into
  *   corner_caps(points, ...)      planner.arcfit._corner_caps: the estimated blend caps at
  *                                 a polyline's vertices (to rounding)
  *   reach3, solve3, duration3     planner.transition's reach, _solve and duration for the
@@ -1824,95 +1824,108 @@ chord_far(const double *p, Py_ssize_t count, const double *b)
     return nan ? NAN : sqrt(far);
 }
 
-PyDoc_STRVAR(merge_vertices_doc,
-"merge_vertices(points, tol, collinear, middle, max_share, max_merge) -> bytes\n\n"
-"planner.blend._merged on a chain of lines of one feed, rapid flag and tolerance that\n"
-"move X, Y, Z alone, each at least 1e-9 mm long, through the vertices ``points``\n"
-"(N + 1, 3): the vertices the merged lines start and end at, as int64 indices\n"
-"(ascending, the first 0 and the last N). ``tol``: MERGE_SHARE of the tolerance;\n"
-"``collinear``, ``middle``, ``max_share``, ``max_merge``: _COLLINEAR, _MIDDLE, MAX_SHARE\n"
-"and MAX_MERGE. The same tests in the same order, the very decisions of _merged with\n"
-"chord_deviation.");
+PyDoc_STRVAR(merge_lines_doc,
+"merge_lines(starts, ends, tol, collinear, middle, max_share, max_merge) -> (bytes, bytes)\n\n"
+"planner.blend._merged on a run of N lines of one feed, rapid flag and tolerance that\n"
+"move X, Y, Z alone, each at least 1e-9 mm long, from ``starts`` to ``ends`` (N, 3): the\n"
+"chains it merges them into, as the index of each chain's last line (int64, ascending,\n"
+"the last N - 1) and its deviation (float64; 0 for a lone line). ``tol``: MERGE_SHARE of\n"
+"the tolerance; ``collinear``, ``middle``, ``max_share``, ``max_merge``: _COLLINEAR,\n"
+"_MIDDLE, MAX_SHARE and MAX_MERGE. The same tests in the same order, the very decisions\n"
+"and deviations of _merged with chord_deviation.");
 
 static PyObject *
-merge_vertices(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
+merge_lines(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
 {
     double f[4];
-    if (nargs != 6) {
-        PyErr_SetString(PyExc_TypeError,
-                        "merge_vertices(points, tol, collinear, middle, max_share, max_merge)");
+    if (nargs != 7) {
+        PyErr_SetString(PyExc_TypeError, "merge_lines(starts, ends, tol, collinear, middle, "
+                        "max_share, max_merge)");
         return NULL;
     }
-    if (floats(args + 1, 4, 4, f, "") < 0)
+    if (floats(args + 2, 4, 4, f, "") < 0)
         return NULL;
-    Py_ssize_t max_merge = PyLong_AsSsize_t(args[5]);
+    Py_ssize_t max_merge = PyLong_AsSsize_t(args[6]);
     if (max_merge == -1 && PyErr_Occurred())
         return NULL;
+    if (max_merge < 1) {
+        PyErr_SetString(PyExc_ValueError, "merge_lines: max_merge >= 1");
+        return NULL;
+    }
     double tol = f[0], collinear_turn = f[1], middle = f[2], max_share = f[3];
-    Py_buffer view;
-    if (get_buffer(args[0], &view, "d", 8, 0, "points") < 0)
+    Py_buffer sv, ev;
+    if (get_buffer(args[0], &sv, "d", 8, 0, "starts") < 0)
         return NULL;
-    Py_ssize_t n = items(&view) / 3 - 1; /* lines */
-    if (n < 1 || items(&view) % 3) {
-        PyBuffer_Release(&view);
-        PyErr_SetString(PyExc_ValueError, "merge_vertices: points are (N + 1, 3), N >= 1");
+    if (get_buffer(args[1], &ev, "d", 8, 0, "ends") < 0) {
+        PyBuffer_Release(&sv);
         return NULL;
     }
-    const double *v = view.buf;
-    int64_t *kept = PyMem_Malloc(sizeof(int64_t) * (n + 1));
-    if (kept == NULL) {
-        PyBuffer_Release(&view);
-        return PyErr_NoMemory();
+    Py_ssize_t n = items(&sv) / 3;
+    PyObject *result = NULL;
+    int64_t *last = NULL;
+    double *deviation = NULL, *points = NULL;
+    if (n < 1 || items(&sv) % 3 || items(&ev) != items(&sv)) {
+        PyErr_SetString(PyExc_ValueError, "merge_lines: starts and ends are (N, 3), N >= 1");
+        goto done;
     }
-    Py_ssize_t m = 0;
-    kept[m++] = 0;
-    /* the chain: vertices first .. first + count - 1 (count points, as _merged's) */
-    Py_ssize_t first = 0, count = 2, collinear = 0;
-    double last_dir[3], last_length;
-    {
-        double d[3];
-        for (int k = 0; k < 3; k++)
-            d[k] = v[3 + k] - v[k];
-        last_length = dot_norm(d);
-        for (int k = 0; k < 3; k++)
-            last_dir[k] = d[k] / last_length;
+    const double (*start)[3] = (const double (*)[3])sv.buf, (*end)[3] = (const double (*)[3])ev.buf;
+    last = PyMem_Malloc(sizeof(int64_t) * n);
+    deviation = PyMem_Malloc(sizeof(double) * n);
+    points = PyMem_Malloc(sizeof(double) * 3 * (max_merge + 2));
+    if (last == NULL || deviation == NULL || points == NULL) {
+        PyErr_NoMemory();
+        goto done;
     }
-    for (Py_ssize_t i = 1; i < n; i++) {
-        const double *a = v + 3 * i, *b = a + 3;
+    Py_ssize_t chains = 0, count = 0, collinear = 0;
+    double last_dir[3] = {0.0, 0.0, 0.0}, last_length = 0.0, far_kept = 0.0;
+    for (Py_ssize_t i = 0; i < n; i++) {
         double d[3], direction[3], diff[3];
         for (int k = 0; k < 3; k++)
-            d[k] = b[k] - a[k];
+            d[k] = end[i][k] - start[i][k];
         double length = dot_norm(d);
         for (int k = 0; k < 3; k++) {
             direction[k] = d[k] / length;
             diff[k] = direction[k] - last_dir[k];
         }
-        if (count <= max_merge) {
+        if (count && count <= max_merge) {
             double turn = dot_norm(diff);
             if ((collinear_turn < turn || count > 2 + collinear) &&
                 turn * middle * max_share * py_min(last_length, length) < 2.0 * tol) {
-                double far = chord_far(v + 3 * first, count, b);
+                double far = chord_far(points, count, end[i]);
                 if (far <= tol) {
+                    memcpy(points + 3 * count, end[i], sizeof(double[3]));
                     count++;
                     collinear += turn <= collinear_turn;
                     memcpy(last_dir, direction, sizeof(last_dir));
                     last_length = length;
+                    far_kept = far;
                     continue;
                 }
             }
         }
-        kept[m++] = first + count - 1; /* the chain ends where this line starts */
-        first = i;
+        if (count) { /* the chain ends with the line before */
+            last[chains] = i - 1;
+            deviation[chains++] = far_kept;
+        }
+        memcpy(points, start[i], sizeof(double[3]));
+        memcpy(points + 3, end[i], sizeof(double[3]));
         count = 2;
         collinear = 0;
+        far_kept = 0.0;
         memcpy(last_dir, direction, sizeof(last_dir));
         last_length = length;
     }
-    kept[m++] = n;
-    PyBuffer_Release(&view);
-    PyObject *out = PyBytes_FromStringAndSize((const char *)kept, sizeof(int64_t) * m);
-    PyMem_Free(kept);
-    return out;
+    last[chains] = n - 1;
+    deviation[chains++] = far_kept;
+    result = Py_BuildValue("(y#y#)", (const char *)last, (Py_ssize_t)(sizeof(int64_t) * chains),
+                           (const char *)deviation, (Py_ssize_t)(sizeof(double) * chains));
+done:
+    PyMem_Free(last);
+    PyMem_Free(deviation);
+    PyMem_Free(points);
+    PyBuffer_Release(&sv);
+    PyBuffer_Release(&ev);
+    return result;
 }
 
 /* ------------------------------------------------------------------ corner caps */
@@ -4384,8 +4397,7 @@ static PyMethodDef methods[] = {
     {"duration3", (PyCFunction)(void (*)(void))duration3, METH_FASTCALL, duration3_doc},
     {"chord_deviation", (PyCFunction)(void (*)(void))chord_deviation, METH_FASTCALL,
      chord_deviation_doc},
-    {"merge_vertices", (PyCFunction)(void (*)(void))merge_vertices, METH_FASTCALL,
-     merge_vertices_doc},
+    {"merge_lines", (PyCFunction)(void (*)(void))merge_lines, METH_FASTCALL, merge_lines_doc},
     {"corner_caps", (PyCFunction)(void (*)(void))corner_caps, METH_FASTCALL, corner_caps_doc},
     {"corner_caps_table", (PyCFunction)(void (*)(void))corner_caps_table, METH_FASTCALL,
      corner_caps_table_doc},

@@ -1247,7 +1247,66 @@ def _chord_deviation(points: np.ndarray, count: int, end: np.ndarray) -> float:
 def _merged(segments: Iterable, default_tol: float) -> Iterator[tuple[object, float]]:
     """``(segment, deviation)``: consecutive lines merged within ``MERGE_SHARE`` of the
     tolerance (module docstring), each with its largest distance from the programmed
-    path (0 for segments passed through)."""
+    path (0 for segments passed through). The compiled kernel's ``merge_lines`` merges
+    the runs of mergeable lines of one feed, rapid flag and tolerance where it is there
+    (``_merged_runs``: the same decisions and deviations)."""
+    if kernel is not None:
+        return _merged_runs(segments, default_tol)
+    return _merged_plain(segments, default_tol)
+
+
+def _merged_runs(segments: Iterable, default_tol: float) -> Iterator[tuple[object, float]]:
+    """``_merged`` with its chains found by the kernel, ``_MERGE_BATCH`` lines at a time."""
+    run: list[Line] = []
+    for seg in segments:
+        if isinstance(seg, Line) and seg.length < 1e-9:
+            continue
+        if _mergeable(seg):
+            if run and (seg.feed != run[0].feed or seg.rapid != run[0].rapid
+                        or seg.blend_tol != run[0].blend_tol):
+                yield from _merged_run(run, default_tol, True)
+            run.append(seg)
+            if len(run) >= _MERGE_BATCH:
+                yield from _merged_run(run, default_tol, False)
+            continue
+        if run:
+            yield from _merged_run(run, default_tol, True)
+        yield seg, getattr(seg, "fit_deviation", 0.0)
+    if run:
+        yield from _merged_run(run, default_tol, True)
+
+
+# Lines handed to the kernel's merge at once (``_merged_runs``).
+_MERGE_BATCH = 256
+
+
+def _merged_run(run: list[Line], default_tol: float,
+                final: bool) -> Iterator[tuple[Line, float]]:
+    """The chains ``_merged`` makes of ``run`` (lines of one feed, rapid flag and
+    tolerance, all mergeable), which it leaves empty; with ``final`` False the last chain,
+    which the next lines may continue, stays in ``run`` (its lines alone decide it)."""
+    tol = MERGE_SHARE * (run[0].blend_tol or default_tol)
+    ends, deviations = kernel.merge_lines(np.array([seg.start for seg in run], dtype=float),
+                                          np.array([seg.end for seg in run], dtype=float),
+                                          tol, _COLLINEAR, _MIDDLE, MAX_SHARE, MAX_MERGE)
+    ends = np.frombuffer(ends, dtype=np.int64).tolist()
+    deviations = np.frombuffer(deviations).tolist()
+    if not final:
+        ends.pop()
+    lo = 0
+    for hi, deviation in zip(ends, deviations):
+        first = run[lo]
+        if hi == lo:
+            yield first, 0.0
+        else:
+            yield Line(first.start.copy(), run[hi].end.copy(), first.feed, first.line,
+                       rapid=first.rapid, blend_tol=first.blend_tol), deviation
+        lo = hi + 1
+    del run[:lo]
+
+
+def _merged_plain(segments: Iterable, default_tol: float) -> Iterator[tuple[object, float]]:
+    """``_merged`` one line after another (the reference, and without the kernel)."""
     points = np.empty((MAX_MERGE + 1, 3))
     count = 0  # points in ``points``: the chain's start and the ends of its lines
     first: Line | None = None
@@ -1280,10 +1339,8 @@ def _merged(segments: Iterable, default_tol: float) -> Iterator[tuple[object, fl
             # they only continue a chain that has a corner.
             if (_COLLINEAR < turn or count > 2 + collinear) and \
                     turn * _MIDDLE * MAX_SHARE * min(last.length, seg.length) < 2.0 * tol:
-                if kernel is not None:
-                    far = kernel.chord_deviation(points, count, seg.end)
-                else:
-                    far = _chord_deviation(points, count, seg.end)
+                far = _chord_deviation(points, count, seg.end) if kernel is None else \
+                    kernel.chord_deviation(points, count, seg.end)
                 if far <= tol:
                     points[count] = seg.end
                     count += 1
@@ -1307,12 +1364,13 @@ def merged_vertices(lines: list[Line], points: np.ndarray, default_tol: float) -
     """The vertices of ``points`` (N + 1, 3), those of ``lines`` (a chain of feed lines of
     one feed and tolerance that move X, Y, Z alone, each at least 1e-9 mm long:
     ``arcfit``'s runs), that the lines ``_merged`` makes of them start and end at; the
-    compiled kernel's ``merge_vertices`` where it is there (the same decisions)."""
+    compiled kernel's ``merge_lines`` where it is there (the same decisions)."""
     if kernel is not None:
         tol = MERGE_SHARE * (lines[0].blend_tol or default_tol)
-        kept = kernel.merge_vertices(np.ascontiguousarray(points, dtype=float), tol,
-                                     _COLLINEAR, _MIDDLE, MAX_SHARE, MAX_MERGE)
-        return points[np.frombuffer(kept, dtype=np.int64)]
+        points = np.ascontiguousarray(points, dtype=float)
+        ends, _ = kernel.merge_lines(points[:-1], points[1:], tol, _COLLINEAR, _MIDDLE,
+                                     MAX_SHARE, MAX_MERGE)
+        return points[np.concatenate(([0], np.frombuffer(ends, dtype=np.int64) + 1))]
     merged = [seg for seg, _ in _merged(lines, default_tol)]
     return np.array([merged[0].start] + [seg.end for seg in merged])
 

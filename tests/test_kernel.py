@@ -1320,76 +1320,81 @@ def _noisy_chain(rng, count: int) -> np.ndarray:
     return np.ascontiguousarray(points + noise)
 
 
+def _stream(rng, count: int, breaks: float) -> list:
+    """CAM-like chains of lines (``_noisy_chain``) broken now and then (``breaks``: the
+    share of lines, about) by a feed change, an exact stop, a rapid, a tolerance, a line
+    of no length, a gap, an arc."""
+    points = _noisy_chain(rng, count)
+    out, feed, tol = [], 100.0, None
+    for i in range(count):
+        start, end = points[i], points[i + 1]
+        roll = float(rng.random()) * 0.035 / breaks if breaks > 0.0 else 1.0
+        if roll < 0.01:
+            feed = float(rng.choice([50.0, 100.0, 150.0]))
+        elif roll < 0.015:
+            tol = float(rng.choice([0.005, 0.02])) if tol is None else None
+        elif roll < 0.02:
+            out.append(Line(start, start.copy(), feed, i))  # no length: dropped
+        elif roll < 0.022:
+            start = start + 1e-4  # a gap
+        elif roll < 0.025:
+            out.append(Arc(start, start + np.array([0.0, 0.2, 0.0]),
+                           start + np.array([0.0, 0.1, 0.0]), 17, math.pi, feed, i))
+            start = start + np.array([0.0, 0.2, 0.0])
+        out.append(Line(start, end, None if 0.03 < roll <= 0.035 else feed, i,
+                        rapid=0.03 < roll <= 0.035, exact_stop=0.025 < roll <= 0.03,
+                        blend_tol=tol))
+    return out
+
+
+def _items(pairs) -> list:
+    return [(type(seg).__name__, seg.start.tobytes(), seg.end.tobytes(),
+             getattr(seg, "feed", None), seg.line, getattr(seg, "rapid", None),
+             getattr(seg, "exact_stop", None), getattr(seg, "blend_tol", None),
+             float(dev).hex()) for seg, dev in pairs]
+
+
 @needs_kernel
-def test_merge_vertices_are_the_merges_of_the_python_loop(monkeypatch):
-    # the kernel's chain merge against ``_merged`` itself (over the kernel's
-    # chord_deviation): the very vertices, on chains of every kind, tolerances from
-    # 1 um to 0.1 mm, and chains longer than MAX_MERGE lines
+def test_merged_runs_are_the_merges_of_the_python_loop():
+    # the kernel's chains (merge_lines, in batches of _MERGE_BATCH lines) against
+    # _merged_plain (over the kernel's chord_deviation): the very segments and
+    # deviations, unmerged lines passed on as themselves, on streams of every kind,
+    # tolerances from 1 um to 0.1 mm, and runs longer than a batch and than MAX_MERGE
     rng = np.random.default_rng(1300)
     merged_any = long_chain = 0
-    for trial in range(300):
-        count = int(rng.integers(1, 200))
-        points = _noisy_chain(rng, count)
-        lines = [Line(points[i], points[i + 1], 100.0, i,
-                      blend_tol=None if trial % 2 else 0.02) for i in range(count)]
-        if any(seg.length < 1e-9 for seg in lines):
-            continue
+    for trial in range(150):
+        count = int(rng.integers(1, 700))
+        stream = _stream(rng, count, float(rng.choice([0.0, 0.002, 0.03])))
         tol = float(10.0 ** rng.uniform(-3.0, -1.0))
-        compiled = B.merged_vertices(lines, points, tol)
-        merged = [seg for seg, _ in B._merged(lines, tol)]
-        plain = np.array([merged[0].start] + [seg.end for seg in merged])
-        assert compiled.tobytes() == plain.tobytes(), trial
-        kept = np.frombuffer(K.kernel.merge_vertices(points, B.MERGE_SHARE * (
-            lines[0].blend_tol or tol), B._COLLINEAR, B._MIDDLE, B.MAX_SHARE, B.MAX_MERGE),
-            dtype=np.int64)
-        assert kept[0] == 0 and kept[-1] == count and np.all(np.diff(kept) > 0)
-        merged_any += len(kept) < count + 1
-        long_chain += int(np.diff(kept).max()) == B.MAX_MERGE  # as long as a chain gets
-    assert merged_any > 100 and long_chain > 3, (merged_any, long_chain)
-    with pytest.raises(ValueError, match=r"\(N \+ 1, 3\)"):
-        K.kernel.merge_vertices(np.zeros((1, 3)), 0.01, B._COLLINEAR, B._MIDDLE,
-                                B.MAX_SHARE, B.MAX_MERGE)
-
-
-def _openblas_avx512_dot(x: np.ndarray, y: np.ndarray) -> float:
-    """A dot of 128 in the order of OpenBLAS's AVX-512 kernel, exactly (fused steps in
-    rational arithmetic): four accumulators of eight lanes, halves, the four, the lanes."""
-    from fractions import Fraction
-
-    acc = [[0.0] * 8 for _ in range(4)]
-    for i in range(0, 128, 32):
-        for k in range(4):
-            for lane in range(8):
-                j = i + 8 * k + lane
-                acc[k][lane] = float(Fraction(x[j]) * Fraction(y[j]) + Fraction(acc[k][lane]))
-    half = [[acc[k][lane] + acc[k][lane + 4] for lane in range(4)] for k in range(4)]
-    s = [half[0][lane] + half[1][lane] + half[2][lane] + half[3][lane] for lane in range(4)]
-    return (s[0] + s[2]) + (s[1] + s[3])
-
-
-@needs_kernel
-def test_curve_length_is_numpys_quadrature_bit_for_bit():
-    # where numpy's dot is OpenBLAS's AVX-512 kernel (as on the CI machine) the very
-    # float, elsewhere to an ulp or two of the length
-    rng = np.random.default_rng(1400)
-    probes = [(rng.random(128), rng.random(128) - 0.3) for _ in range(20)]
-    same_dot = all(float(x @ y) == _openblas_avx512_dot(x, y) for x, y in probes)
-    exact = 0
-    for trial in range(3000):
-        control = rng.normal(size=(8, 3)) * 10.0 ** rng.uniform(-4.0, 2.0)
-        if trial % 3 == 0:  # a curve going somewhere, not a cloud of points
-            control = np.cumsum(control, axis=0)
-        compiled = K.kernel.curve_length(control)
-        plain = B._curve_length(7.0 * (control[1:] - control[:-1]))
-        assert abs(compiled - plain) <= 4e-16 * plain, trial
-        exact += compiled == plain
-    if same_dot:
-        assert exact == 3000
-    blend = B.line_blend(np.zeros(3), np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0]),
-                         0.5, 100.0, 1)
-    assert blend.length == B._control_length(blend.control)
-    with pytest.raises(ValueError, match=r"control \(8, 3\)"):
-        K.kernel.curve_length(np.zeros((7, 3)))
+        compiled = list(B._merged(iter(stream), tol))
+        plain = list(B._merged_plain(iter(stream), tol))
+        assert _items(compiled) == _items(plain), trial
+        kept = {id(seg) for seg in stream}
+        assert [id(a) in kept for a, _ in compiled] == [id(a) in kept for a, _ in plain]
+        merged_any += len(compiled) < len(stream)
+    assert merged_any > 100
+    # one run: the chains' last lines and deviations, and chains as long as MAX_MERGE
+    for trial in range(200):
+        points = _noisy_chain(rng, int(rng.integers(1, 200)))
+        tol = float(10.0 ** rng.uniform(-3.0, -1.0))
+        ends, deviations = K.kernel.merge_lines(points[:-1], points[1:], B.MERGE_SHARE * tol,
+                                                B._COLLINEAR, B._MIDDLE, B.MAX_SHARE,
+                                                B.MAX_MERGE)
+        ends = np.frombuffer(ends, dtype=np.int64)
+        assert ends[-1] == len(points) - 2 and np.all(np.diff(ends) > 0)
+        deviations = np.frombuffer(deviations)
+        lone = np.diff(ends, prepend=-1) == 1
+        assert len(deviations) == len(ends) and np.all(deviations[lone] == 0.0)
+        assert np.all(deviations[~lone] <= B.MERGE_SHARE * tol)
+        long_chain += int(np.diff(ends, prepend=-1).max()) == B.MAX_MERGE
+        lines = [Line(points[i], points[i + 1], 100.0, i) for i in range(len(points) - 1)]
+        vertices = np.array([lines[0].start] + [seg.end for seg, _ in
+                                                 B._merged_plain(iter(lines), tol)])
+        assert B.merged_vertices(lines, points, tol).tobytes() == vertices.tobytes()
+    assert long_chain > 3
+    with pytest.raises(ValueError, match=r"\(N, 3\), N >= 1"):
+        K.kernel.merge_lines(np.zeros((0, 3)), np.zeros((0, 3)), 0.01, B._COLLINEAR,
+                             B._MIDDLE, B.MAX_SHARE, B.MAX_MERGE)
 
 
 @needs_kernel

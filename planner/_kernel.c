@@ -8,6 +8,7 @@
  *                                 tol of one of the pieces (lines, arcs, helices)
  *   shape(control)                planner.blend._shape for one degree-7 Bezier curve
  *   curve_length(control)         planner.blend._curve_length of one (bit for bit)
+ *   line_blend(corner, ...)       a line blend's control points and length (bit for bit)
  *   blend_distance, blend_check   planner.blend._arc_distance's search and _candidate's
  *   blend_control                 final check of a blend next to an arc, and its control
  *                                 points (_arc_controls; bit for bit)
@@ -4266,6 +4267,27 @@ curve_length_bases(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
     Py_RETURN_NONE;
 }
 
+/* planner.blend._curve_length(7 (control[1:] - control[:-1])) */
+static double
+control_length(const double (*control)[3])
+{
+    double first[7][3], speed[128];
+    for (int i = 0; i < 7; i++)
+        for (int c = 0; c < 3; c++)
+            first[i][c] = 7.0 * (control[i + 1][c] - control[i][c]);
+    for (int r = 0; r < 128; r++) {
+        double d[3];
+        for (int c = 0; c < 3; c++) {
+            double sum = 0.0;
+            for (int i = 0; i < 7; i++)
+                sum = fma(length_basis[r][i], first[i][c], sum);
+            d[c] = sum;
+        }
+        speed[r] = sqrt((d[0] * d[0] + d[1] * d[1]) + d[2] * d[2]);
+    }
+    return dot128(speed, length_weights);
+}
+
 PyDoc_STRVAR(curve_length_doc,
 "curve_length(control) -> float\n\n"
 "planner.blend._curve_length(7 (control[1:] - control[:-1])) of the degree-7 curve\n"
@@ -4287,23 +4309,57 @@ curve_length(PyObject *module, PyObject *arg)
         PyErr_SetString(PyExc_ValueError, "curve_length: expected control (8, 3)");
         return NULL;
     }
-    const double (*control)[3] = (const double (*)[3])view.buf;
-    double first[7][3], speed[128];
-    for (int i = 0; i < 7; i++)
-        for (int c = 0; c < 3; c++)
-            first[i][c] = 7.0 * (control[i + 1][c] - control[i][c]);
+    double length = control_length((const double (*)[3])view.buf);
     PyBuffer_Release(&view);
-    for (int r = 0; r < 128; r++) {
-        double d[3];
-        for (int c = 0; c < 3; c++) {
-            double sum = 0.0;
-            for (int i = 0; i < 7; i++)
-                sum = fma(length_basis[r][i], first[i][c], sum);
-            d[c] = sum;
-        }
-        speed[r] = sqrt((d[0] * d[0] + d[1] * d[1]) + d[2] * d[2]);
+    return PyFloat_FromDouble(length);
+}
+
+PyDoc_STRVAR(line_blend_doc,
+"line_blend(corner, t_in, t_out, d) -> (bytes, float)\n\n"
+"The control points (8, 3) float64 of the blend of a corner at ``corner`` between lines\n"
+"of unit directions ``t_in`` and ``t_out`` taking ``d`` of each (planner.blend's\n"
+"_line_controls: corner + (shares d) t_in + (shares d) t_out, elementwise in numpy's\n"
+"order) and its length (curve_length): the very floats.");
+
+static PyObject *
+line_blend(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
+{
+    static const double in[8] = {-1.0, -0.75, -0.5, -0.25, 0.0, 0.0, 0.0, 0.0};
+    static const double out[8] = {0.0, 0.0, 0.0, 0.0, 0.25, 0.5, 0.75, 1.0};
+    if (nargs != 4) {
+        PyErr_SetString(PyExc_TypeError, "line_blend(corner, t_in, t_out, d)");
+        return NULL;
     }
-    return PyFloat_FromDouble(dot128(speed, length_weights));
+    if (!length_set) {
+        PyErr_SetString(PyExc_RuntimeError, "line_blend: curve_length_bases was not called");
+        return NULL;
+    }
+    double d = PyFloat_AsDouble(args[3]);
+    if (d == -1.0 && PyErr_Occurred())
+        return NULL;
+    double v[3][3];
+    const char *names[3] = {"corner", "t_in", "t_out"};
+    for (int k = 0; k < 3; k++) {
+        Py_buffer view;
+        if (get_buffer(args[k], &view, "d", 8, 0, names[k]) < 0)
+            return NULL;
+        int fits = items(&view) == 3;
+        if (fits)
+            memcpy(v[k], view.buf, sizeof(v[k]));
+        PyBuffer_Release(&view);
+        if (!fits) {
+            PyErr_Format(PyExc_ValueError, "line_blend: %s is 3 floats", names[k]);
+            return NULL;
+        }
+    }
+    double control[8][3];
+    for (int i = 0; i < 8; i++) {
+        double a = in[i] * d, b = out[i] * d;
+        for (int c = 0; c < 3; c++)
+            control[i][c] = (v[0][c] + a * v[1][c]) + b * v[2][c];
+    }
+    return Py_BuildValue("(y#d)", (const char *)control, (Py_ssize_t)sizeof(control),
+                         control_length(control));
 }
 
 PyDoc_STRVAR(arc_table_doc,
@@ -4388,6 +4444,7 @@ static PyMethodDef methods[] = {
     {"within", (PyCFunction)(void (*)(void))within, METH_FASTCALL, within_doc},
     {"shape", (PyCFunction)shape, METH_O, shape_doc},
     {"curve_length", (PyCFunction)curve_length, METH_O, curve_length_doc},
+    {"line_blend", (PyCFunction)(void (*)(void))line_blend, METH_FASTCALL, line_blend_doc},
     {"curve_length_bases", (PyCFunction)(void (*)(void))curve_length_bases, METH_FASTCALL,
      curve_length_bases_doc},
     {"fit_windows", (PyCFunction)(void (*)(void))fit_windows, METH_FASTCALL, fit_windows_doc},

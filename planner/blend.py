@@ -256,6 +256,17 @@ def _line_controls(corner, t_in, t_out, d: float) -> np.ndarray:
     return corner + a * t_in + b * t_out
 
 
+def _line_blend_parts(corner: np.ndarray, t_in: np.ndarray, t_out: np.ndarray,
+                      d: float) -> tuple[np.ndarray, float]:
+    """``_line_controls`` and ``_control_length`` of them: the compiled kernel's
+    ``line_blend`` where it is there (the very floats; the points read-only)."""
+    if kernel is not None:
+        control, length = kernel.line_blend(corner, t_in, t_out, d)
+        return np.frombuffer(control).reshape(8, 3), length
+    control = _line_controls(corner, t_in, t_out, d)
+    return control, _control_length(control)
+
+
 # The control points of a line blend along each leg, in units of d (columns).
 _IN_SHARES = np.array([-1.0, -0.75, -0.5, -0.25, 0.0, 0.0, 0.0, 0.0])[:, None]
 _OUT_SHARES = np.array([0.0, 0.0, 0.0, 0.0, 0.25, 0.5, 0.75, 1.0])[:, None]
@@ -513,9 +524,9 @@ def line_blend(corner, t_in, t_out, d: float, feed, line: int, rapid: bool = Fal
     legs = (Line(corner - d * t_in, corner, feed, line),
             Line(corner, corner + d * t_out, feed, line))
     pieces = ((legs[0], 0.0, d), (legs[1], 0.0, d))
-    return Blend(_line_controls(corner, t_in, t_out, d), corner, (t_in, t_out, ZERO, ZERO),
-                 pieces, feed, line, rapid=rapid, blend_tol=blend_tol,
-                 shape=shape)
+    control, length = _line_blend_parts(corner, t_in, t_out, d)
+    return Blend(control, corner, (t_in, t_out, ZERO, ZERO), pieces, feed, line, rapid=rapid,
+                 blend_tol=blend_tol, shape=shape, length=length)
 
 
 # ------------------------------------------------------------------ programmed geometry
@@ -1144,10 +1155,10 @@ def _corner(held: Line | Arc, held_cut: float, seg: Line | Arc, candidate: _Cand
     pieces = ((held, held.length - d, held.length), (seg, 0.0, d))
     if lines:
         ends = (t_in, t_out, ZERO, ZERO)
-        control = _line_controls(held.end, t_in, t_out, d)
+        control, length = _line_blend_parts(held.end, t_in, t_out, d)
         blend = Blend(control, held.end, ends, pieces, feed, seg.line, rapid=rapid,
                       blend_tol=held.blend_tol, shape=shape, extrude=e_control,
-                      rates=rates or (0.0, 0.0))
+                      rates=rates or (0.0, 0.0), length=length)
     else:
         before = _trimmed(held, held_cut, d)
         if before is not None:

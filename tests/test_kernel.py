@@ -1397,6 +1397,56 @@ def test_merged_runs_are_the_merges_of_the_python_loop():
                              B._MIDDLE, B.MAX_SHARE, B.MAX_MERGE)
 
 
+def _openblas_avx512_dot(x: np.ndarray, y: np.ndarray) -> float:
+    """A dot of 128 in the order of OpenBLAS's AVX-512 kernel, exactly (fused steps in
+    rational arithmetic): four accumulators of eight lanes, halves, the four, the lanes."""
+    from fractions import Fraction
+
+    acc = [[0.0] * 8 for _ in range(4)]
+    for i in range(0, 128, 32):
+        for k in range(4):
+            for lane in range(8):
+                j = i + 8 * k + lane
+                acc[k][lane] = float(Fraction(x[j]) * Fraction(y[j]) + Fraction(acc[k][lane]))
+    half = [[acc[k][lane] + acc[k][lane + 4] for lane in range(4)] for k in range(4)]
+    s = [half[0][lane] + half[1][lane] + half[2][lane] + half[3][lane] for lane in range(4)]
+    return (s[0] + s[2]) + (s[1] + s[3])
+
+
+@needs_kernel
+def test_curve_length_and_line_blends_are_numpys_bit_for_bit():
+    # where numpy's dot is OpenBLAS's AVX-512 kernel (as on the CI machine) the very
+    # float, elsewhere to an ulp or two of the length
+    rng = np.random.default_rng(1400)
+    probes = [(rng.random(128), rng.random(128) - 0.3) for _ in range(20)]
+    same_dot = all(float(x @ y) == _openblas_avx512_dot(x, y) for x, y in probes)
+    exact = 0
+    for trial in range(3000):
+        control = rng.normal(size=(8, 3)) * 10.0 ** rng.uniform(-4.0, 2.0)
+        if trial % 3 == 0:  # a curve going somewhere, not a cloud of points
+            control = np.cumsum(control, axis=0)
+        compiled = K.kernel.curve_length(control)
+        plain = B._curve_length(7.0 * (control[1:] - control[:-1]))
+        assert abs(compiled - plain) <= 4e-16 * plain, trial
+        exact += compiled == plain
+    if same_dot:
+        assert exact == 3000
+    # a line blend's control points (bit for bit) and length (as curve_length's)
+    for trial in range(2000):
+        corner = rng.normal(size=3) * 10.0 ** rng.uniform(-1.0, 3.0)
+        t_in, t_out = (v / np.linalg.norm(v) for v in rng.normal(size=(2, 3)))
+        d = float(10.0 ** rng.uniform(-4.0, 0.0))
+        control, length = K.kernel.line_blend(corner, t_in, t_out, d)
+        plain = B._line_controls(corner, t_in, t_out, d)
+        assert control == plain.tobytes(), trial
+        assert length == K.kernel.curve_length(plain)
+    blend = B.line_blend(np.zeros(3), np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0]),
+                         0.5, 100.0, 1)
+    assert blend.length == B._control_length(blend.control)
+    with pytest.raises(ValueError, match=r"control \(8, 3\)"):
+        K.kernel.curve_length(np.zeros((7, 3)))
+
+
 @needs_kernel
 def test_corner_caps_are_numpys_to_an_ulp(monkeypatch):
     # the estimate arc fitting weighs: numpy's formulas in their order, the sines, roots

@@ -604,7 +604,9 @@ def _trial_piece(seg, limits: Limits) -> tuple | None:
     caps = segment_limits(seg, limits)
     head = (length, caps.feed, caps.accel, caps.jerk, caps.snap, float(seg.exact_stop))
     if isinstance(seg, Line):  # one direction, no curvature, no third derivative
-        direction = end_tangent(seg, True).tolist()
+        # end_tangent's (end - start) / length, in floats
+        (x0, y0, z0), (x1, y1, z1) = seg.start.tolist(), seg.end.tolist()
+        direction = ((x1 - x0) / length, (y1 - y0) / length, (z1 - z0) / length)
         return (*head, 0.0, 1.0, *direction, *direction, *_NO_BEND)
     if seg.__class__ is Blend:  # its ends' (no third derivative: ``third_vector``)
         return (*head, 1.0, 0.0, *seg.end_tangent(False).tolist(),

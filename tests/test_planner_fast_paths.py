@@ -438,3 +438,21 @@ def test_arc_ends_are_the_end_functions_floats():
         plain = [x for f in (end_tangent, curvature_vector, third_vector)
                  for at_end in (False, True) for x in f(arc, at_end).tolist()]
         assert [x.hex() for x in arc_ends(arc)] == [x.hex() for x in plain], trial
+
+
+def test_a_lines_trial_piece_takes_end_tangents_direction():
+    from gcode.segments import Line
+    from planner.junction import end_tangent
+    from planner.limits import DEFAULT_LIMITS
+    from planner.lookahead import _trial_piece
+
+    rng = np.random.default_rng(1900)
+    for trial in range(2000):
+        start = rng.normal(size=3) * 10.0 ** rng.uniform(-2.0, 3.0)
+        end = start + rng.normal(size=3) * 10.0 ** rng.uniform(-5.0, 1.0)
+        line = Line(start, end, 100.0, 1)
+        piece = _trial_piece(line, DEFAULT_LIMITS)
+        direction = [x.hex() for x in end_tangent(line, True).tolist()]
+        assert [x.hex() for x in piece[8:11]] == direction == \
+            [x.hex() for x in piece[11:14]], trial
+        assert piece[0] == line.length and piece[6:8] == (0.0, 1.0)

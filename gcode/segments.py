@@ -333,6 +333,25 @@ class Arc(_Rotary):
             out[at_end] = self.end
         return out
 
+    def point_at(self, s: float) -> np.ndarray:
+        """``point`` at one arc length ``s``, in scalars: the same operations in the same
+        order (numpy's sine and cosine of float64 are the C library's, which ``math``
+        calls), without numpy's cost per call on two values."""
+        L = self.length
+        if s >= L:
+            return self.end.copy()
+        u = s / L if L > 0 else 0.0
+        p, q, n = self.axes
+        start, center = self.start, self.center
+        theta = math.atan2(start[q] - center[q], start[p] - center[p]) + self.sweep * u
+        r0, r1 = self.start_radius, self.end_radius
+        r = r0 + (r1 - r0) * u
+        out = np.empty(3)
+        out[p] = center[p] + r * math.cos(theta)
+        out[q] = center[q] + r * math.sin(theta)
+        out[n] = start[n] * (1.0 - u) + self.end[n] * u
+        return out
+
     def tangent(self, s: np.ndarray) -> np.ndarray:
         """Unit tangents, shape (n, 3) (radius change of a spiral neglected)."""
         s = np.asarray(s, dtype=float)

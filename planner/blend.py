@@ -811,11 +811,15 @@ def _trim(seg: Line | Arc, start_cut: float, end_cut: float) -> Line | Arc | Non
             np.array([x * (1.0 - u1) + y * u1 for x, y in zip(a, b)])
         return Line(start, end, seg.feed, seg.line, rapid=seg.rapid,
                     exact_stop=seg.exact_stop, blend_tol=seg.blend_tol, extrude=extrude)
-    start, end = seg.point(np.array([start_cut, L - end_cut]))
-    if start_cut <= 0.0:
-        start = seg.start
-    if end_cut <= 0.0:
-        end = seg.end
+    if seg.__class__.point is Arc.point:  # the points wanted alone, in scalars
+        start = seg.start if start_cut <= 0.0 else seg.point_at(start_cut)
+        end = seg.end if end_cut <= 0.0 else seg.point_at(L - end_cut)
+    else:
+        start, end = seg.point(np.array([start_cut, L - end_cut]))
+        if start_cut <= 0.0:
+            start = seg.start
+        if end_cut <= 0.0:
+            end = seg.end
     if isinstance(seg, Line):
         return Line(start, end, seg.feed, seg.line, rapid=seg.rapid,
                     exact_stop=seg.exact_stop, blend_tol=seg.blend_tol)

@@ -456,3 +456,18 @@ def test_a_lines_trial_piece_takes_end_tangents_direction():
         assert [x.hex() for x in piece[8:11]] == direction == \
             [x.hex() for x in piece[11:14]], trial
         assert piece[0] == line.length and piece[6:8] == (0.0, 1.0)
+
+
+def test_an_arcs_point_at_is_its_point_bit_for_bit():
+    # arcs, helices and spirals in the three planes, at their ends, inside and next to the
+    # end (where ``point`` gives ``end`` itself)
+    from gcode.segments import Arc
+
+    rng = np.random.default_rng(2000)
+    for trial in range(3000):
+        centre, start, end = (rng.normal(size=3) * 10.0 for _ in range(3))
+        arc = Arc(start, end, centre, int(rng.choice([17, 18, 19])),
+                  float(rng.uniform(-7.0, 7.0)), 100.0, 1)
+        L = arc.length
+        for s in (0.0, float(rng.uniform(0.0, L)), L * (1.0 - 1e-16), L):
+            assert arc.point_at(s).tobytes() == arc.point(np.array([s]))[0].tobytes(), trial

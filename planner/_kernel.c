@@ -413,7 +413,7 @@ within(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
     double tol = PyFloat_AsDouble(args[2]);
     if (tol == -1.0 && PyErr_Occurred())
         return NULL;
-    Py_ssize_t count;
+    Py_ssize_t count = 0;
     Piece *pieces = read_records(args[1], sizeof(Piece), (ReadRecord)read_piece,
                                  "pieces: a sequence", &count);
     if (pieces == NULL)
@@ -2291,7 +2291,7 @@ trial_time(Trial *units, Py_ssize_t n, double *total)
 static PyObject *
 rest_to_rest3(PyObject *module, PyObject *arg)
 {
-    Py_ssize_t n;
+    Py_ssize_t n = 0;
     Trial *units = read_records(arg, sizeof(Trial), (ReadRecord)read_trial,
                                 "runs: a sequence", &n);
     if (units == NULL)
@@ -2691,6 +2691,30 @@ trial_runs(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
     return PyFloat_FromDouble(total);
 }
 
+/* A move as trial_runs reads it (read_move's 26 floats), as lookahead._trial_piece
+ * makes it */
+static PyObject *
+move_tuple(const Move *m)
+{
+    double f[26] = {m->length, m->feed, m->accel, m->jerk, m->snap, m->exact_stop ? 1.0 : 0.0,
+                    m->blend ? 1.0 : 0.0, m->line ? 1.0 : 0.0};
+    const double *vectors[6] = {m->t0, m->t1, m->k0, m->k1, m->p0, m->p1};
+    for (int v = 0; v < 6; v++)
+        memcpy(f + 8 + 3 * v, vectors[v], sizeof(double[3]));
+    PyObject *out = PyTuple_New(26);
+    if (out == NULL)
+        return NULL;
+    for (int i = 0; i < 26; i++) {
+        PyObject *x = PyFloat_FromDouble(f[i]);
+        if (x == NULL) {
+            Py_DECREF(out);
+            return NULL;
+        }
+        PyTuple_SET_ITEM(out, i, x);
+    }
+    return out;
+}
+
 /* planner.blend._trimmed(line, start_cut, end_cut) of the line from a to b (length L,
  * its caps, its exact stop) as lookahead._trial_piece makes its move: 1, or 0 where
  * nothing is left (_trim's None). The cut points are _trim's, per coordinate; the length
@@ -2731,7 +2755,8 @@ cut_line(const double a[3], const double b[3], double L, double start_cut, doubl
 }
 
 PyDoc_STRVAR(line_corner_doc,
-"line_corner(prefix, blend, corner, stop, A, J, S, period) -> (with, without) or None\n\n"
+"line_corner(prefix, blend, corner, stop, A, J, S, period)\n"
+"    -> (with, without, before, after) or None\n\n"
 "planner.blend._corner's trial runs at a corner between two lines moving X, Y, Z alone\n"
 "(smooth family, no axis limits): the trial_runs sums of the prefix's pieces (``prefix``,\n"
 "trial_runs' tuples) followed by what is left of the incoming line, the blend (``blend``,\n"
@@ -2741,8 +2766,9 @@ PyDoc_STRVAR(line_corner_doc,
 "start, end, length, the length a blend before already took of it and its caps (feed,\n"
 "accel, jerk, snap), then the outgoing line's start, end, length, caps and exact stop,\n"
 "then the length d the blend takes of each (25 floats). The lines' pieces are\n"
-"planner.blend._trimmed's and lookahead._trial_piece's, the very floats. None where\n"
-"trial_runs would give None for one of the runs.");
+"planner.blend._trimmed's and lookahead._trial_piece's, the very floats; the pieces of\n"
+"what the blend leaves of each line (None where nothing is left) come back too. None\n"
+"where trial_runs would give None for one of the runs.");
 
 static PyObject *
 line_corner(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
@@ -2808,12 +2834,22 @@ line_corner(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
         if (found > 0)
             without = py_min(without, apart + alone);
     }
+    Move before, after;
+    int has_before = cut_line(held_a, held_b, held_L, held_cut, d, held_caps, 0, &before);
+    int has_after = cut_line(seg_a, seg_b, seg_L, d, 0.0, seg_caps, seg_stop, &after);
     PyMem_Free(moves);
     if (found < 0)
         return PyErr_NoMemory();
     if (!found)
         Py_RETURN_NONE;
-    return Py_BuildValue("(dd)", with_blend, without);
+    PyObject *a = has_before ? move_tuple(&before) : Py_NewRef(Py_None);
+    PyObject *b = has_after ? move_tuple(&after) : Py_NewRef(Py_None);
+    if (a == NULL || b == NULL) {
+        Py_XDECREF(a);
+        Py_XDECREF(b);
+        return NULL;
+    }
+    return Py_BuildValue("(ddNN)", with_blend, without, a, b);
 }
 
 /* trial_runs' sum for the moves pieces[0 .. count) into *total: 1, or 0 where the Python
@@ -3076,7 +3112,7 @@ varying_caps(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
     double feed = PyFloat_AsDouble(args[0]);
     if (feed == -1.0 && PyErr_Occurred())
         return NULL;
-    Py_ssize_t count;
+    Py_ssize_t count = 0;
     Room *rooms = read_records(args[1], sizeof(Room), (ReadRecord)read_room,
                                "rooms: a sequence", &count);
     if (rooms == NULL)

@@ -957,11 +957,21 @@ def _line_corner_times(prefix: tuple, held: Line, held_cut: float, seg: Line, bl
     """``_corner_times`` at a corner between two lines from the compiled kernel
     (``lookahead.line_corner_times``), the very floats, without making the cut lines;
     None where the Python code is to run them."""
-    from .lookahead import line_corner_times  # the lookahead blends here
+    from .lookahead import keep_piece, line_corner_times  # the lookahead blends here
 
     if family != "smooth":
         return None
-    return line_corner_times(prefix, held, held_cut, seg, blend, d, stop, limits, period)
+    found = line_corner_times(prefix, held, held_cut, seg, blend, d, stop, limits, period)
+    if found is None:
+        return None
+    # What the blend leaves of the two lines is met again (the lookahead's runs, the next
+    # corner's trial runs): made here, with the kernel's pieces of them kept.
+    for cut, piece in ((_trimmed(held, held_cut, d), found[2]), (_trimmed(seg, d, 0.0),
+                                                                 found[3])):
+        if cut is not None and piece is not None:
+            cut._length = piece[0]
+            keep_piece(cut, limits, piece)
+    return found[0], found[1]
 
 
 # ``profile_duration`` (``plan_profile(...).duration`` without the profile) by its

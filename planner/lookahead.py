@@ -537,7 +537,8 @@ def line_corner_times(prefix: tuple, held: Line, held_cut: float, seg: Line, ble
     """``kernel.line_corner``: corner blending's trial runs at a corner between the lines
     ``held`` (its start already cut by ``held_cut``) and ``seg``, blended by ``blend``
     taking ``d`` of each, after the pieces ``prefix``: (with the blend, without it) as
-    ``rest_to_rest_time`` sums them, the very floats. None where the kernel is not there
+    ``rest_to_rest_time`` sums them, the very floats, and the trial pieces of what the
+    blend leaves of ``held`` and of ``seg`` (None: nothing). None where the kernel is not there
     or leaves it to the Python code (axis limits, a line that moves a rotary axis or E,
     a piece the kernel does not take, a run it refuses)."""
     if kernel is None or limits.has_axis_limits or not (
@@ -554,6 +555,13 @@ def line_corner_times(prefix: tuple, held: Line, held_cut: float, seg: Line, ble
               float(seg.exact_stop), d)
     return kernel.line_corner(pieces, own[0], corner, stop, limits.accel,
                               limits.jerk, limits.snap, period)
+
+
+def keep_piece(seg, limits: Limits, piece: tuple) -> None:
+    """Keep ``piece`` as ``kept_piece(seg, limits)`` (made elsewhere, the same floats)."""
+    if len(_PIECES) >= _PAIRS_KEPT:
+        _PIECES.clear()
+    _PIECES[id(seg)] = (seg, limits, piece)
 
 
 def _plain_line(seg) -> bool:

@@ -1209,6 +1209,13 @@ def _watch_line_corners(monkeypatch) -> list:
     def both(prefix, held, held_cut, seg, blend, d, stop, limits, period, family):
         args = (prefix, held, held_cut, seg, blend, d, stop, limits, period, family)
         compiled = compiled_of(*args)
+        # the pieces the kernel made of what the blend leaves are the Python code's
+        for cut in (B._trimmed(held, held_cut, d), B._trimmed(seg, d, 0.0)):
+            if cut is not None and compiled is not None:
+                fresh = Line(cut.start, cut.end, cut.feed, cut.line, exact_stop=cut.exact_stop)
+                assert cut.length.hex() == fresh.length.hex()
+                assert [x.hex() for x in L.kept_piece(cut, limits)] == \
+                    [x.hex() for x in L._trial_piece(fresh, limits)]
         plain = B._corner_times(*args)
         with monkeypatch.context() as m:
             m.setattr(L, "kernel", None)
@@ -1280,16 +1287,18 @@ def test_line_corner_is_left_to_the_python_code_where_the_kernel_cannot_cut():
     blend.caps(limits)
     found = L.line_corner_times((), a, 0.0, b, blend, 0.05, True, limits, period)
     assert found is not None
-    assert [x.hex() for x in found] == [
+    assert [x.hex() for x in found[:2]] == [
         x.hex() for x in B._corner_times((), a, 0.0, b, blend, 0.05, True, limits, period,
                                          "smooth")]
+    assert found[2] == L._trial_piece(B._trimmed(a, 0.0, 0.05), limits)
+    assert found[3] == L._trial_piece(B._trimmed(b, 0.05, 0.0), limits)
     # where nothing is left of the incoming line (``_trimmed``'s None), its whole
     # length runs in its place, as ``_corner_times`` runs it
     whole = L.line_corner_times((), a, a.length, b, blend, 0.05, True, limits, period)
-    assert [x.hex() for x in whole] == [
+    assert [x.hex() for x in whole[:2]] == [
         x.hex() for x in B._corner_times((), a, a.length, b, blend, 0.05, True, limits,
                                          period, "smooth")]
-    assert whole[1] == found[1] and whole[0] != found[0]
+    assert whole[1] == found[1] and whole[0] != found[0] and whole[2] is None
     rotary = Line(a.start, a.end, 100.0, 1, rotary=np.array([[0.0, 0.0, 0.0],
                                                              [10.0, 0.0, 0.0]]))
     assert L.line_corner_times((), rotary, 0.0, b, blend, 0.05, True, limits,

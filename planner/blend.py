@@ -955,8 +955,8 @@ def _line_corner_times(prefix: tuple, held: Line, held_cut: float, seg: Line, bl
                        d: float, stop: bool, limits: Limits, period: float,
                        family: str) -> tuple[float, float] | None:
     """``_corner_times`` at a corner between two lines from the compiled kernel
-    (``lookahead.line_corner_times``), the very floats, without making the cut lines;
-    None where the Python code is to run them."""
+    (``lookahead.line_corner_times``), the very floats, its trial runs cutting the lines
+    themselves; None where the Python code is to run them."""
     from .lookahead import keep_piece, line_corner_times  # the lookahead blends here
 
     if family != "smooth":
@@ -1301,7 +1301,8 @@ def _merged_runs(segments: Iterable, default_tol: float) -> Iterator[tuple[objec
         yield from _merged_run(run, default_tol, True)
 
 
-# Lines handed to the kernel's merge at once (``_merged_runs``).
+# Lines handed to the kernel's merge at once (``_merged_runs``); more than MAX_MERGE, so
+# that a batch always holds a chain that has ended.
 _MERGE_BATCH = 256
 
 

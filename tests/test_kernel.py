@@ -1180,6 +1180,15 @@ def test_snap_fits_are_the_numpy_snap_splits_fractions_bit_for_bit(monkeypatch):
         K.kernel.snap_fits(np.zeros((2, 4)), 1.0, 1.0, 1.0, 1.0, (0.5,), 4, 24, np.zeros(2))
 
 
+def _path_limits(rng):
+    """Random path limits (no axis limits) and a sampling period between 0.1 and 3 ms."""
+    from planner.limits import Limits
+
+    limits = Limits(feed=float(rng.uniform(50.0, 300.0)), accel=float(10.0 ** rng.uniform(2, 4)),
+                    jerk=float(10.0 ** rng.uniform(4, 6)), snap=float(10.0 ** rng.uniform(6, 9)))
+    return limits, float(10.0 ** rng.uniform(-4.0, -2.5))
+
+
 def _zigzag(rng, count: int) -> list[Line]:
     """Lines of 0.005 to 2 mm turning by up to 100 degrees, in and out of the XY plane,
     some with another feed, the last now and then with an exact stop."""
@@ -1239,16 +1248,11 @@ def _assert_same_times(seen) -> None:
 @needs_kernel
 def test_line_corners_are_run_as_the_python_code_runs_them(monkeypatch):
     # bit for bit, on random zigzags under random limits
-    from planner.limits import Limits
 
     rng = np.random.default_rng(1200)
     seen = _watch_line_corners(monkeypatch)
     for trial in range(80):
-        limits = Limits(feed=float(rng.uniform(50.0, 300.0)),
-                        accel=float(10.0 ** rng.uniform(2, 4)),
-                        jerk=float(10.0 ** rng.uniform(4, 6)),
-                        snap=float(10.0 ** rng.uniform(6, 9)))
-        period = float(10.0 ** rng.uniform(-4.0, -2.5))
+        limits, period = _path_limits(rng)
         tol = float(10.0 ** rng.uniform(-3.0, -1.0))
         list(B.blend_corners(iter(_zigzag(rng, 30)), limits, period, tol))
     assert len(seen) > 300
@@ -1492,16 +1496,11 @@ def test_junctions_of_arcs_and_blends_are_the_python_codes_bit_for_bit(monkeypat
     # budgets, on the junctions of random chains blended (lines, arcs, pieces of arcs,
     # blends) under random limits and periods
     from planner import junction as Jn
-    from planner.limits import Limits
 
     rng = np.random.default_rng(1700)
     kinds, finite = set(), 0
     for trial in range(60):
-        limits = Limits(feed=float(rng.uniform(50.0, 300.0)),
-                        accel=float(10.0 ** rng.uniform(2, 4)),
-                        jerk=float(10.0 ** rng.uniform(4, 6)),
-                        snap=float(10.0 ** rng.uniform(6, 9)))
-        period = float(10.0 ** rng.uniform(-4.0, -2.5))
+        limits, period = _path_limits(rng)
         chain = list(B.blend_corners(iter(_random_chain(rng, 12)), limits, period))
         for before, after in zip(chain, chain[1:]):
             if before.__class__ is Line and after.__class__ is Line:
@@ -1526,16 +1525,11 @@ def test_envelopes_next_to_blends_are_the_python_codes_bit_for_bit():
     from planner import lookahead as L
     from planner.caps import Caps
     from planner.junction import turn_and_bend
-    from planner.limits import Limits
 
     rng = np.random.default_rng(1800)
     merged = refused = turned = 0
     for trial in range(40):
-        limits = Limits(feed=float(rng.uniform(50.0, 300.0)),
-                        accel=float(10.0 ** rng.uniform(2, 4)),
-                        jerk=float(10.0 ** rng.uniform(4, 6)),
-                        snap=float(10.0 ** rng.uniform(6, 9)))
-        period = float(10.0 ** rng.uniform(-4.0, -2.5))
+        limits, period = _path_limits(rng)
         chain = list(B.blend_corners(iter(_random_chain(rng, 12)), limits, period))
         for tail, seg in zip(chain, chain[1:]):
             if not (isinstance(tail, B.Blend) or isinstance(seg, B.Blend)):

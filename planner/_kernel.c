@@ -2076,9 +2076,9 @@ corner_caps(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
             double diff = row_norm(step);
             double turn = 2.0 * asin(np_min(0.5 * diff, 1.0));
             double x = turn / cc.step;
-            Py_ssize_t i = (Py_ssize_t)x; /* astype(int): toward zero */
-            if (i > cc.n - 2)
-                i = cc.n - 2;
+            /* astype(int): toward zero; a NaN (a chord of no length, which arc fitting
+             * never hands over) reads the table's first column, not outside it */
+            Py_ssize_t i = x >= 0.0 ? (x < (double)(cc.n - 2) ? (Py_ssize_t)x : cc.n - 2) : 0;
             double d = np_min(tol / (cc.middle * diff),
                               cc.max_share * np_min(length_before, length));
             double kk = np_max(cc.kappa[i], cc.kappa[i + 1]) / d;

@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import io
 import shutil
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -159,8 +160,11 @@ def test_console_script_runs_as_a_real_process_and_an_interrupt_leaves_no_file(t
     src = tmp_path / "long.ngc"
     # A long program: 2000 moves of 1 mm back and forth.
     src.write_text("G21 F600\n" + "".join(f"G1 X{i % 2}\n" for i in range(1, 2001)) + "M2\n")
+    # SIGINT's default action in the child: a suite started in the background of a shell
+    # without job control inherits it ignored
     proc = subprocess.Popen([str(exe), "plan", str(src), "--period", "1e-4"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     import time
 
     # Interrupt once the output is being written (start-up takes seconds on a loaded machine).

@@ -160,7 +160,8 @@ def test_a_signal_while_the_process_writes_leaves_no_file_and_no_process(tmp_pat
     program = _long_program(tmp_path / "slow.ngc", seconds=3000)
     target = tmp_path / "slow.csv"
     proc = subprocess.Popen([str(EXE), "plan", str(program), "-q", "-o", str(target)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            preexec_fn=default_sigint)
     parts = []
     deadline = time.monotonic() + 60
     # wait until the writer process has appended to the temporary file
@@ -171,6 +172,13 @@ def test_a_signal_while_the_process_writes_leaves_no_file_and_no_process(tmp_pat
         time.sleep(0.05)
     # the forkserver and the writer it forked end with the command
     interrupt(proc, sig, descendants(proc.pid), 2, tmp_path, ["slow.ngc"])
+
+
+def default_sigint() -> None:
+    """In the child before it runs: Ctrl-C's default action. A test suite started in the
+    background of a shell without job control inherits SIGINT ignored, and so would
+    ``jounce``, which then could not be interrupted."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
 def interrupt(proc, sig, children: list[str], at_least: int, folder: Path, left: list[str]):

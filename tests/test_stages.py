@@ -24,7 +24,7 @@ from planner.blend import LATER, _Candidate
 from planner.limits import Limits, Machine
 from planner.lookahead import lookahead, prepare
 from planner.trajectory import plan_blocks
-from test_csv_process import descendants, interrupt
+from test_csv_process import default_sigint, descendants, interrupt
 
 CORPUS = Path(__file__).resolve().parents[2] / "shared" / "corpus"
 SAMPLES = Path(__file__).resolve().parents[1] / "samples"
@@ -201,7 +201,8 @@ def test_a_signal_while_both_processes_run_leaves_no_file_and_no_process(tmp_pat
                                                   for i in range(1, 30_000)) + "M2\n")
     assert program.stat().st_size >= stages.ELSEWHERE_BYTES
     proc = subprocess.Popen([str(EXE), "plan", str(program), "-q", "-o", str(tmp_path / "s.csv")],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            preexec_fn=default_sigint)
     deadline = time.monotonic() + 60
     children: list[str] = []
     while time.monotonic() < deadline and proc.poll() is None:

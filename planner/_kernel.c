@@ -2332,6 +2332,23 @@ static struct {
     int set;
 } tc;
 
+/* The argument count of a function of the trial runs, and that trial_constants was
+ * called: 0, or -1 with an exception set (``usage``: the call, its name first). */
+static int
+trial_call(Py_ssize_t nargs, Py_ssize_t want, const char *usage)
+{
+    if (nargs != want) {
+        PyErr_SetString(PyExc_TypeError, usage);
+        return -1;
+    }
+    if (!tc.set) {
+        int name = (int)strcspn(usage, "(");
+        PyErr_Format(PyExc_RuntimeError, "%.*s: trial_constants was not called", name, usage);
+        return -1;
+    }
+    return 0;
+}
+
 PyDoc_STRVAR(trial_constants_doc,
 "trial_constants(tangent_chord, same_curvature, merge_share, practical_stop,\n"
 "                envelope_feed, envelope_ratio, straight, share_a, share_j, kink_snap,\n"
@@ -2534,14 +2551,8 @@ PyDoc_STRVAR(junction_doc,
 static PyObject *
 junction(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
 {
-    if (nargs != 6) {
-        PyErr_SetString(PyExc_TypeError, "junction(before, after, A, J, S, period)");
+    if (trial_call(nargs, 6, "junction(before, after, A, J, S, period)") < 0)
         return NULL;
-    }
-    if (!tc.set) {
-        PyErr_SetString(PyExc_RuntimeError, "junction: trial_constants was not called");
-        return NULL;
-    }
     double f[4];
     Move before, after;
     if (floats(args + 2, 4, 4, f, "") < 0 || read_move(args[0], &before) < 0 ||
@@ -2562,15 +2573,9 @@ PyDoc_STRVAR(envelope_merge_doc,
 static PyObject *
 envelope_merge(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
 {
-    if (nargs != 7) {
-        PyErr_SetString(PyExc_TypeError,
-                        "envelope_merge(tail, seg, run, run_length, excess, caps, length)");
+    if (trial_call(nargs, 7,
+                   "envelope_merge(tail, seg, run, run_length, excess, caps, length)") < 0)
         return NULL;
-    }
-    if (!tc.set) {
-        PyErr_SetString(PyExc_RuntimeError, "envelope_merge: trial_constants was not called");
-        return NULL;
-    }
     Move tail, seg;
     double run4[4], caps4[4], f[2], length;
     if (read_move(args[0], &tail) < 0 || read_move(args[1], &seg) < 0 ||
@@ -2664,14 +2669,8 @@ PyDoc_STRVAR(trial_runs_doc,
 static PyObject *
 trial_runs(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
 {
-    if (nargs != 5) {
-        PyErr_SetString(PyExc_TypeError, "trial_runs(pieces, A, J, S, period)");
+    if (trial_call(nargs, 5, "trial_runs(pieces, A, J, S, period)") < 0)
         return NULL;
-    }
-    if (!tc.set) {
-        PyErr_SetString(PyExc_RuntimeError, "trial_runs: trial_constants was not called");
-        return NULL;
-    }
     double f[4];
     if (floats(args + 1, 4, 4, f, "") < 0)
         return NULL;
@@ -2773,15 +2772,9 @@ PyDoc_STRVAR(line_corner_doc,
 static PyObject *
 line_corner(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
 {
-    if (nargs != 8) {
-        PyErr_SetString(PyExc_TypeError,
-                        "line_corner(prefix, blend, corner, stop, A, J, S, period)");
+    if (trial_call(nargs, 8,
+                   "line_corner(prefix, blend, corner, stop, A, J, S, period)") < 0)
         return NULL;
-    }
-    if (!tc.set) {
-        PyErr_SetString(PyExc_RuntimeError, "line_corner: trial_constants was not called");
-        return NULL;
-    }
     double f[4], c[25];
     if (floats(args + 4, 4, 4, f, "") < 0 || tuple_floats(args[2], c, 25) < 0)
         return NULL;

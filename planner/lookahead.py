@@ -63,8 +63,8 @@ from .blend import DEFAULT_BLEND_TOL, Blend, blend_corners, corner_candidates, m
 from .limits import DEFAULT_CHORD_TOL
 from .caps import Caps, rest_snap, segment_caps, spiral_margin
 from .junction import (KINK_SNAP_SHARE, N3_CURVE, N3_PEAK, N3_SLOPE, SAME_CURVATURE, SHARES,
-                       _TANGENT_CHORD, arc_ends, end_tangent, junction_feed, run_kicks_fit,
-                       turn_and_bend)
+                       _TANGENT_CHORD, _plain_lines, arc_ends, end_tangent, junction_feed,
+                       run_kicks_fit, turn_and_bend)
 from .kernel import kernel
 from .limits import Limits
 from .nurbs import NurbsPiece
@@ -541,8 +541,8 @@ def line_corner_times(prefix: tuple, held: Line, held_cut: float, seg: Line, ble
     blend leaves of ``held`` and of ``seg`` (None: nothing). None where the kernel is not there
     or leaves it to the Python code (axis limits, a line that moves a rotary axis or E,
     a piece the kernel does not take, a run it refuses)."""
-    if kernel is None or limits.has_axis_limits or not (
-            _plain_line(held) and _plain_line(seg)):
+    if kernel is None or not _plain_lines(held, seg, limits) or held.length <= 0.0 or \
+            seg.length <= 0.0:
         return None
     pieces, own = _trial_pieces(prefix, limits), _trial_pieces([blend], limits)
     if pieces is None or not own:  # a blend shorter than MIN_LENGTH too: rare
@@ -557,17 +557,13 @@ def line_corner_times(prefix: tuple, held: Line, held_cut: float, seg: Line, ble
                               limits.jerk, limits.snap, period)
 
 
-def keep_piece(seg, limits: Limits, piece: tuple) -> None:
-    """Keep ``piece`` as ``kept_piece(seg, limits)`` (made elsewhere, the same floats)."""
+def keep_piece(seg, limits: Limits, piece: tuple | None) -> None:
+    """Keep ``piece`` as ``kept_piece(seg, limits)`` (``_trial_piece``'s, or made elsewhere
+    with the same floats)."""
     if len(_PIECES) >= _PAIRS_KEPT:
         _PIECES.clear()
     _PIECES[id(seg)] = (seg, limits, piece)
 
-
-def _plain_line(seg) -> bool:
-    """A line moving X, Y, Z alone, of some length (what ``line_corner`` cuts)."""
-    return seg.__class__ is Line and seg.rotary is None and seg.extrude is None and \
-        seg.length > 0.0
 
 
 def _trial_pieces(segments: list, limits: Limits) -> list[tuple] | None:
@@ -594,9 +590,7 @@ def kept_piece(seg, limits: Limits) -> tuple | None:
     if kept is not None and kept[0] is seg and kept[1] is limits:
         return kept[2]
     piece = _trial_piece(seg, limits)
-    if len(_PIECES) >= _PAIRS_KEPT:
-        _PIECES.clear()
-    _PIECES[id(seg)] = (seg, limits, piece)
+    keep_piece(seg, limits, piece)
     return piece
 
 

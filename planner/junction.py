@@ -99,6 +99,11 @@ def end_tangent(seg: Line | Arc, at_end: bool) -> np.ndarray:
 
 
 def _arc_tangent(arc: Arc, at_end: bool) -> np.ndarray:
+    """``arc.tangent`` at its start or end (``_arc_tangent_floats``)."""
+    return np.array(_arc_tangent_floats(arc, at_end))
+
+
+def _arc_tangent_floats(arc: Arc, at_end: bool) -> list[float]:
     """``arc.tangent`` at its start or end, in scalars: the same operations in the same
     order (numpy's sin and cos of float64 are the C library's, which ``math`` calls)."""
     p, q, n = arc.axes
@@ -107,11 +112,11 @@ def _arc_tangent(arc: Arc, at_end: bool) -> np.ndarray:
     u = ((L if at_end else 0.0) / L) if L > 0 else 0.0
     theta = math.atan2(start[q] - center[q], start[p] - center[p]) + arc.sweep * u
     rw = arc.radius * arc.sweep
-    out = np.empty(3)
+    out = [0.0] * 3
     out[p] = -rw * math.sin(theta)
     out[q] = rw * math.cos(theta)
     out[n] = arc.rise
-    return out / L if L > 0 else out * 0.0
+    return [x / L for x in out] if L > 0 else [x * 0.0 for x in out]
 
 
 # The directions of the last lines asked for, by id; each entry holds its line, so a
@@ -136,47 +141,32 @@ def curvature_vector(seg: Line | Arc, at_end: bool) -> np.ndarray:
         s = np.array([L - h, L] if at_end else [0.0, h])
         t1, t2 = seg.tangent(s)
         return (t2 - t1) / h
-    point = seg.end if at_end else seg.start
-    p, q, _ = seg.axes
-    inward = np.zeros(3)
-    inward[p] = seg.center[p] - point[p]
-    inward[q] = seg.center[q] - point[q]
-    norm = math.hypot(inward[p], inward[q])
-    return inward * (seg.max_curvature / norm) if norm > 0 else inward
+    return np.array(_arc_curvature_floats(seg, at_end))
+
+
+def _arc_curvature_floats(arc: Arc, at_end: bool) -> list[float]:
+    """``curvature_vector`` of an arc, in scalars: towards the axis, its curvature long
+    (the vector to the axis itself where the end lies on the axis)."""
+    point = arc.end if at_end else arc.start
+    p, q, _ = arc.axes
+    out = [0.0] * 3
+    out[p] = float(arc.center[p] - point[p])
+    out[q] = float(arc.center[q] - point[q])
+    norm = math.hypot(out[p], out[q])
+    if norm > 0:
+        scale = arc.max_curvature / norm
+        out = [x * scale for x in out]
+    return out
 
 
 def arc_ends(arc: Arc) -> tuple[float, ...]:
     """``end_tangent``, ``curvature_vector`` and ``third_vector`` of ``arc`` at its start
-    and at its end (``_arc_tangent``'s and the arc branches' operations in scalars: the
-    very floats), 18 floats: t0, t1, k0, k1, p3 at 0, p3 at the end, each x, y, z. Asked
-    for every piece of an arc that corner blending's trial runs take."""
-    p, q, n = arc.axes
-    start, end, center = arc.start, arc.end, arc.center
-    cp, cq = float(center[p]), float(center[q])
-    sp, sq, ep, eq = float(start[p]), float(start[q]), float(end[p]), float(end[q])
-    L, sweep = arc.length, arc.sweep
-    theta0 = math.atan2(sq - cq, sp - cp)
-    rw, rise = arc.radius * sweep, arc.rise
-    out = [0.0] * 18
-    for at_end in (0, 1):
-        theta = theta0 + sweep * (((L if at_end else 0.0) / L) if L > 0 else 0.0)
-        t = 3 * at_end
-        out[t + p], out[t + q], out[t + n] = -rw * math.sin(theta), rw * math.cos(theta), rise
-        for k in range(t, t + 3):
-            out[k] = out[k] / L if L > 0 else out[k] * 0.0
-        # towards the axis, k long
-        ip, iq = (cp - ep, cq - eq) if at_end else (cp - sp, cq - sq)
-        norm = math.hypot(ip, iq)
-        k = 6 + t
-        if norm > 0:
-            scale = arc.max_curvature / norm
-            out[k + p], out[k + q], out[k + n] = ip * scale, iq * scale, 0.0 * scale
-        # r w^3 (sin, -cos) = w^3 (dy, -dx)
-        dx, dy = (ep - cp, eq - cq) if at_end else (sp - cp, sq - cq)
-        if math.hypot(dx, dy) > 0.0 and L > 0.0:
-            w = sweep / L
-            out[12 + t + p], out[12 + t + q] = w ** 3 * dy, -(w ** 3) * dx
-    return tuple(out)
+    and at its end, as floats (their scalar cores), 18: t0, t1, k0, k1, p3 at 0, p3 at the
+    end, each x, y, z. Asked for every piece of an arc that corner blending's trial runs
+    take."""
+    return (*_arc_tangent_floats(arc, False), *_arc_tangent_floats(arc, True),
+            *_arc_curvature_floats(arc, False), *_arc_curvature_floats(arc, True),
+            *_arc_third_floats(arc, False), *_arc_third_floats(arc, True))
 
 
 def turn_and_bend(before, after) -> tuple[np.ndarray, np.ndarray]:
@@ -212,19 +202,23 @@ def third_vector(seg, at_end: bool) -> np.ndarray:
     if isinstance(seg, Line):
         return _ZERO
     if isinstance(seg, Arc):
-        point = seg.end if at_end else seg.start
-        p, q, _ = seg.axes
-        dx, dy = point[p] - seg.center[p], point[q] - seg.center[q]
-        r = math.hypot(dx, dy)
-        out = np.zeros(3)
-        if r > 0.0 and seg.length > 0.0:
-            w = seg.sweep / seg.length
-            # r w^3 (sin, -cos) = w^3 (dy, -dx)
-            out[p], out[q] = w ** 3 * dy, -(w ** 3) * dx
-        return out
+        return np.array(_arc_third_floats(seg, at_end))
     if hasattr(seg, "third_vector"):
         return seg.third_vector(at_end)
     return _ZERO
+
+
+def _arc_third_floats(arc: Arc, at_end: bool) -> list[float]:
+    """``third_vector`` of an arc, in scalars."""
+    point = arc.end if at_end else arc.start
+    p, q, _ = arc.axes
+    dx, dy = float(point[p] - arc.center[p]), float(point[q] - arc.center[q])
+    out = [0.0] * 3
+    if math.hypot(dx, dy) > 0.0 and arc.length > 0.0:
+        w = arc.sweep / arc.length
+        # r w^3 (sin, -cos) = w^3 (dy, -dx)
+        out[p], out[q] = w ** 3 * dy, -(w ** 3) * dx
+    return out
 
 
 def jump_of_third(before, after) -> np.ndarray:

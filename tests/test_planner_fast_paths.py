@@ -417,9 +417,29 @@ def test_segments_and_candidates_cross_a_pickle_as_themselves():
     assert pickle.loads(pickle.dumps(rapid))._length is None  # asked for later
 
 
+def _numpy_arc_ends(arc, at_end: bool) -> list[float]:
+    """An arc's end tangent (``Arc.tangent``), curvature vector and d^3 p / ds^3 (the
+    formulas on numpy arrays, as ``planner.junction`` computed them before its scalars)."""
+    L = arc.length
+    tangent = arc.tangent(np.array([L if at_end else 0.0]))[0]
+    point = arc.end if at_end else arc.start
+    p, q, _ = arc.axes
+    inward = np.zeros(3)
+    inward[p], inward[q] = arc.center[p] - point[p], arc.center[q] - point[q]
+    norm = math.hypot(inward[p], inward[q])
+    bend = inward * (arc.max_curvature / norm) if norm > 0 else inward
+    dx, dy = point[p] - arc.center[p], point[q] - arc.center[q]
+    third = np.zeros(3)
+    if math.hypot(dx, dy) > 0.0 and L > 0.0:
+        w = arc.sweep / L
+        third[p], third[q] = w ** 3 * dy, -(w ** 3) * dx
+    return [tangent.tolist(), bend.tolist(), third.tolist()]
+
+
 def test_arc_ends_are_the_end_functions_floats():
     # bit for bit (the signs of zeros too), on arcs, helices and spirals in the three
-    # planes, and degenerate ones: a start at the centre, no sweep, no length
+    # planes, and degenerate ones: a start at the centre (at -0.0 too), no sweep, no
+    # length; against the end functions and against the formulas on numpy arrays
     from gcode.segments import Arc
     from planner.junction import arc_ends, curvature_vector, end_tangent, third_vector
 
@@ -429,6 +449,9 @@ def test_arc_ends_are_the_end_functions_floats():
         centre, start, end = (rng.normal(size=3) * 10.0 for _ in range(3))
         if trial % 7 == 0:
             start = centre.copy()
+        if trial % 19 == 0:
+            centre[:] = -0.0
+            start[:2] = 0.0
         if trial % 11 == 0:
             end[:2] = centre[:2]
         if trial % 17 == 0:
@@ -438,6 +461,9 @@ def test_arc_ends_are_the_end_functions_floats():
         plain = [x for f in (end_tangent, curvature_vector, third_vector)
                  for at_end in (False, True) for x in f(arc, at_end).tolist()]
         assert [x.hex() for x in arc_ends(arc)] == [x.hex() for x in plain], trial
+        ends = [_numpy_arc_ends(arc, at_end) for at_end in (False, True)]
+        reference = [x for k in range(3) for at_end in (0, 1) for x in ends[at_end][k]]
+        assert [x.hex() for x in plain] == [x.hex() for x in reference], trial
 
 
 def test_a_lines_trial_piece_takes_end_tangents_direction():

@@ -95,7 +95,7 @@ def run_job(job: Job, progress: Callable[[int, int], None] | None = None) -> Out
     """
     import gcode
     from planner.samples import Samples
-    from planner.trajectory import Summary, plan_blocks, sample_blocks
+    from planner.trajectory import PackedSamples, Summary, plan_blocks, sample_blocks
 
     outcome = Outcome(str(job.program))
     machine = job.machine
@@ -125,15 +125,21 @@ def run_job(job: Job, progress: Callable[[int, int], None] | None = None) -> Out
         keep = [] if job.rrd is not None else None
         total_lines = _count_lines(job.program) if progress is not None else 0
 
+        # A CSV file's rows are made by its writer process where they can be (the main
+        # process packs what the sampler reads of the blocks: ``PackedSamples``).
+        packed = keep is None and job.output is not None and job.fmt != "parquet" \
+            and not _IN_JOB
+
         def chunks():
             turns = any(c in rotary for c in "abc")
             for chunk in sample_blocks(blocks, machine.period, summary=summary,
                                        rotary=_rotary_start(machine) if turns else None,
-                                       extrude=0.0 if "e" in rotary else None):
+                                       extrude=0.0 if "e" in rotary else None, packed=packed):
                 if keep is not None:
                     keep.append(chunk)
                 if progress is not None:
-                    progress(int(chunk.line[-1]), total_lines)
+                    progress(chunk.last_line if isinstance(chunk, PackedSamples)
+                             else int(chunk.line[-1]), total_lines)
                 yield chunk
 
         try:

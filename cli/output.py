@@ -302,6 +302,13 @@ def _numpy_block_text(groups: list[tuple[np.ndarray, int | None]]):
     return pc.filter(pa.array(text), mask).buffers()[1]
 
 
+def _made(chunk) -> Samples:
+    """A chunk's rows: ``Samples`` as they are, ``planner.trajectory.PackedSamples`` made."""
+    if isinstance(chunk, Samples):
+        return chunk
+    return chunk.sample()
+
+
 def _csv_columns(chunk: Samples, rotary: str) -> list[tuple[np.ndarray, int | None]]:
     """The columns of ``columns(rotary)`` as (n, c) groups of equal decimals."""
     positions = chunk.position
@@ -368,8 +375,8 @@ def write_csv(stream: BinaryIO, chunks: Iterable[Samples], rotary: str = "") -> 
 
 
 def _csv_writer(stream: BinaryIO, rotary: str) -> Callable[[Samples], None]:
-    def write(chunk: Samples) -> None:
-        for text in csv_rows(chunk, rotary):
+    def write(chunk) -> None:  # Samples, or PackedSamples to make here
+        for text in csv_rows(_made(chunk), rotary):
             stream.write(text)
 
     return write
@@ -390,7 +397,8 @@ def write_csv_file(path: str | Path, chunks: Iterable[Samples], rotary: str = ""
     (``_csv_process``): the chunks' arrays go to it through a queue, it formats them and
     appends them to the file, on the machine's other core. A short program (262 s of
     motion or less at 1 ms with the default chunk) never starts it. The bytes are the
-    same either way.
+    same either way. ``chunks`` may hold ``planner.trajectory.PackedSamples``: their rows
+    are made where they are written, by that process past the first ones.
     """
     chunks = iter(chunks)
     with open(path, "wb") as stream:
@@ -413,8 +421,8 @@ def _csv_process(path: str | Path, chunks: Iterator[Samples], rotary: str) -> in
     """Append the CSV rows of ``chunks`` to the file ``path`` from a second process (started
     from the forkserver, as ``jounce plan``'s batch workers are); return the row count.
 
-    The chunks go in slices of ``_SLICE_ROWS`` rows, at most ``_SLICES_WAITING`` of them in
-    its queue (the feeder thread of ``multiprocessing.Queue`` sends them while this
+    The chunks go in slices of ``_SLICE_ROWS`` rows (packed ones whole: the writer makes
+    their rows), at most ``_SLICES_WAITING`` of them in its queue (the feeder thread of ``multiprocessing.Queue`` sends them while this
     process samples the next). An error of the writer process is raised here; if it dies,
     a ``RuntimeError`` is; an error or interrupt here stops it and leaves the file to its
     caller (``atomic_output``)."""
@@ -439,9 +447,13 @@ def _csv_process(path: str | Path, chunks: Iterator[Samples], rotary: str) -> in
     rows = 0
     try:
         for chunk in chunks:
-            # in slices: the pickles in flight, and the writer's copies, stay small
-            if not all(hand(chunk.rows(lo, lo + _SLICE_ROWS))
-                       for lo in range(0, len(chunk), _SLICE_ROWS)):
+            # in slices: the pickles in flight, and the writer's copies, stay small (rows
+            # still packed are small already: the writer makes them)
+            if isinstance(chunk, Samples):
+                if not all(hand(chunk.rows(lo, lo + _SLICE_ROWS))
+                           for lo in range(0, len(chunk), _SLICE_ROWS)):
+                    break
+            elif not hand(chunk):
                 break
             rows += len(chunk)
         else:
@@ -560,9 +572,9 @@ def write_parquet(path: str | Path, chunks: Iterable[Samples], rotary: str = "")
     writer = None
     floats = [name for name in columns(rotary) if name != "line"]
 
-    def write(chunk: Samples) -> None:
+    def write(chunk) -> None:
         nonlocal writer
-        table = _raw_table(chunk, rotary)
+        table = _raw_table(_made(chunk), rotary)
         if writer is None:
             writer = pq.ParquetWriter(str(path), table.schema, compression="zstd",
                                       compression_level=1, use_dictionary=["line"],

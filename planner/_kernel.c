@@ -41,6 +41,9 @@
  *   blend_points(...)             planner.trajectory._blend_points: sampled blends
  *   sample_pieces(pieces, ...)    planner.trajectory._fill for the blocks along lines, arcs
  *                                 and blends: their profiles and positions, row by row
+ *   pack_pieces, sample_packed    sample_pieces in two steps: what it reads of the blocks,
+ *                                 packed into bytes, and the rows made from them (in
+ *                                 another process: the CSV writer's)
  *   integrate(order, v0, ...)     planner.profile.build_profile's integration and check
  *                                 (bit for bit)
  *   snap_fits(shape, v, ...)      planner.nurbs._snap_split's fractions of the caps per snap
@@ -3256,10 +3259,15 @@ done:
 
 /* ------------------------------------------------------------------ sampling */
 
+/* The bases planner.blend evaluates every blend with (``arc_table_bases``): degree 6 at the
+ * Gauss nodes and their weights, degrees 6 and 5 at the table's edges. */
+static double *node_basis, *node_weights, *edge_basis, *edge_basis_2;
+static Py_ssize_t table_nodes, table_edges;
+
 /* The attribute names the sampler reads, interned once (PyInit__kernel). */
 static PyObject *name_profile, *name_path, *name_start, *name_end, *name_duration, *name_order,
                 *name_data, *name_length, *name_segments, *name_line, *name_control,
-                *name_arc_rows, *name_rotary, *name_extrude, *name_sweep, *name_center,
+                *name_rotary, *name_extrude, *name_sweep, *name_center,
                 *name_axes, *name_start_radius, *name_end_radius;
 
 static int
@@ -3269,7 +3277,7 @@ intern_names(void)
         {&name_profile, "profile"}, {&name_path, "path"}, {&name_start, "start"},
         {&name_end, "end"}, {&name_duration, "duration"}, {&name_order, "order"},
         {&name_data, "data"}, {&name_length, "length"}, {&name_segments, "segments"},
-        {&name_line, "line"}, {&name_control, "control"}, {&name_arc_rows, "_arc_rows"},
+        {&name_line, "line"}, {&name_control, "control"},
         {&name_rotary, "rotary"}, {&name_extrude, "extrude"}, {&name_sweep, "sweep"},
         {&name_center, "center"}, {&name_axes, "axes"}, {&name_start_radius, "start_radius"},
         {&name_end_radius, "end_radius"},
@@ -3322,8 +3330,8 @@ point_attr(PyObject *obj, PyObject *name, double out[3])
 
 /* One segment of a run: its kind, length, the run's arc length at its end and its source
  * line; a line's ends a, b (and whether it moves auxiliary axes); an arc's ends, plane
- * axes p, q, n, centre, start angle, sweep and radii; a blend's control points and
- * arc-length table (buffers held while its rows are made). */
+ * axes p, q, n, centre, start angle, sweep and radii; a blend's control points (its
+ * buffer held while the piece is packed) and, while it is sampled, its arc-length table. */
 enum { RUN_LINE, RUN_BLEND, RUN_ARC };
 
 typedef struct {
@@ -3332,7 +3340,8 @@ typedef struct {
     int64_t line;
     double a[3], b[3];
     Piece arc; /* an arc's, as arc_point takes it */
-    Py_buffer control, table;
+    Py_buffer control;
+    const double *points, *table; /* a blend's (8, 3) control points and (3, e) table */
 } RunSegment;
 
 static void
@@ -3341,7 +3350,6 @@ release_segments(RunSegment *segs, Py_ssize_t n)
     for (Py_ssize_t i = 0; i < n; i++) {
         if (segs[i].held) {
             PyBuffer_Release(&segs[i].control);
-            PyBuffer_Release(&segs[i].table);
             segs[i].held = 0;
         }
     }
@@ -3379,6 +3387,7 @@ read_arc(PyObject *seg, RunSegment *out)
     }
     Py_DECREF(axes);
     Piece *arc = &out->arc;
+    memset(arc, 0, sizeof(*arc));
     arc->arc = 1;
     arc->p = plane[0];
     arc->q = plane[1];
@@ -3447,27 +3456,18 @@ read_run_segment(PyObject *seg, PyObject *line_type, PyObject *blend_type, PyObj
     PyObject *control = PyObject_GetAttr(seg, name_control);
     if (control == NULL)
         return -1;
-    PyObject *table = PyObject_CallMethodNoArgs(seg, name_arc_rows);
-    if (table == NULL) {
-        Py_DECREF(control);
-        return -1;
-    }
     int got = get_buffer(control, &out->control, "d", 8, 0, "control") == 0;
-    if (got && get_buffer(table, &out->table, "d", 8, 0, "table") < 0) {
-        PyBuffer_Release(&out->control);
-        got = 0;
-    }
     Py_DECREF(control);
-    Py_DECREF(table);
     if (!got) { /* not contiguous float64: left to numpy */
         PyErr_Clear();
         return 0;
     }
     out->held = 1;
-    if (items(&out->control) != 24 || items(&out->table) % 3 || items(&out->table) < 6) {
+    if (items(&out->control) != 24) {
         release_segments(out, 1);
         return 0;
     }
+    out->points = out->control.buf;
     return 1;
 }
 
@@ -3551,7 +3551,7 @@ run_position(const RunSegment *segs, Py_ssize_t nseg, int way, double length, do
         local = clip(local, 0.0, seg->length);
     double L = seg->length;
     if (seg->kind == RUN_BLEND) {
-        blend_point(seg->control.buf, seg->table.buf, items(&seg->table) / 3, L, local, out);
+        blend_point(seg->points, seg->table, table_edges, L, local, out);
         return;
     }
     if (seg->kind == RUN_ARC) { /* Arc.point */
@@ -3568,6 +3568,368 @@ run_position(const RunSegment *segs, Py_ssize_t nseg, int way, double length, do
         out[c] = seg->a[c] * (1.0 - u) + seg->b[c] * u;
 }
 
+/* A piece packed for the sampler: PACK_HEAD doubles (its segment count, way, profile
+ * order and phase count n, lo, hi, the block's start and duration, the path's length),
+ * the profile's 7 n + 6 data, then per segment its kind, length and source line and a
+ * line's ends (PACK_LINE), an arc's plane and quantities (PACK_ARC: p, q, n, cp, cq,
+ * theta0, sweep, r0, r1, L, start_n, end_n, end) or a blend's control points
+ * (PACK_BLEND). Integers are stored as doubles, exact below 2^53. */
+enum { PACK_HEAD = 9, PACK_SEGMENT = 3, PACK_LINE = 6, PACK_ARC = 15, PACK_BLEND = 24 };
+static const double PACK_EXACT = 9007199254740992.0; /* 2^53 */
+
+typedef struct {
+    double *v;
+    Py_ssize_t n, cap;
+} Doubles;
+
+/* ``more`` new slots at the end of ``d``; NULL with MemoryError. */
+static double *
+doubles_room(Doubles *d, Py_ssize_t more)
+{
+    if (d->n + more > d->cap) {
+        Py_ssize_t cap = d->cap ? d->cap : 1024;
+        while (cap < d->n + more)
+            cap *= 2;
+        double *grown = PyMem_Realloc(d->v, cap * sizeof(double));
+        if (grown == NULL) {
+            PyErr_NoMemory();
+            return NULL;
+        }
+        d->v = grown;
+        d->cap = cap;
+    }
+    double *at = d->v + d->n;
+    d->n += more;
+    return at;
+}
+
+/* The piece (``block``, lo, hi) packed onto ``out``: 1 packed, 0 a piece the sampler
+ * leaves to numpy (nothing appended, no exception), -1 an error. ``segs`` and
+ * ``capacity``: room for the path's segments, grown here. */
+static int
+pack_piece(PyObject *block, Py_ssize_t lo, Py_ssize_t hi, PyObject *line_type,
+           PyObject *blend_type, PyObject *arc_types, Doubles *out, RunSegment **segs_io,
+           Py_ssize_t *capacity)
+{
+    int result = -1;
+    PyObject *profile = PyObject_GetAttr(block, name_profile);
+    if (profile == NULL)
+        return -1;
+    PyObject *path = profile == Py_None ? NULL : PyObject_GetAttr(block, name_path);
+    PyObject *segments = path == NULL || path == Py_None ? NULL
+                                                         : PyObject_GetAttr(path, name_segments);
+    PyObject *order_obj = NULL, *data_obj = NULL;
+    Py_buffer data = {0};
+    int has_data = 0, ok = segments != NULL && PyList_Check(segments);
+    Py_ssize_t nseg = ok ? PyList_GET_SIZE(segments) : 0, got = 0;
+    RunSegment *segs = *segs_io;
+    if (profile != Py_None && (path == NULL || (path != Py_None && segments == NULL)))
+        goto finish; /* an attribute is missing */
+    ok = ok && nseg > 0 && (double)hi <= PACK_EXACT && (double)lo >= -PACK_EXACT;
+    if (ok && nseg > *capacity) {
+        RunSegment *grown = PyMem_Realloc(segs, nseg * sizeof(RunSegment));
+        if (grown == NULL) {
+            PyErr_NoMemory();
+            goto finish;
+        }
+        *segs_io = segs = grown;
+        *capacity = nseg;
+    }
+    int lines = 1, arcs = 0, auxiliary = 0;
+    for (; ok && got < nseg; got++) {
+        RunSegment *seg = &segs[got];
+        int read = read_run_segment(PyList_GET_ITEM(segments, got), line_type, blend_type,
+                                    arc_types, seg);
+        if (read < 0)
+            goto finish;
+        ok = read && fabs((double)seg->line) <= PACK_EXACT;
+        if (!read)
+            break;
+        lines = lines && seg->kind == RUN_LINE;
+        arcs = arcs || seg->kind == RUN_ARC;
+        auxiliary = auxiliary || (seg->kind == RUN_LINE && seg->auxiliary);
+    }
+    /* Line.point of a line moving auxiliary axes alone is its end: left to numpy */
+    ok = ok && !(arcs && auxiliary);
+    int way = arcs ? RUN_POINT : (lines && nseg > 1 ? ONLY_LINES : SIMPLE);
+    if (ok) {
+        double start, duration, length;
+        if (float_attr(block, name_start, &start) < 0 ||
+            float_attr(block, name_duration, &duration) < 0 ||
+            float_attr(path, name_length, &length) < 0)
+            goto finish;
+        order_obj = PyObject_GetAttr(profile, name_order);
+        data_obj = order_obj ? PyObject_GetAttr(profile, name_data) : NULL;
+        if (data_obj == NULL)
+            goto finish;
+        long order = PyLong_AsLong(order_obj);
+        if (order == -1 && PyErr_Occurred())
+            goto finish;
+        if (get_buffer(data_obj, &data, "d", 8, 0, "data") < 0)
+            goto finish;
+        has_data = 1;
+        Py_ssize_t size = items(&data), n = (size - 6) / 7;
+        ok = order >= 1 && order <= 3 && n >= 1 && size == 7 * n + 6;
+        if (ok) {
+            Py_ssize_t total = PACK_HEAD + size;
+            for (Py_ssize_t g = 0; g < nseg; g++)
+                total += PACK_SEGMENT + (segs[g].kind == RUN_LINE ? PACK_LINE :
+                                         segs[g].kind == RUN_ARC ? PACK_ARC : PACK_BLEND);
+            double *p = doubles_room(out, total);
+            if (p == NULL)
+                goto finish;
+            double head[PACK_HEAD] = {(double)nseg, (double)way, (double)order, (double)n,
+                                      (double)lo, (double)hi, start, duration, length};
+            memcpy(p, head, sizeof(head));
+            p += PACK_HEAD;
+            memcpy(p, data.buf, size * sizeof(double));
+            p += size;
+            for (Py_ssize_t g = 0; g < nseg; g++) {
+                const RunSegment *seg = &segs[g];
+                *p++ = (double)seg->kind;
+                *p++ = seg->length;
+                *p++ = (double)seg->line;
+                if (seg->kind == RUN_LINE) {
+                    memcpy(p, seg->a, 3 * sizeof(double));
+                    memcpy(p + 3, seg->b, 3 * sizeof(double));
+                    p += PACK_LINE;
+                }
+                else if (seg->kind == RUN_ARC) {
+                    const Piece *arc = &seg->arc;
+                    double f[PACK_ARC] = {arc->p, arc->q, arc->n, arc->cp, arc->cq, arc->theta0,
+                                          arc->sweep, arc->r0, arc->r1, arc->L, arc->start_n,
+                                          arc->end_n, arc->end[0], arc->end[1], arc->end[2]};
+                    memcpy(p, f, sizeof(f));
+                    p += PACK_ARC;
+                }
+                else {
+                    memcpy(p, seg->points, PACK_BLEND * sizeof(double));
+                    p += PACK_BLEND;
+                }
+            }
+        }
+    }
+    result = ok;
+finish:
+    release_segments(segs, got);
+    if (has_data)
+        PyBuffer_Release(&data);
+    Py_XDECREF(order_obj);
+    Py_XDECREF(data_obj);
+    Py_XDECREF(segments);
+    Py_XDECREF(path);
+    Py_DECREF(profile);
+    return result;
+}
+
+/* The columns the sampler fills, ``rows`` long. */
+typedef struct {
+    double *t, *position, *feed, *accel, *jerk, *snap;
+    int64_t *line;
+    Py_ssize_t rows;
+} Columns;
+
+/* Room for a packed piece's segments and its blends' arc-length tables. */
+typedef struct {
+    RunSegment *segs;
+    double *tables;
+    Py_ssize_t capacity;
+} Scratch;
+
+static void arc_table_rows(const double (*control)[3], double length, double *grid);
+
+static int
+scratch_room(Scratch *scratch, Py_ssize_t nseg)
+{
+    if (nseg <= scratch->capacity)
+        return 0;
+    RunSegment *segs = PyMem_Realloc(scratch->segs, nseg * sizeof(RunSegment));
+    if (segs == NULL) {
+        PyErr_NoMemory();
+        return -1;
+    }
+    scratch->segs = segs;
+    double *tables = PyMem_Realloc(scratch->tables, nseg * 3 * table_edges * sizeof(double));
+    if (tables == NULL) {
+        PyErr_NoMemory();
+        return -1;
+    }
+    scratch->tables = tables;
+    scratch->capacity = nseg;
+    return 0;
+}
+
+static int
+packed_broken(void)
+{
+    PyErr_SetString(PyExc_ValueError, "sample_packed: the buffer does not hold whole pieces");
+    return -1;
+}
+
+/* The rows of the packed piece at ``*cursor`` (before ``end``) into ``out`` from row
+ * ``*row`` on, the same floats as planner.trajectory._fill; both advance past it. */
+static int
+sample_packed_piece(const double **cursor, const double *end, double period, const Columns *out,
+                    Py_ssize_t *row, Scratch *scratch)
+{
+    const double *p = *cursor;
+    if (end - p < PACK_HEAD)
+        return packed_broken();
+    Py_ssize_t nseg = (Py_ssize_t)p[0], n = (Py_ssize_t)p[3];
+    int way = (int)p[1], order = (int)p[2];
+    Py_ssize_t lo = (Py_ssize_t)p[4], hi = (Py_ssize_t)p[5];
+    double start = p[6], duration = p[7], length = p[8];
+    p += PACK_HEAD;
+    if (nseg < 1 || order < 1 || order > 3 || n < 1 || hi < lo || way < ONLY_LINES ||
+        way > RUN_POINT || end - p < 7 * n + 6)
+        return packed_broken();
+    if (*row + (hi - lo) > out->rows) {
+        PyErr_SetString(PyExc_ValueError, "sample_packed: the pieces hold more rows than t");
+        return -1;
+    }
+    const double *data = p;
+    p += 7 * n + 6;
+    if (scratch_room(scratch, nseg) < 0)
+        return -1;
+    double end_s = 0.0;
+    for (Py_ssize_t g = 0; g < nseg; g++) {
+        RunSegment *seg = &scratch->segs[g];
+        if (end - p < PACK_SEGMENT)
+            return packed_broken();
+        seg->kind = (int)p[0];
+        seg->length = p[1];
+        seg->line = (int64_t)p[2];
+        seg->held = seg->auxiliary = 0;
+        p += PACK_SEGMENT;
+        if (seg->kind == RUN_LINE) {
+            if (end - p < PACK_LINE)
+                return packed_broken();
+            memcpy(seg->a, p, 3 * sizeof(double));
+            memcpy(seg->b, p + 3, 3 * sizeof(double));
+            p += PACK_LINE;
+        }
+        else if (seg->kind == RUN_ARC) {
+            if (end - p < PACK_ARC)
+                return packed_broken();
+            Piece *arc = &seg->arc;
+            memset(arc, 0, sizeof(*arc));
+            arc->arc = 1;
+            arc->p = (int)p[0];
+            arc->q = (int)p[1];
+            arc->n = (int)p[2];
+            if (arc->p < 0 || arc->p > 2 || arc->q < 0 || arc->q > 2 || arc->n < 0 || arc->n > 2)
+                return packed_broken();
+            arc->cp = p[3];
+            arc->cq = p[4];
+            arc->theta0 = p[5];
+            arc->sweep = p[6];
+            arc->r0 = p[7];
+            arc->r1 = p[8];
+            arc->L = p[9];
+            arc->start_n = p[10];
+            arc->end_n = p[11];
+            memcpy(arc->end, p + 12, 3 * sizeof(double));
+            p += PACK_ARC;
+        }
+        else if (seg->kind == RUN_BLEND) {
+            if (end - p < PACK_BLEND)
+                return packed_broken();
+            if (node_basis == NULL) {
+                PyErr_SetString(PyExc_RuntimeError,
+                                "sample_packed: arc_table_bases was not called");
+                return -1;
+            }
+            double *table = scratch->tables + g * 3 * table_edges;
+            arc_table_rows((const double (*)[3])p, seg->length, table);
+            seg->points = p;
+            seg->table = table;
+            p += PACK_BLEND;
+        }
+        else
+            return packed_broken();
+        end_s += seg->length; /* np.cumsum: in order */
+        seg->end_s = end_s;
+    }
+    double offset = (double)lo * period - start, values[5];
+    Py_ssize_t r = *row;
+    for (Py_ssize_t k = lo; k < hi; k++, r++) {
+        out->t[r] = (double)k * period;
+        /* time into the block from small integer offsets (see _fill) */
+        double tau = clip((double)(k - lo) * period + offset, 0.0, duration);
+        profile_at(data, n, order, tau, values);
+        double s = clip(values[0], 0.0, length), v = values[1];
+        /* np.maximum(v, 0.0): v above zero or NaN, else 0.0 itself */
+        out->feed[r] = v > 0.0 || isnan(v) ? v : 0.0;
+        out->accel[r] = values[2];
+        out->jerk[r] = values[3];
+        out->snap[r] = values[4];
+        run_position(scratch->segs, nseg, way, length, s, out->position + 3 * r, out->line + r);
+    }
+    *row = r;
+    *cursor = p;
+    return 0;
+}
+
+/* The column arguments (t, position, feed, accel, jerk, snap, line) into ``views`` and
+ * ``out``; ``extra`` more int64 buffers after them (``done``). The views held: ``*held``. */
+static int
+read_columns(PyObject *const *args, int extra, Py_buffer *views, int *held, Columns *out,
+             const char *who)
+{
+    static const char *names[8] = {"t", "position", "feed", "accel", "jerk", "snap", "line",
+                                   "done"};
+    for (*held = 0; *held < 7 + extra; (*held)++)
+        if (get_buffer(args[*held], &views[*held], *held >= 6 ? "lq" : "d", 8, 1,
+                       names[*held]) < 0)
+            return -1;
+    Py_ssize_t rows = items(&views[0]);
+    for (int k = 2; k < 7; k++) {
+        if (items(&views[k]) != rows || items(&views[1]) != 3 * rows) {
+            PyErr_Format(PyExc_ValueError, "%s: position (n, 3) and the other columns (n,)", who);
+            return -1;
+        }
+    }
+    out->t = views[0].buf;
+    out->position = views[1].buf;
+    out->feed = views[2].buf;
+    out->accel = views[3].buf;
+    out->jerk = views[4].buf;
+    out->snap = views[5].buf;
+    out->line = views[6].buf;
+    out->rows = rows;
+    return 0;
+}
+
+/* A piece's (block, lo, hi). */
+static int
+read_piece_item(PyObject *item, PyObject **block, Py_ssize_t *lo, Py_ssize_t *hi)
+{
+    if (!PyTuple_Check(item) || PyTuple_GET_SIZE(item) != 3) {
+        PyErr_SetString(PyExc_TypeError, "a piece is (block, lo, hi)");
+        return -1;
+    }
+    *block = PyTuple_GET_ITEM(item, 0);
+    *lo = PyLong_AsSsize_t(PyTuple_GET_ITEM(item, 1));
+    *hi = PyLong_AsSsize_t(PyTuple_GET_ITEM(item, 2));
+    if ((*lo == -1 || *hi == -1) && PyErr_Occurred())
+        return -1;
+    if (*hi < *lo) {
+        PyErr_SetString(PyExc_ValueError, "a piece's hi is below its lo");
+        return -1;
+    }
+    return 0;
+}
+
+static int
+check_types(PyObject *arc_types, const char *who)
+{
+    if (!PyTuple_Check(arc_types)) {
+        PyErr_Format(PyExc_TypeError, "%s: arc_types is a tuple of classes", who);
+        return -1;
+    }
+    return 0;
+}
+
 PyDoc_STRVAR(sample_pieces_doc,
 "sample_pieces(pieces, period, line_type, blend_type, arc_types, t, position, feed,\n"
 "              accel, jerk, snap, line, done) -> None\n\n"
@@ -3580,7 +3942,9 @@ PyDoc_STRVAR(sample_pieces_doc,
 "to 1 for each piece made; the others' rows are left to _fill. Reads the blocks'\n"
 "attributes (profile.order, profile.data, start, duration, path.length, path.segments,\n"
 "and the segments' length, line, start, end, rotary and extrude, an arc's axes, center,\n"
-"sweep, start_radius and end_radius, a blend's control and _arc_rows()).");
+"sweep, start_radius and end_radius, a blend's control); a blend's arc-length table is\n"
+"arc_table's. Each piece is packed as pack_pieces packs it and made as sample_packed\n"
+"makes it.");
 
 static PyObject *
 sample_pieces(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
@@ -3591,170 +3955,159 @@ sample_pieces(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
         return NULL;
     }
     double period = PyFloat_AsDouble(args[1]);
-    if (period == -1.0 && PyErr_Occurred())
+    if ((period == -1.0 && PyErr_Occurred()) || check_types(args[4], "sample_pieces") < 0)
         return NULL;
-    PyObject *line_type = args[2], *blend_type = args[3], *arc_types = args[4];
-    if (!PyTuple_Check(arc_types)) {
-        PyErr_SetString(PyExc_TypeError, "sample_pieces: arc_types is a tuple of classes");
-        return NULL;
-    }
     PyObject *seq = PySequence_Fast(args[0], "pieces: a sequence");
     if (seq == NULL)
         return NULL;
     Py_ssize_t count = PySequence_Fast_GET_SIZE(seq);
     Py_buffer views[8];
-    const char *names[8] = {"t", "position", "feed", "accel", "jerk", "snap", "line", "done"};
     int held = 0;
     PyObject *result = NULL;
     RunSegment *segs = NULL;
     Py_ssize_t capacity = 0;
-    for (; held < 8; held++)
-        if (get_buffer(args[5 + held], &views[held], held >= 6 ? "lq" : "d", 8, 1,
-                       names[held]) < 0)
-            goto done;
-    Py_ssize_t rows = items(&views[0]);
-    for (int k = 2; k < 7; k++) {
-        if (items(&views[k]) != rows || items(&views[1]) != 3 * rows) {
-            PyErr_SetString(PyExc_ValueError, "sample_pieces: position (n, 3) and the other "
-                            "columns (n,)");
-            goto done;
-        }
-    }
+    Doubles packed = {0};
+    Scratch scratch = {0};
+    Columns out;
+    if (read_columns(args + 5, 1, views, &held, &out, "sample_pieces") < 0)
+        goto done;
     if (items(&views[7]) != count) {
         PyErr_SetString(PyExc_ValueError, "sample_pieces: done holds one flag per piece");
         goto done;
     }
-    double *t = views[0].buf, *position = views[1].buf, *feed = views[2].buf,
-           *accel = views[3].buf, *jerk = views[4].buf, *snap = views[5].buf;
-    int64_t *line = views[6].buf, *made = views[7].buf;
+    int64_t *made = views[7].buf;
     Py_ssize_t row = 0;
     for (Py_ssize_t i = 0; i < count; i++) {
-        PyObject *item = PySequence_Fast_GET_ITEM(seq, i);
-        Py_ssize_t lo, hi;
         PyObject *block;
-        if (!PyTuple_Check(item) || PyTuple_GET_SIZE(item) != 3) {
-            PyErr_SetString(PyExc_TypeError, "sample_pieces: a piece is (block, lo, hi)");
+        Py_ssize_t lo, hi;
+        if (read_piece_item(PySequence_Fast_GET_ITEM(seq, i), &block, &lo, &hi) < 0)
             goto done;
-        }
-        block = PyTuple_GET_ITEM(item, 0);
-        lo = PyLong_AsSsize_t(PyTuple_GET_ITEM(item, 1));
-        hi = PyLong_AsSsize_t(PyTuple_GET_ITEM(item, 2));
-        if ((lo == -1 || hi == -1) && PyErr_Occurred())
-            goto done;
-        if (hi < lo || row + (hi - lo) > rows) {
+        if (row + (hi - lo) > out.rows) {
             PyErr_SetString(PyExc_ValueError, "sample_pieces: the pieces hold more rows than t");
             goto done;
         }
         made[i] = 0;
-        PyObject *profile = PyObject_GetAttr(block, name_profile);
-        if (profile == NULL)
+        packed.n = 0;
+        int got = pack_piece(block, lo, hi, args[2], args[3], args[4], &packed, &segs,
+                             &capacity);
+        if (got < 0)
             goto done;
-        PyObject *path = profile == Py_None ? NULL : PyObject_GetAttr(block, name_path);
-        PyObject *segments = path == NULL || path == Py_None ? NULL
-                                                             : PyObject_GetAttr(path, name_segments);
-        PyObject *order_obj = NULL, *data_obj = NULL;
-        Py_buffer data = {0};
-        int has_data = 0, ok = segments != NULL && PyList_Check(segments);
-        Py_ssize_t nseg = ok ? PyList_GET_SIZE(segments) : 0, got = 0;
-        double start, duration, length;
-        long order = 0;
-        if (profile != Py_None && (path == NULL || (path != Py_None && segments == NULL)))
-            goto piece_failed; /* an attribute is missing */
-        ok = ok && nseg > 0;
-        if (ok && nseg > capacity) {
-            RunSegment *grown = PyMem_Realloc(segs, nseg * sizeof(RunSegment));
-            if (grown == NULL) {
-                PyErr_NoMemory();
-                goto piece_failed;
-            }
-            segs = grown;
-            capacity = nseg;
-        }
-        int lines = 1, arcs = 0, auxiliary = 0;
-        double end_s = 0.0;
-        for (; ok && got < nseg; got++) {
-            RunSegment *seg = &segs[got];
-            int read = read_run_segment(PyList_GET_ITEM(segments, got), line_type, blend_type,
-                                        arc_types, seg);
-            if (read < 0)
-                goto piece_failed;
-            ok = read;
-            if (!ok)
-                break;
-            end_s += seg->length; /* np.cumsum: in order */
-            seg->end_s = end_s;
-            lines = lines && seg->kind == RUN_LINE;
-            arcs = arcs || seg->kind == RUN_ARC;
-            auxiliary = auxiliary || (seg->kind == RUN_LINE && seg->auxiliary);
-        }
-        /* Line.point of a line moving auxiliary axes alone is its end: left to numpy */
-        ok = ok && !(arcs && auxiliary);
-        int way = arcs ? RUN_POINT : (lines && nseg > 1 ? ONLY_LINES : SIMPLE);
-        if (ok) {
-            if (float_attr(block, name_start, &start) < 0 ||
-                float_attr(block, name_duration, &duration) < 0 ||
-                float_attr(path, name_length, &length) < 0)
-                goto piece_failed;
-            order_obj = PyObject_GetAttr(profile, name_order);
-            data_obj = order_obj ? PyObject_GetAttr(profile, name_data) : NULL;
-            if (data_obj == NULL)
-                goto piece_failed;
-            order = PyLong_AsLong(order_obj);
-            if (order == -1 && PyErr_Occurred())
-                goto piece_failed;
-            if (get_buffer(data_obj, &data, "d", 8, 0, "data") < 0)
-                goto piece_failed;
-            has_data = 1;
-            Py_ssize_t n = (items(&data) - 6) / 7;
-            ok = order >= 1 && order <= 3 && n >= 1 && items(&data) == 7 * n + 6;
-            if (ok) {
-                const double *d = data.buf;
-                double offset = (double)lo * period - start, values[5];
-                for (Py_ssize_t k = lo; k < hi; k++, row++) {
-                    t[row] = (double)k * period;
-                    /* time into the block from small integer offsets (see _fill) */
-                    double tau = clip((double)(k - lo) * period + offset, 0.0, duration);
-                    profile_at(d, n, (int)order, tau, values);
-                    double s = clip(values[0], 0.0, length), v = values[1];
-                    /* np.maximum(v, 0.0): v above zero or NaN, else 0.0 itself */
-                    feed[row] = v > 0.0 || isnan(v) ? v : 0.0;
-                    accel[row] = values[2];
-                    jerk[row] = values[3];
-                    snap[row] = values[4];
-                    run_position(segs, nseg, way, length, s, position + 3 * row,
-                                 line + row);
-                }
-                made[i] = 1;
-            }
-        }
-        if (!made[i])
+        if (!got) {
             row += hi - lo;
-        release_segments(segs, got);
-        if (has_data)
-            PyBuffer_Release(&data);
-        Py_XDECREF(order_obj);
-        Py_XDECREF(data_obj);
-        Py_XDECREF(segments);
-        Py_XDECREF(path);
-        Py_DECREF(profile);
-        continue;
-    piece_failed:
-        release_segments(segs, got);
-        if (has_data)
-            PyBuffer_Release(&data);
-        Py_XDECREF(order_obj);
-        Py_XDECREF(data_obj);
-        Py_XDECREF(segments);
-        Py_XDECREF(path);
-        Py_DECREF(profile);
-        goto done;
+            continue;
+        }
+        const double *cursor = packed.v;
+        if (sample_packed_piece(&cursor, packed.v + packed.n, period, &out, &row, &scratch) < 0)
+            goto done;
+        made[i] = 1;
     }
     result = Py_NewRef(Py_None);
 done:
     PyMem_Free(segs);
+    PyMem_Free(packed.v);
+    PyMem_Free(scratch.segs);
+    PyMem_Free(scratch.tables);
     for (int i = 0; i < held; i++)
         PyBuffer_Release(&views[i]);
     Py_DECREF(seq);
+    return result;
+}
+
+PyDoc_STRVAR(pack_pieces_doc,
+"pack_pieces(pieces, line_type, blend_type, arc_types) -> (bytes, int) | None\n\n"
+"What sample_pieces reads of every (block, lo, hi) of ``pieces``, packed (float64) for\n"
+"sample_packed, and their row count; None where sample_pieces would leave any of them\n"
+"to planner.trajectory._fill. The bytes hold no Python object: another process can\n"
+"sample them.");
+
+static PyObject *
+pack_pieces(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
+{
+    if (nargs != 4) {
+        PyErr_SetString(PyExc_TypeError, "pack_pieces(pieces, line_type, blend_type, arc_types)");
+        return NULL;
+    }
+    if (check_types(args[3], "pack_pieces") < 0)
+        return NULL;
+    PyObject *seq = PySequence_Fast(args[0], "pieces: a sequence");
+    if (seq == NULL)
+        return NULL;
+    Py_ssize_t count = PySequence_Fast_GET_SIZE(seq), rows = 0;
+    PyObject *result = NULL;
+    RunSegment *segs = NULL;
+    Py_ssize_t capacity = 0;
+    Doubles packed = {0};
+    int all = 1;
+    for (Py_ssize_t i = 0; all && i < count; i++) {
+        PyObject *block;
+        Py_ssize_t lo, hi;
+        if (read_piece_item(PySequence_Fast_GET_ITEM(seq, i), &block, &lo, &hi) < 0)
+            goto done;
+        int got = pack_piece(block, lo, hi, args[1], args[2], args[3], &packed, &segs,
+                             &capacity);
+        if (got < 0)
+            goto done;
+        all = got;
+        rows += hi - lo;
+    }
+    if (!all)
+        result = Py_NewRef(Py_None);
+    else
+        result = Py_BuildValue("(y#n)", (const char *)packed.v,
+                               (Py_ssize_t)(packed.n * sizeof(double)), rows);
+done:
+    PyMem_Free(segs);
+    PyMem_Free(packed.v);
+    Py_DECREF(seq);
+    return result;
+}
+
+PyDoc_STRVAR(sample_packed_doc,
+"sample_packed(packed, period, t, position, feed, accel, jerk, snap, line) -> None\n\n"
+"sample_pieces' rows of the pieces pack_pieces packed into ``packed`` (bytes), all of\n"
+"them, one after another from row 0: as many as t holds.");
+
+static PyObject *
+sample_packed(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
+{
+    if (nargs != 9) {
+        PyErr_SetString(PyExc_TypeError, "sample_packed(packed, period, t, position, feed, "
+                        "accel, jerk, snap, line)");
+        return NULL;
+    }
+    double period = PyFloat_AsDouble(args[1]);
+    if (period == -1.0 && PyErr_Occurred())
+        return NULL;
+    Py_buffer source, views[7];
+    int held = 0;
+    PyObject *result = NULL;
+    Scratch scratch = {0};
+    Columns out;
+    if (PyObject_GetBuffer(args[0], &source, PyBUF_C_CONTIGUOUS) < 0)
+        return NULL;
+    if (source.len % sizeof(double)) {
+        PyErr_SetString(PyExc_ValueError, "sample_packed: the buffer does not hold whole pieces");
+        goto done;
+    }
+    if (read_columns(args + 2, 0, views, &held, &out, "sample_packed") < 0)
+        goto done;
+    const double *cursor = source.buf, *end = cursor + source.len / sizeof(double);
+    Py_ssize_t row = 0;
+    while (cursor < end)
+        if (sample_packed_piece(&cursor, end, period, &out, &row, &scratch) < 0)
+            goto done;
+    if (row != out.rows) {
+        PyErr_Format(PyExc_ValueError, "sample_packed: the pieces hold %zd rows, t %zd", row,
+                     out.rows);
+        goto done;
+    }
+    result = Py_NewRef(Py_None);
+done:
+    PyMem_Free(scratch.segs);
+    PyMem_Free(scratch.tables);
+    for (int i = 0; i < held; i++)
+        PyBuffer_Release(&views[i]);
+    PyBuffer_Release(&source);
     return result;
 }
 
@@ -4161,10 +4514,7 @@ helix_caps(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
 
 /* ------------------------------------------------------------------ arc table */
 
-/* The bases planner.blend evaluates every blend with (``arc_table_bases``): degree 6 at the
- * Gauss nodes and their weights, degrees 6 and 5 at the table's edges. */
-static double *node_basis, *node_weights, *edge_basis, *edge_basis_2;
-static Py_ssize_t table_nodes, table_edges;
+/* The bases are node_basis .. edge_basis_2 (declared before the sampler, which uses them). */
 
 PyDoc_STRVAR(arc_table_bases_doc,
 "arc_table_bases(node_basis, node_weights, edge_basis, edge_basis_2)\n\n"
@@ -4391,42 +4741,14 @@ line_blend(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
                          control_length(control));
 }
 
-PyDoc_STRVAR(arc_table_doc,
-"arc_table(control, length, out)\n\n"
-"planner.blend.Blend._arc_table of the degree-7 curve ``control`` (8, 3) float64 of arc\n"
-"length ``length``: s at the table's edges (scaled so that the last is ``length``), ds/du\n"
-"and d2s/du2 there, into the rows of ``out`` (3, e) float64.");
-
-static PyObject *
-arc_table(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
+/* planner.blend.Blend._arc_table of the degree-7 curve ``control`` of arc length ``length``
+ * into ``grid`` (3, table_edges): s at the edges (scaled to end at ``length``), ds/du and
+ * d2s/du2 there. The bases must be set (arc_table_bases). */
+static void
+arc_table_rows(const double (*control)[3], double length, double *grid)
 {
-    if (nargs != 3) {
-        PyErr_SetString(PyExc_TypeError, "arc_table(control, length, out)");
-        return NULL;
-    }
-    if (node_basis == NULL) {
-        PyErr_SetString(PyExc_RuntimeError, "arc_table: arc_table_bases was not called");
-        return NULL;
-    }
-    double length = PyFloat_AsDouble(args[1]);
-    if (length == -1.0 && PyErr_Occurred())
-        return NULL;
-    Py_buffer control_view, out_view;
-    if (get_buffer(args[0], &control_view, "d", 8, 0, "control") < 0)
-        return NULL;
-    if (get_buffer(args[2], &out_view, "d", 8, 1, "out") < 0) {
-        PyBuffer_Release(&control_view);
-        return NULL;
-    }
     Py_ssize_t e = table_edges, intervals = e - 1, per = table_nodes / intervals;
-    if (items(&control_view) != 24 || items(&out_view) != 3 * e) {
-        PyErr_Format(PyExc_ValueError, "arc_table: expected control (8, 3) and out (3, %zd)", e);
-        PyBuffer_Release(&control_view);
-        PyBuffer_Release(&out_view);
-        return NULL;
-    }
-    const double (*control)[3] = (const double (*)[3])control_view.buf;
-    double *grid = (double *)out_view.buf, *slope = grid + e, *bend = grid + 2 * e;
+    double *slope = grid + e, *bend = grid + 2 * e;
     /* planner.blend._derivative_controls: 7 (q[1:] - q[:-1]), then 6 (...) */
     double first[7][3], second[6][3];
     for (int i = 0; i < 7; i++)
@@ -4462,6 +4784,43 @@ arc_table(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
         double along = d1[0] * d2[0] + d1[1] * d2[1] + d1[2] * d2[2];
         bend[k] = slope[k] > 0.0 ? along / slope[k] : 0.0;
     }
+}
+
+PyDoc_STRVAR(arc_table_doc,
+"arc_table(control, length, out)\n\n"
+"planner.blend.Blend._arc_table of the degree-7 curve ``control`` (8, 3) float64 of arc\n"
+"length ``length``: s at the table's edges (scaled so that the last is ``length``), ds/du\n"
+"and d2s/du2 there, into the rows of ``out`` (3, e) float64.");
+
+static PyObject *
+arc_table(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
+{
+    if (nargs != 3) {
+        PyErr_SetString(PyExc_TypeError, "arc_table(control, length, out)");
+        return NULL;
+    }
+    if (node_basis == NULL) {
+        PyErr_SetString(PyExc_RuntimeError, "arc_table: arc_table_bases was not called");
+        return NULL;
+    }
+    double length = PyFloat_AsDouble(args[1]);
+    if (length == -1.0 && PyErr_Occurred())
+        return NULL;
+    Py_buffer control_view, out_view;
+    if (get_buffer(args[0], &control_view, "d", 8, 0, "control") < 0)
+        return NULL;
+    if (get_buffer(args[2], &out_view, "d", 8, 1, "out") < 0) {
+        PyBuffer_Release(&control_view);
+        return NULL;
+    }
+    Py_ssize_t e = table_edges;
+    if (items(&control_view) != 24 || items(&out_view) != 3 * e) {
+        PyErr_Format(PyExc_ValueError, "arc_table: expected control (8, 3) and out (3, %zd)", e);
+        PyBuffer_Release(&control_view);
+        PyBuffer_Release(&out_view);
+        return NULL;
+    }
+    arc_table_rows((const double (*)[3])control_view.buf, length, (double *)out_view.buf);
     PyBuffer_Release(&control_view);
     PyBuffer_Release(&out_view);
     Py_RETURN_NONE;
@@ -4493,6 +4852,9 @@ static PyMethodDef methods[] = {
     {"arc_table_bases", (PyCFunction)(void (*)(void))arc_table_bases, METH_FASTCALL,
      arc_table_bases_doc},
     {"arc_table", (PyCFunction)(void (*)(void))arc_table, METH_FASTCALL, arc_table_doc},
+    {"pack_pieces", (PyCFunction)(void (*)(void))pack_pieces, METH_FASTCALL, pack_pieces_doc},
+    {"sample_packed", (PyCFunction)(void (*)(void))sample_packed, METH_FASTCALL,
+     sample_packed_doc},
     {"helix_caps", (PyCFunction)(void (*)(void))helix_caps, METH_FASTCALL, helix_caps_doc},
     {"blend_points", (PyCFunction)(void (*)(void))blend_points, METH_FASTCALL,
      blend_points_doc},

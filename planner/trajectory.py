@@ -164,7 +164,8 @@ def sample(plan: Plan, period: float, chunk_rows: int = 262_144,
 def sample_blocks(blocks: Iterable[Block], period: float, chunk_rows: int = 262_144,
                   summary: Summary | None = None,
                   rotary: np.ndarray | None = None,
-                  extrude: float | None = None) -> Iterator[Samples]:
+                  extrude: float | None = None,
+                  packed: bool = False) -> Iterator[Samples | PackedSamples]:
     """Setpoints of ``blocks`` at ``t = k * period``, k = 0, 1, ..., in chunks of about
     ``chunk_rows`` rows, consuming the blocks lazily (memory stays bounded).
 
@@ -177,6 +178,10 @@ def sample_blocks(blocks: Iterable[Block], period: float, chunk_rows: int = 262_
     given, is where the rotary axes A, B, C start (degrees, (3,)): every chunk then
     carries their positions too (``planner.rotary``); ``extrude``, if given, is where the
     extruder axis E starts (mm), and every chunk carries E.
+
+    ``packed``: a chunk the compiled sampler makes whole (without rotary axes or E) comes
+    as ``PackedSamples``, its rows still to be made (``PackedSamples.sample``), so that
+    another process can make them.
     """
     if not period > 0.0:
         raise ValueError("period must be positive")
@@ -188,7 +193,11 @@ def sample_blocks(blocks: Iterable[Block], period: float, chunk_rows: int = 262_
     hold_e = None if extrude is None else float(extrude)
     pushes: list[np.ndarray] = []  # E of the pending pieces
 
-    def chunk() -> Samples:
+    def chunk() -> Samples | PackedSamples:
+        if packed and hold is None and hold_e is None:
+            later = PackedSamples.of(pending, period)
+            if later is not None:
+                return later
         out = _sample_pieces(pending, period)
         if hold is not None:
             out.rotary = np.concatenate(turns)
@@ -221,7 +230,54 @@ def sample_blocks(blocks: Iterable[Block], period: float, chunk_rows: int = 262_
         end.rotary = hold[None, :].copy()
     if hold_e is not None:
         end.extrude = np.array([hold_e])
-    yield Samples.concat([chunk(), end]) if pending else end
+    if pending:
+        last = chunk()
+        if isinstance(last, PackedSamples):
+            yield last
+        else:
+            end = Samples.concat([last, end])
+    yield end
+
+
+@dataclass
+class PackedSamples:
+    """A chunk's rows still to be made: the compiled kernel's ``pack_pieces`` of its
+    pieces (floats, no Python object, about a sixth of the rows' bytes), which ``sample``
+    makes into the very ``Samples`` ``_sample_pieces`` makes of them. ``jounce plan``
+    hands these to its CSV writer process, which makes the rows on the other core.
+    ``last_line``: the source line of the chunk's last segment."""
+
+    packed: bytes
+    rows: int
+    period: float
+    last_line: int
+
+    def __len__(self) -> int:
+        return self.rows
+
+    @classmethod
+    def of(cls, pieces: list[tuple[Block, int, int]], period: float) -> "PackedSamples | None":
+        """The pieces packed, or None where the kernel is not there or would leave any of
+        them to ``_fill``."""
+        if kernel is None or not pieces:
+            return None
+        got = kernel.pack_pieces(pieces, Line, Blend, _ARC_TYPES)
+        if got is None:
+            return None
+        return cls(got[0], got[1], period, pieces[-1][0].segments[-1].line)
+
+    def sample(self) -> Samples:
+        n = self.rows
+        out = Samples(np.empty(n), np.empty((n, 3)), np.empty(n), np.empty(n), np.empty(n),
+                      np.empty(n), np.empty(n, dtype=np.int64))
+        kernel.sample_packed(self.packed, self.period, out.t, out.position, out.feed,
+                             out.accel, out.jerk, out.snap, out.line)
+        return out
+
+
+def made(chunk: Samples | PackedSamples) -> Samples:
+    """The rows of a chunk of ``sample_blocks``, made where they are still packed."""
+    return chunk.sample() if isinstance(chunk, PackedSamples) else chunk
 
 
 def _rotary_of(block: Block, k: np.ndarray, period: float, hold: np.ndarray) -> np.ndarray:

@@ -930,9 +930,9 @@ _SAMPLED_TEXT = "\n".join([
 ])
 
 
-@needs_kernel
-@pytest.mark.parametrize("family", ["smooth", "scurve", "trapezoid"])
-def test_compiled_sampler_makes_lines_arcs_and_blends_as_the_numpy_sampler(family):
+def _sampler_pieces(family: str, period: float) -> list[tuple]:
+    """Pieces of 37 rows at most of the blocks of ``_SAMPLED_TEXT``, and of runs of several
+    kinds (as the lookahead makes them on CAM programs) joined from its blocks."""
     import gcode
     from planner import plan_profile
     from planner import trajectory as T
@@ -960,11 +960,21 @@ def test_compiled_sampler_makes_lines_arcs_and_blends_as_the_numpy_sampler(famil
         joined.append(T.Block(segs, profile, c, 0.01, profile.duration, run))
     assert ("Line", "Line", "Line") in kinds and ("Arc",) in kinds
     blocks += joined
-    period = 0.0007
     pieces = []
     for b in blocks:
         k0, k1 = T._grid_index(b.start, period), T._grid_index(b.start + b.duration, period)
         pieces += [(b, lo, min(k1, lo + 37)) for lo in range(k0, k1, 37)]
+    return pieces
+
+
+@needs_kernel
+@pytest.mark.parametrize("family", ["smooth", "scurve", "trapezoid"])
+def test_compiled_sampler_makes_lines_arcs_and_blends_as_the_numpy_sampler(family):
+    from planner import trajectory as T
+
+    period = 0.0007
+    pieces = _sampler_pieces(family, period)
+    blocks = [b for b, _, _ in pieces]
     compiled = T._sample_pieces(pieces, period)
     plain = T._sample_pieces_numpy(pieces, period)
     for name in ("t", "position", "feed", "accel", "jerk", "snap", "line"):
@@ -1006,6 +1016,78 @@ def test_compiled_sampler_makes_lines_arcs_and_blends_as_the_numpy_sampler(famil
     with pytest.raises(ValueError, match="done holds one flag per piece"):
         K.kernel.sample_pieces(pieces, period, Line, B.Blend, T._ARC_TYPES, *out,
                                np.zeros(1, dtype=np.int64))
+
+
+def _empty_rows(n: int) -> list[np.ndarray]:
+    return [np.full(n, np.nan), np.full((n, 3), np.nan), *(np.full(n, np.nan) for _ in range(4)),
+            np.full(n, -7, dtype=np.int64)]
+
+
+@needs_kernel
+@pytest.mark.parametrize("family", ["smooth", "scurve", "trapezoid"])
+def test_packed_pieces_sample_to_the_sampler_rows_in_another_process(family):
+    import pickle
+
+    from planner import trajectory as T
+
+    period = 0.0007
+    pieces = _sampler_pieces(family, period)
+    n = sum(hi - lo for _, lo, hi in pieces)
+    out = _empty_rows(n)
+    done = np.zeros(len(pieces), dtype=np.int64)
+    K.kernel.sample_pieces(pieces, period, Line, B.Blend, T._ARC_TYPES, *out, done)
+    made = [p for p, ok in zip(pieces, done.tolist()) if ok]
+    left = [p for p, ok in zip(pieces, done.tolist()) if not ok]
+    assert len(made) > 50 and left  # the rotary line after an arc is left to numpy
+    kinds = {type(seg).__name__ for b, _, _ in made for seg in b.path.segments}
+    assert {"Line", "Blend", "Arc", "ArcPiece"} <= kinds
+    # what sample_pieces made, packed: the numpy sampler's rows, bit for bit, unpickled
+    packed, rows = K.kernel.pack_pieces(made, Line, B.Blend, T._ARC_TYPES)
+    assert rows == sum(hi - lo for _, lo, hi in made)
+    assert len(packed) % 8 == 0 and len(packed) < 72 * rows
+    chunk = pickle.loads(pickle.dumps(T.PackedSamples(packed, rows, period, -1)))
+    got = T.made(chunk)
+    want = T._sample_pieces_numpy(made, period)
+    for name in ("t", "position", "feed", "accel", "jerk", "snap", "line"):
+        assert np.array_equal(getattr(got, name), getattr(want, name)), name
+    assert np.isfinite(got.position).all()
+    # a piece the sampler leaves to numpy: nothing packed
+    assert K.kernel.pack_pieces(made[:3] + left[:1], Line, B.Blend, T._ARC_TYPES) is None
+    assert T.PackedSamples.of(made[:3] + left[:1], period) is None
+    assert T.PackedSamples.of(made[:3], period).last_line == made[2][0].segments[-1].line
+    # its errors: a buffer cut short, rows that do not match the columns
+    with pytest.raises(ValueError, match="does not hold whole pieces"):
+        K.kernel.sample_packed(packed[:-8], period, *_empty_rows(rows))
+    with pytest.raises(ValueError, match="does not hold whole pieces"):
+        K.kernel.sample_packed(packed[:-3], period, *_empty_rows(rows))
+    with pytest.raises(ValueError, match="more rows than t"):
+        K.kernel.sample_packed(packed, period, *_empty_rows(rows - 1))
+    with pytest.raises(ValueError, match=f"the pieces hold {rows} rows, t {rows + 1}"):
+        K.kernel.sample_packed(packed, period, *_empty_rows(rows + 1))
+    with pytest.raises(TypeError, match=r"a piece is \(block, lo, hi\)"):
+        K.kernel.pack_pieces([made[0][0]], Line, B.Blend, T._ARC_TYPES)
+
+
+@needs_kernel
+def test_sample_blocks_packed_makes_the_same_rows(tmp_path):
+    import gcode
+    from planner import trajectory as T
+
+    segments = gcode.parse_text(_SAMPLED_TEXT).segments
+    from planner.limits import DEFAULT_LIMITS
+
+    blocks = list(T.plan_blocks(segments, DEFAULT_LIMITS, "smooth"))
+    for rotary in (None, np.zeros(3)):
+        plain = list(T.sample_blocks(blocks, 0.0003, chunk_rows=500, rotary=rotary))
+        chunks = list(T.sample_blocks(blocks, 0.0003, chunk_rows=500, rotary=rotary,
+                                      packed=True))
+        packed = [c for c in chunks if isinstance(c, T.PackedSamples)]
+        # the chunks holding the dwell, and all with rotary axes, are made here
+        assert (len(packed) > 3 and len(packed) < len(chunks)) if rotary is None else not packed
+        got, want = T.Samples.concat([T.made(c) for c in chunks]), T.Samples.concat(plain)
+        for name in ("t", "position", "feed", "accel", "jerk", "snap", "line"):
+            assert np.array_equal(getattr(got, name), getattr(want, name)), name
+        assert (want.rotary is None) == (rotary is None)
 
 
 @needs_kernel

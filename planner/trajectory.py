@@ -256,7 +256,7 @@ class PackedSamples:
         return self.rows
 
     @classmethod
-    def of(cls, pieces: list[tuple[Block, int, int]], period: float) -> "PackedSamples | None":
+    def of(cls, pieces: list[tuple[Block, int, int]], period: float) -> PackedSamples | None:
         """The pieces packed, or None where the kernel is not there or would leave any of
         them to ``_fill``."""
         if kernel is None or not pieces:

@@ -103,6 +103,7 @@ arc they cost the planner several times a line's) cost planning time.
 
 from __future__ import annotations
 
+import bisect
 import functools
 import math
 from dataclasses import dataclass
@@ -652,11 +653,13 @@ def _fitted(lines: list[Line], tol: float, final: bool, state: list,
     budget = FIT_SHARE * tol
     runs = _Runs(points, budget)
     # Only arcs with a slow corner inside are worth it (``_worth``).
-    starts = runs.candidates(None if caps is None else 1 + np.flatnonzero(caps < 0.9 * feed))
+    # a list: bisect on it costs a fraction of np.searchsorted's call on every vertex
+    starts = runs.candidates(None if caps is None else
+                             1 + np.flatnonzero(caps < 0.9 * feed)).tolist()
     i = 0
     while i < stop:
-        k = int(np.searchsorted(starts, i))
-        nxt = int(starts[k]) if k < len(starts) else count
+        k = bisect.bisect_left(starts, i)  # np.searchsorted's side="left"
+        nxt = starts[k] if k < len(starts) else count
         if nxt > i:  # no run can start before ``nxt``
             nxt = min(nxt, stop)
             yield from lines[i:nxt]

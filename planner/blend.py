@@ -921,14 +921,12 @@ def _local_time(segments: list, limits: Limits, period: float, family: str) -> f
     the sum of ``plan_profile(...).duration`` over the runs, the very float, from their
     phase durations alone (``_duration``); for the smooth family the runs' passes and
     durations in the compiled kernel where it is there (``lookahead.rest_to_rest_time``)."""
-    from .lookahead import rest_to_rest, rest_to_rest_time  # the lookahead blends here
-
     if family == "smooth":
-        found = rest_to_rest_time(segments, limits, period)
+        found = _lookahead.rest_to_rest_time(segments, limits, period)
         if found is not None:
             return found
     total = 0.0
-    for unit, v0, v1 in rest_to_rest(segments, limits, family, period):
+    for unit, v0, v1 in _lookahead.rest_to_rest(segments, limits, family, period):
         total += _duration(family, unit.length, v0, v1, unit.caps)
     return total
 
@@ -957,11 +955,10 @@ def _line_corner_times(prefix: tuple, held: Line, held_cut: float, seg: Line, bl
     """``_corner_times`` at a corner between two lines from the compiled kernel
     (``lookahead.line_corner_times``), the very floats, its trial runs cutting the lines
     themselves; None where the Python code is to run them."""
-    from .lookahead import keep_piece, line_corner_times  # the lookahead blends here
-
     if family != "smooth":
         return None
-    found = line_corner_times(prefix, held, held_cut, seg, blend, d, stop, limits, period)
+    found = _lookahead.line_corner_times(prefix, held, held_cut, seg, blend, d, stop, limits,
+                                         period)
     if found is None:
         return None
     # What the blend leaves of the two lines is met again (the lookahead's runs, the next
@@ -970,7 +967,7 @@ def _line_corner_times(prefix: tuple, held: Line, held_cut: float, seg: Line, bl
                                                                  found[3])):
         if cut is not None and piece is not None:
             cut._length = piece[0]
-            keep_piece(cut, limits, piece)
+            _lookahead.keep_piece(cut, limits, piece)
     return found[0], found[1]
 
 
@@ -1233,9 +1230,7 @@ def _stop_is_faster(before: Line | Arc, after: Line | Arc, limits: Limits, perio
 def _stop_tested(kink: float, feed_in: float, feed_out: float) -> bool:
     """Whether a junction passed at ``kink`` between blocks of these feeds is weighed
     against stopping there."""
-    from .lookahead import PRACTICAL_STOP  # the lookahead blends through this module
-
-    return PRACTICAL_STOP <= kink < STOP_TEST_SHARE * min(feed_in, feed_out)
+    return _lookahead.PRACTICAL_STOP <= kink < STOP_TEST_SHARE * min(feed_in, feed_out)
 
 
 def _stopped(seg: Line | Arc) -> Line | Arc:
@@ -1474,3 +1469,8 @@ def blend_corners(segments: Iterable[Line | Arc | Dwell], limits: Limits, period
         rest = _trimmed(held, held_cut, 0.0) if isinstance(held, (Line, Arc)) else held
         if rest is not None:
             yield rest
+
+
+# The lookahead blends through this module, which asks it for trial runs: imported last,
+# and read as ``_lookahead.name`` when called (an import inside a hot function cost 1 us).
+from . import lookahead as _lookahead  # noqa: E402

@@ -373,12 +373,23 @@ def junction_feed(before, after, limits: Limits, period: float,
     return feed
 
 
+# planner.lookahead, which imports this module: bound at the first call that needs it (an
+# import statement inside a function called per junction cost a microsecond a call).
+_lookahead = None
+
+
+def _import_lookahead():
+    global _lookahead
+    from . import lookahead as _lookahead
+
+    return _lookahead
+
+
 def _kernel_junction(before, after, limits: Limits, period: float) -> float | None:
     """``junction_feed`` of the smooth family from the compiled kernel (``junction``) where
     it takes both segments (lines, arcs and blends moving X, Y, Z alone, of some length:
     ``lookahead.kept_piece``), the very float; else None."""
-    from .lookahead import kept_piece  # the lookahead imports this module
-
+    kept_piece = (_lookahead or _import_lookahead()).kept_piece
     a = kept_piece(before, limits)
     if not a:
         return None

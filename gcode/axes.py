@@ -28,9 +28,7 @@ def _letters(lines: Lines, filename: str, found: set[str], calls: set[str],
              letters: str = _ROTARY) -> None:
     parser = LineParser(filename)
     candidate = _CANDIDATE_E if "E" in letters else _CANDIDATE
-    for number, text in enumerate(lines, 1):
-        if not candidate.search(text):
-            continue
+    for number, text in _candidate_lines(lines, candidate):
         call = _CALL.match(text)
         if call:
             calls.add(call[1].replace(" ", "").lower())
@@ -42,6 +40,25 @@ def _letters(lines: Lines, filename: str, found: set[str], calls: set[str],
             letter = getattr(item, "letter", None)
             if letter is not None and letter in letters:
                 found.add(letter)
+
+
+def _candidate_lines(lines: Lines, candidate: re.Pattern):
+    """(number from 1, text) of the lines holding a match of ``candidate``, in order: one
+    search over each chunk joined (most lines of a CAM program hold none of the letters,
+    and a search per line cost most of the scan)."""
+    before = 0  # lines in the chunks before this one
+    while (chunk := lines.chunk()) is not None:
+        text = "\n".join(chunk)
+        index = start = 0  # a line of the chunk, and where it starts in ``text``
+        while (match := candidate.search(text, start)) is not None:
+            at = match.start()
+            index += text.count("\n", start, at)
+            yield before + index + 1, chunk[index]
+            start = text.find("\n", at) + 1
+            if start == 0:
+                break
+            index += 1
+        before += len(chunk)
 
 
 def rotary_axes(path: str | os.PathLike | None = None, text: str | None = None,

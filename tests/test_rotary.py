@@ -411,3 +411,27 @@ def test_random_rotary_programs_keep_every_axis_within_its_limits_and_end_exactl
     end = turning[-1].rotary[1].tolist() if turning else [0.0, 0.0, 0.0]
     assert samples.rotary[-1].tolist() == end, text
     assert samples.position[-1].tolist() == program.segments[-1].end.tolist(), text
+
+
+def test_the_scan_for_axis_letters_finds_the_lines_a_search_per_line_finds(tmp_path,
+                                                                           monkeypatch):
+    import random
+
+    from gcode import axes
+    from gcode.source import FileLines, TextLines
+
+    rng = random.Random(3)
+    alphabet = "GXYZabcABCeE (;)\n\r\n 0123456789.-"
+    for _ in range(2000):
+        text = "".join(rng.choice(alphabet) for _ in range(rng.randint(0, 80)))
+        for pattern in (axes._CANDIDATE, axes._CANDIDATE_E):
+            want = [(n, t) for n, t in enumerate(TextLines(text), 1) if pattern.search(t)]
+            assert list(axes._candidate_lines(TextLines(text), pattern)) == want
+    # a file read in chunks of 64 bytes: the numbers go on across them
+    monkeypatch.setattr(FileLines, "CHUNK", 64)
+    program = tmp_path / "long.ngc"
+    lines = [f"G1 X{i} Y{i}" if i % 7 else f"G1 X{i} A{i} (tilt b)" for i in range(1, 400)]
+    program.write_text("\n".join(lines) + "\nG1 C5\n")
+    found = list(axes._candidate_lines(FileLines(program), axes._CANDIDATE))
+    assert found == [(i, lines[i - 1]) for i in range(7, 400, 7)] + [(400, "G1 C5")]
+    assert gcode.rotary_axes(program) == "ac"

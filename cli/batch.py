@@ -32,7 +32,7 @@ from planner.limits import Machine
 
 from .errors import EXIT_INTERRUPTED, EXIT_IO, EXIT_PROGRAM, Failure
 from .output import (HAND_OVER_CHUNKS, atomic_output, partial_files, write_csv,
-                     write_csv_file, write_parquet)
+                     write_csv_file, write_parquet_file)
 from .stages import prepared_elsewhere
 
 
@@ -125,10 +125,9 @@ def run_job(job: Job, progress: Callable[[int, int], None] | None = None) -> Out
         keep = [] if job.rrd is not None else None
         total_lines = _count_lines(job.program) if progress is not None else 0
 
-        # A CSV file's rows are made by its writer process where they can be (the main
+        # A file's rows are made by its writer process where they can be (the main
         # process packs what the sampler reads of the blocks: ``PackedSamples``).
-        packed = keep is None and job.output is not None and job.fmt != "parquet" \
-            and not _IN_JOB
+        packed = keep is None and job.output is not None and not _IN_JOB
 
         def chunks():
             turns = any(c in rotary for c in "abc")
@@ -152,9 +151,11 @@ def run_job(job: Job, progress: Callable[[int, int], None] | None = None) -> Out
                     sys.stdout.buffer.flush()
                 else:
                     tmp = stack.enter_context(atomic_output(job.output))
+                    # a second process writes a long file, beside a lone job
                     if job.fmt == "parquet":
-                        outcome.rows = write_parquet(tmp, chunks(), rotary)
-                    else:  # a second process formats a long file's text, beside a lone job
+                        outcome.rows = write_parquet_file(tmp, chunks(), rotary,
+                                                          None if _IN_JOB else HAND_OVER_CHUNKS)
+                    else:
                         outcome.rows = write_csv_file(tmp, chunks(), rotary,
                                                       None if _IN_JOB else HAND_OVER_CHUNKS)
                     outcome.outputs.append(str(job.output))

@@ -422,17 +422,24 @@ def _csv_process(path: str | Path, chunks: Iterator[Samples], rotary: str) -> in
     from the forkserver, as ``jounce plan``'s batch workers are); return the row count.
 
     The chunks go in slices of ``_SLICE_ROWS`` rows (packed ones whole: the writer makes
-    their rows), at most ``_SLICES_WAITING`` of them in its queue (the feeder thread of ``multiprocessing.Queue`` sends them while this
-    process samples the next). An error of the writer process is raised here; if it dies,
-    a ``RuntimeError`` is; an error or interrupt here stops it and leaves the file to its
-    caller (``atomic_output``)."""
+    their rows), at most ``_SLICES_WAITING`` of them in its queue (the feeder thread of
+    ``multiprocessing.Queue`` sends them while this process samples the next). An error
+    of the writer process is raised here; if it dies, a ``RuntimeError`` is; an error or
+    interrupt here stops it and leaves the file to its caller (``atomic_output``)."""
+    return _process_writer(_append_csv, "CSV", path, chunks, rotary)
+
+
+def _process_writer(target, what: str, path: str | Path, chunks: Iterator, rotary: str) -> int:
+    """``_csv_process`` with the writer process's function ``target(path, rotary, tasks,
+    results)``; ``what`` names the format in its errors. After each chunk handed in
+    slices, ``_CHUNK_END``."""
     import multiprocessing
 
     context = multiprocessing.get_context("forkserver")
     tasks = context.Queue(maxsize=_SLICES_WAITING)
     results = context.Queue()
-    writer = context.Process(target=_append_csv, args=(str(path), rotary, tasks, results),
-                             name="jounce-csv-writer", daemon=True)
+    writer = context.Process(target=target, args=(str(path), rotary, tasks, results),
+                             name=f"jounce-{what.lower()}-writer", daemon=True)
     writer.start()
 
     def hand(item) -> bool:  # False: the writer has ended (its outcome says why)
@@ -450,8 +457,8 @@ def _csv_process(path: str | Path, chunks: Iterator[Samples], rotary: str) -> in
             # in slices: the pickles in flight, and the writer's copies, stay small (rows
             # still packed are small already: the writer makes them)
             if isinstance(chunk, Samples):
-                if not all(hand(chunk.rows(lo, lo + _SLICE_ROWS))
-                           for lo in range(0, len(chunk), _SLICE_ROWS)):
+                if not (all(hand(chunk.rows(lo, lo + _SLICE_ROWS))
+                            for lo in range(0, len(chunk), _SLICE_ROWS)) and hand(_CHUNK_END)):
                     break
             elif not hand(chunk):
                 break
@@ -480,10 +487,15 @@ def _csv_process(path: str | Path, chunks: Iterator[Samples], rotary: str) -> in
     if kind == "error":
         raise value
     if kind == "died":
-        raise RuntimeError(f"the CSV writer process ended with exit code {value}")
+        raise RuntimeError(f"the {what} writer process ended with exit code {value}")
     if value != rows:
-        raise RuntimeError(f"the CSV writer process wrote {value} rows of {rows}")
+        raise RuntimeError(f"the {what} writer process wrote {value} rows of {rows}")
     return rows
+
+
+# What follows the slices of a chunk handed to a writer process (a Parquet row group is a
+# chunk, whatever its slices).
+_CHUNK_END = "chunk end"
 
 
 def stop_process(process, grace: float = 5.0) -> None:
@@ -512,25 +524,67 @@ def as_helper_process() -> None:
 def _append_csv(path: str, rotary: str, tasks, results) -> None:
     """The CSV writer process: append the rows of every chunk from ``tasks`` until
     ``None``; report ``("done", rows)`` or ``("error", exception)`` to ``results``."""
+    def write(items) -> int:
+        rows = 0
+        with open(path, "ab") as stream:
+            write = _csv_writer(stream, rotary)
+            for chunk in items:
+                if not isinstance(chunk, str):  # _CHUNK_END
+                    write(chunk)
+                    rows += len(chunk)
+        return rows
+
+    _serve(write, tasks, results)
+
+
+def _write_parquet_rows(path: str, rotary: str, tasks, results) -> None:
+    """The Parquet writer process: ``write_parquet`` of the chunks from ``tasks`` until
+    ``None`` (a chunk's slices joined into its row group); reports as ``_append_csv``."""
+    def write(items) -> int:
+        def chunks():
+            pending: list[Samples] = []
+            for item in items:
+                if isinstance(item, str):  # _CHUNK_END (a copy: it came through a pipe)
+                    yield Samples.concat(pending)
+                    pending = []
+                elif isinstance(item, Samples):
+                    pending.append(item)
+                else:
+                    yield item
+
+        return _parquet_rows(path, chunks(), rotary, behind=False)
+
+    _serve(write, tasks, results)
+
+
+def _serve(write: Callable[[Iterator], int], tasks, results) -> None:
+    """A writer process's loop: ``write(items)`` of the items from ``tasks`` until None;
+    ``("done", rows)`` or ``("error", exception)`` to ``results``. It ends quietly if the
+    main process is gone (nobody waits for the file)."""
     as_helper_process()
     import multiprocessing
 
     main = multiprocessing.parent_process()
-    rows = 0
+
+    class Gone(Exception):
+        pass
+
+    def items():
+        while True:
+            try:
+                item = tasks.get(timeout=1.0)
+            except queue.Empty:
+                if main is not None and not main.is_alive():
+                    raise Gone from None
+                continue
+            if item is None:
+                return
+            yield item
+
     try:
-        with open(path, "ab") as stream:
-            write = _csv_writer(stream, rotary)
-            while True:
-                try:
-                    chunk = tasks.get(timeout=1.0)
-                except queue.Empty:
-                    if main is not None and not main.is_alive():
-                        return  # the main process is gone: nobody waits for the file
-                    continue
-                if chunk is None:
-                    break
-                write(chunk)
-                rows += len(chunk)
+        rows = write(items())
+    except Gone:
+        return
     except Exception as error:  # noqa: BLE001 -- raised again in the main process
         results.put(("error", error))
         return
@@ -567,6 +621,28 @@ def write_parquet(path: str | Path, chunks: Iterable[Samples], rotary: str = "")
     repeat: pyarrow's dictionary attempt cost three quarters of the writing time before
     falling back); ``line``, which repeats for every sample of a block, keeps its dictionary.
     """
+    return _parquet_rows(path, chunks, rotary, behind=True)
+
+
+def write_parquet_file(path: str | Path, chunks: Iterable[Samples], rotary: str = "",
+                       hand_over: int | None = HAND_OVER_CHUNKS) -> int:
+    """``write_parquet``; past ``hand_over`` chunks (None: never) a second process writes
+    the whole file (``_write_parquet_rows``, as ``write_csv_file`` hands a CSV file's
+    text over), the first chunks included: the file has one writer. The same bytes either
+    way. ``chunks`` may hold ``planner.trajectory.PackedSamples``: that process makes
+    their rows."""
+    chunks = iter(chunks)
+    first = list(itertools.islice(chunks, hand_over)) if hand_over is not None else []
+    following = next(chunks, None) if hand_over is not None else None
+    if following is None:
+        return write_parquet(path, itertools.chain(first, chunks), rotary)
+    return _process_writer(_write_parquet_rows, "Parquet", path,
+                           itertools.chain(first, [following], chunks), rotary)
+
+
+def _parquet_rows(path: str | Path, chunks: Iterable, rotary: str, behind: bool) -> int:
+    """``write_parquet``: each chunk's table written on a second thread (``_write_behind``)
+    or, ``behind`` False, here."""
     import pyarrow.parquet as pq
 
     writer = None
@@ -582,7 +658,13 @@ def write_parquet(path: str | Path, chunks: Iterable[Samples], rotary: str = "")
         writer.write_table(table)
 
     try:
-        return _write_behind(chunks, write)
+        if behind:
+            return _write_behind(chunks, write)
+        rows = 0
+        for chunk in chunks:
+            write(chunk)
+            rows += len(chunk)
+        return rows
     finally:
         if writer is not None:
             writer.close()

@@ -230,13 +230,15 @@ def sample_blocks(blocks: Iterable[Block], period: float, chunk_rows: int = 262_
         end.rotary = hold[None, :].copy()
     if hold_e is not None:
         end.extrude = np.array([hold_e])
-    if pending:
-        last = chunk()
-        if isinstance(last, PackedSamples):
-            yield last
-        else:
-            end = Samples.concat([last, end])
-    yield end
+    if not pending:
+        yield end
+        return
+    last = chunk()
+    if isinstance(last, PackedSamples):  # the end row after its rows, in the same chunk
+        last.tail, last.last_line = end, int(end.line[-1])
+        yield last
+    else:
+        yield Samples.concat([last, end])
 
 
 @dataclass
@@ -244,16 +246,18 @@ class PackedSamples:
     """A chunk's rows still to be made: the compiled kernel's ``pack_pieces`` of its
     pieces (floats, no Python object, about a sixth of the rows' bytes), which ``sample``
     makes into the very ``Samples`` ``_sample_pieces`` makes of them. ``jounce plan``
-    hands these to its CSV writer process, which makes the rows on the other core.
-    ``last_line``: the source line of the chunk's last segment."""
+    hands these to its writer process, which makes the rows on the other core.
+    ``last_line``: the source line of the chunk's last segment; ``tail``: rows made
+    already that follow (the program's end row)."""
 
     packed: bytes
     rows: int
     period: float
     last_line: int
+    tail: Samples | None = None
 
     def __len__(self) -> int:
-        return self.rows
+        return self.rows + (0 if self.tail is None else len(self.tail))
 
     @classmethod
     def of(cls, pieces: list[tuple[Block, int, int]], period: float) -> PackedSamples | None:
@@ -272,7 +276,7 @@ class PackedSamples:
                       np.empty(n), np.empty(n, dtype=np.int64))
         kernel.sample_packed(self.packed, self.period, out.t, out.position, out.feed,
                              out.accel, out.jerk, out.snap, out.line)
-        return out
+        return out if self.tail is None else Samples.concat([out, self.tail])
 
 
 def made(chunk: Samples | PackedSamples) -> Samples:

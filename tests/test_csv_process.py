@@ -18,11 +18,12 @@ import pytest
 from click.testing import CliRunner
 
 from cli.main import EXIT_INTERRUPTED, jounce
-from cli.output import columns, write_csv, write_csv_file
+from cli.output import columns, write_csv, write_csv_file, write_parquet, write_parquet_file
 from planner.samples import Samples
 from test_output_formats import nasty_chunk
 
 WRITER = "jounce-csv-writer"
+PARQUET_WRITER = "jounce-parquet-writer"
 EXE = Path(sys.executable).with_name("jounce")
 
 
@@ -33,8 +34,8 @@ def _chunks(count: int, rows: int = 1000):
         yield Samples(k * 1e-3, np.column_stack([x, -x, x / 3.0]), x, 2 * x, 3 * x, 4 * x, k)
 
 
-def _writers() -> list[multiprocessing.Process]:
-    return [p for p in multiprocessing.active_children() if p.name == WRITER]
+def _writers(name: str = WRITER) -> list[multiprocessing.Process]:
+    return [p for p in multiprocessing.active_children() if p.name == name]
 
 
 def _thread_bytes(chunks, rotary: str = "") -> bytes:
@@ -112,6 +113,75 @@ def test_an_interrupt_while_making_chunks_stops_the_writer_process(tmp_path):
     assert _writers() == []
 
 
+@pytest.mark.parametrize("hand_over", [None, 0, 1, 3])
+def test_a_parquet_file_has_the_same_bytes_whoever_writes_it(tmp_path, hand_over):
+    import gcode
+    from planner.limits import DEFAULT_LIMITS
+    from planner.trajectory import PackedSamples, plan_blocks, sample_blocks
+
+    text = "G21 G90 F3000\n" + "".join(f"G1 X{i % 7} Y{(i * 3) % 5} Z{i % 2}\n"
+                                         for i in range(300)) + "G4 P0.5\nG1 X20\nM2\n"
+    blocks = list(plan_blocks(gcode.parse_text(text).segments, DEFAULT_LIMITS, "smooth"))
+    packed = list(sample_blocks(blocks, 0.001, chunk_rows=1000, packed=True))
+    plain = list(sample_blocks(blocks, 0.001, chunk_rows=1000))
+    kinds = [isinstance(c, PackedSamples) for c in packed]
+    assert sum(kinds) > 5 and not all(kinds) and kinds[-1]  # the dwell's chunk is made here
+    rng = np.random.default_rng(5)
+    nasty = [nasty_chunk(rng, n, rotary=True) for n in (40_000, 1, 8192)]
+    for name, chunks, rotary in (("packed", packed, ""), ("nasty", nasty, "ac")):
+        want, got = tmp_path / f"{name}-thread.parquet", tmp_path / f"{name}.parquet"
+        rows = write_parquet(want, iter(plain if name == "packed" else nasty), rotary)
+        assert write_parquet_file(got, iter(chunks), rotary, hand_over) == rows
+        assert got.read_bytes() == want.read_bytes(), name
+        assert _writers(PARQUET_WRITER) == []
+    # the row groups are the chunks (a chunk of Samples goes to the process in slices)
+    import pyarrow.parquet as pq
+
+    meta = pq.ParquetFile(tmp_path / "nasty.parquet").metadata
+    assert [meta.row_group(i).num_rows for i in range(meta.num_row_groups)] == [40_000, 1, 8192]
+
+
+def test_the_parquet_writer_process_starts_past_the_first_chunk_and_reports_errors(tmp_path):
+    seen = []
+
+    def watched(count):
+        for chunk in _chunks(count):
+            seen.append(len(_writers(PARQUET_WRITER)))
+            yield chunk
+
+    write_parquet_file(tmp_path / "short.parquet", watched(1))
+    assert seen == [0]
+    seen.clear()
+    write_parquet_file(tmp_path / "long.parquet", watched(4))
+    assert seen == [0, 0, 1, 1]
+    assert _writers(PARQUET_WRITER) == []
+
+    def killing():
+        for i, chunk in enumerate(_chunks(40)):
+            if i == 3:
+                for writer in _writers(PARQUET_WRITER):
+                    writer.kill()
+                    writer.join()
+            yield chunk
+
+    with pytest.raises(RuntimeError, match=r"Parquet writer process ended with exit code -9"):
+        write_parquet_file(tmp_path / "dies.parquet", killing())
+
+    def broken():
+        yield from _chunks(2)
+        bad = next(_chunks(1))
+        bad.line = np.array(["x"] * len(bad.t))  # no integer: the line column cannot be written
+        yield bad
+
+    # the error the writer thread of a short file raises, raised here from the process
+    with pytest.raises(Exception) as on_thread:
+        write_parquet(tmp_path / "thread.parquet", broken())
+    with pytest.raises(type(on_thread.value), match="NumPy type not implemented") as got:
+        write_parquet_file(tmp_path / "broken.parquet", broken())
+    assert str(got.value) == str(on_thread.value)
+    assert _writers(PARQUET_WRITER) == []
+
+
 def _long_program(path: Path, seconds: int = 300) -> Path:
     # one slow move: `seconds` s of motion, more rows than one chunk at 1 ms
     path.write_text(f"G21 G90\nG1 X{seconds} F60\nM2\n")
@@ -134,6 +204,30 @@ def test_jounce_plan_writes_a_long_file_through_the_process_as_it_writes_stdout(
     last = rows[-1].split(b",")
     assert last[1] == b"300" and last[4] == b"0"  # at X300, at rest
     assert _writers() == []
+
+
+def test_jounce_plan_writes_a_long_parquet_file_through_the_process(tmp_path):
+    import pyarrow.parquet as pq
+
+    import gcode
+    from planner import api
+    from planner.trajectory import plan_blocks, sample_blocks
+
+    program = _long_program(tmp_path / "slow.ngc")
+    target = tmp_path / "slow.parquet"
+    made = CliRunner().invoke(jounce, ["plan", str(program), "-q", "-o", str(target)],
+                              catch_exceptions=False)
+    assert made.exit_code == 0, made.output
+    machine = api.machine(None)
+    blocks = plan_blocks(gcode.parse_file(program).segments, machine.limits, machine.profile,
+                         **machine.planning())
+    want = tmp_path / "thread.parquet"
+    rows = write_parquet(want, sample_blocks(blocks, machine.period))
+    assert rows > 262_144  # past the first chunk: the second process wrote the file
+    assert target.read_bytes() == want.read_bytes()
+    table = pq.read_table(target)
+    assert table.column("x").to_numpy()[-1] == 300.0 and table.column("feed").to_numpy()[-1] == 0
+    assert _writers(PARQUET_WRITER) == []
 
 
 def descendants(pid: int) -> list[str]:

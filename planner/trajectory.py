@@ -244,7 +244,7 @@ def sample_blocks(blocks: Iterable[Block], period: float, chunk_rows: int = 262_
 @dataclass
 class PackedSamples:
     """A chunk's rows still to be made: the compiled kernel's ``pack_pieces`` of its
-    pieces (floats, no Python object, about a sixth of the rows' bytes), which ``sample``
+    pieces (floats, no Python object, under a fifth of the rows' bytes), which ``sample``
     makes into the very ``Samples`` ``_sample_pieces`` makes of them. ``jounce plan``
     hands these to its writer process, which makes the rows on the other core.
     ``last_line``: the source line of the chunk's last segment; ``tail``: rows made

@@ -527,10 +527,10 @@ def _append_csv(path: str, rotary: str, tasks, results) -> None:
     def write(items) -> int:
         rows = 0
         with open(path, "ab") as stream:
-            write = _csv_writer(stream, rotary)
+            append = _csv_writer(stream, rotary)
             for chunk in items:
                 if not isinstance(chunk, str):  # _CHUNK_END
-                    write(chunk)
+                    append(chunk)
                     rows += len(chunk)
         return rows
 

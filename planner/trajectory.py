@@ -279,11 +279,6 @@ class PackedSamples:
         return out if self.tail is None else Samples.concat([out, self.tail])
 
 
-def made(chunk: Samples | PackedSamples) -> Samples:
-    """The rows of a chunk of ``sample_blocks``, made where they are still packed."""
-    return chunk.sample() if isinstance(chunk, PackedSamples) else chunk
-
-
 def _rotary_of(block: Block, k: np.ndarray, period: float, hold: np.ndarray) -> np.ndarray:
     """Positions of the rotary axes, (n, 3) degrees, at grid points ``k`` of ``block``
     (the same times as the sampler's); ``hold`` is where they are when it starts."""

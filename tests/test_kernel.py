@@ -1046,7 +1046,7 @@ def test_packed_pieces_sample_to_the_sampler_rows_in_another_process(family):
     assert rows == sum(hi - lo for _, lo, hi in made)
     assert len(packed) % 8 == 0 and len(packed) < 72 * rows
     chunk = pickle.loads(pickle.dumps(T.PackedSamples(packed, rows, period, -1)))
-    got = T.made(chunk)
+    got = chunk.sample()
     want = T._sample_pieces_numpy(made, period)
     for name in ("t", "position", "feed", "accel", "jerk", "snap", "line"):
         assert np.array_equal(getattr(got, name), getattr(want, name)), name
@@ -1084,7 +1084,8 @@ def test_sample_blocks_packed_makes_the_same_rows(tmp_path):
         packed = [c for c in chunks if isinstance(c, T.PackedSamples)]
         # the chunks holding the dwell, and all with rotary axes, are made here
         assert (len(packed) > 3 and len(packed) < len(chunks)) if rotary is None else not packed
-        got, want = T.Samples.concat([T.made(c) for c in chunks]), T.Samples.concat(plain)
+        made = [c.sample() if isinstance(c, T.PackedSamples) else c for c in chunks]
+        got, want = T.Samples.concat(made), T.Samples.concat(plain)
         for name in ("t", "position", "feed", "accel", "jerk", "snap", "line"):
             assert np.array_equal(getattr(got, name), getattr(want, name)), name
         assert (want.rotary is None) == (rotary is None)

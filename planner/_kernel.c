@@ -350,14 +350,24 @@ point_distance(const Piece *arc, const double point[3], double s)
 /* planner.blend._distance_to_piece for one point of an arc: to the point at its angle,
  * and on a helix the smaller of that and the Newton-refined one (np.fmin), the latter
  * asked for only where the former is not within ``tol`` already (the same decision). */
+/* The arc length of the point of ``arc`` at the angle of ``point`` about its axis (clipped
+ * to the piece), and that angle's offset ``delta`` in [-pi, pi) from the piece's middle. */
 static double
-arc_distance(const Piece *arc, const double point[3], double tol)
+arc_projection(const Piece *arc, const double point[3], double *delta_out)
 {
     double w = arc->sweep / arc->L;
     double mid = 0.5 * (arc->s0 + arc->s1);
     double alpha = atan2(point[arc->q] - arc->cq, point[arc->p] - arc->cp);
     double delta = remainder_floor(alpha - (arc->theta0 + w * mid) + M_PI, 2.0 * M_PI) - M_PI;
-    double s = clip(mid + delta / w, arc->s0, arc->s1);
+    *delta_out = delta;
+    return clip(mid + delta / w, arc->s0, arc->s1);
+}
+
+static double
+arc_distance(const Piece *arc, const double point[3], double tol)
+{
+    double delta;
+    double s = arc_projection(arc, point, &delta);
     double near = point_distance(arc, point, s);
     if (arc->rise == 0.0 || near <= tol)
         return near;
@@ -583,24 +593,221 @@ static Py_ssize_t search_rows, check_rows;
 /* Whether the blend taking d of a and b lies within tol of what it replaces, measured at
  * the rows of ``basis`` (basis @ control, numpy's matrix product: fused, in order);
  * ``points`` and ``left`` hold room for the rows. */
+/* Row r of ``basis`` times the blend's control points: numpy's matrix product (fused, in
+ * order). */
+static void
+basis_point(const double *basis, Py_ssize_t r, const double control[8][3], double out[3])
+{
+    for (int c = 0; c < 3; c++) {
+        double sum = 0.0;
+        for (int i = 0; i < 8; i++)
+            sum = fma(basis[8 * r + i], control[i][c], sum);
+        out[c] = sum;
+    }
+}
+
 static int
 blend_fits(const Segment *a, const Segment *b, double d, double tol, const double *basis,
            Py_ssize_t rows, double *points, Py_ssize_t *left)
 {
     double control[8][3];
     blend_controls(a, b, d, control);
-    for (Py_ssize_t r = 0; r < rows; r++) {
-        for (int c = 0; c < 3; c++) {
-            double sum = 0.0;
-            for (int i = 0; i < 8; i++)
-                sum = fma(basis[8 * r + i], control[i][c], sum);
-            points[3 * r + c] = sum;
-        }
-    }
+    for (Py_ssize_t r = 0; r < rows; r++)
+        basis_point(basis, r, control, points + 3 * r);
     Piece pieces[2];
     segment_piece(a, a->L - d, a->L, &pieces[0]);
     segment_piece(b, 0.0, d, &pieces[1]);
     return points_within(points, rows, pieces, 2, tol, left);
+}
+
+/* Whether ``point`` passes points_within's test: within tol of a piece, the lines asked
+ * first, then the arcs, each in order, until one holds it; -1 for a NaN distance (which
+ * fails the whole check there). */
+static int
+point_passes(const double point[3], const Piece *pieces, int count, double tol)
+{
+    for (int pass = 0; pass < 2; pass++) {
+        for (int i = 0; i < count; i++) {
+            if (pieces[i].arc != pass)
+                continue;
+            double near = pass ? arc_distance(&pieces[i], point, tol)
+                               : line_distance(&pieces[i], point);
+            if (isnan(near))
+                return -1;
+            if (near <= tol)
+                return 1;
+        }
+    }
+    return 0;
+}
+
+/* The final check's rows are measured every CHECK_STRIDE rows first (blend_checked). */
+enum { CHECK_STRIDE = 8 };
+
+/* What blend_checked measures of a piece at a measured row: the distance the check's first
+ * step gives (a line's; an arc's to its point at the row's angle, before a helix's
+ * refinement), and for an arc that angle's offset from the piece's middle, the arc length
+ * it gives before clipping, and the row's distance from the axis in the plane. */
+typedef struct {
+    double near, delta, sigma, rho;
+} Measured;
+
+/* A bound of the distance to ``piece`` the check's first step gives at the rows strictly
+ * between two measured ones (h apart in u), from what was measured at both (m0, m1), M and
+ * M2 (bounds of |C'| and |C''| in u); INFINITY where it gives none. A line's distance is
+ * convex, so on the chord between the two points it is at most the larger of theirs, and
+ * the curve leaves its chord by at most h^2/8 M2. An arc's first-step distance is
+ * |(rho - r(alpha), z - z(alpha))| (r, z linear in the angle alpha on a spiral or helix):
+ * the same holds of that vector, whose second derivative is bounded from those of rho and
+ * alpha (|rho''| <= M^2/rho + M2, |alpha''| <= M^2/rho^2 + M2/rho), where no row between is
+ * clipped to the piece's ends or all are clipped to one end (the distance to a point:
+ * convex again), rho stays positive and the angle cannot wrap round. */
+static double
+between_bound(const Piece *piece, const Measured *m0, const Measured *m1, double M, double M2,
+              double h)
+{
+    double bend = 0.125 * h * h, far = fmax(m0->near, m1->near);
+    if (!piece->arc)
+        return far + bend * M2;
+    double low = fmin(m0->rho, m1->rho) - M * h;
+    if (!(low > 0.0))
+        return INFINITY;
+    double w = fabs(piece->sweep / piece->L), turn = M * h / low; /* the angle's reach */
+    if (fabs(m0->delta) + turn >= M_PI || fabs(m1->delta) + turn >= M_PI)
+        return INFINITY;
+    double reach = turn / w, s0 = piece->s0, s1 = piece->s1; /* sigma's */
+    if ((m0->sigma <= s0 - reach && m1->sigma <= s0 - reach) ||
+        (m0->sigma >= s1 + reach && m1->sigma >= s1 + reach))
+        return far + bend * M2; /* the distance to one end point throughout */
+    if (!(m0->sigma >= s0 + reach && m1->sigma >= s0 + reach && m0->sigma <= s1 - reach &&
+          m1->sigma <= s1 - reach))
+        return INFINITY;
+    double k_r = fabs((piece->r1 - piece->r0) / piece->sweep);
+    double k_z = fabs((piece->end_n - piece->start_n) / piece->sweep);
+    double angle2 = M * M / (low * low) + M2 / low, radius2 = M * M / low + M2;
+    return far + bend * ((radius2 + k_r * angle2) + (M2 + k_z * angle2));
+}
+
+/* What blend_checked knows of the blend taking d of a and b before measuring: its control
+ * points, pieces, M and M2, and the margin below tol (``usable`` 0: a degenerate piece or
+ * a NaN, where every row is measured). */
+typedef struct {
+    double control[8][3];
+    Piece pieces[2];
+    double M, M2, margin;
+    int usable;
+} CheckSetup;
+
+static void
+check_setup(const Segment *a, const Segment *b, double d, CheckSetup *c)
+{
+    blend_controls(a, b, d, c->control);
+    segment_piece(a, a->L - d, a->L, &c->pieces[0]);
+    segment_piece(b, 0.0, d, &c->pieces[1]);
+    double legs = 0.0, bends = 0.0, size = 0.0;
+    for (int i = 0; i < 8; i++)
+        for (int k = 0; k < 3; k++)
+            size = fmax(size, fabs(c->control[i][k]));
+    for (int i = 0; i < 7; i++) {
+        double leg[3], bend[3];
+        for (int k = 0; k < 3; k++) {
+            leg[k] = c->control[i + 1][k] - c->control[i][k];
+            bend[k] = i < 6 ? c->control[i + 2][k] - 2.0 * c->control[i + 1][k] +
+                              c->control[i][k] : 0.0;
+        }
+        legs = fmax(legs, norm3(leg));
+        bends = fmax(bends, norm3(bend));
+    }
+    /* |C'| <= 7 max |leg| and |C''| <= 42 max |bend| (the hodographs' hulls) */
+    c->M = 7.0 * legs * (1.0 + 1e-9);
+    c->M2 = 42.0 * bends * (1.0 + 1e-9);
+    c->margin = 1e-9 * (1.0 + size);
+    int usable = isfinite(c->M) && isfinite(c->M2) && isfinite(size);
+    for (int k = 0; k < 2 && usable; k++) {
+        const Piece *piece = &c->pieces[k];
+        if (!piece->arc) {
+            double dd = 0.0;
+            for (int j = 0; j < 3; j++)
+                dd += (piece->b[j] - piece->a[j]) * (piece->b[j] - piece->a[j]);
+            usable = dd > 0.0 && isfinite(dd);
+        }
+        else
+            usable = piece->L > 0.0 && isfinite(piece->L) && piece->sweep != 0.0 &&
+                     isfinite(piece->sweep) && isfinite(piece->r0) && isfinite(piece->r1) &&
+                     isfinite(piece->end_n - piece->start_n);
+    }
+    c->usable = usable;
+}
+
+/* The measured rows (every CHECK_STRIDE of the check basis's ``coarse`` of them) into
+ * ``measured`` (2 per row, a's then b's); 0 where one is NaN (every row is then measured). */
+static int
+measure_rows(const CheckSetup *c, Py_ssize_t coarse, Measured *measured)
+{
+    for (Py_ssize_t i = 0; i < coarse; i++) {
+        double point[3];
+        basis_point(check_basis, i * CHECK_STRIDE, c->control, point);
+        for (int k = 0; k < 2; k++) {
+            const Piece *piece = &c->pieces[k];
+            Measured *m = &measured[2 * i + k];
+            if (piece->arc) {
+                double s = arc_projection(piece, point, &m->delta);
+                m->sigma = 0.5 * (piece->s0 + piece->s1) + m->delta / (piece->sweep / piece->L);
+                m->near = point_distance(piece, point, s);
+                m->rho = hypot(point[piece->p] - piece->cp, point[piece->q] - piece->cq);
+            }
+            else
+                m->near = line_distance(piece, point);
+            if (isnan(m->near) || (piece->arc && !(isfinite(m->sigma) && isfinite(m->rho))))
+                return 0;
+        }
+    }
+    return 1;
+}
+
+/* blend_fits on the check basis, the same decision, without measuring every row where a
+ * bound shows they hold (``between_within``).
+ *
+ * The rows every CHECK_STRIDE are measured with the check's own first step. A measured row
+ * whose smaller distance is within tol passes as points_within passes it; the rows between
+ * two measured ones pass together where some piece's bound keeps them a margin (1e-9 of
+ * the coordinates' size, far above the arithmetic's rounding) within tol. Every other row
+ * is measured as points_within measures it (the helix refinement, the order of the pieces,
+ * a NaN failing the check). A degenerate piece, a NaN or a tolerance at the margin measures
+ * every row. ``points`` and ``left``: room for the rows. */
+static int
+blend_checked(const Segment *a, const Segment *b, double d, double tol, double *points,
+              Py_ssize_t *left)
+{
+    Py_ssize_t rows = check_rows, coarse = (rows - 1) / CHECK_STRIDE + 1;
+    if (rows < 2 || (rows - 1) % CHECK_STRIDE)
+        return blend_fits(a, b, d, tol, check_basis, rows, points, left);
+    CheckSetup c;
+    check_setup(a, b, d, &c);
+    double limit = tol - c.margin, h = (double)CHECK_STRIDE / (double)(rows - 1);
+    Measured *measured = (Measured *)points; /* 2 per measured row: 8 doubles of 3 rows' */
+    if (!c.usable || !(limit > 0.0) || !measure_rows(&c, coarse, measured))
+        return blend_fits(a, b, d, tol, check_basis, rows, points, left);
+    for (Py_ssize_t i = 0; i < coarse; i++) {
+        const Measured *m = &measured[2 * i];
+        if (fmin(m[0].near, m[1].near) > tol) { /* measured as points_within measures it */
+            double point[3];
+            basis_point(check_basis, i * CHECK_STRIDE, c.control, point);
+            if (point_passes(point, c.pieces, 2, tol) != 1)
+                return 0;
+        }
+        if (i + 1 == coarse ||
+            between_bound(&c.pieces[0], &m[0], &m[2], c.M, c.M2, h) <= limit ||
+            between_bound(&c.pieces[1], &m[1], &m[3], c.M, c.M2, h) <= limit)
+            continue;
+        for (Py_ssize_t r = i * CHECK_STRIDE + 1; r < (i + 1) * CHECK_STRIDE; r++) {
+            double point[3];
+            basis_point(check_basis, r, c.control, point);
+            if (point_passes(point, c.pieces, 2, tol) != 1)
+                return 0;
+        }
+    }
+    return 1;
 }
 
 PyDoc_STRVAR(blend_bases_doc,
@@ -741,6 +948,54 @@ blend_control(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
     return PyBytes_FromStringAndSize((const char *)control, sizeof(control));
 }
 
+PyDoc_STRVAR(blend_check_bounds_doc,
+"blend_check_bounds(a, b, d) -> list | None\n\n"
+"What blend_check bounds between the rows it measures first (every 8th of the check\n"
+"basis) for the blend taking d of segments a and b: per interval, the two pieces' bounds\n"
+"of the distance the check's first step gives at the rows between (inf where none\n"
+"holds); None where it measures every row.");
+
+static PyObject *
+blend_check_bounds(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
+{
+    if (nargs != 3) {
+        PyErr_SetString(PyExc_TypeError, "blend_check_bounds(a, b, d)");
+        return NULL;
+    }
+    Segment a, b;
+    double d = PyFloat_AsDouble(args[2]);
+    if ((d == -1.0 && PyErr_Occurred()) || read_segment(args[0], &a) < 0 ||
+        read_segment(args[1], &b) < 0)
+        return NULL;
+    Py_ssize_t rows = check_rows, coarse = (rows - 1) / CHECK_STRIDE + 1;
+    if (rows < 2 || (rows - 1) % CHECK_STRIDE)
+        Py_RETURN_NONE;
+    Measured *measured = PyMem_Malloc(2 * coarse * sizeof(Measured));
+    if (measured == NULL)
+        return PyErr_NoMemory();
+    CheckSetup c;
+    check_setup(&a, &b, d, &c);
+    PyObject *result = NULL;
+    if (!c.usable || !measure_rows(&c, coarse, measured))
+        result = Py_NewRef(Py_None);
+    else {
+        double h = (double)CHECK_STRIDE / (double)(rows - 1);
+        result = PyList_New(coarse - 1);
+        for (Py_ssize_t i = 0; result != NULL && i + 1 < coarse; i++) {
+            const Measured *m = &measured[2 * i];
+            PyObject *pair = Py_BuildValue(
+                "(dd)", between_bound(&c.pieces[0], &m[0], &m[2], c.M, c.M2, h),
+                between_bound(&c.pieces[1], &m[1], &m[3], c.M, c.M2, h));
+            if (pair == NULL)
+                Py_CLEAR(result);
+            else
+                PyList_SET_ITEM(result, i, pair);
+        }
+    }
+    PyMem_Free(measured);
+    return result;
+}
+
 PyDoc_STRVAR(blend_check_doc,
 "blend_check(a, b, tol, d) -> bool\n\n"
 "planner.blend._candidate's final check: whether the blend taking d of segments a and b\n"
@@ -755,7 +1010,7 @@ blend_check(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
     if (read_blend_args(args, nargs, "blend_check(a, b, tol, d)", &a, &b, &tol, &d, &points,
                         &left, check_rows) < 0)
         return NULL;
-    int fits = blend_fits(&a, &b, d, tol, check_basis, check_rows, points, left);
+    int fits = blend_checked(&a, &b, d, tol, points, left);
     PyMem_Free(points);
     PyMem_Free(left);
     return PyBool_FromLong(fits);
@@ -4875,6 +5130,8 @@ static PyMethodDef methods[] = {
     {"blend_distance", (PyCFunction)(void (*)(void))blend_distance, METH_FASTCALL,
      blend_distance_doc},
     {"blend_check", (PyCFunction)(void (*)(void))blend_check, METH_FASTCALL, blend_check_doc},
+    {"blend_check_bounds", (PyCFunction)(void (*)(void))blend_check_bounds, METH_FASTCALL,
+     blend_check_bounds_doc},
     {"blend_control", (PyCFunction)(void (*)(void))blend_control, METH_FASTCALL,
      blend_control_doc},
     {NULL, NULL, 0, NULL},

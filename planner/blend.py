@@ -1473,4 +1473,4 @@ def blend_corners(segments: Iterable[Line | Arc | Dwell], limits: Limits, period
 
 # The lookahead blends through this module, which asks it for trial runs: imported last,
 # and read as ``_lookahead.name`` when called (an import inside a hot function cost 1 us).
-from . import lookahead as _lookahead  # noqa: E402
+from . import lookahead as _lookahead

@@ -1225,6 +1225,62 @@ def test_blend_check_measures_the_very_points_and_pieces_of_the_python_check():
 
 
 @needs_kernel
+@pytest.mark.parametrize("seed", range(2))
+def test_blend_check_decides_as_every_point_does_between_the_rows_it_measures_first(seed):
+    # blend_check measures every 8th row first and bounds the rows between; a deviation
+    # that peaks between two such rows, with the tolerance below the peak but above both,
+    # is still refused, and the same just above the peak taken
+    rng = np.random.default_rng(300 + seed)
+    between = 0
+    for trial in range(300):
+        a, b, d, _ = _corner(rng, trial)
+        pieces = ((a, a.length - d, a.length), (b, 0.0, d))
+        points = B._CHECK_BASIS @ B._arc_controls(a, b, d)
+        near = np.min([B._distance_to_piece(points, *p) for p in pieces], axis=0)
+        peak, measured = float(near.max()), float(near[::8].max())
+        pair = (K.segment(a), K.segment(b))
+        kernel_pieces = [K.piece(*p) for p in pieces]
+        for tol in (0.5 * (peak + measured), peak * (1.0 + 1e-7), peak * (1.0 - 1e-7),
+                    peak * 1.01, peak * 0.99, measured * 0.999):
+            if tol <= 0.0:
+                continue
+            want = K.kernel.within(points, kernel_pieces, tol)
+            assert K.kernel.blend_check(*pair, tol, d) == want, (trial, tol, peak, measured)
+        if peak > measured * (1.0 + 1e-6) and not K.kernel.within(
+                points, kernel_pieces, 0.5 * (peak + measured)):
+            between += 1
+    assert between > 80  # peaks between the measured rows, refused there
+
+
+@needs_kernel
+@pytest.mark.parametrize("seed", range(2))
+def test_blend_checks_bounds_hold_at_the_rows_between_those_it_measures(seed):
+    # every bound blend_check uses between two measured rows holds at the 7 rows between
+    # (lines and circles: the distance the check measures; helices: the refined one, no
+    # larger), and most intervals have one, so that few rows are measured
+    rng = np.random.default_rng(400 + seed)
+    bounded = total = 0
+    kinds = set()
+    for trial in range(200):
+        a, b, d, _ = _corner(rng, trial)
+        pieces = ((a, a.length - d, a.length), (b, 0.0, d))
+        points = B._CHECK_BASIS @ B._arc_controls(a, b, d)
+        bounds = K.kernel.blend_check_bounds(K.segment(a), K.segment(b), d)
+        assert bounds is not None and len(bounds) == 128
+        for k, piece in enumerate(pieces):
+            near = B._distance_to_piece(points, *piece)
+            for i, pair in enumerate(bounds):
+                inner = near[8 * i + 1:8 * i + 8]
+                assert inner.max() <= pair[k] + 1e-12, (trial, k, i, inner.max(), pair[k])
+                if math.isfinite(pair[k]):
+                    kinds.add((type(piece[0]).__name__, bool(getattr(piece[0], "rise", 0.0))))
+        bounded += sum(min(pair) < math.inf for pair in bounds)
+        total += len(bounds)
+    assert bounded > 0.9 * total
+    assert kinds == {("Line", False), ("Arc", False), ("Arc", True)}
+
+
+@needs_kernel
 def test_snap_fits_are_the_numpy_snap_splits_fractions_bit_for_bit(monkeypatch):
     from planner import nurbs as N
 

@@ -641,8 +641,9 @@ point_passes(const double point[3], const Piece *pieces, int count, double tol)
     return 0;
 }
 
-/* The final check's rows are measured every CHECK_STRIDE rows first (blend_checked). */
-enum { CHECK_STRIDE = 8 };
+/* The final check's rows are measured every CHECK_STRIDE rows first, the search's every
+ * SEARCH_STRIDE (blend_checked). */
+enum { CHECK_STRIDE = 8, SEARCH_STRIDE = 4 };
 
 /* What blend_checked measures of a piece at a measured row: the distance the check's first
  * step gives (a line's; an arc's to its point at the row's angle, before a helix's
@@ -739,14 +740,15 @@ check_setup(const Segment *a, const Segment *b, double d, CheckSetup *c)
     c->usable = usable;
 }
 
-/* The measured rows (every CHECK_STRIDE of the check basis's ``coarse`` of them) into
- * ``measured`` (2 per row, a's then b's); 0 where one is NaN (every row is then measured). */
+/* The measured rows (every ``stride`` of ``basis``, ``coarse`` of them) into ``measured``
+ * (2 per row, a's then b's); 0 where one is NaN (every row is then measured). */
 static int
-measure_rows(const CheckSetup *c, Py_ssize_t coarse, Measured *measured)
+measure_rows(const CheckSetup *c, const double *basis, int stride, Py_ssize_t coarse,
+             Measured *measured)
 {
     for (Py_ssize_t i = 0; i < coarse; i++) {
         double point[3];
-        basis_point(check_basis, i * CHECK_STRIDE, c->control, point);
+        basis_point(basis, i * stride, c->control, point);
         for (int k = 0; k < 2; k++) {
             const Piece *piece = &c->pieces[k];
             Measured *m = &measured[2 * i + k];
@@ -765,10 +767,10 @@ measure_rows(const CheckSetup *c, Py_ssize_t coarse, Measured *measured)
     return 1;
 }
 
-/* blend_fits on the check basis, the same decision, without measuring every row where a
- * bound shows they hold (``between_within``).
+/* blend_fits on ``basis`` (``rows`` of it), the same decision, without measuring every row
+ * where a bound shows they hold (``between_bound``).
  *
- * The rows every CHECK_STRIDE are measured with the check's own first step. A measured row
+ * The rows every ``stride`` are measured with the check's own first step. A measured row
  * whose smaller distance is within tol passes as points_within passes it; the rows between
  * two measured ones pass together where some piece's bound keeps them a margin (1e-9 of
  * the coordinates' size, far above the arithmetic's rounding) within tol. Every other row
@@ -776,23 +778,24 @@ measure_rows(const CheckSetup *c, Py_ssize_t coarse, Measured *measured)
  * a NaN failing the check). A degenerate piece, a NaN or a tolerance at the margin measures
  * every row. ``points`` and ``left``: room for the rows. */
 static int
-blend_checked(const Segment *a, const Segment *b, double d, double tol, double *points,
-              Py_ssize_t *left)
+blend_checked(const Segment *a, const Segment *b, double d, double tol, const double *basis,
+              Py_ssize_t rows, int stride, double *points, Py_ssize_t *left)
 {
-    Py_ssize_t rows = check_rows, coarse = (rows - 1) / CHECK_STRIDE + 1;
-    if (rows < 2 || (rows - 1) % CHECK_STRIDE)
-        return blend_fits(a, b, d, tol, check_basis, rows, points, left);
+    Py_ssize_t coarse = (rows - 1) / stride + 1;
+    /* ``points`` holds the measured rows: 2 Measured (8 doubles) a row, in 3 doubles a row */
+    if (rows < 2 || (rows - 1) % stride || 8 * coarse > 3 * rows)
+        return blend_fits(a, b, d, tol, basis, rows, points, left);
     CheckSetup c;
     check_setup(a, b, d, &c);
-    double limit = tol - c.margin, h = (double)CHECK_STRIDE / (double)(rows - 1);
-    Measured *measured = (Measured *)points; /* 2 per measured row: 8 doubles of 3 rows' */
-    if (!c.usable || !(limit > 0.0) || !measure_rows(&c, coarse, measured))
-        return blend_fits(a, b, d, tol, check_basis, rows, points, left);
+    double limit = tol - c.margin, h = (double)stride / (double)(rows - 1);
+    Measured *measured = (Measured *)points;
+    if (!c.usable || !(limit > 0.0) || !measure_rows(&c, basis, stride, coarse, measured))
+        return blend_fits(a, b, d, tol, basis, rows, points, left);
     for (Py_ssize_t i = 0; i < coarse; i++) {
         const Measured *m = &measured[2 * i];
         if (fmin(m[0].near, m[1].near) > tol) { /* measured as points_within measures it */
             double point[3];
-            basis_point(check_basis, i * CHECK_STRIDE, c.control, point);
+            basis_point(basis, i * stride, c.control, point);
             if (point_passes(point, c.pieces, 2, tol) != 1)
                 return 0;
         }
@@ -800,9 +803,9 @@ blend_checked(const Segment *a, const Segment *b, double d, double tol, double *
             between_bound(&c.pieces[0], &m[0], &m[2], c.M, c.M2, h) <= limit ||
             between_bound(&c.pieces[1], &m[1], &m[3], c.M, c.M2, h) <= limit)
             continue;
-        for (Py_ssize_t r = i * CHECK_STRIDE + 1; r < (i + 1) * CHECK_STRIDE; r++) {
+        for (Py_ssize_t r = i * stride + 1; r < (i + 1) * stride; r++) {
             double point[3];
-            basis_point(check_basis, r, c.control, point);
+            basis_point(basis, r, c.control, point);
             if (point_passes(point, c.pieces, 2, tol) != 1)
                 return 0;
         }
@@ -897,7 +900,8 @@ blend_distance(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
     if (read_blend_args(args, nargs, "blend_distance(a, b, tol, d_max)", &a, &b, &tol, &d_max,
                         &points, &left, search_rows) < 0)
         return NULL;
-#define FITS(x) blend_fits(&a, &b, (x), tol, search_basis, search_rows, points, left)
+#define FITS(x) \
+    blend_checked(&a, &b, (x), tol, search_basis, search_rows, SEARCH_STRIDE, points, left)
     double found = d_max;
     if (!FITS(d_max)) {
         double hi = d_max, lo = 0.0, d = d_max;
@@ -976,7 +980,7 @@ blend_check_bounds(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
     CheckSetup c;
     check_setup(&a, &b, d, &c);
     PyObject *result = NULL;
-    if (!c.usable || !measure_rows(&c, coarse, measured))
+    if (!c.usable || !measure_rows(&c, check_basis, CHECK_STRIDE, coarse, measured))
         result = Py_NewRef(Py_None);
     else {
         double h = (double)CHECK_STRIDE / (double)(rows - 1);
@@ -1010,7 +1014,7 @@ blend_check(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
     if (read_blend_args(args, nargs, "blend_check(a, b, tol, d)", &a, &b, &tol, &d, &points,
                         &left, check_rows) < 0)
         return NULL;
-    int fits = blend_checked(&a, &b, d, tol, points, left);
+    int fits = blend_checked(&a, &b, d, tol, check_basis, check_rows, CHECK_STRIDE, points, left);
     PyMem_Free(points);
     PyMem_Free(left);
     return PyBool_FromLong(fits);

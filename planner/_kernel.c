@@ -935,17 +935,29 @@ PyDoc_STRVAR(blend_control_doc,
 "planner.blend._arc_controls: the control points (8, 3) float64 of the blend taking d of\n"
 "segments a and b, the same floats.");
 
+/* The arguments (a, b, d) of blend_control and blend_check_bounds (``usage`` where there
+ * are not three). */
+static int
+read_blend_pair(PyObject *const *args, Py_ssize_t nargs, const char *usage, Segment *a,
+                Segment *b, double *d)
+{
+    if (nargs != 3) {
+        PyErr_SetString(PyExc_TypeError, usage);
+        return -1;
+    }
+    *d = PyFloat_AsDouble(args[2]);
+    if ((*d == -1.0 && PyErr_Occurred()) || read_segment(args[0], a) < 0 ||
+        read_segment(args[1], b) < 0)
+        return -1;
+    return 0;
+}
+
 static PyObject *
 blend_control(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
 {
-    if (nargs != 3) {
-        PyErr_SetString(PyExc_TypeError, "blend_control(a, b, d)");
-        return NULL;
-    }
     Segment a, b;
-    double d = PyFloat_AsDouble(args[2]);
-    if ((d == -1.0 && PyErr_Occurred()) || read_segment(args[0], &a) < 0 ||
-        read_segment(args[1], &b) < 0)
+    double d;
+    if (read_blend_pair(args, nargs, "blend_control(a, b, d)", &a, &b, &d) < 0)
         return NULL;
     double control[8][3];
     blend_controls(&a, &b, d, control);
@@ -962,14 +974,9 @@ PyDoc_STRVAR(blend_check_bounds_doc,
 static PyObject *
 blend_check_bounds(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
 {
-    if (nargs != 3) {
-        PyErr_SetString(PyExc_TypeError, "blend_check_bounds(a, b, d)");
-        return NULL;
-    }
     Segment a, b;
-    double d = PyFloat_AsDouble(args[2]);
-    if ((d == -1.0 && PyErr_Occurred()) || read_segment(args[0], &a) < 0 ||
-        read_segment(args[1], &b) < 0)
+    double d;
+    if (read_blend_pair(args, nargs, "blend_check_bounds(a, b, d)", &a, &b, &d) < 0)
         return NULL;
     Py_ssize_t rows = check_rows, coarse = (rows - 1) / CHECK_STRIDE + 1;
     if (rows < 2 || (rows - 1) % CHECK_STRIDE)

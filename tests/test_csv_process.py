@@ -57,49 +57,68 @@ def test_the_file_has_the_same_bytes_whoever_formats_it(tmp_path, hand_over):
     assert _writers() == []
 
 
-def test_the_writer_process_starts_only_past_the_first_chunk(tmp_path):
+def _parquet_bytes(path: Path, chunks) -> bytes:
+    write_parquet(path, chunks)
+    return path.read_bytes()
+
+
+# each file writer function, its writer process's name, and the bytes of the writer thread
+WRITERS = [(write_csv_file, WRITER, lambda path, chunks: _thread_bytes(chunks)),
+           (write_parquet_file, PARQUET_WRITER, _parquet_bytes)]
+
+
+@pytest.mark.parametrize("write, name, thread_bytes", WRITERS)
+def test_the_writer_process_starts_only_past_the_first_chunk(tmp_path, write, name,
+                                                             thread_bytes):
     seen = []
 
     def watched(count):
         for chunk in _chunks(count):
-            seen.append(len(_writers()))
+            seen.append(len(_writers(name)))
             yield chunk
 
-    write_csv_file(tmp_path / "short.csv", watched(1))
+    write(tmp_path / "short.out", watched(1))
     assert seen == [0]
     seen.clear()
-    write_csv_file(tmp_path / "long.csv", watched(4))
-    # chunk 0 on the thread, chunk 1 read before the process starts, then it runs
+    write(tmp_path / "long.out", watched(4))
+    # chunk 0 read first, chunk 1 read before the process starts, then it runs
     assert seen == [0, 0, 1, 1]
-    assert _writers() == []
-    assert (tmp_path / "long.csv").read_bytes() == _thread_bytes(_chunks(4))
+    assert _writers(name) == []
+    assert (tmp_path / "long.out").read_bytes() == thread_bytes(tmp_path / "t.out", _chunks(4))
+
+
+def _broken(more: int = 0):
+    """Two chunks, one whose line column cannot be written (no integers), ``more`` after."""
+    yield from _chunks(2)
+    bad = next(_chunks(1))
+    bad.line = np.array(["x"] * len(bad.t))
+    yield bad
+    yield from _chunks(more)
 
 
 def test_an_error_of_the_writer_process_is_raised_in_the_main_process(tmp_path):
     def broken():
-        yield from _chunks(2)
-        bad = next(_chunks(1))
-        bad.line = np.array(["x"] * len(bad.t))  # no integer: the line column cannot be written
-        yield bad
-        yield from _chunks(50)
+        yield from _broken(50)
 
     with pytest.raises(ValueError, match="invalid literal"):
         write_csv_file(tmp_path / "out.csv", broken(), hand_over=1)
     assert _writers() == []
 
 
-def test_a_writer_process_that_dies_is_reported(tmp_path):
+@pytest.mark.parametrize("write, name, thread_bytes", WRITERS)
+def test_a_writer_process_that_dies_is_reported(tmp_path, write, name, thread_bytes):
     def killing():
         for i, chunk in enumerate(_chunks(40)):
             if i == 3:
-                for writer in _writers():
+                for writer in _writers(name):
                     writer.kill()
                     writer.join()
             yield chunk
 
-    with pytest.raises(RuntimeError, match=r"CSV writer process ended with exit code -9"):
-        write_csv_file(tmp_path / "out.csv", killing(), hand_over=1)
-    assert _writers() == []
+    what = "CSV" if write is write_csv_file else "Parquet"
+    with pytest.raises(RuntimeError, match=f"{what} writer process ended with exit code -9"):
+        write(tmp_path / "out.file", killing(), hand_over=1)
+    assert _writers(name) == []
 
 
 def test_an_interrupt_while_making_chunks_stops_the_writer_process(tmp_path):
@@ -141,38 +160,8 @@ def test_a_parquet_file_has_the_same_bytes_whoever_writes_it(tmp_path, hand_over
     assert [meta.row_group(i).num_rows for i in range(meta.num_row_groups)] == [40_000, 1, 8192]
 
 
-def test_the_parquet_writer_process_starts_past_the_first_chunk_and_reports_errors(tmp_path):
-    seen = []
-
-    def watched(count):
-        for chunk in _chunks(count):
-            seen.append(len(_writers(PARQUET_WRITER)))
-            yield chunk
-
-    write_parquet_file(tmp_path / "short.parquet", watched(1))
-    assert seen == [0]
-    seen.clear()
-    write_parquet_file(tmp_path / "long.parquet", watched(4))
-    assert seen == [0, 0, 1, 1]
-    assert _writers(PARQUET_WRITER) == []
-
-    def killing():
-        for i, chunk in enumerate(_chunks(40)):
-            if i == 3:
-                for writer in _writers(PARQUET_WRITER):
-                    writer.kill()
-                    writer.join()
-            yield chunk
-
-    with pytest.raises(RuntimeError, match=r"Parquet writer process ended with exit code -9"):
-        write_parquet_file(tmp_path / "dies.parquet", killing())
-
-    def broken():
-        yield from _chunks(2)
-        bad = next(_chunks(1))
-        bad.line = np.array(["x"] * len(bad.t))  # no integer: the line column cannot be written
-        yield bad
-
+def test_the_parquet_writer_process_reports_the_writers_error(tmp_path):
+    broken = _broken
     # the error the writer thread of a short file raises, raised here from the process
     with pytest.raises(Exception) as on_thread:
         write_parquet(tmp_path / "thread.parquet", broken())

@@ -43,7 +43,7 @@
  *                                 and blends: their profiles and positions, row by row
  *   pack_pieces, sample_packed    sample_pieces in two steps: what it reads of the blocks,
  *                                 packed into bytes, and the rows made from them (in
- *                                 another process: the CSV writer's)
+ *                                 another process: the file's writer)
  *   integrate(order, v0, ...)     planner.profile.build_profile's integration and check
  *                                 (bit for bit)
  *   snap_fits(shape, v, ...)      planner.nurbs._snap_split's fractions of the caps per snap
@@ -347,9 +347,6 @@ point_distance(const Piece *arc, const double point[3], double s)
     return norm3(off);
 }
 
-/* planner.blend._distance_to_piece for one point of an arc: to the point at its angle,
- * and on a helix the smaller of that and the Newton-refined one (np.fmin), the latter
- * asked for only where the former is not within ``tol`` already (the same decision). */
 /* The arc length of the point of ``arc`` at the angle of ``point`` about its axis (clipped
  * to the piece), and that angle's offset ``delta`` in [-pi, pi) from the piece's middle. */
 static double
@@ -363,6 +360,9 @@ arc_projection(const Piece *arc, const double point[3], double *delta_out)
     return clip(mid + delta / w, arc->s0, arc->s1);
 }
 
+/* planner.blend._distance_to_piece for one point of an arc: to the point at its angle,
+ * and on a helix the smaller of that and the Newton-refined one (np.fmin), the latter
+ * asked for only where the former is not within ``tol`` already (the same decision). */
 static double
 arc_distance(const Piece *arc, const double point[3], double tol)
 {
@@ -590,9 +590,6 @@ segment_piece(const Segment *g, double s0, double s1, Piece *piece)
 static double *search_basis, *check_basis;
 static Py_ssize_t search_rows, check_rows;
 
-/* Whether the blend taking d of a and b lies within tol of what it replaces, measured at
- * the rows of ``basis`` (basis @ control, numpy's matrix product: fused, in order);
- * ``points`` and ``left`` hold room for the rows. */
 /* Row r of ``basis`` times the blend's control points: numpy's matrix product (fused, in
  * order). */
 static void
@@ -606,6 +603,8 @@ basis_point(const double *basis, Py_ssize_t r, const double control[8][3], doubl
     }
 }
 
+/* Whether the blend taking d of a and b lies within tol of what it replaces, measured at
+ * the rows of ``basis`` (basis @ control); ``points`` and ``left`` hold room for the rows. */
 static int
 blend_fits(const Segment *a, const Segment *b, double d, double tol, const double *basis,
            Py_ssize_t rows, double *points, Py_ssize_t *left)

@@ -236,12 +236,16 @@ def assert_ended(pids: list[str], at_least: int) -> None:
     assert len(pids) >= at_least and not any(Path(f"/proc/{c}").exists() for c in pids)
 
 
+# a Parquet file of one slow move grows by about 50 kB a chunk: a longer move, a smaller size
+@pytest.mark.parametrize("suffix, grown, seconds", [("csv", 40_000_000, 3000),
+                                                    ("parquet", 1_000_000, 30_000)])
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
-def test_a_signal_while_the_process_writes_leaves_no_file_and_no_process(tmp_path, sig):
+def test_a_signal_while_the_process_writes_leaves_no_file_and_no_process(tmp_path, sig, suffix,
+                                                                         grown, seconds):
     if not EXE.exists():
         pytest.skip("console script not installed next to the interpreter")
-    program = _long_program(tmp_path / "slow.ngc", seconds=3000)
-    target = tmp_path / "slow.csv"
+    program = _long_program(tmp_path / "slow.ngc", seconds=seconds)
+    target = tmp_path / f"slow.{suffix}"
     proc = subprocess.Popen([str(EXE), "plan", str(program), "-q", "-o", str(target)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             preexec_fn=default_sigint)
@@ -250,7 +254,7 @@ def test_a_signal_while_the_process_writes_leaves_no_file_and_no_process(tmp_pat
     # wait until the writer process has appended to the temporary file
     while time.monotonic() < deadline and proc.poll() is None:
         parts = [p for p in tmp_path.iterdir() if p.name.endswith(".part")]
-        if parts and parts[0].stat().st_size > 40_000_000:
+        if parts and parts[0].stat().st_size > grown:
             break
         time.sleep(0.05)
     # the forkserver and the writer it forked end with the command

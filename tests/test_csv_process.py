@@ -121,15 +121,17 @@ def test_a_writer_process_that_dies_is_reported(tmp_path, write, name, thread_by
     assert _writers(name) == []
 
 
-def test_an_interrupt_while_making_chunks_stops_the_writer_process(tmp_path):
+@pytest.mark.parametrize("write, name, thread_bytes", WRITERS)
+def test_an_interrupt_while_making_chunks_stops_the_writer_process(tmp_path, write, name,
+                                                                   thread_bytes):
     def interrupted():
         yield from _chunks(4)
-        assert len(_writers()) == 1
+        assert len(_writers(name)) == 1
         raise KeyboardInterrupt
 
     with pytest.raises(KeyboardInterrupt):
-        write_csv_file(tmp_path / "out.csv", interrupted(), hand_over=1)
-    assert _writers() == []
+        write(tmp_path / "out.file", interrupted(), hand_over=1)
+    assert _writers(name) == []
 
 
 @pytest.mark.parametrize("hand_over", [None, 0, 1, 3])

@@ -95,7 +95,7 @@ def run_job(job: Job, progress: Callable[[int, int], None] | None = None) -> Out
     """
     import gcode
     from planner.samples import Samples
-    from planner.trajectory import PackedSamples, Summary, plan_blocks, sample_blocks
+    from planner.trajectory import Summary, plan_blocks, sample_blocks
 
     outcome = Outcome(str(job.program))
     machine = job.machine
@@ -137,8 +137,7 @@ def run_job(job: Job, progress: Callable[[int, int], None] | None = None) -> Out
                 if keep is not None:
                     keep.append(chunk)
                 if progress is not None:
-                    progress(chunk.last_line if isinstance(chunk, PackedSamples)
-                             else int(chunk.line[-1]), total_lines)
+                    progress(chunk.last_line, total_lines)
                 yield chunk
 
         try:

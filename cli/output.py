@@ -631,11 +631,13 @@ def write_parquet_file(path: str | Path, chunks: Iterable[Samples], rotary: str 
     text over), the first chunks included: the file has one writer. The same bytes either
     way. ``chunks`` may hold ``planner.trajectory.PackedSamples``: that process makes
     their rows."""
+    if hand_over is None:
+        return write_parquet(path, chunks, rotary)
     chunks = iter(chunks)
-    first = list(itertools.islice(chunks, hand_over)) if hand_over is not None else []
-    following = next(chunks, None) if hand_over is not None else None
+    first = list(itertools.islice(chunks, hand_over))
+    following = next(chunks, None)
     if following is None:
-        return write_parquet(path, itertools.chain(first, chunks), rotary)
+        return write_parquet(path, first, rotary)
     return _process_writer(_write_parquet_rows, "Parquet", path,
                            itertools.chain(first, [following], chunks), rotary)
 

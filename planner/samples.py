@@ -47,6 +47,11 @@ class Samples:
     def __len__(self) -> int:
         return len(self.t)
 
+    @property
+    def last_line(self) -> int:
+        """The source line of the last row (as ``PackedSamples.last_line`` says it)."""
+        return int(self.line[-1])
+
     def rows(self, lo: int, hi: int) -> "Samples":
         """Rows ``lo`` to ``hi`` (views of this record's arrays)."""
         cut = slice(lo, hi)

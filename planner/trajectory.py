@@ -235,7 +235,7 @@ def sample_blocks(blocks: Iterable[Block], period: float, chunk_rows: int = 262_
         return
     last = chunk()
     if isinstance(last, PackedSamples):  # the end row after its rows, in the same chunk
-        last.tail, last.last_line = end, int(end.line[-1])
+        last.tail, last.last_line = end, end.last_line
         yield last
     else:
         yield Samples.concat([last, end])

@@ -201,6 +201,8 @@ _ZERO = (0.0, 0.0, 0.0)
 #: No machine axis is a thousand kilometres long; beyond this a coordinate is an error.
 MAX_COORDINATE = 1e9  # mm
 _REACH2 = MAX_COORDINATE * MAX_COORDINATE
+# numpy 2's row-wise dot (``run_cam`` measures its lines with it); None before numpy 2
+_vecdot = getattr(np, "vecdot", None)
 
 
 class SemanticError(Exception):
@@ -606,9 +608,17 @@ class Interpreter:
         feeds = feed[moved].tolist()
         for r in np.flatnonzero(rapid).tolist():
             feeds[r] = None
-        self.segments.extend(map(Line, starts, rows, feeds, (moved + line0).tolist(),
-                                 rapid.tolist(), repeat(self.exact_stop),
-                                 repeat(self.blend_tol)))
+        lines = list(map(Line, starts, rows, feeds, (moved + line0).tolist(),
+                         rapid.tolist(), repeat(self.exact_stop), repeat(self.blend_tol)))
+        if _vecdot is not None:
+            # the lengths at once, the very floats of ``Line.length`` (its ``d.dot(d)``
+            # is numpy's dot, which ``vecdot`` runs row by row)
+            d = np.empty_like(ends)
+            np.subtract(ends[:1], self.position, out=d[:1])
+            np.subtract(ends[1:], ends[:-1], out=d[1:])
+            for seg, length in zip(lines, np.sqrt(_vecdot(d, d)).tolist()):
+                seg._length = length
+        self.segments.extend(lines)
         self.position = rows[-1]
         self.xyz = tuple(ends[-1].tolist())
         return ran

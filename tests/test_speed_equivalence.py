@@ -977,6 +977,36 @@ def test_a_bulk_run_shares_end_points_and_matches_the_line_by_line_segments():
         assert not b.end.flags.writeable
 
 
+def test_the_lengths_a_bulk_run_measures_are_line_lengths_bit_for_bit():
+    """``run_cam`` measures its lines at once (numpy's ``vecdot``): each is the float that
+    ``Line.length`` computes for the line alone, on every corpus line read in bulk."""
+    import math
+
+    from gcode import interpreter
+
+    if interpreter._vecdot is None:
+        pytest.skip("numpy before 2.0 has no vecdot: lengths are measured line by line")
+    rng = np.random.default_rng(5)
+    steps = rng.normal(size=(3000, 3)) * rng.uniform(1e-4, 30.0, size=(3000, 1))
+    points = np.round(np.cumsum(steps, axis=0), 4)
+    text = "G21 G90 G1 F600\n" + "".join(f"X{x:.4f} Y{y:.4f} Z{z:.4f}\n" for x, y, z in points)
+    programs = [gcode.parse_text(text).segments]
+    for path in _corpus_files():
+        if path.suffix.lower() in (".ngc", ".nc") and 200_000 < path.stat().st_size < 20_000_000:
+            try:
+                programs.append(gcode.parse_file(path).segments)
+            except gcode.GCodeError:  # the corpus's programs that must fail
+                pass
+    measured = 0
+    for segments in programs:
+        for seg in segments:
+            if seg.kind == "line" and seg._length is not None:
+                d = seg.end - seg.start
+                assert seg._length == math.sqrt(float(d.dot(d))), (seg.line, seg._length)
+                measured += 1
+    assert measured >= 2900
+
+
 def test_the_shapes_kept_stay_bounded_and_keep_the_cam_shapes(monkeypatch):
     from gcode import bulk
     from gcode import parser as P

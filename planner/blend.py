@@ -802,15 +802,19 @@ def _trim(seg: Line | Arc, start_cut: float, end_cut: float) -> Line | Arc | Non
         return None
     extrude = _trimmed_extrude(seg, start_cut, end_cut)
     if isinstance(seg, Line) and seg.rotary is None:
-        # Line.point's operations, per coordinate
-        a, b = seg.start.tolist(), seg.end.tolist()
-        u0, u1 = start_cut / L, (L - end_cut) / L
-        start = seg.start if start_cut <= 0.0 else \
-            np.array([x * (1.0 - u0) + y * u0 for x, y in zip(a, b)])
-        end = seg.end if end_cut <= 0.0 else \
-            np.array([x * (1.0 - u1) + y * u1 for x, y in zip(a, b)])
-        return Line(start, end, seg.feed, seg.line, rapid=seg.rapid,
-                    exact_stop=seg.exact_stop, blend_tol=seg.blend_tol, extrude=extrude)
+        # Line.point's operations, per coordinate: a * (1 - u) + b * u
+        start, end = seg.start, seg.end
+        (ax, ay, az), (bx, by, bz) = start.tolist(), end.tolist()
+        if start_cut > 0.0:
+            u = start_cut / L
+            v = 1.0 - u
+            start = np.array((ax * v + bx * u, ay * v + by * u, az * v + bz * u))
+        if end_cut > 0.0:
+            u = (L - end_cut) / L
+            v = 1.0 - u
+            end = np.array((ax * v + bx * u, ay * v + by * u, az * v + bz * u))
+        return Line(start, end, seg.feed, seg.line, seg.rapid, seg.exact_stop, seg.blend_tol,
+                    None, extrude)
     if seg.__class__.point is Arc.point:  # the points wanted alone, in scalars
         start = seg.start if start_cut <= 0.0 else seg.point_at(start_cut)
         end = seg.end if end_cut <= 0.0 else seg.point_at(L - end_cut)

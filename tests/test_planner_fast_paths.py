@@ -481,6 +481,8 @@ def test_a_lines_trial_piece_takes_end_tangents_direction():
         direction = [x.hex() for x in end_tangent(line, True).tolist()]
         assert [x.hex() for x in piece[8:11]] == direction == \
             [x.hex() for x in piece[11:14]], trial
+        # the formula on numpy arrays, as end_tangent computed it before its scalars
+        assert [x.hex() for x in ((end - start) / line.length).tolist()] == direction, trial
         assert piece[0] == line.length and piece[6:8] == (0.0, 1.0)
 
 

@@ -29,6 +29,7 @@ import click
 
 from .errors import (EXIT_INTERRUPTED, EXIT_IO, EXIT_OK, EXIT_PROGRAM, EXIT_USAGE,  # noqa: F401
                      Failure)
+from .process import collect_rarely
 from .render import render_diagnostic, render_error
 
 
@@ -131,4 +132,5 @@ _register()
 
 def main() -> None:
     signal.signal(signal.SIGTERM, _terminate)
+    collect_rarely()
     jounce(prog_name="jounce")

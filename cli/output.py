@@ -45,6 +45,8 @@ import numpy as np
 from planner.kernel import wanted as kernel_wanted
 from planner.samples import Samples
 
+from .process import collect_rarely
+
 if not kernel_wanted():
     _csvtext = None
 else:
@@ -513,12 +515,14 @@ def as_helper_process() -> None:
     reader): Ctrl-C reaches the whole process group, and the main process decides and
     stops the helper with SIGTERM, which ends it at once. The forkserver it comes from may
     have been started while the main process held SIGTERM back (``cli.batch``), and the
-    mask is inherited: it is lifted here."""
+    mask is inherited: it is lifted here. Its garbage is collected rarely, as the main
+    process's (``cli.process``)."""
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGTERM})
+    collect_rarely()
 
 
 def _append_csv(path: str, rotary: str, tasks, results) -> None:

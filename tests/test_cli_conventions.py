@@ -126,3 +126,29 @@ def test_the_python_api_summary_matches_jounce_info_json():
     assert from_cli == json.loads(json.dumps(from_api))
     assert math.isclose(from_api["path_length"]["total"],
                         sum(r["length"] for r in api.segment_records(program.segments)))
+
+
+def test_jounce_collects_its_garbage_rarely_in_every_process(tmp_path):
+    # the main process (``cli.main.main``) and the helpers (``as_helper_process``: the
+    # reader and the writers) set cli.process's thresholds and freeze what they have made
+    import subprocess
+    import sys
+
+    from cli import process
+
+    want = f"({process.YOUNG}, {process.MIDDLE}, {process.OLD}) True"
+    code = ("import atexit, gc\n"
+            "atexit.register(lambda: print(gc.get_threshold(), gc.get_freeze_count() > 0))\n"
+            "from cli.main import main\n"
+            "main()\n")
+    got = subprocess.run([sys.executable, "-c", code, "--version"], capture_output=True,
+                         text=True, check=True).stdout
+    assert got.splitlines()[-1] == want
+    code = ("import gc\n"
+            "from cli.output import as_helper_process\n"
+            "as_helper_process()\n"
+            "print(gc.get_threshold(), gc.get_freeze_count() > 0)\n")
+    got = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout
+    assert got.strip() == want
+    assert process.YOUNG > 700  # Python's default: the point of the setting

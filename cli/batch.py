@@ -33,6 +33,7 @@ from planner.limits import Machine
 from .errors import EXIT_INTERRUPTED, EXIT_IO, EXIT_PROGRAM, Failure
 from .output import (HAND_OVER_CHUNKS, atomic_output, partial_files, write_csv,
                      write_csv_file, write_parquet_file)
+from .process import collect_rarely
 from .stages import prepared_elsewhere
 
 
@@ -272,12 +273,15 @@ class Progress:
 
 
 _IN_JOB = False  # in a worker process: whether a job is running (its files need cleaning)
+_INTERRUPTED = False  # in a worker process: whether SIGTERM came during a job
 
 
 def _raise_interrupt(signum, frame):
     """SIGTERM in a worker: unwind a running job (its temporary files are removed on the
     way out); between jobs, or while the process winds down, leave at once and quietly."""
+    global _INTERRUPTED
     if _IN_JOB:
+        _INTERRUPTED = True
         raise KeyboardInterrupt
     os._exit(EXIT_INTERRUPTED)
 
@@ -289,6 +293,7 @@ def _worker(tasks, results) -> None:
     signal.signal(signal.SIGTERM, _raise_interrupt)
     # the forkserver may have been started while the main process held signals back
     signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGTERM})
+    collect_rarely()
     try:
         while True:
             task = tasks.get()
@@ -312,6 +317,12 @@ def _worker(tasks, results) -> None:
             results.put(("done", index, outcome))
     except KeyboardInterrupt:
         return
+    except BaseException:
+        # the interrupt raised inside code that wraps what it catches (a class body
+        # importing, whose __set_name__ turns it into a RuntimeError): as quiet
+        if _INTERRUPTED:
+            return
+        raise
 
 
 def _sweep(jobs: list[Job], indices) -> None:

@@ -61,6 +61,9 @@
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
 #include <math.h>
+#ifdef __SSE2__
+#include <emmintrin.h>
+#endif
 #include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
@@ -1057,66 +1060,96 @@ bernstein(int n, double u, double *out)
         out[i] = binomial[n][i] * up[i] * vp[n - i];
 }
 
-/* The Bernstein bases of degrees 6, 5, 4, 3 at parameter u, as shape_at takes them. */
+/* The Bernstein bases of degrees 6, 5, 4, 3 at parameter u, as shape_at takes them (the
+ * first ``orders`` of them). */
 typedef double ShapeBases[4][7];
 
 static void
-shape_bases(double u, ShapeBases bases)
+shape_bases(double u, ShapeBases bases, int orders)
 {
-    for (int order = 0; order < 4; order++)
+    for (int order = 0; order < orders; order++)
         bernstein(6 - order, u, bases[order]);
 }
 
-/* The dense grid's bases, the same at every curve: made once (PyInit__kernel). */
+/* The dense grid's bases, the same at every curve: made once (PyInit__kernel); and the
+ * same by basis and point (dense_columns[order][i][point]), which shape_block reads. */
 static ShapeBases dense_bases[DENSE];
+static double dense_columns[4][7][DENSE + 1]; /* the last point twice: pairs */
 
 static void
 make_dense_bases(void)
 {
-    for (int i = 0; i < DENSE; i++)
-        shape_bases((double)i / (double)(DENSE - 1), dense_bases[i]);
+    for (int i = 0; i < DENSE; i++) {
+        shape_bases((double)i / (double)(DENSE - 1), dense_bases[i], 4);
+        for (int order = 0; order < 4; order++)
+            for (int k = 0; k <= 6 - order; k++)
+                dense_columns[order][k][i] = dense_columns[order][k][i + 1] =
+                    dense_bases[i][order][k];
+    }
 }
 
-/* The four quantities of planner.blend._shape_at with the bases at one parameter of the
- * curve whose derivative control points are d1 (7, 3), d2 (6, 3), d3 (5, 3), d4 (4, 3). */
-static void
-shape_at(const double derivs[4][7][3], const ShapeBases bases, double out[4])
+/* The four quantities of planner.blend._shape_at (curvature, normal third, |p3|, |p4|) at
+ * the points j < n (n <= BLOCK) of the curve whose derivative control points are d1
+ * (7, 3), d2 (6, 3), d3 (5, 3), d4 (4, 3), basis i of order ``order`` at point j being
+ * columns[(7 order + i) stride + j], into values[q][j]: loops over the points, which
+ * the compiler runs two points to an instruction. The powers of s1 are products (numpy's
+ * pow rounds s1^3 and s1^4 once, these twice: the same to rounding, and pow took a third
+ * of the time). */
+/* Two doubles side by side (SSE2's width, which every x86-64 has; elsewhere the compiler
+ * splits them): each operation acts on each lane alone, as on a double. */
+typedef double Pair __attribute__((vector_size(16)));
+
+static inline Pair
+pair_sqrt(Pair x)
 {
-    double d[4][3];
-    for (int order = 0; order < 4; order++) {
-        int degree = 6 - order;
-        const double *basis = bases[order];
-        for (int c = 0; c < 3; c++) {
-            double sum = 0.0;
-            for (int i = 0; i <= degree; i++)
-                sum += basis[i] * derivs[order][i][c];
-            d[order][c] = sum;
-        }
-    }
-    /* planner.caps.arc_length_derivatives */
+#ifdef __SSE2__
+    return (Pair)_mm_sqrt_pd((__m128d)x);
+#else
+    return (Pair){sqrt(x[0]), sqrt(x[1])};
+#endif
+}
+
+static void
+shape_block(const double derivs[4][7][3], const double *columns, int stride, int n,
+            double *const values[4]) /* n even: the points in pairs */
+{
+    for (int j = 0; j < n; j += 2) {
+        Pair d[4][3];
+        for (int order = 0; order < 4; order++)
+            for (int c = 0; c < 3; c++) {
+                Pair sum = {0.0, 0.0};
+                for (int i = 0; i <= 6 - order; i++) {
+                    Pair basis;
+                    memcpy(&basis, columns + (7 * order + i) * stride + j, sizeof(basis));
+                    sum += basis * derivs[order][i][c];
+                }
+                d[order][c] = sum;
+            }
 #define DOT(x, y) ((x)[0] * (y)[0] + (x)[1] * (y)[1] + (x)[2] * (y)[2])
-    double s1 = sqrt(DOT(d[0], d[0]));
-    double s2 = DOT(d[0], d[1]) / s1;
-    double s3 = (DOT(d[1], d[1]) + DOT(d[0], d[2]) - s2 * s2) / s1;
-    double s4 = (3.0 * DOT(d[1], d[2]) + DOT(d[0], d[3]) - 3.0 * s2 * s3) / s1;
-    double p1[3], p2[3], p3[3], p4[3], third[3];
-    /* numpy squares with a product, other powers with pow */
-    double s1_2 = s1 * s1, s1_3 = pow(s1, 3.0), s1_4 = pow(s1, 4.0);
-    for (int c = 0; c < 3; c++) {
-        p1[c] = d[0][c] / s1;
-        p2[c] = (d[1][c] - p1[c] * s2) / s1_2;
-        p3[c] = (d[2][c] - 3.0 * p2[c] * s1 * s2 - p1[c] * s3) / s1_3;
-        p4[c] = (d[3][c] - 6.0 * p3[c] * s1_2 * s2 - p2[c] * (4.0 * s1 * s3 + 3.0 * s2 * s2) -
-                 p1[c] * s4) / s1_4;
-    }
-    double along = DOT(p3, p1);
-    for (int c = 0; c < 3; c++)
-        third[c] = p3[c] - along * p1[c];
+        Pair s1 = pair_sqrt(DOT(d[0], d[0]));
+        Pair s2 = DOT(d[0], d[1]) / s1;
+        Pair s1_2 = s1 * s1;
+        Pair s3 = (DOT(d[1], d[1]) + DOT(d[0], d[2]) - s2 * s2) / s1;
+        Pair s1_3 = s1_2 * s1;
+        Pair s4 = (3.0 * DOT(d[1], d[2]) + DOT(d[0], d[3]) - 3.0 * s2 * s3) / s1;
+        Pair s1_4 = s1_2 * s1_2;
+        Pair p1[3], p2[3], p3[3], p4[3], third[3];
+        for (int c = 0; c < 3; c++) {
+            p1[c] = d[0][c] / s1;
+            p2[c] = (d[1][c] - p1[c] * s2) / s1_2;
+            p3[c] = (d[2][c] - 3.0 * p2[c] * s1 * s2 - p1[c] * s3) / s1_3;
+            p4[c] = (d[3][c] - 6.0 * p3[c] * s1_2 * s2 -
+                     p2[c] * (4.0 * s1 * s3 + 3.0 * s2 * s2) - p1[c] * s4) / s1_4;
+        }
+        Pair along = DOT(p3, p1);
+        for (int c = 0; c < 3; c++)
+            third[c] = p3[c] - along * p1[c];
+        Pair out[4] = {pair_sqrt(DOT(p2, p2)), pair_sqrt(DOT(third, third)),
+                       pair_sqrt(DOT(p3, p3)), pair_sqrt(DOT(p4, p4))};
 #undef DOT
-    out[0] = norm3(p2);
-    out[1] = norm3(third);
-    out[2] = norm3(p3);
-    out[3] = norm3(p4);
+        for (int q = 0; q < 4; q++)
+            memcpy(values[q] + j, &out[q], sizeof(out[q]));
+    }
 }
 
 /* np.max / np.argmax: the first largest, a NaN the largest of all */
@@ -1169,31 +1202,51 @@ shape(PyObject *module, PyObject *arg)
         best[k] = -INFINITY;
         at[k] = 0;
     }
-    for (int i = 0; i < DENSE; i++) {
-        double values[4];
-        shape_at(derivs, dense_bases[i], values);
+    static double values[4][DENSE + 1]; /* under the interpreter lock: one call at a time */
+    double *const dense_out[4] = {values[0], values[1], values[2], values[3]};
+    shape_block(derivs, &dense_columns[0][0][0], DENSE + 1, DENSE + 1, dense_out);
+    for (int i = 0; i < DENSE; i++)
         for (int k = 0; k < 4; k++)
-            take_larger(values[k], i, &best[k], &at[k]);
-    }
+            take_larger(values[k][i], i, &best[k], &at[k]);
     for (int k = 0; k < 4; k++) {
         int below = at[k] - 1 < 0 ? 0 : at[k] - 1;
         int above = at[k] + 1 > DENSE - 1 ? DENSE - 1 : at[k] + 1;
         lo[k] = (double)below / (double)(DENSE - 1);
         hi[k] = (double)above / (double)(DENSE - 1);
     }
+    /* The finer grids: quantity k's 33 points are points 33 k .. 33 k + 32 of one batch,
+     * evaluated together (all four quantities at each; quantity k read at its own). */
+    enum { BATCH = 4 * FINE };
+    static double columns[4][7][BATCH], fine[4][BATCH], grid[BATCH];
     for (int round = 0; round < 2; round++) {
+        for (int k = 0; k < 4; k++)
+            for (int i = 0; i < FINE; i++)
+                grid[FINE * k + i] = lo[k] + (hi[k] - lo[k]) * ((double)i / (double)(FINE - 1));
+        /* bernstein's products, point by point: u^i and (1 - u)^i, then the bases */
+        static double up[7][BATCH], vp[7][BATCH];
+        for (int j = 0; j < BATCH; j++) {
+            up[0][j] = vp[0][j] = 1.0;
+        }
+        for (int i = 1; i <= 6; i++)
+            for (int j = 0; j < BATCH; j++) {
+                up[i][j] = up[i - 1][j] * grid[j];
+                vp[i][j] = vp[i - 1][j] * (1.0 - grid[j]);
+            }
+        for (int order = 0; order < 4; order++) {
+            int n = 6 - order;
+            for (int b = 0; b <= n; b++)
+                for (int j = 0; j < BATCH; j++)
+                    columns[order][b][j] = binomial[n][b] * up[b][j] * vp[n - b][j];
+        }
+        double *const fine_out[4] = {fine[0], fine[1], fine[2], fine[3]};
+        shape_block(derivs, &columns[0][0][0], BATCH, BATCH, fine_out);
         for (int k = 0; k < 4; k++) {
             double top = -INFINITY, centre = lo[k];
             int where = 0;
             for (int i = 0; i < FINE; i++) {
-                double u = lo[k] + (hi[k] - lo[k]) * ((double)i / (double)(FINE - 1));
-                double values[4];
-                ShapeBases bases;
-                shape_bases(u, bases);
-                shape_at(derivs, bases, values);
-                take_larger(values[k], i, &top, &where);
+                take_larger(fine[k][FINE * k + i], i, &top, &where);
                 if (where == i)
-                    centre = u;
+                    centre = grid[FINE * k + i];
             }
             if (isnan(top) || top > best[k])
                 best[k] = isnan(best[k]) ? best[k] : top;

@@ -68,6 +68,21 @@
 #include <stdlib.h>
 #include <string.h>
 
+/* The functions whose loops are chains of fma(): built twice where the compiler and the C
+ * library can pick one at load time (GCC's target_clones on x86-64 Linux), once for
+ * processors with the FMA instruction, where fma() is that instruction, and once for
+ * the others, where it is the C library's call. Both round a fused multiply-add once:
+ * the same floats, an instruction instead of a call. */
+#if defined(__x86_64__) && defined(__linux__) && defined(__has_attribute)
+#if __has_attribute(target_clones)
+#define FMA_CLONES __attribute__((target_clones("fma", "default")))
+#endif
+#endif
+#ifndef FMA_CLONES
+#define FMA_CLONES
+#endif
+#define ALWAYS_INLINE inline __attribute__((always_inline))
+
 /* ------------------------------------------------------------------ buffers */
 
 /* ``obj``'s buffer, C-contiguous, of items ``itemsize`` bytes whose type code (the last
@@ -595,7 +610,7 @@ static Py_ssize_t search_rows, check_rows;
 
 /* Row r of ``basis`` times the blend's control points: numpy's matrix product (fused, in
  * order). */
-static void
+FMA_CLONES static void
 basis_point(const double *basis, Py_ssize_t r, const double control[8][3], double out[3])
 {
     for (int c = 0; c < 3; c++) {
@@ -3478,7 +3493,7 @@ hermite_u(double s, Py_ssize_t k, double s0, double s1, double d0, double d1, Py
 /* Blend.point of one blend at arc length s: its degree-7 curve ``control`` (8, 3) at the
  * parameter its arc-length table ``grid`` (3, edges: s, ds/du, d2s/du2) gives; the ends
  * themselves at s <= 0 and s >= length. */
-static void
+FMA_CLONES static void
 blend_point(const double *control, const double *grid, Py_ssize_t edges, double length,
             double s, double out[3])
 {
@@ -4909,7 +4924,7 @@ basis_times(const double *basis, int n, Py_ssize_t row, const double (*control)[
  * accumulators of eight lanes, each a chain of fused multiply-adds, their halves added,
  * then the four in order, then the lanes pairwise). The tests check it bit for bit
  * where numpy's dot is that kernel; on other processors the two may differ by an ulp. */
-static double
+static ALWAYS_INLINE double
 dot128(const double *x, const double *y)
 {
     double acc[4][8] = {{0.0}};
@@ -4965,7 +4980,7 @@ curve_length_bases(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
 }
 
 /* planner.blend._curve_length(7 (control[1:] - control[:-1])) */
-static double
+FMA_CLONES static double
 control_length(const double (*control)[3])
 {
     double first[7][3], speed[128];

@@ -309,12 +309,13 @@ def line_shape(turn: float) -> tuple[float, ...]:
     d = 1 for a turn of ``turn`` radians (scale by d, 1/d, 1/d^2, 1/d^2, 1/d^3); the
     bounds are the larger of the two neighbouring table entries (all grow with the turn;
     the table keeps the 1 % margin of ``_shape``)."""
-    angles, lengths, *bounds = _line_shape_table()
+    angles, lengths, kappa, rate, m3, m4 = _line_shape_table()
     x = turn / angles[1]
     i = min(int(x), len(angles) - 2)
+    j = i + 1
     f = x - i
-    length = lengths[i] + f * (lengths[i + 1] - lengths[i])
-    return (length,) + tuple(max(b[i], b[i + 1]) for b in bounds)
+    return (lengths[i] + f * (lengths[j] - lengths[i]), max(kappa[i], kappa[j]),
+            max(rate[i], rate[j]), max(m3[i], m3[j]), max(m4[i], m4[j]))
 
 
 def _scaled_shape(turn: float, d: float) -> tuple[float, tuple[float, ...]]:

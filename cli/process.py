@@ -8,8 +8,9 @@ Planning a CAM program makes and drops millions of small containers (tuples, lis
 segments, caps) but almost no reference cycles: 50 objects were left for the collector
 after 60,000 lines. At Python's default threshold (a young collection every 700 net
 allocations) the collector still ran often enough to take about 3 % of the planning time
-(measured with the collector off); collected rarely, the same garbage costs about a third
-of that. Reference counting frees everything else as before, so memory does not grow.
+(measured with the collector off); with a young collection every 50,000 it took about a
+third of that. Reference counting frees everything else as before, so memory does not
+grow.
 """
 
 from __future__ import annotations

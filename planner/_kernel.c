@@ -1075,41 +1075,23 @@ bernstein(int n, double u, double *out)
         out[i] = binomial[n][i] * up[i] * vp[n - i];
 }
 
-/* The Bernstein bases of degrees 6, 5, 4, 3 at parameter u, as shape_at takes them (the
- * first ``orders`` of them). */
-typedef double ShapeBases[4][7];
-
-static void
-shape_bases(double u, ShapeBases bases, int orders)
-{
-    for (int order = 0; order < orders; order++)
-        bernstein(6 - order, u, bases[order]);
-}
-
-/* The dense grid's bases, the same at every curve: made once (PyInit__kernel); and the
- * same by basis and point (dense_columns[order][i][point]), which shape_block reads. */
-static ShapeBases dense_bases[DENSE];
-static double dense_columns[4][7][DENSE + 1]; /* the last point twice: pairs */
+/* The dense grid's Bernstein bases of degrees 6, 5, 4, 3, the same at every curve, by
+ * basis and point (dense_columns[order][i][point], the last point twice so that the
+ * points go in pairs): made once (PyInit__kernel). */
+static double dense_columns[4][7][DENSE + 1];
 
 static void
 make_dense_bases(void)
 {
-    for (int i = 0; i < DENSE; i++) {
-        shape_bases((double)i / (double)(DENSE - 1), dense_bases[i], 4);
-        for (int order = 0; order < 4; order++)
+    for (int i = 0; i < DENSE; i++)
+        for (int order = 0; order < 4; order++) {
+            double basis[7];
+            bernstein(6 - order, (double)i / (double)(DENSE - 1), basis);
             for (int k = 0; k <= 6 - order; k++)
-                dense_columns[order][k][i] = dense_columns[order][k][i + 1] =
-                    dense_bases[i][order][k];
-    }
+                dense_columns[order][k][i] = dense_columns[order][k][i + 1] = basis[k];
+        }
 }
 
-/* The four quantities of planner.blend._shape_at (curvature, normal third, |p3|, |p4|) at
- * the points j < n (n <= BLOCK) of the curve whose derivative control points are d1
- * (7, 3), d2 (6, 3), d3 (5, 3), d4 (4, 3), basis i of order ``order`` at point j being
- * columns[(7 order + i) stride + j], into values[q][j]: loops over the points, which
- * the compiler runs two points to an instruction. The powers of s1 are products (numpy's
- * pow rounds s1^3 and s1^4 once, these twice: the same to rounding, and pow took a third
- * of the time). */
 /* Two doubles side by side (SSE2's width, which every x86-64 has; elsewhere the compiler
  * splits them): each operation acts on each lane alone, as on a double. */
 typedef double Pair __attribute__((vector_size(16)));
@@ -1124,9 +1106,16 @@ pair_sqrt(Pair x)
 #endif
 }
 
+/* The four quantities of planner.blend._shape_at (curvature, normal third, |p3|, |p4|) at
+ * the points j < n (n even: they go in pairs) of the curve whose derivative control
+ * points are d1 (7, 3), d2 (6, 3), d3 (5, 3), d4 (4, 3), basis i of order ``order`` at
+ * point j being columns[(7 order + i) stride + j], into values[q][j]. Each lane is the
+ * scalar code's operations on its point. The powers of s1 are products (numpy's pow
+ * rounds s1^3 and s1^4 once, these twice: the same to rounding, and pow took a third of
+ * the time). */
 static void
 shape_block(const double derivs[4][7][3], const double *columns, int stride, int n,
-            double *const values[4]) /* n even: the points in pairs */
+            double *const values[4])
 {
     for (int j = 0; j < n; j += 2) {
         Pair d[4][3];

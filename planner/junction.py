@@ -168,10 +168,10 @@ def arc_ends(arc: Arc) -> tuple[float, ...]:
     take."""
     # the six functions' operations, in their order, with what they share read once
     p, q, n = arc.axes
-    (sx, sy, sz), (ex, ey, ez), center = arc.start.tolist(), arc.end.tolist(), arc.center.tolist()
+    start, end, center = arc.start.tolist(), arc.end.tolist(), arc.center.tolist()
     cp, cq = center[p], center[q]
-    sp, sq = (sx, sy, sz)[p], (sx, sy, sz)[q]
-    ep, eq = (ex, ey, ez)[p], (ex, ey, ez)[q]
+    sp, sq = start[p], start[q]
+    ep, eq = end[p], end[q]
     L = arc.length
     sweep = arc.sweep
     out = [0.0] * 18

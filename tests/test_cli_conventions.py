@@ -128,7 +128,7 @@ def test_the_python_api_summary_matches_jounce_info_json():
                         sum(r["length"] for r in api.segment_records(program.segments)))
 
 
-def test_jounce_collects_its_garbage_rarely_in_every_process(tmp_path):
+def test_jounce_collects_its_garbage_rarely_in_every_process():
     # the main process (``cli.main.main``) and the helpers (``as_helper_process``: the
     # reader and the writers) set cli.process's thresholds and freeze what they have made
     import subprocess

@@ -979,7 +979,8 @@ def test_a_bulk_run_shares_end_points_and_matches_the_line_by_line_segments():
 
 def test_the_lengths_a_bulk_run_measures_are_line_lengths_bit_for_bit():
     """``run_cam`` measures its lines at once (numpy's ``vecdot``): each is the float that
-    ``Line.length`` computes for the line alone, on every corpus line read in bulk."""
+    ``Line.length`` computes for the line alone, on random lines and on every line read
+    in bulk of the corpus programs of 200 kB to 20 MB."""
     import math
 
     from gcode import interpreter

@@ -1060,36 +1060,48 @@ make_binomials(void)
     }
 }
 
-/* planner.blend._bernstein: coef * u^i * (1 - u)^(n - i), the powers as products (numpy's
- * pow rounds them differently, by an ulp or so) */
+/* planner.blend._bernstein's bases, coef * u^i * (1 - u)^(n - i), of degrees 6, 5, 4, 3 at
+ * the parameters u[j], j < n (n <= SHAPE_POINTS), by basis and point, as shape_block
+ * reads them: basis i of order ``order`` at columns[(7 order + i) stride + j]. The powers
+ * are products (numpy's pow rounds them differently, by an ulp or so), in loops over the
+ * points, which the compiler runs two to an instruction. */
+enum { SHAPE_POINTS = 520 };
+_Static_assert(DENSE + 1 <= SHAPE_POINTS && 4 * FINE <= SHAPE_POINTS,
+               "shape_columns: the dense grid and the finer grids fit");
+
 static void
-bernstein(int n, double u, double *out)
+shape_columns(const double *u, int n, double *columns, int stride)
 {
-    double up[8], vp[8], v = 1.0 - u;
-    up[0] = vp[0] = 1.0;
-    for (int i = 1; i <= n; i++) {
-        up[i] = up[i - 1] * u;
-        vp[i] = vp[i - 1] * v;
+    static double up[7][SHAPE_POINTS], vp[7][SHAPE_POINTS];
+    for (int j = 0; j < n; j++)
+        up[0][j] = vp[0][j] = 1.0;
+    for (int i = 1; i <= 6; i++)
+        for (int j = 0; j < n; j++) {
+            up[i][j] = up[i - 1][j] * u[j];
+            vp[i][j] = vp[i - 1][j] * (1.0 - u[j]);
+        }
+    for (int order = 0; order < 4; order++) {
+        int degree = 6 - order;
+        for (int i = 0; i <= degree; i++) {
+            double *out = columns + (7 * order + i) * stride;
+            for (int j = 0; j < n; j++)
+                out[j] = binomial[degree][i] * up[i][j] * vp[degree - i][j];
+        }
     }
-    for (int i = 0; i <= n; i++)
-        out[i] = binomial[n][i] * up[i] * vp[n - i];
 }
 
-/* The dense grid's Bernstein bases of degrees 6, 5, 4, 3, the same at every curve, by
- * basis and point (dense_columns[order][i][point], the last point twice so that the
+/* The dense grid's bases, the same at every curve (the last point twice, so that the
  * points go in pairs): made once (PyInit__kernel). */
 static double dense_columns[4][7][DENSE + 1];
 
 static void
 make_dense_bases(void)
 {
+    double u[DENSE + 1];
     for (int i = 0; i < DENSE; i++)
-        for (int order = 0; order < 4; order++) {
-            double basis[7];
-            bernstein(6 - order, (double)i / (double)(DENSE - 1), basis);
-            for (int k = 0; k <= 6 - order; k++)
-                dense_columns[order][k][i] = dense_columns[order][k][i + 1] = basis[k];
-        }
+        u[i] = (double)i / (double)(DENSE - 1);
+    u[DENSE] = u[DENSE - 1];
+    shape_columns(u, DENSE + 1, &dense_columns[0][0][0], DENSE + 1);
 }
 
 /* Two doubles side by side (SSE2's width, which every x86-64 has; elsewhere the compiler
@@ -1226,22 +1238,7 @@ shape(PyObject *module, PyObject *arg)
         for (int k = 0; k < 4; k++)
             for (int i = 0; i < FINE; i++)
                 grid[FINE * k + i] = lo[k] + (hi[k] - lo[k]) * ((double)i / (double)(FINE - 1));
-        /* bernstein's products, point by point: u^i and (1 - u)^i, then the bases */
-        static double up[7][BATCH], vp[7][BATCH];
-        for (int j = 0; j < BATCH; j++) {
-            up[0][j] = vp[0][j] = 1.0;
-        }
-        for (int i = 1; i <= 6; i++)
-            for (int j = 0; j < BATCH; j++) {
-                up[i][j] = up[i - 1][j] * grid[j];
-                vp[i][j] = vp[i - 1][j] * (1.0 - grid[j]);
-            }
-        for (int order = 0; order < 4; order++) {
-            int n = 6 - order;
-            for (int b = 0; b <= n; b++)
-                for (int j = 0; j < BATCH; j++)
-                    columns[order][b][j] = binomial[n][b] * up[b][j] * vp[n - b][j];
-        }
+        shape_columns(grid, BATCH, &columns[0][0][0], BATCH);
         double *const fine_out[4] = {fine[0], fine[1], fine[2], fine[3]};
         shape_block(derivs, &columns[0][0][0], BATCH, BATCH, fine_out);
         for (int k = 0; k < 4; k++) {

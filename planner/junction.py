@@ -81,12 +81,10 @@ def end_tangent(seg: Line | Arc, at_end: bool) -> np.ndarray:
         kept = _DIRECTIONS.get(id(seg))
         if kept is not None and kept[0] is seg:
             return kept[1]
-        if (seg.rotary is not None or seg.extrude is not None) and seg.pure_rotary:
-            direction = np.zeros(3)  # X, Y, Z stand still; planner.rotary has its direction
-        else:  # (end - start) / length, per coordinate
-            (x0, y0, z0), (x1, y1, z1) = seg.start.tolist(), seg.end.tolist()
-            length = seg.length
-            direction = np.array(((x1 - x0) / length, (y1 - y0) / length, (z1 - z0) / length))
+        if seg.pure_rotary:  # X, Y, Z stand still; planner.rotary has its direction
+            direction = np.zeros(3)
+        else:
+            direction = np.array(line_direction(seg))
         direction.flags.writeable = False
         if len(_DIRECTIONS) >= _DIRECTIONS_KEPT:
             _DIRECTIONS.clear()
@@ -98,6 +96,14 @@ def end_tangent(seg: Line | Arc, at_end: bool) -> np.ndarray:
     if own is not None:
         return own(at_end)
     return seg.tangent(np.array([seg.length if at_end else 0.0]))[0]
+
+
+def line_direction(line: Line) -> tuple[float, float, float]:
+    """(end - start) / length of a line that moves X, Y or Z, per coordinate: the floats of
+    numpy's arithmetic on the arrays."""
+    (x0, y0, z0), (x1, y1, z1) = line.start.tolist(), line.end.tolist()
+    length = line.length
+    return (x1 - x0) / length, (y1 - y0) / length, (z1 - z0) / length
 
 
 def _arc_tangent(arc: Arc, at_end: bool) -> np.ndarray:
@@ -166,45 +172,9 @@ def arc_ends(arc: Arc) -> tuple[float, ...]:
     and at its end, as floats (their scalar cores), 18: t0, t1, k0, k1, p3 at 0, p3 at the
     end, each x, y, z. Asked for every piece of an arc that corner blending's trial runs
     take."""
-    # the six functions' operations, in their order, with what they share read once
-    p, q, n = arc.axes
-    start, end, center = arc.start.tolist(), arc.end.tolist(), arc.center.tolist()
-    cp, cq = center[p], center[q]
-    sp, sq = start[p], start[q]
-    ep, eq = end[p], end[q]
-    L = arc.length
-    sweep = arc.sweep
-    out = [0.0] * 18
-    angle = math.atan2(sq - cq, sp - cp)
-    rw = arc.radius * sweep
-    rise = arc.rise
-    for at, u in ((0, (0.0 / L) if L > 0 else 0.0), (3, (L / L) if L > 0 else 0.0)):
-        theta = angle + sweep * u
-        t = [0.0] * 3
-        t[p] = -rw * math.sin(theta)
-        t[q] = rw * math.cos(theta)
-        t[n] = rise
-        out[at:at + 3] = [x / L for x in t] if L > 0 else [x * 0.0 for x in t]
-    curvature = None
-    w3 = None
-    for at, (xp, xq) in ((6, (sp, sq)), (9, (ep, eq))):
-        k = [0.0] * 3
-        k[p] = cp - xp
-        k[q] = cq - xq
-        norm = math.hypot(k[p], k[q])
-        if norm > 0:
-            if curvature is None:
-                curvature = arc.max_curvature
-            scale = curvature / norm
-            k = [x * scale for x in k]
-        out[at:at + 3] = k
-        dx, dy = xp - cp, xq - cq
-        if math.hypot(dx, dy) > 0.0 and L > 0.0:
-            if w3 is None:
-                w = sweep / L
-                w3 = w ** 3
-            out[at + 6 + p], out[at + 6 + q] = w3 * dy, -w3 * dx
-    return tuple(out)
+    return (*_arc_tangent_floats(arc, False), *_arc_tangent_floats(arc, True),
+            *_arc_curvature_floats(arc, False), *_arc_curvature_floats(arc, True),
+            *_arc_third_floats(arc, False), *_arc_third_floats(arc, True))
 
 
 def turn_and_bend(before, after) -> tuple[np.ndarray, np.ndarray]:

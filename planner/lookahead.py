@@ -64,7 +64,7 @@ from .limits import DEFAULT_CHORD_TOL
 from .caps import Caps, rest_snap, segment_caps, spiral_margin
 from .junction import (KINK_SNAP_SHARE, N3_CURVE, N3_PEAK, N3_SLOPE, SAME_CURVATURE, SHARES,
                        _TANGENT_CHORD, _plain_lines, arc_ends, end_tangent, junction_feed,
-                       run_kicks_fit, turn_and_bend)
+                       line_direction, run_kicks_fit, turn_and_bend)
 from .kernel import kernel
 from .limits import Limits
 from .nurbs import NurbsPiece
@@ -606,9 +606,7 @@ def _trial_piece(seg, limits: Limits) -> tuple | None:
     caps = segment_limits(seg, limits)
     head = (length, caps.feed, caps.accel, caps.jerk, caps.snap, float(seg.exact_stop))
     if isinstance(seg, Line):  # one direction, no curvature, no third derivative
-        # end_tangent's (end - start) / length, in floats
-        (x0, y0, z0), (x1, y1, z1) = seg.start.tolist(), seg.end.tolist()
-        direction = ((x1 - x0) / length, (y1 - y0) / length, (z1 - z0) / length)
+        direction = line_direction(seg)  # end_tangent's
         return (*head, 0.0, 1.0, *direction, *direction, *_NO_BEND)
     if seg.__class__ is Blend:  # its ends' (no third derivative: ``third_vector``)
         return (*head, 1.0, 0.0, *seg.end_tangent(False).tolist(),

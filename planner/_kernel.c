@@ -3587,7 +3587,8 @@ static Py_ssize_t table_nodes, table_edges;
 static PyObject *name_profile, *name_path, *name_start, *name_end, *name_duration, *name_order,
                 *name_data, *name_length, *name_segments, *name_line, *name_control,
                 *name_rotary, *name_extrude, *name_sweep, *name_center,
-                *name_axes, *name_start_radius, *name_end_radius;
+                *name_axes, *name_start_radius, *name_end_radius, *name_radius, *name_rise,
+                *name_max_curvature;
 
 static int
 intern_names(void)
@@ -3599,7 +3600,8 @@ intern_names(void)
         {&name_line, "line"}, {&name_control, "control"},
         {&name_rotary, "rotary"}, {&name_extrude, "extrude"}, {&name_sweep, "sweep"},
         {&name_center, "center"}, {&name_axes, "axes"}, {&name_start_radius, "start_radius"},
-        {&name_end_radius, "end_radius"},
+        {&name_end_radius, "end_radius"}, {&name_radius, "radius"}, {&name_rise, "rise"},
+        {&name_max_curvature, "max_curvature"},
     };
     for (size_t i = 0; i < sizeof(names) / sizeof(names[0]); i++)
         if ((*names[i].slot = PyUnicode_InternFromString(names[i].text)) == NULL)
@@ -5147,6 +5149,112 @@ arc_table(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
 
 /* ------------------------------------------------------------------ module */
 
+PyDoc_STRVAR(arc_ends_doc,
+"arc_ends(arc) -> 18 floats, or None\n\n"
+"planner.junction.arc_ends: the arc's unit tangent, curvature vector and d^3 p / ds^3\n"
+"at its start and at its end (t0, t1, k0, k1, p3 at 0, p3 at the end, each x, y, z),\n"
+"the very floats of its Python end functions (the signs of zeros too). Its radii,\n"
+"mean radius, rise, length and curvature are read from the arc (math.hypot's and its\n"
+"own properties' floats); None where an end point or the centre is no float64 3-vector.");
+
+/* ``x ** 3`` of a float as Python computes it (float_pow: the power of |x|, negated for a
+ * negative x). */
+static double
+python_cube(double x)
+{
+    return x < 0.0 ? -pow(-x, 3.0) : pow(x, 3.0);
+}
+
+static PyObject *
+arc_ends(PyObject *module, PyObject *arc)
+{
+    double start[3], end[3], centre[3];
+    int got = point_attr(arc, name_start, start);
+    if (got > 0)
+        got = point_attr(arc, name_end, end);
+    if (got > 0)
+        got = point_attr(arc, name_center, centre);
+    if (got < 0)
+        return NULL;
+    if (got == 0)
+        Py_RETURN_NONE;
+    PyObject *axes = PyObject_GetAttr(arc, name_axes);
+    if (axes == NULL)
+        return NULL;
+    long plane[3] = {-1, -1, -1};
+    int ok = PyTuple_Check(axes) && PyTuple_GET_SIZE(axes) == 3;
+    for (int k = 0; ok && k < 3; k++) {
+        plane[k] = PyLong_AsLong(PyTuple_GET_ITEM(axes, k));
+        if (plane[k] == -1 && PyErr_Occurred()) {
+            Py_DECREF(axes);
+            return NULL;
+        }
+        ok = plane[k] >= 0 && plane[k] <= 2;
+    }
+    Py_DECREF(axes);
+    if (!ok)
+        Py_RETURN_NONE;
+    int p = (int)plane[0], q = (int)plane[1], n = (int)plane[2];
+    double L, sweep, radius, rise, curvature, r0, r1;
+    if (float_attr(arc, name_length, &L) < 0 || float_attr(arc, name_sweep, &sweep) < 0 ||
+        float_attr(arc, name_radius, &radius) < 0 || float_attr(arc, name_rise, &rise) < 0 ||
+        float_attr(arc, name_max_curvature, &curvature) < 0 ||
+        float_attr(arc, name_start_radius, &r0) < 0 ||
+        float_attr(arc, name_end_radius, &r1) < 0)
+        return NULL;
+    double out[18];
+    /* The tangents (junction._arc_tangent_floats). */
+    double theta0 = atan2(start[q] - centre[q], start[p] - centre[p]);
+    double rw = radius * sweep;
+    for (int at_end = 0; at_end < 2; at_end++) {
+        double u = L > 0 ? (at_end ? L : 0.0) / L : 0.0;
+        double theta = theta0 + sweep * u, *t = out + 3 * at_end;
+        t[p] = -rw * sin(theta);
+        t[q] = rw * cos(theta);
+        t[n] = rise;
+        for (int k = 0; k < 3; k++)
+            t[k] = L > 0 ? t[k] / L : t[k] * 0.0;
+    }
+    /* The curvature vectors (_arc_curvature_floats): towards the axis, the curvature long;
+     * the end's distance from the axis is its radius (math.hypot of the same differences,
+     * whose signs it drops). */
+    for (int at_end = 0; at_end < 2; at_end++) {
+        const double *point = at_end ? end : start;
+        double norm = at_end ? r1 : r0, *k = out + 6 + 3 * at_end;
+        k[0] = k[1] = k[2] = 0.0;
+        k[p] = centre[p] - point[p];
+        k[q] = centre[q] - point[q];
+        if (norm > 0) {
+            double scale = curvature / norm;
+            for (int c = 0; c < 3; c++)
+                k[c] = k[c] * scale;
+        }
+    }
+    /* The third derivatives (_arc_third_floats). */
+    for (int at_end = 0; at_end < 2; at_end++) {
+        const double *point = at_end ? end : start;
+        double *third = out + 12 + 3 * at_end;
+        third[0] = third[1] = third[2] = 0.0;
+        if ((at_end ? r1 : r0) > 0.0 && L > 0.0) {
+            double w3 = python_cube(sweep / L);
+            third[p] = w3 * (point[q] - centre[q]);
+            third[q] = -w3 * (point[p] - centre[p]);
+        }
+    }
+    PyObject *tuple = PyTuple_New(18);
+    if (tuple == NULL)
+        return NULL;
+    for (int k = 0; k < 18; k++) {
+        PyObject *value = PyFloat_FromDouble(out[k]);
+        if (value == NULL) {
+            Py_DECREF(tuple);
+            return NULL;
+        }
+        PyTuple_SET_ITEM(tuple, k, value);
+    }
+    return tuple;
+}
+
 static PyMethodDef methods[] = {
     {"within", (PyCFunction)(void (*)(void))within, METH_FASTCALL, within_doc},
     {"shape", (PyCFunction)shape, METH_O, shape_doc},
@@ -5175,6 +5283,7 @@ static PyMethodDef methods[] = {
     {"sample_packed", (PyCFunction)(void (*)(void))sample_packed, METH_FASTCALL,
      sample_packed_doc},
     {"helix_caps", (PyCFunction)(void (*)(void))helix_caps, METH_FASTCALL, helix_caps_doc},
+    {"arc_ends", (PyCFunction)arc_ends, METH_O, arc_ends_doc},
     {"blend_points", (PyCFunction)(void (*)(void))blend_points, METH_FASTCALL,
      blend_points_doc},
     {"trial_constants", (PyCFunction)(void (*)(void))trial_constants, METH_FASTCALL,

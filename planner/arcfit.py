@@ -152,7 +152,7 @@ class KeptCaps:
     def caps(self, limits):
         kept = self.__dict__.get("_kept_caps")
         if kept is None or kept[0] is not limits:
-            if kept is None or kept[0] != limits:
+            if kept is None or not _same_limits(kept[0], limits):
                 from .caps import segment_caps  # caps imports the blend, which imports this
 
                 kept = (limits, segment_caps(self, limits))
@@ -160,6 +160,21 @@ class KeptCaps:
             # (``cli.stages``) comes with its caps for that process's equal limits
             kept = self.__dict__["_kept_caps"] = (limits, kept[1])
         return kept[1]
+
+
+def _same_limits(kept, limits) -> bool:
+    """``kept == limits``, the last pair found equal remembered: the arcs of one message
+    from the reading process share one copy of its limits (one pickle), which the main
+    process's limits then equal without comparing every field again."""
+    if _EQUAL_LIMITS[0] is kept and _EQUAL_LIMITS[1] is limits:
+        return True
+    if kept != limits:
+        return False
+    _EQUAL_LIMITS[:] = kept, limits
+    return True
+
+
+_EQUAL_LIMITS: list = [None, None]
 
 
 @dataclass(frozen=True)

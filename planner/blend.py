@@ -1164,12 +1164,11 @@ def _corner(held: Line | Arc, held_cut: float, seg: Line | Arc, candidate: _Cand
     kink, d, lines, shape, cap = candidate.kink, candidate.d, candidate.lines, \
         candidate.shape, candidate.cap
     lo_feed, e_control, rates = candidate.lo_feed, candidate.e_control, candidate.rates
-    feed_in, feed_out = _feed(held, limits), _feed(seg, limits)
-    t_in, t_out = end_tangent(held, True), end_tangent(seg, False)
     rapid = _rapid(held)
     feed = None if rapid else min(held.feed, seg.feed)
     pieces = ((held, held.length - d, held.length), (seg, 0.0, d))
     if lines:
+        t_in, t_out = end_tangent(held, True), end_tangent(seg, False)
         ends = (t_in, t_out, ZERO, ZERO)
         control, length = _line_blend_parts(held.end, t_in, t_out, d)
         blend = Blend(control, held.end, ends, pieces, feed, seg.line, rapid=rapid,
@@ -1192,7 +1191,8 @@ def _corner(held: Line | Arc, held_cut: float, seg: Line | Arc, candidate: _Cand
     # line's feed (the tool then slows on the line, which the estimate, made at the
     # lower feed, does not see), so such corners are always run.
     if not lines or _short(family, lo_feed, held.length - held_cut, seg.length, limits):
-        stop = _stop_tested(kink, feed_in, feed_out)  # unblended, it may stop instead
+        # unblended, it may stop instead
+        stop = _stop_tested(kink, _feed(held, limits), _feed(seg, limits))
         with_blend, without = (lines and _line_corner_times(
             prefix, held, held_cut, seg, blend, d, stop, limits, period, family)) or \
             _corner_times(prefix, held, held_cut, seg, blend, d, stop, limits, period, family)

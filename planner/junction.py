@@ -108,6 +108,8 @@ def line_direction(line: Line) -> tuple[float, float, float]:
 
 def _arc_tangent(arc: Arc, at_end: bool) -> np.ndarray:
     """``arc.tangent`` at its start or end (``_arc_tangent_floats``)."""
+    if kernel is not None:
+        return np.array(_kept_ends(arc)[3:6] if at_end else _kept_ends(arc)[:3])
     return np.array(_arc_tangent_floats(arc, at_end))
 
 
@@ -149,6 +151,8 @@ def curvature_vector(seg: Line | Arc, at_end: bool) -> np.ndarray:
         s = np.array([L - h, L] if at_end else [0.0, h])
         t1, t2 = seg.tangent(s)
         return (t2 - t1) / h
+    if kernel is not None:
+        return np.array(_kept_ends(seg)[9:12] if at_end else _kept_ends(seg)[6:9])
     return np.array(_arc_curvature_floats(seg, at_end))
 
 
@@ -171,7 +175,28 @@ def arc_ends(arc: Arc) -> tuple[float, ...]:
     """``end_tangent``, ``curvature_vector`` and ``third_vector`` of ``arc`` at its start
     and at its end, as floats (their scalar cores), 18: t0, t1, k0, k1, p3 at 0, p3 at the
     end, each x, y, z. Asked for every piece of an arc that corner blending's trial runs
-    take."""
+    take: the compiled kernel's ``arc_ends`` where it is there (the very floats, from the
+    arc's own radii and curvature; about 1 us against 20 for the scalars here)."""
+    if kernel is not None:
+        return _kept_ends(arc)
+    return _arc_ends_floats(arc)
+
+
+def _kept_ends(arc: Arc) -> tuple[float, ...]:
+    """``arc_ends`` from the compiled kernel (else the scalars), kept by the arc: its ends
+    are asked for by corner blending, its trial runs and the lookahead, and an arc is not
+    changed after it is made (a pickled one brings them along)."""
+    kept = arc.__dict__.get("_ends")
+    if kept is None:
+        kept = kernel.arc_ends(arc)
+        if kept is None:
+            kept = _arc_ends_floats(arc)
+        arc.__dict__["_ends"] = kept
+    return kept
+
+
+def _arc_ends_floats(arc: Arc) -> tuple[float, ...]:
+    """``arc_ends`` from the scalar end functions."""
     return (*_arc_tangent_floats(arc, False), *_arc_tangent_floats(arc, True),
             *_arc_curvature_floats(arc, False), *_arc_curvature_floats(arc, True),
             *_arc_third_floats(arc, False), *_arc_third_floats(arc, True))
@@ -210,6 +235,8 @@ def third_vector(seg, at_end: bool) -> np.ndarray:
     if isinstance(seg, Line):
         return _ZERO
     if isinstance(seg, Arc):
+        if kernel is not None:
+            return np.array(_kept_ends(seg)[15:] if at_end else _kept_ends(seg)[12:15])
         return np.array(_arc_third_floats(seg, at_end))
     if hasattr(seg, "third_vector"):
         return seg.third_vector(at_end)

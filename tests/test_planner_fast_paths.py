@@ -441,7 +441,10 @@ def test_arc_ends_are_the_end_functions_floats():
     # planes, and degenerate ones: a start at the centre (at -0.0 too), no sweep, no
     # length; against the end functions and against the formulas on numpy arrays
     from gcode.segments import Arc
-    from planner.junction import arc_ends, curvature_vector, end_tangent, third_vector
+    from planner import blend as B
+    from planner.junction import (_arc_ends_floats, arc_ends, curvature_vector, end_tangent,
+                                  third_vector)
+    from planner.kernel import kernel
 
     rng = np.random.default_rng(1500)
     for trial in range(3000):
@@ -461,6 +464,14 @@ def test_arc_ends_are_the_end_functions_floats():
         plain = [x for f in (end_tangent, curvature_vector, third_vector)
                  for at_end in (False, True) for x in f(arc, at_end).tolist()]
         assert [x.hex() for x in arc_ends(arc)] == [x.hex() for x in plain], trial
+        assert [x.hex() for x in _arc_ends_floats(arc)] == [x.hex() for x in plain], trial
+        if kernel is not None:  # the compiled one answered (None: left to the scalars)
+            assert kernel.arc_ends(arc) is not None
+        if trial % 5 == 0 and arc.length > 1e-6:  # a corner's piece of it (ArcPiece)
+            piece = B._trim(arc, 0.25 * arc.length, 0.125 * arc.length)
+            piece_plain = [x for f in (end_tangent, curvature_vector, third_vector)
+                           for at_end in (False, True) for x in f(piece, at_end).tolist()]
+            assert [x.hex() for x in arc_ends(piece)] == [x.hex() for x in piece_plain]
         ends = [_numpy_arc_ends(arc, at_end) for at_end in (False, True)]
         reference = [x for k in range(3) for at_end in (0, 1) for x in ends[at_end][k]]
         assert [x.hex() for x in plain] == [x.hex() for x in reference], trial

@@ -60,6 +60,7 @@
 #define _GNU_SOURCE /* sincos */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
+#include <float.h>
 #include <math.h>
 #ifdef __SSE2__
 #include <emmintrin.h>
@@ -2341,6 +2342,122 @@ static double
 row_norm(const double v[3])
 {
     return sqrt((v[0] * v[0] + v[1] * v[1]) + v[2] * v[2]);
+}
+
+PyDoc_STRVAR(screen_doc,
+"screen(points, p, q, n, limit) -> bytes\n\n"
+"planner.arcfit._screen of the vertices ``points`` (N, 3), N > 4, in the plane of axes\n"
+"p, q (normal n): N - 4 bytes, 1 where the window of 4 chords from that vertex passes.\n"
+"numpy's formulas in their order (its sums and cumulative sums along a window run\n"
+"first to last), with the C library's hypot and square root: the same floats.");
+
+/* One window of planner.arcfit._screen: x, y the in-plane coordinates of its 5 vertices,
+ * zn their normal coordinate, v the vertices themselves. */
+static int
+screen_window(const double (*v)[3], int p, int q, int n, double limit)
+{
+    enum { W = 5 };
+    /* numpy's sums start from their first term */
+    double x[W], y[W], z[W], mx = v[0][p], my = v[0][q];
+    for (int j = 1; j < W; j++) {
+        mx += v[j][p];
+        my += v[j][q];
+    }
+    mx /= 5.0;
+    my /= 5.0;
+    for (int j = 0; j < W; j++) {
+        x[j] = v[j][p] - mx;
+        y[j] = v[j][q] - my;
+        z[j] = x[j] * x[j] + y[j] * y[j];
+    }
+    double sxx = x[0] * x[0], sxy = x[0] * y[0], syy = y[0] * y[0], sxz = x[0] * z[0],
+           syz = y[0] * z[0], zmean = z[0];
+    for (int j = 1; j < W; j++) {
+        sxx += x[j] * x[j];
+        sxy += x[j] * y[j];
+        syy += y[j] * y[j];
+        sxz += x[j] * z[j];
+        syz += y[j] * z[j];
+        zmean += z[j];
+    }
+    zmean /= 5.0;
+    double det = sxx * syy - sxy * sxy;
+    double cx = 0.5 * (sxz * syy - syz * sxy) / det;
+    double cy = 0.5 * (syz * sxx - sxz * sxy) / det;
+    double r = sqrt(np_max(zmean + cx * cx + cy * cy, 0.0));
+    double ex = x[W - 1] - x[0], ey = y[W - 1] - y[0];
+    double length = hypot(ex, ey);
+    double circle = fabs(hypot(x[0] - cx, y[0] - cy) - r);
+    double line = fabs((x[0] - x[0]) * ey - (y[0] - y[0]) * ex);
+    for (int j = 1; j < W; j++) {
+        circle = np_max(circle, fabs(hypot(x[j] - cx, y[j] - cy) - r));
+        line = np_max(line, fabs((x[j] - x[0]) * ey - (y[j] - y[0]) * ex));
+    }
+    line /= length;
+    /* the normal coordinate against its share of the chords' length (in 3-D) */
+    double along[W];
+    along[0] = 0.0;
+    for (int j = 0; j < W - 1; j++) {
+        double d[3];
+        for (int k = 0; k < 3; k++)
+            d[k] = v[j + 1][k] - v[j][k];
+        along[j + 1] = j == 0 ? row_norm(d) : along[j] + row_norm(d);
+    }
+    double normal = 0.0;
+    for (int j = 0; j < W; j++) {
+        double share = along[j] / along[W - 1];
+        double off = fabs(v[j][n] - (v[0][n] * (1.0 - share) + v[W - 1][n] * share));
+        normal = j == 0 ? off : np_max(normal, off);
+    }
+    /* np.fmin drops a NaN; np.nan_to_num reads one left as inf, and inf as the largest
+     * float */
+    double planar = isnan(circle) ? line : (isnan(line) ? circle : (circle < line ? circle : line));
+    planar = isnan(planar) ? INFINITY : (planar == INFINITY ? DBL_MAX : planar);
+    normal = isnan(normal) ? INFINITY : (normal == INFINITY ? DBL_MAX : normal);
+    return planar <= limit && length > 0.0 && normal <= limit;
+}
+
+static PyObject *
+screen(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
+{
+    if (nargs != 5) {
+        PyErr_SetString(PyExc_TypeError, "screen(points, p, q, n, limit)");
+        return NULL;
+    }
+    int axis[3];
+    for (int k = 0; k < 3; k++) {
+        long value = PyLong_AsLong(args[1 + k]);
+        if (value == -1 && PyErr_Occurred())
+            return NULL;
+        if (value < 0 || value > 2) {
+            PyErr_SetString(PyExc_ValueError, "screen: axes are 0, 1 or 2");
+            return NULL;
+        }
+        axis[k] = (int)value;
+    }
+    double limit = PyFloat_AsDouble(args[4]);
+    if (limit == -1.0 && PyErr_Occurred())
+        return NULL;
+    Py_buffer view;
+    if (get_buffer(args[0], &view, "d", 8, 0, "points") < 0)
+        return NULL;
+    Py_ssize_t count = items(&view) / 3 - 4; /* windows */
+    if (count < 1 || items(&view) % 3) {
+        PyBuffer_Release(&view);
+        PyErr_SetString(PyExc_ValueError, "screen: points are (N, 3), N > 4");
+        return NULL;
+    }
+    PyObject *out = PyBytes_FromStringAndSize(NULL, count);
+    if (out == NULL) {
+        PyBuffer_Release(&view);
+        return NULL;
+    }
+    const double (*v)[3] = (const double (*)[3])view.buf;
+    char *passed = PyBytes_AS_STRING(out);
+    for (Py_ssize_t i = 0; i < count; i++)
+        passed[i] = (char)screen_window(v + i, axis[0], axis[1], axis[2], limit);
+    PyBuffer_Release(&view);
+    return out;
 }
 
 PyDoc_STRVAR(corner_caps_doc,
@@ -5271,6 +5388,7 @@ static PyMethodDef methods[] = {
      chord_deviation_doc},
     {"merge_lines", (PyCFunction)(void (*)(void))merge_lines, METH_FASTCALL, merge_lines_doc},
     {"corner_caps", (PyCFunction)(void (*)(void))corner_caps, METH_FASTCALL, corner_caps_doc},
+    {"screen", (PyCFunction)(void (*)(void))screen, METH_FASTCALL, screen_doc},
     {"corner_caps_table", (PyCFunction)(void (*)(void))corner_caps_table, METH_FASTCALL,
      corner_caps_table_doc},
     {"rest_to_rest3", (PyCFunction)rest_to_rest3, METH_O, rest_to_rest3_doc},

@@ -323,7 +323,20 @@ def _screen(points: np.ndarray, plane: int, limit: float) -> np.ndarray:
     """For every window of ``MIN_CHORDS`` chords of ``points`` (N, 3), N > MIN_CHORDS:
     whether it lies within ``limit`` of a circle (the Kasa fit, or the line through its end
     points for nearly straight windows) in ``plane``, its normal coordinate within
-    ``limit`` of linear along the chords. Shape (N - MIN_CHORDS,)."""
+    ``limit`` of linear along the chords. Shape (N - MIN_CHORDS,). The compiled kernel's
+    ``screen`` where it is there (the same formulas in their order: the same floats)."""
+    p, q, n = PLANES[plane]
+    if kernel is not None:
+        return np.frombuffer(kernel.screen(np.ascontiguousarray(points, dtype=float), p, q, n,
+                                           limit), dtype=bool)
+    planar, length, normal = _screen_values(points, plane)
+    return (planar <= limit) & (length > 0.0) & (normal <= limit)
+
+
+def _screen_values(points: np.ndarray, plane: int) -> tuple[np.ndarray, ...]:
+    """``_screen``'s numbers per window: the distance from the nearer of the circle and the
+    line (inf where neither is a number), the length between its ends and the normal
+    coordinate's distance from linear (inf where it is no number)."""
     p, q, n = PLANES[plane]
     w = np.lib.stride_tricks.sliding_window_view(points, MIN_CHORDS + 1, axis=0)  # (k, 3, 5)
     x, y, zn = w[:, p, :], w[:, q, :], w[:, n, :]
@@ -346,8 +359,8 @@ def _screen(points: np.ndarray, plane: int, limit: float) -> np.ndarray:
         along = np.concatenate([np.zeros((len(w), 1)), np.cumsum(seg, axis=1)], axis=1)
         share = along / along[:, -1:]
         normal = np.abs(zn - (zn[:, :1] * (1.0 - share) + zn[:, -1:] * share)).max(axis=1)
-    planar = np.nan_to_num(np.fmin(circle, line), nan=np.inf) <= limit
-    return planar & (length > 0.0) & (np.nan_to_num(normal, nan=np.inf) <= limit)
+    return (np.nan_to_num(np.fmin(circle, line), nan=np.inf), length,
+            np.nan_to_num(normal, nan=np.inf))
 
 
 class _Runs:

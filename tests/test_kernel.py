@@ -339,6 +339,62 @@ def test_fit_windows_takes_a_circle_exactly_and_refuses_bad_arrays(monkeypatch):
         K.kernel.fit_windows(points, np.array([0]), np.array([8]), 0, 3, 2, *args[3:])
 
 
+def _screen_twins(points, plane, limit):
+    p, q, n = PLANES[plane]
+    compiled = np.frombuffer(K.kernel.screen(np.ascontiguousarray(points), p, q, n, limit),
+                             dtype=bool)
+    planar, length, normal = arcfit._screen_values(points, plane)
+    return compiled, (planar <= limit) & (length > 0.0) & (normal <= limit)
+
+
+@needs_kernel
+def test_the_screen_is_numpys_bit_for_bit():
+    # the same floats: every window passes or fails alike at its own two values (the
+    # nearer of circle and line, the normal's distance from linear) as the limit, and
+    # one ulp either side of them, on noisy circles and helices, random walks, straight
+    # runs with repeated and zero points, and rounded zig-zags, in the three planes
+    rng = np.random.default_rng(2100)
+    compared = 0
+    for trial in range(1500):
+        kind = trial % 4
+        if kind == 0:
+            t = rng.uniform(0.0, 1.0, 5).cumsum()
+            r = 10.0 ** rng.uniform(-1.0, 3.0)
+            pts = np.column_stack([r * np.cos(t / r), r * np.sin(t / r), 0.01 * t])
+            pts += rng.normal(size=(5, 3)) * 10.0 ** rng.uniform(-7.0, -3.0)
+        elif kind == 1:
+            pts = np.cumsum(rng.normal(size=(5, 3)) * 0.05, 0) + 100.0
+        elif kind == 2:
+            pts = np.outer(np.arange(5) * 0.01, rng.normal(size=3))
+            pts[rng.integers(0, 5, 2)] = 0.0
+        else:
+            pts = np.round(rng.normal(size=(5, 3)) * 3.0, 1)
+            pts[1] = pts[0]
+        for plane in (17, 18, 19):
+            planar, _, normal = arcfit._screen_values(pts, plane)
+            for v in (planar[0], normal[0]):
+                for limit in (v, np.nextafter(v, -np.inf), np.nextafter(v, np.inf)):
+                    compiled, plain = _screen_twins(pts, plane, float(limit))
+                    assert compiled.tolist() == plain.tolist(), (trial, plane, limit)
+                    compared += 1
+    assert compared == 1500 * 3 * 6
+    # long runs: a tessellated arc with noise and a random walk, at a few limits
+    t = np.cumsum(rng.uniform(0.001, 0.2, 3000))
+    arc = np.column_stack([50.0 * np.cos(t / 50.0), 50.0 * np.sin(t / 50.0), 1e-3 * t])
+    walk = np.cumsum(rng.normal(size=(3000, 3)) * 0.05, 0)
+    noisy = arc + rng.normal(size=arc.shape) * 1e-4
+    for pts in (noisy, walk):
+        for limit in (0.0, 1e-4, 5e-3 * math.sqrt(5.0), 0.05, math.inf):
+            compiled, plain = _screen_twins(pts, 17, limit)
+            assert compiled.tolist() == plain.tolist()
+    passing = _screen_twins(noisy, 17, 1e-4)[0].sum()
+    assert 0 < passing < len(arc) - 4 and _screen_twins(arc, 17, 1e-6)[0].all()
+    with pytest.raises(ValueError, match=r"points are \(N, 3\), N > 4"):
+        K.kernel.screen(np.zeros((4, 3)), 0, 1, 2, 1.0)
+    with pytest.raises(ValueError, match="axes are 0, 1 or 2"):
+        K.kernel.screen(np.zeros((6, 3)), 0, 3, 2, 1.0)
+
+
 @pytest.mark.parametrize("path", _plan_programs(), ids=lambda p: p.name)
 @needs_kernel
 def test_arcs_fitted_with_the_kernel_are_numpys_to_rounding(path, monkeypatch):

@@ -2275,6 +2275,43 @@ static struct {
     Py_ssize_t n;
 } cc;
 
+/* Copies of ``count`` float64 rows of one length (at least 2) into ``rows`` (PyMem):
+ * their length, or -1 with an exception set (and nothing allocated). */
+static Py_ssize_t
+copy_rows(PyObject *const *args, int count, double **rows, const char *who)
+{
+    Py_ssize_t n = -1;
+    for (int k = 0; k < count; k++)
+        rows[k] = NULL;
+    for (int k = 0; k < count; k++) {
+        Py_buffer view;
+        if (get_buffer(args[k], &view, "d", 8, 0, "row") < 0)
+            goto fail;
+        Py_ssize_t m = items(&view);
+        if ((n >= 0 && m != n) || m < 2) {
+            PyBuffer_Release(&view);
+            PyErr_Format(PyExc_ValueError, "%s: rows of one length, >= 2", who);
+            goto fail;
+        }
+        n = m;
+        rows[k] = PyMem_Malloc(sizeof(double) * m);
+        if (rows[k] == NULL) {
+            PyBuffer_Release(&view);
+            PyErr_NoMemory();
+            goto fail;
+        }
+        memcpy(rows[k], view.buf, sizeof(double) * m);
+        PyBuffer_Release(&view);
+    }
+    return n;
+fail:
+    for (int k = 0; k < count; k++) {
+        PyMem_Free(rows[k]);
+        rows[k] = NULL;
+    }
+    return -1;
+}
+
 PyDoc_STRVAR(corner_caps_table_doc,
 "corner_caps_table(step, kappa, m3, m4, middle, reversal, max_share, corner)\n\n"
 "planner.arcfit._corner_caps' line-shape table rows (float64, of one length, the angle\n"
@@ -2297,27 +2334,9 @@ corner_caps_table(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
             return NULL;
     }
     double *rows[3] = {NULL, NULL, NULL};
-    Py_ssize_t n = -1;
-    for (int k = 0; k < 3; k++) {
-        Py_buffer view;
-        if (get_buffer(args[1 + k], &view, "d", 8, 0, "row") < 0)
-            goto fail;
-        Py_ssize_t m = items(&view);
-        if ((n >= 0 && m != n) || m < 2) {
-            PyBuffer_Release(&view);
-            PyErr_SetString(PyExc_ValueError, "corner_caps_table: rows of one length, >= 2");
-            goto fail;
-        }
-        n = m;
-        rows[k] = PyMem_Malloc(sizeof(double) * m);
-        if (rows[k] == NULL) {
-            PyBuffer_Release(&view);
-            PyErr_NoMemory();
-            goto fail;
-        }
-        memcpy(rows[k], view.buf, sizeof(double) * m);
-        PyBuffer_Release(&view);
-    }
+    Py_ssize_t n = copy_rows(args + 1, 3, rows, "corner_caps_table");
+    if (n < 0)
+        return NULL;
     PyMem_Free(cc.kappa);
     PyMem_Free(cc.m3);
     PyMem_Free(cc.m4);
@@ -2331,10 +2350,6 @@ corner_caps_table(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
     cc.max_share = f[3];
     cc.corner = f[4];
     Py_RETURN_NONE;
-fail:
-    for (int k = 0; k < 3; k++)
-        PyMem_Free(rows[k]);
-    return NULL;
 }
 
 /* sqrt((x^2 + y^2) + z^2): numpy's norm along a row of three */
@@ -5266,6 +5281,163 @@ arc_table(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
 
 /* ------------------------------------------------------------------ module */
 
+/* planner.blend's line-shape table (the angle step between its columns; length, largest
+ * curvature, curvature rate, |p3| and |p4| rows) and the constants of a corner between two
+ * lines, set once by line_shape_table. */
+static struct {
+    double step, tangent_chord, n3_curve, middle, reversal, max_share;
+    double *rows[5];
+    Py_ssize_t n;
+} ls;
+
+PyDoc_STRVAR(line_shape_table_doc,
+"line_shape_table(step, lengths, kappa, rate, m3, m4, tangent_chord, n3_curve, middle,\n"
+"                 reversal, max_share)\n\n"
+"planner.blend.line_shape's table rows (float64, of one length; the angle step between\n"
+"columns), planner.junction's _TANGENT_CHORD and N3_CURVE and planner.blend's _MIDDLE,\n"
+"_REVERSAL and MAX_SHARE, for line_candidate.");
+
+static PyObject *
+line_shape_table(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
+{
+    if (nargs != 11) {
+        PyErr_SetString(PyExc_TypeError, "line_shape_table(step, lengths, kappa, rate, m3, m4, "
+                        "tangent_chord, n3_curve, middle, reversal, max_share)");
+        return NULL;
+    }
+    double f[6];
+    PyObject *const scalars[6] = {args[0], args[6], args[7], args[8], args[9], args[10]};
+    for (int i = 0; i < 6; i++) {
+        f[i] = PyFloat_AsDouble(scalars[i]);
+        if (f[i] == -1.0 && PyErr_Occurred())
+            return NULL;
+    }
+    double *rows[5];
+    Py_ssize_t n = copy_rows(args + 1, 5, rows, "line_shape_table");
+    if (n < 0)
+        return NULL;
+    for (int k = 0; k < 5; k++) {
+        PyMem_Free(ls.rows[k]);
+        ls.rows[k] = rows[k];
+    }
+    ls.n = n;
+    ls.step = f[0];
+    ls.tangent_chord = f[1];
+    ls.n3_curve = f[2];
+    ls.middle = f[3];
+    ls.reversal = f[4];
+    ls.max_share = f[5];
+    Py_RETURN_NONE;
+}
+
+/* The C library's pow as Python's ``**`` of floats calls it: through a pointer the
+ * compiler cannot see into, which keeps pow(x, 2.0) from becoming x * x (glibc's pow
+ * rounds that square an ulp away now and then). */
+static double (*volatile libm_pow)(double, double) = pow;
+
+/* planner.junction._highest_feed(0.0, linear, room) (no quadratic, no cubic term). */
+static double
+highest_linear_feed(double linear, double room)
+{
+    if (!isfinite(room))
+        return INFINITY;
+    if (room <= 0.0)
+        return linear > 0.0 ? 0.0 : INFINITY;
+    return linear > 0.0 ? room / linear : INFINITY;
+}
+
+/* A line's direction (planner.junction.line_direction) from its end points and length:
+ * 0 where it is no line of float64 end points and positive length, -1 on an error. */
+static int
+read_direction(PyObject *line, double out[3], double *length)
+{
+    double a[3], b[3];
+    int got = point_attr(line, name_start, a);
+    if (got > 0)
+        got = point_attr(line, name_end, b);
+    if (got <= 0)
+        return got;
+    if (float_attr(line, name_length, length) < 0)
+        return -1;
+    if (!(*length > 0.0))
+        return 0;
+    for (int k = 0; k < 3; k++)
+        out[k] = (b[k] - a[k]) / *length;
+    return 1;
+}
+
+PyDoc_STRVAR(line_candidate_doc,
+"line_candidate(held, seg, tol, A, J, S, period, share_a, share_j, share_s)\n"
+"    -> (kink, turn, d, length, kappa, rate, m3, m4), or None\n\n"
+"planner.blend._candidate's geometry at a corner between two lines that move X, Y, Z\n"
+"alone (no axis limits): the junction feed of the smooth family (junction_feed's path for\n"
+"two such lines), |t_out - t_in|, the blend distance d (blend_distance; 0: no blend) and\n"
+"_scaled_shape's length and bounds at d (where d > 0), the very floats. None where a\n"
+"line has no float64 end points or no length (the Python code then answers).");
+
+static PyObject *
+line_candidate(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
+{
+    if (nargs != 10) {
+        PyErr_SetString(PyExc_TypeError, "line_candidate(held, seg, tol, A, J, S, period, "
+                        "share_a, share_j, share_s)");
+        return NULL;
+    }
+    if (ls.rows[0] == NULL) {
+        PyErr_SetString(PyExc_RuntimeError, "line_candidate: line_shape_table was not called");
+        return NULL;
+    }
+    double f[8];
+    if (floats(args + 2, 8, 8, f, "") < 0)
+        return NULL;
+    double tol = f[0], A = f[1], J = f[2], S = f[3], T = f[4];
+    double share_a = f[5], share_j = f[6], share_s = f[7];
+    double t_in[3], t_out[3], len_in, len_out;
+    int got = read_direction(args[0], t_in, &len_in);
+    if (got > 0)
+        got = read_direction(args[1], t_out, &len_out);
+    if (got < 0)
+        return NULL;
+    if (got == 0)
+        Py_RETURN_NONE;
+    double diff[3];
+    for (int k = 0; k < 3; k++)
+        diff[k] = t_out[k] - t_in[k];
+    double turn = dot_norm(diff); /* junction._norm's, and _candidate's */
+    /* junction_feed: a turn within the tangent chord is none */
+    double kink = INFINITY;
+    if (turn > ls.tangent_chord && turn != 0.0) {
+        kink = py_min(kink, highest_linear_feed(turn / T, share_a * A));
+        kink = py_min(kink, highest_linear_feed(turn / (T * T), share_j * J));
+        kink = py_min(kink, highest_linear_feed(ls.n3_curve * turn / libm_pow(T, 3.0),
+                                                share_s * S));
+    }
+    /* blend_distance, then _scaled_shape of line_shape at the turn angle */
+    double d = 0.0, shape[5] = {0.0, 0.0, 0.0, 0.0, 0.0};
+    if (!(turn <= 0.0 || turn >= ls.reversal)) {
+        d = py_min(py_min(tol / (ls.middle * turn), ls.max_share * len_in),
+                   ls.max_share * len_out);
+        if (d > 0.0) {
+            double angle = 2.0 * asin(py_min(0.5 * turn, 1.0));
+            double x = angle / ls.step;
+            Py_ssize_t i = (Py_ssize_t)x; /* int(): toward zero, x >= 0 */
+            if (i > ls.n - 2)
+                i = ls.n - 2;
+            Py_ssize_t j = i + 1;
+            double share = x - (double)i;
+            const double *lengths = ls.rows[0];
+            double d2 = libm_pow(d, 2.0);
+            shape[0] = (lengths[i] + share * (lengths[j] - lengths[i])) * d;
+            shape[1] = py_max(ls.rows[1][i], ls.rows[1][j]) / d;
+            shape[2] = py_max(ls.rows[2][i], ls.rows[2][j]) / d2;
+            shape[3] = py_max(ls.rows[3][i], ls.rows[3][j]) / d2;
+            shape[4] = py_max(ls.rows[4][i], ls.rows[4][j]) / libm_pow(d, 3.0);
+        }
+    }
+    return Py_BuildValue("(dddddddd)", kink, turn, d, shape[0], shape[1], shape[2], shape[3],
+                         shape[4]);
+}
+
 PyDoc_STRVAR(arc_ends_doc,
 "arc_ends(arc) -> 18 floats, or None\n\n"
 "planner.junction.arc_ends: the arc's unit tangent, curvature vector and d^3 p / ds^3\n"
@@ -5279,7 +5451,7 @@ PyDoc_STRVAR(arc_ends_doc,
 static double
 python_cube(double x)
 {
-    return x < 0.0 ? -pow(-x, 3.0) : pow(x, 3.0);
+    return x < 0.0 ? -libm_pow(-x, 3.0) : libm_pow(x, 3.0);
 }
 
 static PyObject *
@@ -5389,6 +5561,10 @@ static PyMethodDef methods[] = {
     {"merge_lines", (PyCFunction)(void (*)(void))merge_lines, METH_FASTCALL, merge_lines_doc},
     {"corner_caps", (PyCFunction)(void (*)(void))corner_caps, METH_FASTCALL, corner_caps_doc},
     {"screen", (PyCFunction)(void (*)(void))screen, METH_FASTCALL, screen_doc},
+    {"line_shape_table", (PyCFunction)(void (*)(void))line_shape_table, METH_FASTCALL,
+     line_shape_table_doc},
+    {"line_candidate", (PyCFunction)(void (*)(void))line_candidate, METH_FASTCALL,
+     line_candidate_doc},
     {"corner_caps_table", (PyCFunction)(void (*)(void))corner_caps_table, METH_FASTCALL,
      corner_caps_table_doc},
     {"rest_to_rest3", (PyCFunction)rest_to_rest3, METH_O, rest_to_rest3_doc},

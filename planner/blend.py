@@ -94,7 +94,8 @@ from gcode.segments import Arc, Dwell, Line
 from . import _ORDER, _kept, profile_duration, reach, transition
 from .arcfit import KeptCaps, fit_arcs
 from .caps import Caps, arc_length_derivatives, curve_caps, segment_caps
-from .junction import TANGENT_TOL, ZERO, curvature_vector, end_tangent, junction_feed
+from .junction import (_TANGENT_CHORD, KINK_SNAP_SHARE, N3_CURVE, SHARES, TANGENT_TOL, ZERO,
+                       _plain_lines, curvature_vector, end_tangent, junction_feed)
 from .kernel import kernel, piece as kernel_piece, segment as kernel_segment
 from .limits import Limits
 from .rotary import extrude_bounds, extrude_end_rate, extruder_blend_caps
@@ -1039,22 +1040,30 @@ def _candidate(held: Line | Arc, seg: Line | Arc, tol: float, limits: Limits,
     (``_worth_blending``); next to an arc, also where the blend leaves the tolerance.
     Depends on the two blocks alone, so it is asked for ahead (``corner_candidates``)."""
     feed_in, feed_out = _feed(held, limits), _feed(seg, limits)
-    kink = junction_feed(held, seg, limits, period, family)
-    if kink >= min(feed_in, feed_out):
-        return None
-    t_in, t_out = end_tangent(held, True), end_tangent(seg, False)
-    turn = math.sqrt(float((t_out - t_in) @ (t_out - t_in)))
-    if turn >= _REVERSAL:
-        return None
     lines = isinstance(held, Line) and isinstance(seg, Line)
+    found = _line_geometry(held, seg, tol, limits, period, family) if lines else None
+    if found is not None:  # the compiled kernel's: the very floats of the lines below
+        kink, turn, d, length, *bounds = found
+        if kink >= min(feed_in, feed_out) or turn >= _REVERSAL or d <= 0.0:
+            return None
+        shape = tuple(bounds)
+    else:
+        kink = junction_feed(held, seg, limits, period, family)
+        if kink >= min(feed_in, feed_out):
+            return None
+        t_in, t_out = end_tangent(held, True), end_tangent(seg, False)
+        turn = math.sqrt(float((t_out - t_in) @ (t_out - t_in)))
+        if turn >= _REVERSAL:
+            return None
     rapid = _rapid(held)
     feed = None if rapid else min(held.feed, seg.feed)
     control = None
     if lines:
-        d = blend_distance(t_in, t_out, tol, held.length, seg.length)
-        if d <= 0.0:
-            return None
-        length, shape = _scaled_shape(2.0 * math.asin(min(0.5 * turn, 1.0)), d)
+        if found is None:
+            d = blend_distance(t_in, t_out, tol, held.length, seg.length)
+            if d <= 0.0:
+                return None
+            length, shape = _scaled_shape(2.0 * math.asin(min(0.5 * turn, 1.0)), d)
         lo_feed = min(feed_in, feed_out)
     else:
         d = _arc_distance(held, seg, tol)
@@ -1070,6 +1079,7 @@ def _candidate(held: Line | Arc, seg: Line | Arc, tol: float, limits: Limits,
         return None
     e_control, rates = _extrude_controls(held, seg, d)
     if e_control is not None:  # E's limits only lower the caps: asked where it may matter
+        # (lines that move E are not the kernel's: t_in and t_out are there)
         xyz = control if not lines else _line_controls(held.end, t_in, t_out, d)
         e_cap = extruder_blend_caps(cap, extrude_bounds(xyz, e_control), limits)
         if e_cap.feed < cap.feed and not _worth_blending(
@@ -1079,6 +1089,27 @@ def _candidate(held: Line | Arc, seg: Line | Arc, tol: float, limits: Limits,
     if not lines and not _checked(held, seg, control, d, tol):
         return None
     return _Candidate(kink, d, lines, length, shape, cap, lo_feed, control, e_control, rates)
+
+
+def _line_geometry(held: Line, seg: Line, tol: float, limits: Limits, period: float,
+                   family: str) -> tuple | None:
+    """``kernel.line_candidate`` at a corner between two lines that move X, Y, Z alone in
+    the smooth family without axis limits: (kink, turn, d, length, and the four bounds of
+    ``_scaled_shape``), the floats of ``junction_feed``, ``blend_distance`` and
+    ``_scaled_shape``; None where the Python code is to find them."""
+    if kernel is None or family != "smooth" or not _plain_lines(held, seg, limits):
+        return None
+    if not _LINE_TABLE:
+        angles, lengths, kappa, rate, m3, m4 = (np.array(row) for row in _line_shape_table())
+        kernel.line_shape_table(float(angles[1]), lengths, kappa, rate, m3, m4,
+                                _TANGENT_CHORD, N3_CURVE, _MIDDLE, _REVERSAL, MAX_SHARE)
+        _LINE_TABLE.append(True)
+    share_a, share_j = SHARES[family]
+    return kernel.line_candidate(held, seg, tol, limits.accel, limits.jerk, limits.snap,
+                                 period, share_a, share_j, KINK_SNAP_SHARE)
+
+
+_LINE_TABLE: list = []  # whether the kernel has the line-shape table (set when first asked)
 
 
 def _checked(held: Line | Arc, seg: Line | Arc, control: np.ndarray, d: float,

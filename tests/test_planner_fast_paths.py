@@ -164,6 +164,69 @@ def test_junction_feed_of_plain_lines_is_the_general_codes(monkeypatch):
     assert junction._plain_lines(line, line, limits)
 
 
+def test_a_line_corners_candidate_from_the_kernel_is_the_python_codes(monkeypatch):
+    # kernel.line_candidate (junction feed, turn, blend distance, shape) against the Python
+    # code of _candidate, field for field, bit for bit: straight on, turns of rounding
+    # size and within the tangent chord, sharp ones up to reversals, short and long lines,
+    # tight and loose tolerances, the three budgets binding and periods whose cube is not
+    # T * T * T
+    from planner.kernel import kernel
+    if kernel is None:
+        pytest.skip("the compiled kernel is not built here")
+    rng = np.random.default_rng(2200)
+    binding = [Limits(), Limits(accel=1e5, jerk=1e5, snap=1e12),
+               Limits(accel=1e5, jerk=1e9, snap=1e6)]
+    made = asked = 0
+    for trial in range(3000):
+        a = gcode.segments.Line(rng.uniform(-50.0, 50.0, 3), rng.uniform(-50.0, 50.0, 3),
+                                float(rng.uniform(5.0, 200.0)), 1)
+        a = gcode.segments.Line(a.start, a.start + (a.end - a.start) *
+                                10.0 ** rng.uniform(-4.0, 0.0), a.feed, 1)
+        along = a.end - a.start
+        step = rng.normal(size=3) * 10.0 ** rng.uniform(-3.0, 1.0)
+        kind = trial % 8
+        if kind == 0:
+            step = along * 0.5  # straight on
+        elif kind == 1:
+            step = along * 0.5 + 1e-13  # a turn of rounding size
+        elif kind == 2:
+            step = along * 0.5 + np.cross(along, rng.normal(size=3)) * 1e-7  # tangent-ish
+        elif kind == 3:
+            step = -along * rng.uniform(0.1, 2.0) + rng.normal(size=3) * 1e-6  # reversal
+        elif kind >= 5:  # CAM: a turn of a few degrees at most
+            side = np.cross(along, rng.normal(size=3))
+            side *= np.linalg.norm(along) / np.linalg.norm(side)
+            step = (along + side * 10.0 ** rng.uniform(-3.0, -0.7)) * rng.uniform(0.2, 5.0)
+        b = gcode.segments.Line(a.end, a.end + step, float(rng.uniform(5.0, 200.0)), 2)
+        tol = float(10.0 ** rng.uniform(-4.0, 0.0))
+        period = (1e-3, 2.5e-4, 7e-4)[trial % 3]
+        lims = binding[trial // 3 % 3]
+        fast = blend._candidate(a, b, tol, lims, period, "smooth")
+        with monkeypatch.context() as m:
+            m.setattr(blend, "_line_geometry", lambda *args: None)
+            plain = blend._candidate(a, b, tol, lims, period, "smooth")
+        assert (fast is None) == (plain is None), trial
+        if fast is not None:
+            for name in ("kink", "d", "length", "lo_feed"):
+                assert getattr(fast, name).hex() == getattr(plain, name).hex(), (trial, name)
+            assert [x.hex() for x in fast.shape] == [x.hex() for x in plain.shape], trial
+            assert fast.cap == plain.cap and fast.lines and fast.control is None
+            made += 1
+        geometry = blend._line_geometry(a, b, tol, lims, period, "smooth")
+        assert geometry is not None
+        kink = junction.junction_feed(a, b, lims, period, "smooth")
+        assert geometry[0] == kink or (math.isnan(kink) and math.isnan(geometry[0]))
+        asked += 1
+    assert made > 1000 and asked == 3000
+    # lines the kernel does not take: the Python code answers
+    rotary = gcode.segments.Line(np.zeros(3), np.ones(3), 10.0, 1, rotary=np.zeros((2, 3)))
+    line = gcode.segments.Line(np.ones(3), np.array([2.0, 1.0, 1.0]), 10.0, 2)
+    assert blend._line_geometry(rotary, line, 0.01, Limits(), 1e-3, "smooth") is None
+    assert blend._line_geometry(line, line, 0.01, Limits(), 1e-3, "scurve") is None
+    ints = gcode.segments.Line(np.array([0, 0, 0]), np.array([1, 0, 0]), 10.0, 1)
+    assert kernel.line_candidate(ints, line, 0.01, 1.0, 1.0, 1.0, 1e-3, 0.5, 0.5, 0.5) is None
+
+
 def _plain_turn_and_bend(before, after):
     """``junction.turn_and_bend`` as it was, with a line's curvature vector a new zeros(3)."""
     def kappa(seg, at_end):

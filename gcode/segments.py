@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from functools import cached_property
 
 import numpy as np
 
@@ -50,6 +49,28 @@ def _still_length(rotary, extrude) -> float:
     if rotary is None:
         return abs(de)
     return float(np.linalg.norm(np.append(rotary[1] - rotary[0], de)))
+
+
+class kept_property:
+    """``functools.cached_property`` without its lock: computed once per instance, kept in
+    its ``__dict__`` (where later reads find it before this descriptor). An arc's radii,
+    rise and length are read for every new arc piece corner blending makes, and the lock
+    and Python-level bookkeeping of ``cached_property`` cost more than the formulas. Two
+    threads that compute one value at once store the same float."""
+
+    def __init__(self, func):
+        self.func = func
+        self.name = func.__name__
+        self.__doc__ = func.__doc__
+
+    def __set_name__(self, owner, name: str) -> None:
+        self.name = name
+
+    def __get__(self, instance, owner=None):
+        if instance is None:
+            return self
+        value = instance.__dict__[self.name] = self.func(instance)
+        return value
 
 
 class _Rotary:
@@ -259,28 +280,28 @@ class Arc(_Rotary):
     # The radii and the rise are asked for again and again (the junctions, caps and trial
     # runs of the planner read them at both ends of every arc): computed once, like the
     # length. The fields are not changed after construction.
-    @cached_property
+    @kept_property
     def start_radius(self) -> float:
         p, q, _ = self.axes
         return math.hypot(self.start[p] - self.center[p], self.start[q] - self.center[q])
 
-    @cached_property
+    @kept_property
     def end_radius(self) -> float:
         p, q, _ = self.axes
         return math.hypot(self.end[p] - self.center[p], self.end[q] - self.center[q])
 
-    @cached_property
+    @kept_property
     def radius(self) -> float:
         """Mean radius (mm)."""
         return 0.5 * (self.start_radius + self.end_radius)
 
-    @cached_property
+    @kept_property
     def rise(self) -> float:
         """Travel along the plane normal (mm): non-zero for a helix."""
         n = self.axes[2]
         return float(self.end[n] - self.start[n])
 
-    @cached_property
+    @kept_property
     def length(self) -> float:
         return math.hypot(self.radius * self.sweep, self.rise)
 

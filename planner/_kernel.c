@@ -5438,6 +5438,78 @@ line_candidate(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
                          shape[4]);
 }
 
+/* An arc's plane axes (its ``axes``): 1 read, 0 not three axes 0..2, -1 an error. */
+static int
+read_axes(PyObject *arc, int out[3])
+{
+    PyObject *axes = PyObject_GetAttr(arc, name_axes);
+    if (axes == NULL)
+        return -1;
+    int ok = PyTuple_Check(axes) && PyTuple_GET_SIZE(axes) == 3;
+    for (int k = 0; ok && k < 3; k++) {
+        long axis = PyLong_AsLong(PyTuple_GET_ITEM(axes, k));
+        if (axis == -1 && PyErr_Occurred()) {
+            Py_DECREF(axes);
+            return -1;
+        }
+        ok = axis >= 0 && axis <= 2;
+        out[k] = (int)axis;
+    }
+    Py_DECREF(axes);
+    return ok;
+}
+
+PyDoc_STRVAR(arc_point_at_doc,
+"arc_point_at(arc, s) -> (x, y, z), or None\n\n"
+"gcode.segments.Arc.point_at(s) for s below the arc's length: its point at arc length s,\n"
+"the very floats (the arc's radii and length read from it); None where its points are no\n"
+"float64 3-vectors.");
+
+static PyObject *
+arc_point_at(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
+{
+    if (nargs != 2) {
+        PyErr_SetString(PyExc_TypeError, "arc_point_at(arc, s)");
+        return NULL;
+    }
+    PyObject *arc = args[0];
+    double s = PyFloat_AsDouble(args[1]);
+    if (s == -1.0 && PyErr_Occurred())
+        return NULL;
+    double start[3], end[3], centre[3];
+    int axis[3];
+    int got = point_attr(arc, name_start, start);
+    if (got > 0)
+        got = point_attr(arc, name_end, end);
+    if (got > 0)
+        got = point_attr(arc, name_center, centre);
+    if (got > 0)
+        got = read_axes(arc, axis);
+    if (got < 0)
+        return NULL;
+    if (got == 0)
+        Py_RETURN_NONE;
+    int p = axis[0], q = axis[1], n = axis[2];
+    double L, sweep, r0, r1;
+    if (float_attr(arc, name_length, &L) < 0 || float_attr(arc, name_sweep, &sweep) < 0 ||
+        float_attr(arc, name_start_radius, &r0) < 0 ||
+        float_attr(arc, name_end_radius, &r1) < 0)
+        return NULL;
+    double out[3];
+    if (s >= L) { /* the end itself */
+        memcpy(out, end, sizeof(out));
+    }
+    else {
+        double u = L > 0 ? s / L : 0.0;
+        double theta = atan2(start[q] - centre[q], start[p] - centre[p]) + sweep * u;
+        double r = r0 + (r1 - r0) * u;
+        out[p] = centre[p] + r * cos(theta);
+        out[q] = centre[q] + r * sin(theta);
+        out[n] = start[n] * (1.0 - u) + end[n] * u;
+    }
+    return Py_BuildValue("(ddd)", out[0], out[1], out[2]);
+}
+
 PyDoc_STRVAR(arc_ends_doc,
 "arc_ends(arc) -> 18 floats, or None\n\n"
 "planner.junction.arc_ends: the arc's unit tangent, curvature vector and d^3 p / ds^3\n"
@@ -5467,23 +5539,13 @@ arc_ends(PyObject *module, PyObject *arc)
         return NULL;
     if (got == 0)
         Py_RETURN_NONE;
-    PyObject *axes = PyObject_GetAttr(arc, name_axes);
-    if (axes == NULL)
+    int plane[3];
+    got = read_axes(arc, plane);
+    if (got < 0)
         return NULL;
-    long plane[3] = {-1, -1, -1};
-    int ok = PyTuple_Check(axes) && PyTuple_GET_SIZE(axes) == 3;
-    for (int k = 0; ok && k < 3; k++) {
-        plane[k] = PyLong_AsLong(PyTuple_GET_ITEM(axes, k));
-        if (plane[k] == -1 && PyErr_Occurred()) {
-            Py_DECREF(axes);
-            return NULL;
-        }
-        ok = plane[k] >= 0 && plane[k] <= 2;
-    }
-    Py_DECREF(axes);
-    if (!ok)
+    if (got == 0)
         Py_RETURN_NONE;
-    int p = (int)plane[0], q = (int)plane[1], n = (int)plane[2];
+    int p = plane[0], q = plane[1], n = plane[2];
     double L, sweep, radius, rise, curvature, r0, r1;
     if (float_attr(arc, name_length, &L) < 0 || float_attr(arc, name_sweep, &sweep) < 0 ||
         float_attr(arc, name_radius, &radius) < 0 || float_attr(arc, name_rise, &rise) < 0 ||
@@ -5578,6 +5640,8 @@ static PyMethodDef methods[] = {
      sample_packed_doc},
     {"helix_caps", (PyCFunction)(void (*)(void))helix_caps, METH_FASTCALL, helix_caps_doc},
     {"arc_ends", (PyCFunction)arc_ends, METH_O, arc_ends_doc},
+    {"arc_point_at", (PyCFunction)(void (*)(void))arc_point_at, METH_FASTCALL,
+     arc_point_at_doc},
     {"blend_points", (PyCFunction)(void (*)(void))blend_points, METH_FASTCALL,
      blend_points_doc},
     {"trial_constants", (PyCFunction)(void (*)(void))trial_constants, METH_FASTCALL,

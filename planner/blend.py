@@ -817,9 +817,10 @@ def _trim(seg: Line | Arc, start_cut: float, end_cut: float) -> Line | Arc | Non
             end = np.array((ax * v + bx * u, ay * v + by * u, az * v + bz * u))
         return Line(start, end, seg.feed, seg.line, seg.rapid, seg.exact_stop, seg.blend_tol,
                     None, extrude)
-    if seg.__class__.point is Arc.point:  # the points wanted alone, in scalars
-        start = seg.start if start_cut <= 0.0 else seg.point_at(start_cut)
-        end = seg.end if end_cut <= 0.0 else seg.point_at(L - end_cut)
+    if seg.__class__.point is Arc.point and seg.__class__.point_at is Arc.point_at:
+        # the points wanted alone, in scalars
+        start = seg.start if start_cut <= 0.0 else _arc_point_at(seg, start_cut)
+        end = seg.end if end_cut <= 0.0 else _arc_point_at(seg, L - end_cut)
     else:
         start, end = seg.point(np.array([start_cut, L - end_cut]))
         if start_cut <= 0.0:
@@ -834,6 +835,16 @@ def _trim(seg: Line | Arc, start_cut: float, end_cut: float) -> Line | Arc | Non
     sweep = seg.sweep * (L - start_cut - end_cut) / L
     return ArcPiece(start, end, center, seg.plane, sweep, seg.feed, seg.line,
                     exact_stop=seg.exact_stop, blend_tol=seg.blend_tol, extrude=extrude)
+
+
+def _arc_point_at(arc: Arc, s: float) -> np.ndarray:
+    """``arc.point_at(s)``: the compiled kernel's ``arc_point_at`` where it is there (the
+    very floats)."""
+    if kernel is not None:
+        found = kernel.arc_point_at(arc, s)
+        if found is not None:
+            return np.array(found)
+    return arc.point_at(s)
 
 
 @dataclass(frozen=True)

@@ -573,3 +573,11 @@ def test_an_arcs_point_at_is_its_point_bit_for_bit():
         L = arc.length
         for s in (0.0, float(rng.uniform(0.0, L)), L * (1.0 - 1e-16), L):
             assert arc.point_at(s).tobytes() == arc.point(np.array([s]))[0].tobytes(), trial
+            # and the compiled kernel's, which corner blending's cuts take
+            assert blend._arc_point_at(arc, s).tobytes() == arc.point_at(s).tobytes(), trial
+    from planner.kernel import kernel
+    if kernel is not None:  # it answers for float64 points, leaves others to point_at
+        assert kernel.arc_point_at(arc, 0.5 * L) is not None
+        ints = Arc(np.array([1, 0, 0]), np.array([0, 1, 0]), np.zeros(3), 17, 1.5, 10.0, 1)
+        assert kernel.arc_point_at(ints, 0.1) is None
+        assert blend._arc_point_at(ints, 0.1).tobytes() == ints.point_at(0.1).tobytes()

@@ -3144,6 +3144,24 @@ trial_runs(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
     return PyFloat_FromDouble(total);
 }
 
+/* A tuple of ``n`` Python floats. */
+static PyObject *
+float_tuple(const double *values, Py_ssize_t n)
+{
+    PyObject *out = PyTuple_New(n);
+    if (out == NULL)
+        return NULL;
+    for (Py_ssize_t i = 0; i < n; i++) {
+        PyObject *x = PyFloat_FromDouble(values[i]);
+        if (x == NULL) {
+            Py_DECREF(out);
+            return NULL;
+        }
+        PyTuple_SET_ITEM(out, i, x);
+    }
+    return out;
+}
+
 /* A move as trial_runs reads it (read_move's 26 floats), as lookahead._trial_piece
  * makes it */
 static PyObject *
@@ -3154,18 +3172,7 @@ move_tuple(const Move *m)
     const double *vectors[6] = {m->t0, m->t1, m->k0, m->k1, m->p0, m->p1};
     for (int v = 0; v < 6; v++)
         memcpy(f + 8 + 3 * v, vectors[v], sizeof(double[3]));
-    PyObject *out = PyTuple_New(26);
-    if (out == NULL)
-        return NULL;
-    for (int i = 0; i < 26; i++) {
-        PyObject *x = PyFloat_FromDouble(f[i]);
-        if (x == NULL) {
-            Py_DECREF(out);
-            return NULL;
-        }
-        PyTuple_SET_ITEM(out, i, x);
-    }
-    return out;
+    return float_tuple(f, 26);
 }
 
 /* planner.blend._trimmed(line, start_cut, end_cut) of the line from a to b (length L,
@@ -5592,18 +5599,7 @@ arc_ends(PyObject *module, PyObject *arc)
             third[q] = -w3 * (point[p] - centre[p]);
         }
     }
-    PyObject *tuple = PyTuple_New(18);
-    if (tuple == NULL)
-        return NULL;
-    for (int k = 0; k < 18; k++) {
-        PyObject *value = PyFloat_FromDouble(out[k]);
-        if (value == NULL) {
-            Py_DECREF(tuple);
-            return NULL;
-        }
-        PyTuple_SET_ITEM(tuple, k, value);
-    }
-    return tuple;
+    return float_tuple(out, 18);
 }
 
 static PyMethodDef methods[] = {

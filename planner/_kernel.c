@@ -69,6 +69,11 @@
 #include <stdlib.h>
 #include <string.h>
 
+/* The C library's pow as Python's ``**`` of floats calls it: through a pointer the
+ * compiler cannot see into, which keeps pow(x, 2.0) from becoming x * x (glibc's pow
+ * rounds that square an ulp away now and then). */
+static double (*volatile libm_pow)(double, double) = pow;
+
 /* The functions whose loops are chains of fma(): built twice where the compiler and the C
  * library can pick one at load time (GCC's target_clones on x86-64 Linux), once for
  * processors with the FMA instruction, where fma() is that instruction, and once for
@@ -1853,7 +1858,7 @@ peak_slope(const void *context, double w, double *f, double *df)
     double m1 = r->v_high + 0.5 * x;
     double m2 = m1 - 0.5 * r->gap;
     *f = m1 * t1 + m2 * t2;
-    *df = (0.5 * (t1 + t2) + m1 * d1 + m2 * d2) * 3.0 * pow(w, 2.0);
+    *df = (0.5 * (t1 + t2) + m1 * d1 + m2 * d2) * 3.0 * libm_pow(w, 2.0);
 }
 
 /* transition.peak_excess, order 3 */
@@ -4903,7 +4908,8 @@ helix_tangential(const Helix *h, double v, double *a_out, double *j_out)
         return;
     }
     double coupling = k * v > 0.0 ? 3.0 * k * v * py_max(a_t, 0.0) : 0.0;
-    double j_room = h->J * h->J - pow(coupling, 2.0) - pow(k * h->t * pow(v, 3.0), 2.0);
+    double j_room = h->J * h->J - libm_pow(coupling, 2.0) -
+                    libm_pow(k * h->t * pow(v, 3.0), 2.0);
     *a_out = a_t;
     *j_out = (j_room > 0.0 ? sqrt(j_room) : -1.0) - k * k * pow(v, 3.0);
 }
@@ -5336,11 +5342,6 @@ line_shape_table(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
     ls.max_share = f[5];
     Py_RETURN_NONE;
 }
-
-/* The C library's pow as Python's ``**`` of floats calls it: through a pointer the
- * compiler cannot see into, which keeps pow(x, 2.0) from becoming x * x (glibc's pow
- * rounds that square an ulp away now and then). */
-static double (*volatile libm_pow)(double, double) = pow;
 
 /* planner.junction._highest_feed(0.0, linear, room) (no quadratic, no cubic term). */
 static double

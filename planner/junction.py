@@ -176,7 +176,7 @@ def arc_ends(arc: Arc) -> tuple[float, ...]:
     and at its end, as floats (their scalar cores), 18: t0, t1, k0, k1, p3 at 0, p3 at the
     end, each x, y, z. Asked for every piece of an arc that corner blending's trial runs
     take: the compiled kernel's ``arc_ends`` where it is there (the very floats, from the
-    arc's own radii and curvature; about 1 us against 20 for the scalars here)."""
+    arc's own radii and curvature; about 4 us against 20 for the scalars here)."""
     if kernel is not None:
         return _kept_ends(arc)
     return _arc_ends_floats(arc)

@@ -740,6 +740,11 @@ def test_helix_caps_are_the_python_codes_caps_bit_for_bit(seed, monkeypatch):
         J = float(10.0 ** rng.uniform(3.0, 8.0)) if trial % 7 else math.inf
         S = float(10.0 ** rng.uniform(5.0, 11.0)) if trial % 5 else math.inf
         cases.append((feed, k, t, A, J, S))
+    # a helix whose jerk room squares a coupling that glibc's pow (Python's ``**``) rounds
+    # an ulp away from the product, which the kernel once computed instead
+    cases.append(tuple(float.fromhex(x) for x in (
+        "0x1.2bdbdd1d9f636p+6", "0x1.6dd3583407029p+4", "0x1.7e0335eb39e9cp+6",
+        "0x1.47e6222e5c59fp+12", "0x1.06ef67bc14ec5p+15", "0x1.20d72c55fb395p+29")))
     compiled = [C._path_caps(*case) for case in cases]
     monkeypatch.setattr(C, "kernel", None)
     for case, caps in zip(cases, compiled):

@@ -532,9 +532,10 @@ def test_arc_ends_are_the_end_functions_floats():
             assert kernel.arc_ends(arc) is not None
         if trial % 5 == 0 and arc.length > 1e-6:  # a corner's piece of it (ArcPiece)
             piece = B._trim(arc, 0.25 * arc.length, 0.125 * arc.length)
-            piece_plain = [x for f in (end_tangent, curvature_vector, third_vector)
-                           for at_end in (False, True) for x in f(piece, at_end).tolist()]
-            assert [x.hex() for x in arc_ends(piece)] == [x.hex() for x in piece_plain]
+            scalars = [x.hex() for x in _arc_ends_floats(piece)]
+            assert [x.hex() for x in arc_ends(piece)] == scalars, trial
+            assert [x.hex() for f in (end_tangent, curvature_vector, third_vector)
+                    for at_end in (False, True) for x in f(piece, at_end).tolist()] == scalars
         ends = [_numpy_arc_ends(arc, at_end) for at_end in (False, True)]
         reference = [x for k in range(3) for at_end in (0, 1) for x in ends[at_end][k]]
         assert [x.hex() for x in plain] == [x.hex() for x in reference], trial

@@ -2272,13 +2272,17 @@ np_max(double a, double b)
     return isnan(a) || isnan(b) ? NAN : (a > b ? a : b);
 }
 
-/* planner.arcfit._corner_caps' shape table (its angle step, curvature, |p3| and |p4|
- * rows) and planner.blend's constants, set once by corner_caps_table. */
+/* planner.blend's line-shape table (the angle step between its columns; its length,
+ * largest curvature, curvature rate, |p3| and |p4| rows) and the constants of a corner
+ * between two lines, set once by line_shape_table: for planner.arcfit._corner_caps'
+ * estimate and planner.blend._candidate's line corners (line_candidate). */
+enum { SHAPE_LENGTH, SHAPE_KAPPA, SHAPE_RATE, SHAPE_M3, SHAPE_M4, SHAPE_ROWS };
+
 static struct {
-    double step, middle, reversal, max_share, corner;
-    double *kappa, *m3, *m4;
+    double step, tangent_chord, n3_curve, middle, reversal, max_share, corner;
+    double *rows[SHAPE_ROWS];
     Py_ssize_t n;
-} cc;
+} ls;
 
 /* Copies of ``count`` float64 rows of one length (at least 2) into ``rows`` (PyMem):
  * their length, or -1 with an exception set (and nothing allocated). */
@@ -2317,43 +2321,46 @@ fail:
     return -1;
 }
 
-PyDoc_STRVAR(corner_caps_table_doc,
-"corner_caps_table(step, kappa, m3, m4, middle, reversal, max_share, corner)\n\n"
-"planner.arcfit._corner_caps' line-shape table rows (float64, of one length, the angle\n"
-"step between columns) and planner.blend's _MIDDLE, _REVERSAL, MAX_SHARE and arcfit's\n"
-"_CORNER.");
+PyDoc_STRVAR(line_shape_table_doc,
+"line_shape_table(step, lengths, kappa, rate, m3, m4, tangent_chord, n3_curve, middle,\n"
+"                 reversal, max_share, corner)\n\n"
+"planner.blend.line_shape's table rows (float64, of one length; the angle step between\n"
+"columns), planner.junction's _TANGENT_CHORD and N3_CURVE, planner.blend's _MIDDLE,\n"
+"_REVERSAL and MAX_SHARE and planner.arcfit's _CORNER, for corner_caps and\n"
+"line_candidate.");
 
 static PyObject *
-corner_caps_table(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
+line_shape_table(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
 {
-    if (nargs != 8) {
-        PyErr_SetString(PyExc_TypeError, "corner_caps_table(step, kappa, m3, m4, middle, "
-                        "reversal, max_share, corner)");
+    if (nargs != 12) {
+        PyErr_SetString(PyExc_TypeError, "line_shape_table(step, lengths, kappa, rate, m3, m4, "
+                        "tangent_chord, n3_curve, middle, reversal, max_share, corner)");
         return NULL;
     }
-    double f[5];
-    PyObject *const scalars[5] = {args[0], args[4], args[5], args[6], args[7]};
-    for (int i = 0; i < 5; i++) {
+    double f[7];
+    PyObject *const scalars[7] = {args[0], args[6], args[7], args[8], args[9], args[10],
+                                  args[11]};
+    for (int i = 0; i < 7; i++) {
         f[i] = PyFloat_AsDouble(scalars[i]);
         if (f[i] == -1.0 && PyErr_Occurred())
             return NULL;
     }
-    double *rows[3] = {NULL, NULL, NULL};
-    Py_ssize_t n = copy_rows(args + 1, 3, rows, "corner_caps_table");
+    double *rows[SHAPE_ROWS];
+    Py_ssize_t n = copy_rows(args + 1, SHAPE_ROWS, rows, "line_shape_table");
     if (n < 0)
         return NULL;
-    PyMem_Free(cc.kappa);
-    PyMem_Free(cc.m3);
-    PyMem_Free(cc.m4);
-    cc.kappa = rows[0];
-    cc.m3 = rows[1];
-    cc.m4 = rows[2];
-    cc.n = n;
-    cc.step = f[0];
-    cc.middle = f[1];
-    cc.reversal = f[2];
-    cc.max_share = f[3];
-    cc.corner = f[4];
+    for (int k = 0; k < SHAPE_ROWS; k++) {
+        PyMem_Free(ls.rows[k]);
+        ls.rows[k] = rows[k];
+    }
+    ls.n = n;
+    ls.step = f[0];
+    ls.tangent_chord = f[1];
+    ls.n3_curve = f[2];
+    ls.middle = f[3];
+    ls.reversal = f[4];
+    ls.max_share = f[5];
+    ls.corner = f[6];
     Py_RETURN_NONE;
 }
 
@@ -2493,8 +2500,8 @@ corner_caps(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
         PyErr_SetString(PyExc_TypeError, "corner_caps(points, feed, tol, A, J, S)");
         return NULL;
     }
-    if (cc.kappa == NULL) {
-        PyErr_SetString(PyExc_RuntimeError, "corner_caps: corner_caps_table was not called");
+    if (ls.rows[0] == NULL) {
+        PyErr_SetString(PyExc_RuntimeError, "corner_caps: line_shape_table was not called");
         return NULL;
     }
     double f[5];
@@ -2534,24 +2541,24 @@ corner_caps(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
             }
             double diff = row_norm(step);
             double turn = 2.0 * asin(np_min(0.5 * diff, 1.0));
-            double x = turn / cc.step;
+            double x = turn / ls.step;
             /* astype(int): toward zero; a NaN (a chord of no length, which arc fitting
              * never hands over) reads the table's first column, not outside it */
-            Py_ssize_t i = x >= 0.0 ? (x < (double)(cc.n - 2) ? (Py_ssize_t)x : cc.n - 2) : 0;
-            double d = np_min(tol / (cc.middle * diff),
-                              cc.max_share * np_min(length_before, length));
-            double kk = np_max(cc.kappa[i], cc.kappa[i + 1]) / d;
-            double p3 = np_max(cc.m3[i], cc.m3[i + 1]) / (d * d);
-            double p4 = np_max(cc.m4[i], cc.m4[i + 1]) / pow(d, 3.0);
+            Py_ssize_t i = x >= 0.0 ? (x < (double)(ls.n - 2) ? (Py_ssize_t)x : ls.n - 2) : 0;
+            double d = np_min(tol / (ls.middle * diff),
+                              ls.max_share * np_min(length_before, length));
+            double kk = np_max(ls.rows[SHAPE_KAPPA][i], ls.rows[SHAPE_KAPPA][i + 1]) / d;
+            double p3 = np_max(ls.rows[SHAPE_M3][i], ls.rows[SHAPE_M3][i + 1]) / (d * d);
+            double p4 = np_max(ls.rows[SHAPE_M4][i], ls.rows[SHAPE_M4][i + 1]) / pow(d, 3.0);
             double cap = np_min(np_min(np_min(sqrt(A / kk), cbrt(0.75 * J / p3)),
                                        pow(0.5 * S / p4, 0.25)), feed);
             if (!(diff > 0.0))
                 cap = feed;
-            if (diff >= cc.reversal || !isfinite(cap))
+            if (diff >= ls.reversal || !isfinite(cap))
                 cap = 0.0;
             double bend = 2.0 * sin(turn) / row_norm(across);
             double local = np_min(sqrt(A / bend), cbrt(J / (bend * bend)));
-            caps[at] = (turn > cc.corner || cap >= 0.9 * local) ? feed : cap;
+            caps[at] = (turn > ls.corner || cap >= 0.9 * local) ? feed : cap;
         }
         memcpy(unit_before, unit, sizeof(unit));
         length_before = length;
@@ -5294,55 +5301,6 @@ arc_table(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
 
 /* ------------------------------------------------------------------ module */
 
-/* planner.blend's line-shape table (the angle step between its columns; length, largest
- * curvature, curvature rate, |p3| and |p4| rows) and the constants of a corner between two
- * lines, set once by line_shape_table. */
-static struct {
-    double step, tangent_chord, n3_curve, middle, reversal, max_share;
-    double *rows[5];
-    Py_ssize_t n;
-} ls;
-
-PyDoc_STRVAR(line_shape_table_doc,
-"line_shape_table(step, lengths, kappa, rate, m3, m4, tangent_chord, n3_curve, middle,\n"
-"                 reversal, max_share)\n\n"
-"planner.blend.line_shape's table rows (float64, of one length; the angle step between\n"
-"columns), planner.junction's _TANGENT_CHORD and N3_CURVE and planner.blend's _MIDDLE,\n"
-"_REVERSAL and MAX_SHARE, for line_candidate.");
-
-static PyObject *
-line_shape_table(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
-{
-    if (nargs != 11) {
-        PyErr_SetString(PyExc_TypeError, "line_shape_table(step, lengths, kappa, rate, m3, m4, "
-                        "tangent_chord, n3_curve, middle, reversal, max_share)");
-        return NULL;
-    }
-    double f[6];
-    PyObject *const scalars[6] = {args[0], args[6], args[7], args[8], args[9], args[10]};
-    for (int i = 0; i < 6; i++) {
-        f[i] = PyFloat_AsDouble(scalars[i]);
-        if (f[i] == -1.0 && PyErr_Occurred())
-            return NULL;
-    }
-    double *rows[5];
-    Py_ssize_t n = copy_rows(args + 1, 5, rows, "line_shape_table");
-    if (n < 0)
-        return NULL;
-    for (int k = 0; k < 5; k++) {
-        PyMem_Free(ls.rows[k]);
-        ls.rows[k] = rows[k];
-    }
-    ls.n = n;
-    ls.step = f[0];
-    ls.tangent_chord = f[1];
-    ls.n3_curve = f[2];
-    ls.middle = f[3];
-    ls.reversal = f[4];
-    ls.max_share = f[5];
-    Py_RETURN_NONE;
-}
-
 /* planner.junction._highest_feed(0.0, linear, room) (no quadratic, no cubic term). */
 static double
 highest_linear_feed(double linear, double room)
@@ -5433,13 +5391,13 @@ line_candidate(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
                 i = ls.n - 2;
             Py_ssize_t j = i + 1;
             double share = x - (double)i;
-            const double *lengths = ls.rows[0];
+            const double *lengths = ls.rows[SHAPE_LENGTH];
             double d2 = libm_pow(d, 2.0);
             shape[0] = (lengths[i] + share * (lengths[j] - lengths[i])) * d;
-            shape[1] = py_max(ls.rows[1][i], ls.rows[1][j]) / d;
-            shape[2] = py_max(ls.rows[2][i], ls.rows[2][j]) / d2;
-            shape[3] = py_max(ls.rows[3][i], ls.rows[3][j]) / d2;
-            shape[4] = py_max(ls.rows[4][i], ls.rows[4][j]) / libm_pow(d, 3.0);
+            shape[1] = py_max(ls.rows[SHAPE_KAPPA][i], ls.rows[SHAPE_KAPPA][j]) / d;
+            shape[2] = py_max(ls.rows[SHAPE_RATE][i], ls.rows[SHAPE_RATE][j]) / d2;
+            shape[3] = py_max(ls.rows[SHAPE_M3][i], ls.rows[SHAPE_M3][j]) / d2;
+            shape[4] = py_max(ls.rows[SHAPE_M4][i], ls.rows[SHAPE_M4][j]) / libm_pow(d, 3.0);
         }
     }
     return Py_BuildValue("(dddddddd)", kink, turn, d, shape[0], shape[1], shape[2], shape[3],
@@ -5624,8 +5582,6 @@ static PyMethodDef methods[] = {
      line_shape_table_doc},
     {"line_candidate", (PyCFunction)(void (*)(void))line_candidate, METH_FASTCALL,
      line_candidate_doc},
-    {"corner_caps_table", (PyCFunction)(void (*)(void))corner_caps_table, METH_FASTCALL,
-     corner_caps_table_doc},
     {"rest_to_rest3", (PyCFunction)rest_to_rest3, METH_O, rest_to_rest3_doc},
     {"varying_caps", (PyCFunction)(void (*)(void))varying_caps, METH_FASTCALL, varying_caps_doc},
     {"configure", (PyCFunction)(void (*)(void))configure, METH_FASTCALL, configure_doc},

@@ -583,15 +583,10 @@ def _corner_caps(points: np.ndarray, feed: float, tol: float, limits) -> np.ndar
     The compiled kernel's ``corner_caps`` where it is there: the same formulas in their
     order, with the C library's sines, roots and powers (numpy's own may round an ulp
     away, so a cap can differ by that)."""
-    from .blend import _MIDDLE, _REVERSAL, MAX_SHARE  # blend runs this module
+    from .blend import _MIDDLE, _REVERSAL, MAX_SHARE, kernel_line_table  # blend runs this
 
     if kernel is not None:
-        if not _CORNER_TABLE:
-            angles, _, kappa, _, m3, m4 = _shape_table()
-            kernel.corner_caps_table(float(angles[1]), np.ascontiguousarray(kappa),
-                                     np.ascontiguousarray(m3), np.ascontiguousarray(m4),
-                                     _MIDDLE, _REVERSAL, MAX_SHARE, _CORNER)
-            _CORNER_TABLE.append(True)
+        kernel_line_table()
         return np.frombuffer(kernel.corner_caps(
             np.ascontiguousarray(points, dtype=float), feed, tol, limits.accel, limits.jerk,
             limits.snap))
@@ -621,8 +616,6 @@ def _corner_caps(points: np.ndarray, feed: float, tol: float, limits) -> np.ndar
         local = np.minimum(np.sqrt(limits.accel / k), np.cbrt(limits.jerk / (k * k)))
     return np.where((turn > _CORNER) | (cap >= 0.9 * local), feed, cap)
 
-
-_CORNER_TABLE: list = []  # whether the kernel has the shape table (set when first asked)
 
 
 def _worth(lines: list[Line], points: np.ndarray, arc: ArcFit, tol: float, limits) -> bool:

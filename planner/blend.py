@@ -92,7 +92,7 @@ import numpy as np
 from gcode.segments import Arc, Dwell, Line
 
 from . import _ORDER, _kept, profile_duration, reach, transition
-from .arcfit import KeptCaps, fit_arcs
+from .arcfit import _CORNER, KeptCaps, fit_arcs
 from .caps import Caps, arc_length_derivatives, curve_caps, segment_caps
 from .junction import (_TANGENT_CHORD, KINK_SNAP_SHARE, N3_CURVE, SHARES, TANGENT_TOL, ZERO,
                        _plain_lines, curvature_vector, end_tangent, junction_feed)
@@ -1110,14 +1110,22 @@ def _line_geometry(held: Line, seg: Line, tol: float, limits: Limits, period: fl
     ``_scaled_shape``; None where the Python code is to find them."""
     if kernel is None or family != "smooth" or not _plain_lines(held, seg, limits):
         return None
-    if not _LINE_TABLE:
-        angles, lengths, kappa, rate, m3, m4 = (np.array(row) for row in _line_shape_table())
-        kernel.line_shape_table(float(angles[1]), lengths, kappa, rate, m3, m4,
-                                _TANGENT_CHORD, N3_CURVE, _MIDDLE, _REVERSAL, MAX_SHARE)
-        _LINE_TABLE.append(True)
+    kernel_line_table()
     share_a, share_j = SHARES[family]
     return kernel.line_candidate(held, seg, tol, limits.accel, limits.jerk, limits.snap,
                                  period, share_a, share_j, KINK_SNAP_SHARE)
+
+
+def kernel_line_table() -> None:
+    """Hand the compiled kernel the line-shape table (``_line_shape_table``) and the
+    constants of a corner between two lines, once: ``corner_caps`` (``arcfit``'s estimate)
+    and ``line_candidate`` read them."""
+    if not _LINE_TABLE:
+        angles, lengths, kappa, rate, m3, m4 = (np.array(row) for row in _line_shape_table())
+        kernel.line_shape_table(float(angles[1]), lengths, kappa, rate, m3, m4,
+                                _TANGENT_CHORD, N3_CURVE, _MIDDLE, _REVERSAL, MAX_SHARE,
+                                _CORNER)
+        _LINE_TABLE.append(True)
 
 
 _LINE_TABLE: list = []  # whether the kernel has the line-shape table (set when first asked)

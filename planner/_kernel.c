@@ -3839,15 +3839,14 @@ attr_is_none(PyObject *obj, PyObject *name)
     return none;
 }
 
-/* An arc's plane, centre, start angle, sweep and radii (Arc._angles and Arc.point's
- * quantities; its radii are its own properties, math.hypot's). */
+/* An arc's plane axes (its ``axes``): 1 read, 0 not three axes 0..2, -1 an error. */
 static int
-read_arc(PyObject *seg, RunSegment *out)
+read_axes(PyObject *arc, int out[3])
 {
-    PyObject *axes = PyObject_GetAttr(seg, name_axes);
+    PyObject *axes = PyObject_GetAttr(arc, name_axes);
     if (axes == NULL)
         return -1;
-    int ok = PyTuple_Check(axes) && PyTuple_GET_SIZE(axes) == 3, plane[3] = {0, 0, 0};
+    int ok = PyTuple_Check(axes) && PyTuple_GET_SIZE(axes) == 3;
     for (int k = 0; ok && k < 3; k++) {
         long axis = PyLong_AsLong(PyTuple_GET_ITEM(axes, k));
         if (axis == -1 && PyErr_Occurred()) {
@@ -3855,9 +3854,21 @@ read_arc(PyObject *seg, RunSegment *out)
             return -1;
         }
         ok = axis >= 0 && axis <= 2;
-        plane[k] = (int)axis;
+        out[k] = (int)axis;
     }
     Py_DECREF(axes);
+    return ok;
+}
+
+/* An arc's plane, centre, start angle, sweep and radii (Arc._angles and Arc.point's
+ * quantities; its radii are its own properties, math.hypot's). */
+static int
+read_arc(PyObject *seg, RunSegment *out)
+{
+    int plane[3] = {0, 0, 0};
+    int ok = read_axes(seg, plane);
+    if (ok < 0)
+        return -1;
     Piece *arc = &out->arc;
     memset(arc, 0, sizeof(*arc));
     arc->arc = 1;
@@ -5402,27 +5413,6 @@ line_candidate(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
     }
     return Py_BuildValue("(dddddddd)", kink, turn, d, shape[0], shape[1], shape[2], shape[3],
                          shape[4]);
-}
-
-/* An arc's plane axes (its ``axes``): 1 read, 0 not three axes 0..2, -1 an error. */
-static int
-read_axes(PyObject *arc, int out[3])
-{
-    PyObject *axes = PyObject_GetAttr(arc, name_axes);
-    if (axes == NULL)
-        return -1;
-    int ok = PyTuple_Check(axes) && PyTuple_GET_SIZE(axes) == 3;
-    for (int k = 0; ok && k < 3; k++) {
-        long axis = PyLong_AsLong(PyTuple_GET_ITEM(axes, k));
-        if (axis == -1 && PyErr_Occurred()) {
-            Py_DECREF(axes);
-            return -1;
-        }
-        ok = axis >= 0 && axis <= 2;
-        out[k] = (int)axis;
-    }
-    Py_DECREF(axes);
-    return ok;
 }
 
 PyDoc_STRVAR(arc_point_at_doc,

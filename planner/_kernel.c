@@ -5415,6 +5415,19 @@ line_candidate(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
                          shape[4]);
 }
 
+/* An arc's end points, centre and plane axes: 1 read, 0 where a point is no float64
+ * 3-vector or the axes are not three of 0..2, -1 an error. */
+static int
+read_arc_frame(PyObject *arc, double start[3], double end[3], double centre[3], int axis[3])
+{
+    int got = point_attr(arc, name_start, start);
+    if (got > 0)
+        got = point_attr(arc, name_end, end);
+    if (got > 0)
+        got = point_attr(arc, name_center, centre);
+    return got > 0 ? read_axes(arc, axis) : got;
+}
+
 PyDoc_STRVAR(arc_point_at_doc,
 "arc_point_at(arc, s) -> (x, y, z), or None\n\n"
 "gcode.segments.Arc.point_at(s) for s below the arc's length: its point at arc length s,\n"
@@ -5434,13 +5447,7 @@ arc_point_at(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
         return NULL;
     double start[3], end[3], centre[3];
     int axis[3];
-    int got = point_attr(arc, name_start, start);
-    if (got > 0)
-        got = point_attr(arc, name_end, end);
-    if (got > 0)
-        got = point_attr(arc, name_center, centre);
-    if (got > 0)
-        got = read_axes(arc, axis);
+    int got = read_arc_frame(arc, start, end, centre, axis);
     if (got < 0)
         return NULL;
     if (got == 0)
@@ -5486,17 +5493,8 @@ static PyObject *
 arc_ends(PyObject *module, PyObject *arc)
 {
     double start[3], end[3], centre[3];
-    int got = point_attr(arc, name_start, start);
-    if (got > 0)
-        got = point_attr(arc, name_end, end);
-    if (got > 0)
-        got = point_attr(arc, name_center, centre);
-    if (got < 0)
-        return NULL;
-    if (got == 0)
-        Py_RETURN_NONE;
     int plane[3];
-    got = read_axes(arc, plane);
+    int got = read_arc_frame(arc, start, end, centre, plane);
     if (got < 0)
         return NULL;
     if (got == 0)
